@@ -1,0 +1,124 @@
+//! The figures of `summary.json`, accumulated tick by tick in constant memory so
+//! the simulator and the runtime's log converter compute them the same way.
+//!
+//! Per-joint arrays are ordered master joints then slave joints:
+//! `[em1, …, emN, es1, …, esN]`.
+
+use crate::tick::TickRecord;
+
+/// The error below which a run counts as settled (rad), for `settle_time_s`.
+pub const SETTLE_THRESHOLD_RAD: f64 = 0.02;
+
+/// The `|s|` below which a joint counts as having reached its surface, for the
+/// measured sliding time of Theorem 2 (MODEL §9).
+pub const SURFACE_THRESHOLD: f64 = 0.01;
+
+/// Where a joint first came within [`SURFACE_THRESHOLD`] of its surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceReached {
+    /// Time (s).
+    pub t_s: f64,
+    /// The error `e` at that tick (rad).
+    pub e: f64,
+}
+
+/// Running metrics of a two-sided run with `N` joints a side.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunMetrics<const N: usize> {
+    dt_s: f64,
+    ticks: u64,
+    max_abs_err: [[f64; N]; 2],
+    iae: [[f64; N]; 2],
+    max_abs_tau: [[f64; N]; 2],
+    /// The last tick at which some `|e| >= SETTLE_THRESHOLD_RAD`.
+    last_unsettled: Option<u64>,
+    surface_reached: [[Option<SurfaceReached>; N]; 2],
+    final_q: [[f64; N]; 2],
+}
+
+impl<const N: usize> RunMetrics<N> {
+    /// Empty metrics for a run with tick length `dt_s`.
+    pub fn new(dt_s: f64) -> Self {
+        Self {
+            dt_s,
+            ticks: 0,
+            max_abs_err: [[0.0; N]; 2],
+            iae: [[0.0; N]; 2],
+            max_abs_tau: [[0.0; N]; 2],
+            last_unsettled: None,
+            surface_reached: [[None; N]; 2],
+            final_q: [[f64::NAN; N]; 2],
+        }
+    }
+
+    /// Adds one tick of both sides. `iae` is the left Riemann sum `sum |e_k| dt`.
+    pub fn observe(&mut self, master: &TickRecord<N>, slave: &TickRecord<N>) {
+        let mut unsettled = false;
+        for (side, r) in [master, slave].into_iter().enumerate() {
+            for j in 0..N {
+                let e = r.e[j].abs();
+                self.max_abs_err[side][j] = self.max_abs_err[side][j].max(e);
+                self.iae[side][j] += e * self.dt_s;
+                self.max_abs_tau[side][j] = self.max_abs_tau[side][j].max(r.tau[j].abs());
+                unsettled |= e >= SETTLE_THRESHOLD_RAD || !e.is_finite();
+                if self.surface_reached[side][j].is_none() && r.s[j].abs() < SURFACE_THRESHOLD {
+                    self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
+                }
+            }
+        }
+        if unsettled {
+            self.last_unsettled = Some(master.k);
+        }
+        self.ticks += 1;
+    }
+
+    /// Records the arms' positions at the end of the run (after the last tick's
+    /// integration, `t = ticks dt`).
+    pub fn finish(&mut self, master_q: [f64; N], slave_q: [f64; N]) {
+        self.final_q = [master_q, slave_q];
+    }
+
+    /// Ticks observed.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    fn flat(a: &[[f64; N]; 2]) -> Vec<f64> {
+        a.iter().flatten().copied().collect()
+    }
+
+    /// `max |e|` over the run, `[em…, es…]` (rad).
+    pub fn max_abs_err(&self) -> Vec<f64> {
+        Self::flat(&self.max_abs_err)
+    }
+
+    /// `∫ |e| dt`, `[em…, es…]` (rad s).
+    pub fn iae(&self) -> Vec<f64> {
+        Self::flat(&self.iae)
+    }
+
+    /// `max |tau|`, `[taum…, taus…]` (N m).
+    pub fn max_abs_tau(&self) -> Vec<f64> {
+        Self::flat(&self.max_abs_tau)
+    }
+
+    /// Final `q`, `[qm…, qs…]` (rad).
+    pub fn final_q(&self) -> Vec<f64> {
+        Self::flat(&self.final_q)
+    }
+
+    /// The time after which every `|e|` stays below [`SETTLE_THRESHOLD_RAD`]: 0 if it
+    /// always was, `None` if it still is not at the last tick.
+    pub fn settle_time_s(&self) -> Option<f64> {
+        match self.last_unsettled {
+            None => Some(0.0),
+            Some(k) if k + 1 >= self.ticks => None,
+            Some(k) => Some((k + 1) as f64 * self.dt_s),
+        }
+    }
+
+    /// Where each joint first reached its surface, `[m…, s…]`.
+    pub fn surface_reached(&self) -> Vec<Option<SurfaceReached>> {
+        self.surface_reached.iter().flatten().copied().collect()
+    }
+}

@@ -1,0 +1,60 @@
+//! The arms (MODEL §1) and their integration in time (MODEL §7 step 5).
+//!
+//! An arm is `M(q) q'' + C(q, q') q' + F q' + fc(q') + g(q) + tau_d(q, q', t) = tau + F_ext`.
+//! [`Arm`] exposes each term so that the physical properties can be tested term by
+//! term, and [`Arm::acceleration`] solves for `q''`. [`TwoLinkArm`] is the shipped
+//! planar arm; [`rk4_zoh`] integrates any arm.
+
+mod rk4;
+mod two_link;
+
+pub use rk4::{ArmState, rk4_zoh};
+pub use two_link::{TwoLinkArm, TwoLinkParams};
+
+use nalgebra::{SMatrix, SVector};
+
+/// A vector of `N` joint quantities (rad, rad/s, rad/s², N m, … as documented by its use).
+pub type Joints<const N: usize> = SVector<f64, N>;
+
+/// The rigid-body model of an `N`-joint arm (MODEL §1, paper eq. 1).
+///
+/// Units: angles in rad, velocities in rad/s, torques in N m, time in s.
+pub trait Arm<const N: usize> {
+    /// Inertia matrix `M(q)` (kg m²). Symmetric positive definite (property 1).
+    fn inertia(&self, q: &Joints<N>) -> SMatrix<f64, N, N>;
+    /// Time derivative `M'(q, q')` of the inertia matrix, used to check property 2.
+    fn inertia_derivative(&self, q: &Joints<N>, qd: &Joints<N>) -> SMatrix<f64, N, N>;
+    /// Coriolis and centripetal matrix `C(q, q')`; `M' - 2C` is skew-symmetric (property 2).
+    fn coriolis(&self, q: &Joints<N>, qd: &Joints<N>) -> SMatrix<f64, N, N>;
+    /// Gravity torque `g(q)` (N m).
+    fn gravity(&self, q: &Joints<N>) -> Joints<N>;
+    /// Viscous plus Coulomb friction `F q' + fc(q')` (N m).
+    fn friction(&self, qd: &Joints<N>) -> Joints<N>;
+    /// Bounded disturbance `tau_d(q, q', t)` (N m).
+    fn disturbance(&self, t: f64, q: &Joints<N>, qd: &Joints<N>) -> Joints<N>;
+    /// Bounds `(min, max)` of the eigenvalues of `M(q)` over every configuration,
+    /// needed by Theorem 2 (MODEL §9: `mm2`, `ms2` are the upper bounds).
+    fn inertia_eigenvalue_bounds(&self) -> (f64, f64);
+    /// Kinetic energy `1/2 q'^T M(q) q'` (J).
+    fn kinetic_energy(&self, q: &Joints<N>, qd: &Joints<N>) -> f64 {
+        0.5 * qd.dot(&(self.inertia(q) * qd))
+    }
+
+    /// Joint acceleration `q''` for the total applied torque `tau_applied = tau + F_ext`:
+    /// `q'' = M^-1 (tau_applied - C q' - F q' - fc(q') - g - tau_d)`.
+    ///
+    /// Implementations may override this with a faster equivalent; the default is
+    /// the reference composition of the terms above. A singular `M` (impossible for
+    /// a physical arm) yields NaN, which the caller's finiteness checks catch.
+    fn acceleration(&self, t: f64, q: &Joints<N>, qd: &Joints<N>, tau_applied: &Joints<N>) -> Joints<N> {
+        let rhs = tau_applied
+            - self.coriolis(q, qd) * qd
+            - self.friction(qd)
+            - self.gravity(q)
+            - self.disturbance(t, q, qd);
+        match self.inertia(q).cholesky() {
+            Some(chol) => chol.solve(&rhs),
+            None => Joints::<N>::repeat(f64::NAN),
+        }
+    }
+}

@@ -1,0 +1,242 @@
+//! Scenarios: the TOML file format (MODEL §8 is the default) and its validation.
+//!
+//! A scenario is parsed into raw serde structs that refuse unknown keys, then
+//! validated into [`Scenario`], which cannot hold an invalid value. Every error
+//! names the field path (`master.controller.surface.g1`), the value and what is
+//! allowed, and all of a file's invalid fields are reported at once.
+//!
+//! The shipped default is `scenarios/paper.toml`, compiled in as [`PAPER_TOML`].
+
+mod raw;
+mod validate;
+
+use std::fmt;
+use std::path::Path;
+
+use crate::control::{
+    AdaptiveFuzzyGains, AdaptiveFuzzySmc, Controller, ControllerKind, Dff, PPlusD, PdPlusD, Role,
+    SlidingSurface, SurfaceParams,
+};
+use crate::forces::ExternalLoad;
+use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
+use crate::sim::Simulation;
+use crate::tick::{Side, Timing};
+
+/// The paper's scenario (MODEL §8), exactly as shipped in `scenarios/paper.toml`.
+pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
+
+/// Joints of the scenario format's arm (the shipped planar 2-link arm).
+pub const N: usize = crate::SHIPPED_JOINTS;
+
+/// One invalid field.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// Dotted path of the field, e.g. `master.controller.surface.g1`.
+    pub path: String,
+    /// The value found, as written.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: allowed: {}", self.path, self.value, self.allowed)
+    }
+}
+
+impl std::error::Error for FieldError {}
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The text is not TOML, has an unknown key, or a value of the wrong type.
+    #[error("scenario {origin}: at {path}: {message}")]
+    Syntax {
+        /// The file (or `<built-in paper>`).
+        origin: String,
+        /// Dotted path of the offending key (`.` for the top level).
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// Some values are out of their allowed range.
+    #[error("scenario {origin}: {} invalid field(s):\n  {}", errors.len(), errors.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  "))]
+    Invalid {
+        /// The file (or `<built-in paper>`).
+        origin: String,
+        /// Every invalid field.
+        errors: Vec<FieldError>,
+    },
+}
+
+/// The network's constant delays (MODEL §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Network {
+    /// `T_m`, master to slave (s).
+    pub tm_s: f64,
+    /// `T_s`, slave to master (s).
+    pub ts_s: f64,
+}
+
+/// Every controller's gains for one side; the kind in force picks which are used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerSpec {
+    /// The kind the scenario selects (the command line may override it).
+    pub kind: ControllerKind,
+    /// Surface parameters for NFTSM/NTSM/FTSM.
+    pub surface: SurfaceParams,
+    /// Adaptive fuzzy gains for NFTSM/NTSM/FTSM.
+    pub adaptive: AdaptiveFuzzyGains<N>,
+    /// P+d gains.
+    pub pd: PPlusD<N>,
+    /// PD+d gains.
+    pub pdd: PdPlusD<N>,
+    /// DFF gains `(b, d, f)`.
+    pub dff: [Joints<N>; 3],
+}
+
+impl ControllerSpec {
+    /// The controller of `kind` for the side `role`.
+    pub fn build(&self, kind: ControllerKind, role: Role) -> Controller<N> {
+        match kind {
+            ControllerKind::Nftsm | ControllerKind::Ntsm | ControllerKind::Ftsm => {
+                let surface_kind = kind.surface().unwrap_or(crate::control::SurfaceKind::Nftsm);
+                Controller::Smc(AdaptiveFuzzySmc::new(
+                    SlidingSurface::new(surface_kind, self.surface),
+                    self.adaptive,
+                ))
+            }
+            ControllerKind::Pd => Controller::Pd(self.pd),
+            ControllerKind::Pdd => Controller::Pdd(self.pdd),
+            ControllerKind::Dff => {
+                let [b, d, f] = self.dff;
+                Controller::Dff(Dff { role, b, d, f })
+            }
+        }
+    }
+}
+
+/// One side of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SideSpec {
+    /// Master or slave.
+    pub role: Role,
+    /// The arm's parameters.
+    pub arm: TwoLinkParams,
+    /// The state at `t = 0`.
+    pub initial: ArmState<N>,
+    /// The controller.
+    pub controller: ControllerSpec,
+    /// The human (master) or the environment (slave).
+    pub load: ExternalLoad<N>,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// A short name for tables and file names.
+    pub name: String,
+    /// Run length (s). Paper: 6.
+    pub duration_s: f64,
+    /// Rate and integration (MODEL §7).
+    pub timing: Timing,
+    /// The delays.
+    pub network: Network,
+    /// The master side.
+    pub master: SideSpec,
+    /// The slave side.
+    pub slave: SideSpec,
+}
+
+impl Scenario {
+    /// The paper's scenario (MODEL §8).
+    pub fn paper() -> Self {
+        // The shipped file is validated by a test; failing here is a build defect.
+        #[allow(clippy::expect_used)]
+        Self::from_toml_str(PAPER_TOML, "<built-in paper>", Path::new("."))
+            .expect("scenarios/paper.toml is valid")
+    }
+
+    /// Reads and validates a scenario file; relative paths inside it (CSV tables)
+    /// are resolved against the file's directory.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml_str(&text, &path.display().to_string(), dir)
+    }
+
+    /// Parses and validates scenario text. `origin` names it in errors; `base_dir`
+    /// resolves relative paths.
+    pub fn from_toml_str(text: &str, origin: &str, base_dir: &Path) -> Result<Self, ScenarioError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError::Syntax {
+            origin: origin.into(),
+            path: ".".into(),
+            message: e.to_string(),
+        })?;
+        let raw: raw::RawScenario =
+            serde_path_to_error::deserialize(de).map_err(|e| ScenarioError::Syntax {
+                origin: origin.into(),
+                path: e.path().to_string(),
+                message: e.inner().to_string().trim().to_string(),
+            })?;
+        validate::validate(raw, base_dir)
+            .map_err(|errors| ScenarioError::Invalid { origin: origin.into(), errors })
+    }
+
+    /// Number of ticks, `round(duration * rate)`.
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s * self.timing.rate_hz).round() as u64
+    }
+
+    /// The same scenario with both sides switched to `kind`.
+    pub fn with_controller(mut self, kind: ControllerKind) -> Self {
+        self.master.controller.kind = kind;
+        self.slave.controller.kind = kind;
+        self
+    }
+
+    /// The side `role` at tick 0, with the controller kind the scenario selects.
+    pub fn side(&self, role: Role) -> Side<TwoLinkArm, N> {
+        let (me, other) = match role {
+            Role::Master => (&self.master, &self.slave),
+            Role::Slave => (&self.slave, &self.master),
+        };
+        Side::new(
+            role,
+            TwoLinkArm::new(me.arm),
+            me.controller.build(me.controller.kind, role),
+            me.load.clone(),
+            self.timing,
+            me.initial,
+            other.initial.q,
+        )
+    }
+
+    /// Both sides joined by the scenario's constant delays, at tick 0.
+    pub fn simulation(&self) -> Simulation<TwoLinkArm, N> {
+        Simulation::new(self.side(Role::Master), self.side(Role::Slave), self.network.tm_s, self.network.ts_s)
+    }
+}
+
+/// Checks a delay given outside a file (`--tm`, `--ts`): finite and `>= 0` seconds.
+pub fn check_delay(name: &str, value_s: f64) -> Result<f64, FieldError> {
+    if value_s.is_finite() && value_s >= 0.0 {
+        Ok(value_s)
+    } else {
+        Err(FieldError {
+            path: name.into(),
+            value: value_s.to_string(),
+            allowed: "a finite delay >= 0 s".into(),
+        })
+    }
+}

@@ -1,0 +1,329 @@
+//! Raw scenario → typed [`Scenario`], collecting every invalid field.
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use nalgebra::{SMatrix, SVector};
+
+use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawHuman, RawScenario};
+use super::{ControllerSpec, FieldError, N, Network, Scenario, SideSpec};
+use crate::control::fuzzy::paper_theta0;
+use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
+use crate::forces::{Environment, ExternalLoad, HumanTorque, PiecewiseLinear};
+use crate::plant::{ArmState, Joints, TwoLinkParams};
+use crate::tick::Timing;
+
+/// What a number may be.
+#[derive(Debug, Clone, Copy)]
+enum Rule {
+    Finite,
+    Positive,
+    NonNegative,
+    Above(f64),
+    Open(f64, f64),
+}
+
+impl Rule {
+    fn holds(self, x: f64) -> bool {
+        x.is_finite()
+            && match self {
+                Rule::Finite => true,
+                Rule::Positive => x > 0.0,
+                Rule::NonNegative => x >= 0.0,
+                Rule::Above(lo) => x > lo,
+                Rule::Open(lo, hi) => x > lo && x < hi,
+            }
+    }
+
+    fn describe(self) -> String {
+        match self {
+            Rule::Finite => "a finite number".into(),
+            Rule::Positive => "a finite number > 0".into(),
+            Rule::NonNegative => "a finite number >= 0".into(),
+            Rule::Above(lo) => format!("a finite number > {lo}"),
+            Rule::Open(lo, hi) => format!("a finite number in the open interval ({lo}, {hi})"),
+        }
+    }
+}
+
+#[derive(Default)]
+struct Validator {
+    errors: Vec<FieldError>,
+}
+
+impl Validator {
+    fn fail(&mut self, path: &str, value: impl ToString, allowed: impl Into<String>) {
+        self.errors.push(FieldError { path: path.into(), value: value.to_string(), allowed: allowed.into() });
+    }
+
+    fn num(&mut self, path: &str, v: Option<f64>, default: f64, rule: Rule) -> f64 {
+        let x = v.unwrap_or(default);
+        if !rule.holds(x) {
+            self.fail(path, x, rule.describe());
+        }
+        x
+    }
+
+    fn joints(&mut self, path: &str, v: Option<&PerJoint>, default: [f64; N], rule: Rule) -> Joints<N> {
+        let values: Vec<f64> = match v {
+            None => default.to_vec(),
+            Some(PerJoint::All(x)) => vec![*x; N],
+            Some(PerJoint::Each(xs)) => xs.clone(),
+        };
+        if values.len() != N {
+            self.fail(
+                path,
+                format!("{values:?}"),
+                format!("one number for every joint, or an array of {N} numbers"),
+            );
+            return Joints::<N>::from(default);
+        }
+        if let Some(bad) = values.iter().find(|x| !rule.holds(**x)) {
+            let shown = if let Some(PerJoint::All(_)) = v { bad.to_string() } else { format!("{values:?}") };
+            self.fail(path, shown, format!("every element {}", rule.describe()));
+        }
+        Joints::<N>::from_iterator(values)
+    }
+}
+
+pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Vec<FieldError>> {
+    let mut v = Validator::default();
+    let name = raw.name.unwrap_or_else(|| "scenario".into());
+    if name.is_empty() || name.chars().any(|c| !(c.is_ascii_alphanumeric() || c == '-' || c == '_')) {
+        v.fail("name", format!("{name:?}"), "a non-empty name of ASCII letters, digits, '-' and '_'");
+    }
+    let duration_s = v.num("duration_s", raw.duration_s, 6.0, Rule::Positive);
+    let rate_hz = v.num("rate_hz", raw.rate_hz, 1000.0, Rule::Positive);
+    let substeps = raw.substeps.unwrap_or(10);
+    if substeps == 0 {
+        v.fail("substeps", substeps, "an integer >= 1");
+    }
+    if rate_hz.is_finite() && rate_hz > 0.0 && duration_s.is_finite() && duration_s * rate_hz < 1.0 {
+        v.fail("duration_s", duration_s, format!("at least one tick at rate_hz = {rate_hz}"));
+    }
+    let network = Network {
+        tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::NonNegative),
+        ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::NonNegative),
+    };
+
+    let m = &raw.master;
+    let master = SideSpec {
+        role: Role::Master,
+        arm: arm(&mut v, "master.arm", &m.arm),
+        initial: initial(
+            &mut v,
+            "master",
+            m.initial_q_rad.as_ref(),
+            m.initial_qd_rad_s.as_ref(),
+            [0.2 * PI, 0.1 * PI],
+        ),
+        controller: controller(&mut v, "master.controller", &m.controller),
+        load: ExternalLoad::Human(human(&mut v, "master.human", m.human.as_ref(), base_dir)),
+    };
+    let s = &raw.slave;
+    let slave = SideSpec {
+        role: Role::Slave,
+        arm: arm(&mut v, "slave.arm", &s.arm),
+        initial: initial(
+            &mut v,
+            "slave",
+            s.initial_q_rad.as_ref(),
+            s.initial_qd_rad_s.as_ref(),
+            [0.1 * PI, 0.12 * PI],
+        ),
+        controller: controller(&mut v, "slave.controller", &s.controller),
+        load: ExternalLoad::Environment(environment(&mut v, "slave.environment", s.environment.as_ref())),
+    };
+
+    if v.errors.is_empty() {
+        Ok(Scenario { name, duration_s, timing: Timing { rate_hz, substeps }, network, master, slave })
+    } else {
+        Err(v.errors)
+    }
+}
+
+fn initial(
+    v: &mut Validator,
+    side: &str,
+    q: Option<&PerJoint>,
+    qd: Option<&PerJoint>,
+    q0: [f64; N],
+) -> ArmState<N> {
+    ArmState {
+        q: v.joints(&format!("{side}.initial_q_rad"), q, q0, Rule::Finite),
+        qd: v.joints(&format!("{side}.initial_qd_rad_s"), qd, [0.0; N], Rule::Finite),
+    }
+}
+
+fn arm(v: &mut Validator, at: &str, a: &RawArm) -> TwoLinkParams {
+    let d = TwoLinkParams::default();
+    let p = |f: &str| format!("{at}.{f}");
+    let viscous = v.joints(
+        &p("viscous_nms_per_rad"),
+        a.viscous_nms_per_rad.as_ref(),
+        d.viscous_nms_per_rad,
+        Rule::NonNegative,
+    );
+    let coulomb = v.joints(&p("coulomb_nm"), a.coulomb_nm.as_ref(), d.coulomb_nm, Rule::NonNegative);
+    TwoLinkParams {
+        m1_kg: v.num(&p("m1_kg"), a.m1_kg, d.m1_kg, Rule::Positive),
+        m2_kg: v.num(&p("m2_kg"), a.m2_kg, d.m2_kg, Rule::Positive),
+        l1_m: v.num(&p("l1_m"), a.l1_m, d.l1_m, Rule::Positive),
+        l2_m: v.num(&p("l2_m"), a.l2_m, d.l2_m, Rule::Positive),
+        g0_m_s2: v.num(&p("g0_m_s2"), a.g0_m_s2, d.g0_m_s2, Rule::NonNegative),
+        viscous_nms_per_rad: [viscous[0], viscous[1]],
+        coulomb_nm: [coulomb[0], coulomb[1]],
+        disturbance_gain: v.num(&p("disturbance_gain"), a.disturbance_gain, d.disturbance_gain, Rule::Finite),
+    }
+}
+
+fn controller(v: &mut Validator, at: &str, c: &RawController) -> ControllerSpec {
+    let p = |f: &str| format!("{at}.{f}");
+    let kind = match c.kind.as_deref() {
+        None => ControllerKind::Nftsm,
+        Some(k) => k.parse().unwrap_or_else(|_| {
+            v.fail(&p("kind"), format!("{k:?}"), "one of nftsm, ntsm, ftsm, pd, pdd, dff");
+            ControllerKind::Nftsm
+        }),
+    };
+    let sd = SurfaceParams::default();
+    let s = &c.surface;
+    let surface = SurfaceParams {
+        a1: v.num(&p("surface.a1"), s.a1, sd.a1, Rule::Positive),
+        a2: v.num(&p("surface.a2"), s.a2, sd.a2, Rule::Positive),
+        g1: v.num(&p("surface.g1"), s.g1, sd.g1, Rule::Above(1.0)),
+        g2: v.num(&p("surface.g2"), s.g2, sd.g2, Rule::Open(0.0, 1.0)),
+        mu: v.num(&p("surface.mu"), s.mu, sd.mu, Rule::Positive),
+    };
+    let thirty = [30.0; N];
+    ControllerSpec {
+        kind,
+        surface,
+        adaptive: adaptive(v, &p("adaptive"), &c.adaptive),
+        pd: PPlusD {
+            l: v.joints(&p("pd.l"), c.pd.l.as_ref(), thirty, Rule::NonNegative),
+            n: v.joints(&p("pd.n"), c.pd.n.as_ref(), thirty, Rule::NonNegative),
+        },
+        pdd: PdPlusD {
+            z: v.joints(&p("pdd.z"), c.pdd.z.as_ref(), thirty, Rule::NonNegative),
+            v: v.joints(&p("pdd.v"), c.pdd.v.as_ref(), thirty, Rule::NonNegative),
+            i: v.joints(&p("pdd.i"), c.pdd.i.as_ref(), thirty, Rule::NonNegative),
+        },
+        dff: [
+            v.joints(&p("dff.b"), c.dff.b.as_ref(), thirty, Rule::NonNegative),
+            v.joints(&p("dff.d"), c.dff.d.as_ref(), thirty, Rule::NonNegative),
+            v.joints(&p("dff.f"), c.dff.f.as_ref(), thirty, Rule::NonNegative),
+        ],
+    }
+}
+
+fn adaptive(v: &mut Validator, at: &str, a: &RawAdaptive) -> AdaptiveFuzzyGains<N> {
+    let p = |f: &str| format!("{at}.{f}");
+    let theta0 = match &a.theta0 {
+        None => paper_theta0(),
+        Some(cols) => {
+            let shape_ok = cols.len() == N && cols.iter().all(|c| c.len() == RULES);
+            if !shape_ok {
+                v.fail(
+                    &p("theta0"),
+                    format!("{cols:?}"),
+                    format!("{N} arrays (one per joint) of {RULES} rule weights"),
+                );
+                paper_theta0()
+            } else if cols.iter().flatten().any(|x| !x.is_finite()) {
+                v.fail(&p("theta0"), format!("{cols:?}"), "finite numbers");
+                paper_theta0()
+            } else {
+                let columns: Vec<SVector<f64, RULES>> =
+                    cols.iter().map(|c| SVector::<f64, RULES>::from_iterator(c.iter().copied())).collect();
+                SMatrix::<f64, RULES, N>::from_columns(&columns)
+            }
+        }
+    };
+    AdaptiveFuzzyGains {
+        k1: v.joints(&p("k1"), a.k1.as_ref(), [1.0, 0.8], Rule::Positive),
+        k2: v.joints(&p("k2"), a.k2.as_ref(), [0.4, 0.6], Rule::Positive),
+        rho: v.num(&p("rho"), a.rho, 9.0 / 11.0, Rule::Open(0.0, 1.0)),
+        xi: v.num(&p("xi"), a.xi, 0.5, Rule::NonNegative),
+        lambda: v.joints(&p("lambda"), a.lambda.as_ref(), [1.0; N], Rule::Positive),
+        theta0,
+    }
+}
+
+fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> HumanTorque<N> {
+    let p = |f: &str| format!("{at}.{f}");
+    let Some(h) = h else { return HumanTorque::paper() };
+    match h {
+        RawHuman::None => HumanTorque::None,
+        RawHuman::Paper { amplitude_nm, duration_s } => HumanTorque::Paper {
+            amplitude_nm: v.num(&p("amplitude_nm"), *amplitude_nm, 10.0, Rule::Finite),
+            duration_s: v.num(&p("duration_s"), *duration_s, 6.0, Rule::Positive),
+        },
+        RawHuman::Constant { torque_nm } => {
+            HumanTorque::Constant(v.joints(&p("torque_nm"), Some(torque_nm), [0.0; N], Rule::Finite))
+        }
+        RawHuman::Step { at_s, before_nm, after_nm } => HumanTorque::Step {
+            at_s: v.num(&p("at_s"), Some(*at_s), 0.0, Rule::Finite),
+            before_nm: v.joints(&p("before_nm"), Some(before_nm), [0.0; N], Rule::Finite),
+            after_nm: v.joints(&p("after_nm"), Some(after_nm), [0.0; N], Rule::Finite),
+        },
+        RawHuman::Sinusoid { amplitude_nm, frequency_hz, phase_rad, offset_nm } => HumanTorque::Sinusoid {
+            amplitude_nm: v.joints(&p("amplitude_nm"), Some(amplitude_nm), [0.0; N], Rule::Finite),
+            frequency_hz: v.num(&p("frequency_hz"), Some(*frequency_hz), 0.0, Rule::NonNegative),
+            phase_rad: v.num(&p("phase_rad"), *phase_rad, 0.0, Rule::Finite),
+            offset_nm: v.joints(&p("offset_nm"), offset_nm.as_ref(), [0.0; N], Rule::Finite),
+        },
+        RawHuman::Csv { path } => {
+            let full = base_dir.join(path);
+            match std::fs::File::open(&full) {
+                Err(e) => {
+                    v.fail(
+                        &p("path"),
+                        format!("{path:?}"),
+                        format!("a readable CSV file ({}: {e})", full.display()),
+                    );
+                    HumanTorque::None
+                }
+                Ok(f) => match PiecewiseLinear::<N>::from_csv(f) {
+                    Ok(t) => HumanTorque::Table(t),
+                    Err(e) => {
+                        v.fail(
+                            &p("path"),
+                            format!("{path:?}"),
+                            format!("a CSV with a header and rows t_s,tau (or t_s,tau1,tau2), times increasing; {e}"),
+                        );
+                        HumanTorque::None
+                    }
+                },
+            }
+        }
+    }
+}
+
+fn environment(v: &mut Validator, at: &str, e: Option<&RawEnvironment>) -> Environment {
+    let p = |f: &str| format!("{at}.{f}");
+    match e {
+        None | Some(RawEnvironment::Free) => Environment::Free,
+        Some(RawEnvironment::Wall { joint, position_rad, stiffness_nm_per_rad, damping_nms_per_rad }) => {
+            if !(1..=N as i64).contains(joint) {
+                v.fail(&p("joint"), joint, format!("a joint number from 1 to {N}"));
+            }
+            Environment::Wall {
+                joint: (*joint).clamp(1, N as i64) as usize - 1,
+                position_rad: v.num(&p("position_rad"), Some(*position_rad), 0.0, Rule::Finite),
+                stiffness_nm_per_rad: v.num(
+                    &p("stiffness_nm_per_rad"),
+                    Some(*stiffness_nm_per_rad),
+                    0.0,
+                    Rule::NonNegative,
+                ),
+                damping_nms_per_rad: v.num(
+                    &p("damping_nms_per_rad"),
+                    *damping_nms_per_rad,
+                    0.0,
+                    Rule::NonNegative,
+                ),
+            }
+        }
+    }
+}

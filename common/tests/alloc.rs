@@ -1,0 +1,39 @@
+//! No heap allocation inside a tick: after start-up, ticks of every controller and
+//! of the whole two-sided simulation allocate nothing (counted per thread by the
+//! counting global allocator). A `Vec`, `format!` or boxed closure slipped into
+//! the tick path breaks this.
+
+use teleop_common::alloc_count::{CountingAllocator, count_allocations};
+use teleop_common::control::ControllerKind;
+use teleop_common::scenario::Scenario;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+#[test]
+fn the_allocator_counts() {
+    let (_, n) = count_allocations(|| std::hint::black_box(vec![1u8; 16]));
+    assert_eq!(n, 1, "the counting allocator must see an allocation");
+}
+
+#[test]
+fn ten_thousand_ticks_of_every_controller_allocate_nothing() {
+    for kind in ControllerKind::ALL {
+        let sc = Scenario::paper().with_controller(kind);
+        let mut sim = sc.simulation();
+        // Start-up: the first ticks may touch lazily initialised state.
+        for _ in 0..10 {
+            sim.step();
+        }
+        let (checksum, n) = count_allocations(|| {
+            let mut acc = 0.0;
+            for _ in 0..10_000 {
+                let (m, s) = sim.step();
+                acc += m.record.tau[0] + s.record.tau[1];
+            }
+            acc
+        });
+        assert!(checksum.is_finite());
+        assert_eq!(n, 0, "{kind}: {n} allocations in 10 000 ticks");
+    }
+}

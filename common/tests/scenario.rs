@@ -1,0 +1,125 @@
+//! Scenario files: the shipped paper file is MODEL §8 exactly, and every invalid
+//! input is refused before anything runs, with its field path, value and rule.
+
+use std::path::Path;
+
+use teleop_common::control::ControllerKind;
+use teleop_common::forces::{Environment, ExternalLoad, HumanTorque};
+use teleop_common::scenario::{PAPER_TOML, Scenario, ScenarioError};
+
+fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+    Scenario::from_toml_str(text, "test.toml", Path::new(env!("CARGO_MANIFEST_DIR")))
+}
+
+#[test]
+fn paper_file_equals_the_defaults_and_model_section_8() {
+    let file = parse(PAPER_TOML).expect("paper.toml is valid");
+    let mut defaults = parse("").expect("empty scenario is valid");
+    defaults.name = "paper".into();
+    assert_eq!(file, defaults, "every key in paper.toml must equal its default");
+    let pi = std::f64::consts::PI;
+    assert_eq!(file.master.initial.q.as_slice(), &[0.2 * pi, 0.1 * pi]);
+    assert_eq!(file.slave.initial.q.as_slice(), &[0.1 * pi, 0.12 * pi]);
+    assert_eq!((file.network.tm_s, file.network.ts_s), (0.6, 0.6));
+    assert_eq!((file.duration_s, file.timing.rate_hz, file.timing.substeps), (6.0, 1000.0, 10));
+    assert_eq!(file.ticks(), 6000);
+    assert_eq!(file.master.controller.kind, ControllerKind::Nftsm);
+    assert_eq!(file.master.controller.adaptive.rho, 9.0 / 11.0);
+    assert_eq!(file.master.controller.surface.g2, 5.0 / 7.0);
+    assert_eq!(file.master.load, ExternalLoad::Human(HumanTorque::paper()));
+    assert_eq!(file.slave.load, ExternalLoad::Environment(Environment::Free));
+}
+
+/// `(scenario text, field path, a piece of the allowed range)`.
+const INVALID: &[(&str, &str, &str)] = &[
+    ("[master.controller.surface]\ng1 = 1.0", "master.controller.surface.g1", "> 1"),
+    ("[slave.controller.surface]\ng1 = 0.5", "slave.controller.surface.g1", "> 1"),
+    ("[master.controller.surface]\ng2 = 1.0", "master.controller.surface.g2", "(0, 1)"),
+    ("[master.controller.surface]\ng2 = 0.0", "master.controller.surface.g2", "(0, 1)"),
+    ("[slave.controller.adaptive]\nrho = 1.5", "slave.controller.adaptive.rho", "(0, 1)"),
+    ("[master.controller.adaptive]\nrho = 0", "master.controller.adaptive.rho", "(0, 1)"),
+    ("[network]\ntm_s = -0.1", "network.tm_s", ">= 0"),
+    ("[network]\nts_s = -1", "network.ts_s", ">= 0"),
+    ("rate_hz = 0", "rate_hz", "> 0"),
+    ("rate_hz = -1000", "rate_hz", "> 0"),
+    ("rate_hz = nan", "rate_hz", "finite"),
+    ("duration_s = inf", "duration_s", "finite"),
+    ("[master.arm]\nm1_kg = nan", "master.arm.m1_kg", "finite"),
+    ("[slave]\ninitial_q_rad = [0.1, inf]", "slave.initial_q_rad", "finite"),
+    ("[master.controller.adaptive]\nk1 = [1.0, -0.8]", "master.controller.adaptive.k1", "> 0"),
+    ("[master.controller.adaptive]\nk2 = [1.0, 2.0, 3.0]", "master.controller.adaptive.k2", "2 numbers"),
+    ("[master.controller.adaptive]\nxi = -0.5", "master.controller.adaptive.xi", ">= 0"),
+    ("[master.controller.adaptive]\ntheta0 = [[1.0]]", "master.controller.adaptive.theta0", "5 rule weights"),
+    ("[master.controller.surface]\nmu = 0", "master.controller.surface.mu", "> 0"),
+    ("[master.controller]\nkind = \"lqr\"", "master.controller.kind", "nftsm"),
+    ("[master.human]\nkind = \"csv\"\npath = \"does/not/exist.csv\"", "master.human.path", "readable CSV"),
+    ("[master.human]\nkind = \"csv\"\npath = \"tests/data/malformed.csv\"", "master.human.path", "row 2"),
+    (
+        "[slave.environment]\nkind = \"wall\"\njoint = 3\nposition_rad = 0.5\nstiffness_nm_per_rad = 100",
+        "slave.environment.joint",
+        "1 to 2",
+    ),
+    ("substeps = 0", "substeps", ">= 1"),
+];
+
+#[test]
+fn every_invalid_value_is_refused_with_its_field_named() {
+    for (text, path, allowed) in INVALID {
+        let err = parse(text).expect_err(text);
+        let msg = err.to_string();
+        assert!(matches!(err, ScenarioError::Invalid { .. }), "{text}: {msg}");
+        assert!(msg.contains(&format!("{path} = ")), "{text}: message does not name {path}: {msg}");
+        assert!(msg.contains(allowed), "{text}: message does not say what is allowed ({allowed}): {msg}");
+    }
+}
+
+#[test]
+fn all_invalid_fields_are_reported_together() {
+    let err = parse("rate_hz = 0\n[network]\ntm_s = -1").expect_err("two errors");
+    let ScenarioError::Invalid { errors, .. } = err else { panic!("not a validation error") };
+    let paths: Vec<_> = errors.iter().map(|e| e.path.as_str()).collect();
+    assert_eq!(paths, ["rate_hz", "network.tm_s"]);
+}
+
+#[test]
+fn unknown_keys_and_wrong_types_are_refused_with_their_path() {
+    for (text, path, what) in [
+        ("[master.controller.surface]\ng3 = 1.0", "master.controller.surface.g3", "unknown field"),
+        ("bogus = 1", "bogus", "unknown field"),
+        ("[slave]\nhuman = { kind = \"paper\" }", "slave.human", "unknown field"),
+        ("[master.controller.surface]\ng1 = \"four\"", "master.controller.surface.g1", "string"),
+        ("[master.human]\nkind = \"paper\"\namplitude = 3", "master.human", "amplitude"),
+        ("[master.human]\nkind = \"push\"", "master.human", "push"),
+        ("substeps = -3", "substeps", "-3"),
+    ] {
+        let err = parse(text).expect_err(text);
+        let msg = err.to_string();
+        assert!(matches!(err, ScenarioError::Syntax { .. }), "{text}: {msg}");
+        assert!(msg.contains(&format!("at {path}")), "{text}: no path {path} in: {msg}");
+        assert!(msg.contains(what), "{text}: no {what} in: {msg}");
+    }
+}
+
+#[test]
+fn malformed_toml_is_refused() {
+    let err = parse("rate_hz = = 3").expect_err("not TOML");
+    assert!(matches!(err, ScenarioError::Syntax { .. }), "{err}");
+}
+
+#[test]
+fn csv_human_torque_and_wall_are_loaded() {
+    let sc = parse(
+        "[master.human]\nkind = \"csv\"\npath = \"tests/data/push.csv\"\n\
+         [slave.environment]\nkind = \"wall\"\njoint = 2\nposition_rad = 0.5\nstiffness_nm_per_rad = 200\n",
+    )
+    .expect("valid");
+    let ExternalLoad::Human(HumanTorque::Table(t)) = &sc.master.load else { panic!("not a table") };
+    assert_eq!(t.eval(0.5).as_slice(), &[1.0, 0.5]);
+    assert!(matches!(sc.slave.load, ExternalLoad::Environment(Environment::Wall { joint: 1, .. })));
+}
+
+#[test]
+fn a_missing_file_names_the_file() {
+    let err = Scenario::from_file(Path::new("/nonexistent/scenario.toml")).expect_err("missing");
+    assert!(err.to_string().contains("/nonexistent/scenario.toml"), "{err}");
+}

@@ -1,0 +1,30 @@
+//! `teleop sim`'s work in-process, with its CSV and JSON output (issue 2 target
+//! for `--controller all`; the wall time of the real command is measured by
+//! `scripts/bench-sim-cli.sh`).
+//!
+//! `cargo bench -p teleop-launch --bench sim`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use teleop_launch::cli::SimArgs;
+
+fn sim_with_output(c: &mut Criterion) {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let mut g = c.benchmark_group("sim_with_output");
+    g.sample_size(20);
+    for controller in ["nftsm", "all"] {
+        g.bench_function(controller, |b| {
+            let args = SimArgs {
+                scenario: None,
+                controller: controller.into(),
+                tm: None,
+                ts: None,
+                out: Some(tmp.path().join(controller)),
+            };
+            b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, sim_with_output);
+criterion_main!(benches);

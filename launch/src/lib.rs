@@ -1,0 +1,7 @@
+//! The `teleop` command line, as a library so that tests and benchmarks can call
+//! its pieces. `main.rs` only wires [`cli::Cli`] to the subcommands.
+
+pub mod cli;
+pub mod output;
+pub mod sim_cmd;
+pub mod summary;

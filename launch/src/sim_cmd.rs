@@ -1,0 +1,127 @@
+//! `teleop sim`: both sides in one process in virtual time (MODEL §2, §7).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use teleop_common::control::ControllerKind;
+use teleop_common::metrics::RunMetrics;
+use teleop_common::scenario::{Scenario, check_delay};
+use teleop_common::theorem::predict;
+
+use crate::cli::SimArgs;
+use crate::output::{RecordWriter, fresh_run_dir};
+use crate::summary::{Summary, comparison_table};
+
+/// Loads the scenario named on the command line (or the paper's) and applies the
+/// `--tm`/`--ts` overrides.
+pub fn load_scenario(path: Option<&Path>, tm: Option<f64>, ts: Option<f64>) -> Result<Scenario> {
+    let mut sc = match path {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::paper(),
+    };
+    if let Some(tm) = tm {
+        sc.network.tm_s = check_delay("--tm", tm)?;
+    }
+    if let Some(ts) = ts {
+        sc.network.ts_s = check_delay("--ts", ts)?;
+    }
+    Ok(sc)
+}
+
+/// `--controller`: `scenario` keeps the file's choice, `all` gives the six.
+pub fn controllers(arg: &str, sc: &Scenario) -> Result<Vec<ControllerKind>> {
+    match arg {
+        "scenario" => {
+            if sc.master.controller.kind != sc.slave.controller.kind {
+                bail!(
+                    "the scenario's sides use different controllers ({} and {}); pass --controller",
+                    sc.master.controller.kind,
+                    sc.slave.controller.kind
+                );
+            }
+            Ok(vec![sc.master.controller.kind])
+        }
+        "all" => Ok(ControllerKind::ALL.to_vec()),
+        k => Ok(vec![k.parse::<ControllerKind>().map_err(|e| anyhow::anyhow!("--controller: {e}, or all"))?]),
+    }
+}
+
+/// Runs one simulation, streaming `master.csv`/`slave.csv` into `dir`, and returns
+/// its summary (also written as `summary.json`).
+pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<Summary> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let sc = sc.clone().with_controller(kind);
+    let mut sim = sc.simulation();
+    let prediction = predict(sim.master(), sim.slave());
+    let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
+    let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;
+    let mut ws = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
+    let mut io_error = None;
+    sim.run(sc.ticks(), |m, s| {
+        metrics.observe(&m.record, &s.record);
+        if io_error.is_none()
+            && let Err(e) = wm.write(&m.record).and_then(|()| ws.write(&s.record))
+        {
+            io_error = Some(e);
+        }
+    });
+    if let Some(e) = io_error {
+        return Err(e);
+    }
+    wm.finish()?;
+    ws.finish()?;
+    metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
+    let summary = Summary::new(&sc, kind.name(), &metrics, prediction.as_ref());
+    let json = serde_json::to_string_pretty(&summary)? + "\n";
+    let path = dir.join("summary.json");
+    std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    Ok(summary)
+}
+
+/// `teleop sim`: runs, then prints the comparison table and where the results are.
+pub fn run(args: &SimArgs) -> Result<()> {
+    let (sc, summaries, out) = run_quiet(args)?;
+    println!(
+        "scenario {} — T_m = {} s, T_s = {} s, {} ticks at {} Hz",
+        sc.name,
+        sc.network.tm_s,
+        sc.network.ts_s,
+        sc.ticks(),
+        sc.timing.rate_hz
+    );
+    print!("{}", comparison_table(&summaries));
+    println!("results in {}", out.display());
+    Ok(())
+}
+
+/// `teleop sim` without printing: the scenario, one summary per controller, and the
+/// output directory.
+pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
+    let sc = load_scenario(args.scenario.as_deref(), args.tm, args.ts)?;
+    let kinds = controllers(&args.controller, &sc)?;
+    let all = args.controller == "all";
+    let out: PathBuf = match &args.out {
+        Some(d) => d.clone(),
+        None => fresh_run_dir(&format!("sim-{}", sc.name))?,
+    };
+    let summaries = if all {
+        // The six runs are independent: spread them over the cores.
+        let results: Vec<Result<Summary>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = kinds
+                .iter()
+                .map(|&k| {
+                    let (sc, dir) = (&sc, out.join(k.name()));
+                    scope.spawn(move || simulate_into(sc, k, &dir))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a simulation thread panicked"))))
+                .collect()
+        });
+        results.into_iter().collect::<Result<Vec<_>>>()?
+    } else {
+        vec![simulate_into(&sc, kinds[0], &out)?]
+    };
+    Ok((sc, summaries, out))
+}

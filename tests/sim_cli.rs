@@ -1,0 +1,101 @@
+//! `teleop sim` as a user runs it: files, determinism, errors, the comparison.
+
+mod support;
+
+use std::time::Duration;
+
+use support::{read_json, run_with_watchdog, teleop};
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+fn sim(args: &[&str], cwd: &std::path::Path) -> std::process::Output {
+    let mut cmd = teleop();
+    cmd.arg("sim").args(args).current_dir(cwd);
+    run_with_watchdog(cmd, LIMIT)
+}
+
+#[test]
+fn sim_writes_csv_and_summary_and_is_byte_identical() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for d in [&a, &b] {
+        let out = sim(&["--out", d.to_str().expect("utf8")], tmp.path());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    for f in ["master.csv", "slave.csv", "summary.json"] {
+        let (x, y) = (std::fs::read(a.join(f)).expect(f), std::fs::read(b.join(f)).expect(f));
+        assert!(x == y, "{f} differs between identical runs");
+    }
+    let csv = std::fs::read_to_string(a.join("master.csv")).expect("csv");
+    let mut lines = csv.lines();
+    let header = lines.next().expect("header");
+    assert!(
+        header.starts_with("t_s,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2,e1,e2,ed1,ed2,s1,s2,w_hat,theta_r1_j1")
+    );
+    assert_eq!(lines.count(), 6000, "one row a tick");
+    let s = read_json(&a.join("summary.json"));
+    assert_eq!(s["controller"], "nftsm");
+    assert_eq!(s["ticks"], 6000);
+    for key in ["max_abs_err", "iae", "max_abs_tau", "final_q"] {
+        assert_eq!(s[key].as_array().map(Vec::len), Some(4), "{key}");
+    }
+    assert!(s["settle_time_s"].as_f64().is_some());
+    let t2 = &s["theorem2"];
+    let (t1, total) =
+        (t2["reaching_time_s"].as_f64().expect("T1"), t2["predicted_total_s"].as_f64().expect("T"));
+    assert!(t1 > 0.0 && total > t1);
+}
+
+#[test]
+fn all_controllers_are_compared_in_one_table() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = sim(&["--controller", "all", "--out", "cmp"], tmp.path());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    for k in ["nftsm", "ntsm", "ftsm", "pd", "pdd", "dff"] {
+        assert!(table.lines().any(|l| l.starts_with(k)), "no row for {k} in\n{table}");
+        let s = read_json(&tmp.path().join("cmp").join(k).join("summary.json"));
+        assert_eq!(s["controller"], k);
+        if ["pd", "pdd", "dff"].contains(&k) {
+            assert!(s["theorem2"].is_null(), "{k}: Theorem 2 does not apply to a baseline");
+        }
+    }
+}
+
+#[test]
+fn without_out_a_fresh_directory_under_runs_is_used_and_printed() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let mut dirs = Vec::new();
+    for _ in 0..2 {
+        let out = sim(&["--tm", "0.1", "--ts", "0.1"], tmp.path());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let dir =
+            stdout.lines().find_map(|l| l.strip_prefix("results in ")).expect("path printed").to_string();
+        assert!(dir.starts_with("runs/"), "{dir}");
+        assert!(tmp.path().join(&dir).join("summary.json").exists());
+        let s = read_json(&tmp.path().join(&dir).join("summary.json"));
+        assert_eq!((s["tm_s"].as_f64(), s["ts_s"].as_f64()), (Some(0.1), Some(0.1)));
+        dirs.push(dir);
+    }
+    assert_ne!(dirs[0], dirs[1], "each run gets its own directory");
+}
+
+#[test]
+fn bad_input_fails_with_the_field_named() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[master.controller.surface]\ng2 = 1.5\n").expect("write");
+    for (args, needle) in [
+        (vec![bad.to_str().expect("utf8")], "master.controller.surface.g2 = 1.5"),
+        (vec!["--tm", "-0.2"], "--tm = -0.2"),
+        (vec!["--controller", "lqr"], "'lqr' is not a controller"),
+        (vec!["missing.toml"], "missing.toml"),
+    ] {
+        let out = sim(&args, tmp.path());
+        assert!(!out.status.success(), "{args:?} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: stderr lacks {needle:?}:\n{err}");
+        assert!(!tmp.path().join("runs").exists(), "{args:?}: nothing may run on bad input");
+    }
+}
