@@ -17,6 +17,8 @@
 //! | [`sim`] | §2, §7 | both sides in one process, in virtual time |
 //! | [`metrics`] | — | the figures of `summary.json`, accumulated tick by tick |
 //! | [`scenario`] | §8 | the TOML scenario format and its validation |
+//! | [`wire`] | §7.4 | the `#[repr(C)]` messages and service names of the runtime |
+//! | [`telemetry`] | — | the versioned binary log of every tick and every channel sample |
 #![warn(missing_docs)]
 
 pub mod alloc_count;
@@ -28,8 +30,10 @@ pub mod scenario;
 pub mod sig;
 pub mod sim;
 pub mod special;
+pub mod telemetry;
 pub mod theorem;
 pub mod tick;
+pub mod wire;
 
 /// Number of joints of the shipped arm (MODEL §1).
 pub const SHIPPED_JOINTS: usize = 2;

@@ -26,7 +26,10 @@ pub struct SurfaceReached {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunMetrics<const N: usize> {
     dt_s: f64,
-    ticks: u64,
+    /// Records observed per side.
+    counts: [u64; 2],
+    /// The last tick index observed (either side).
+    last_k: Option<u64>,
     max_abs_err: [[f64; N]; 2],
     iae: [[f64; N]; 2],
     max_abs_tau: [[f64; N]; 2],
@@ -41,7 +44,8 @@ impl<const N: usize> RunMetrics<N> {
     pub fn new(dt_s: f64) -> Self {
         Self {
             dt_s,
-            ticks: 0,
+            counts: [0; 2],
+            last_k: None,
             max_abs_err: [[0.0; N]; 2],
             iae: [[0.0; N]; 2],
             max_abs_tau: [[0.0; N]; 2],
@@ -53,23 +57,29 @@ impl<const N: usize> RunMetrics<N> {
 
     /// Adds one tick of both sides. `iae` is the left Riemann sum `sum |e_k| dt`.
     pub fn observe(&mut self, master: &TickRecord<N>, slave: &TickRecord<N>) {
+        self.observe_side(0, master);
+        self.observe_side(1, slave);
+    }
+
+    /// Adds one tick of one side (0 = master, 1 = slave). The runtime logs may
+    /// lack ticks a side held after a missed deadline; each side counts its own.
+    pub fn observe_side(&mut self, side: usize, r: &TickRecord<N>) {
         let mut unsettled = false;
-        for (side, r) in [master, slave].into_iter().enumerate() {
-            for j in 0..N {
-                let e = r.e[j].abs();
-                self.max_abs_err[side][j] = self.max_abs_err[side][j].max(e);
-                self.iae[side][j] += e * self.dt_s;
-                self.max_abs_tau[side][j] = self.max_abs_tau[side][j].max(r.tau[j].abs());
-                unsettled |= e >= SETTLE_THRESHOLD_RAD || !e.is_finite();
-                if self.surface_reached[side][j].is_none() && r.s[j].abs() < SURFACE_THRESHOLD {
-                    self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
-                }
+        for j in 0..N {
+            let e = r.e[j].abs();
+            self.max_abs_err[side][j] = self.max_abs_err[side][j].max(e);
+            self.iae[side][j] += e * self.dt_s;
+            self.max_abs_tau[side][j] = self.max_abs_tau[side][j].max(r.tau[j].abs());
+            unsettled |= e >= SETTLE_THRESHOLD_RAD || !e.is_finite();
+            if self.surface_reached[side][j].is_none() && r.s[j].abs() < SURFACE_THRESHOLD {
+                self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
             }
         }
         if unsettled {
-            self.last_unsettled = Some(master.k);
+            self.last_unsettled = Some(self.last_unsettled.map_or(r.k, |k| k.max(r.k)));
         }
-        self.ticks += 1;
+        self.last_k = Some(self.last_k.map_or(r.k, |k| k.max(r.k)));
+        self.counts[side] += 1;
     }
 
     /// Records the arms' positions at the end of the run (after the last tick's
@@ -78,9 +88,9 @@ impl<const N: usize> RunMetrics<N> {
         self.final_q = [master_q, slave_q];
     }
 
-    /// Ticks observed.
+    /// Ticks observed (the larger of the two sides' counts).
     pub fn ticks(&self) -> u64 {
-        self.ticks
+        self.counts[0].max(self.counts[1])
     }
 
     fn flat(a: &[[f64; N]; 2]) -> Vec<f64> {
@@ -110,10 +120,10 @@ impl<const N: usize> RunMetrics<N> {
     /// The time after which every `|e|` stays below [`SETTLE_THRESHOLD_RAD`]: 0 if it
     /// always was, `None` if it still is not at the last tick.
     pub fn settle_time_s(&self) -> Option<f64> {
-        match self.last_unsettled {
-            None => Some(0.0),
-            Some(k) if k + 1 >= self.ticks => None,
-            Some(k) => Some((k + 1) as f64 * self.dt_s),
+        match (self.last_unsettled, self.last_k) {
+            (None, _) => Some(0.0),
+            (Some(k), Some(last)) if k >= last => None,
+            (Some(k), _) => Some((k + 1) as f64 * self.dt_s),
         }
     }
 

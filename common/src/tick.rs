@@ -124,6 +124,8 @@ pub struct Side<A, const N: usize> {
     qdd: Joints<N>,
     /// MODEL §2's constant history: the remote arm's initial state, zero rates.
     remote_history: RemoteState<N>,
+    /// The torque of the last tick, held by [`Side::hold`].
+    tau_prev: Joints<N>,
     k: u64,
 }
 
@@ -153,6 +155,7 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
                 qdd: Joints::<N>::zeros(),
                 tau: Joints::<N>::zeros(),
             },
+            tau_prev: Joints::<N>::zeros(),
             k: 0,
         }
     }
@@ -262,7 +265,29 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
         let applied = out.tau + external(t_next, &next.q, &next.qd);
         self.qdd = self.arm.acceleration(t_next, &next.q, &next.qd, &applied);
         self.state = next;
+        self.tau_prev = out.tau;
         self.k = k + 1;
         TickOutput { sample, record }
+    }
+
+    /// Lets `ticks` ticks pass without the controller: the plant keeps integrating
+    /// with the last torque held (what a real actuator does when its controller
+    /// misses deadlines), the adaptive laws stand still, and nothing is published.
+    /// This is the runtime's overrun policy: a late loop skips to the next future
+    /// tick instead of running a burst of catch-up control ticks.
+    pub fn hold(&mut self, ticks: u64) {
+        let dt = self.timing.dt_s();
+        let load = &self.load;
+        let tau = self.tau_prev;
+        for _ in 0..ticks {
+            let t = self.timing.tick_time_s(self.k);
+            self.state = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &tau, |ts, qs, qds| {
+                load.external_torque(ts, qs, qds)
+            });
+            self.k += 1;
+            let t_next = self.timing.tick_time_s(self.k);
+            let applied = tau + load.external_torque(t_next, &self.state.q, &self.state.qd);
+            self.qdd = self.arm.acceleration(t_next, &self.state.q, &self.state.qd, &applied);
+        }
     }
 }

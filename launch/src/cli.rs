@@ -19,6 +19,61 @@ pub struct Cli {
 pub enum Command {
     /// Run both sides in one process in virtual time (the reference run).
     Sim(SimArgs),
+    /// Run master, slave and channel as three processes over shared memory.
+    Run(RunArgs),
+    /// One runtime process (started by `teleop run`, not by hand).
+    #[command(hide = true)]
+    Process(ProcessCmd),
+}
+
+/// `teleop run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML); the paper's experiment when left out.
+    pub scenario: Option<PathBuf>,
+    /// Controller on both sides (nftsm, ntsm, ftsm, pd, pdd, dff); the scenario's
+    /// when left out.
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Instance name: service names and shared-memory files carry it, so runs
+    /// with different names never see each other.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Delay master -> slave T_m (s), overriding the scenario.
+    #[arg(long, allow_negative_numbers = true)]
+    pub tm: Option<f64>,
+    /// Delay slave -> master T_s (s), overriding the scenario.
+    #[arg(long, allow_negative_numbers = true)]
+    pub ts: Option<f64>,
+    /// Output directory; a fresh one under runs/ when left out.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// realtime: wall-clock ticks; virtual: lockstep, as fast as possible,
+    /// bit-identical to `teleop sim`.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: teleop_runtime::args::ClockMode,
+}
+
+/// Which runtime process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProcessRole {
+    /// The master side.
+    Master,
+    /// The slave side.
+    Slave,
+    /// The delay-injecting channel.
+    Channel,
+}
+
+/// `teleop process <role> …` (hidden).
+#[derive(Debug, Args)]
+pub struct ProcessCmd {
+    /// Which process.
+    #[arg(value_enum)]
+    pub role: ProcessRole,
+    /// Its settings.
+    #[command(flatten)]
+    pub args: teleop_runtime::args::ProcessArgs,
 }
 
 /// `teleop sim`.

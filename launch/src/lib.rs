@@ -2,6 +2,9 @@
 //! its pieces. `main.rs` only wires [`cli::Cli`] to the subcommands.
 
 pub mod cli;
+pub mod logs;
 pub mod output;
+pub mod process_cmd;
+pub mod run_cmd;
 pub mod sim_cmd;
 pub mod summary;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
-use teleop_common::scenario::{Scenario, check_delay};
+use teleop_common::scenario::Scenario;
 use teleop_common::theorem::predict;
 
 use crate::cli::SimArgs;
@@ -15,17 +15,7 @@ use crate::summary::{Summary, comparison_table};
 /// Loads the scenario named on the command line (or the paper's) and applies the
 /// `--tm`/`--ts` overrides.
 pub fn load_scenario(path: Option<&Path>, tm: Option<f64>, ts: Option<f64>) -> Result<Scenario> {
-    let mut sc = match path {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::paper(),
-    };
-    if let Some(tm) = tm {
-        sc.network.tm_s = check_delay("--tm", tm)?;
-    }
-    if let Some(ts) = ts {
-        sc.network.ts_s = check_delay("--ts", ts)?;
-    }
-    Ok(sc)
+    Ok(Scenario::load(path, tm, ts)?)
 }
 
 /// `--controller`: `scenario` keeps the file's choice, `all` gives the six.

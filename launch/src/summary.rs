@@ -1,6 +1,11 @@
 //! `summary.json`: the figures of one run, and the comparison table.
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
+
+use crate::cli::RunArgs;
+use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::Prediction;
@@ -61,6 +66,18 @@ pub struct Summary {
     pub settle_time_s: Option<f64>,
     /// Theorem 2 (null for the baselines, to which it does not apply).
     pub theorem2: Option<Theorem2>,
+    /// `teleop run` only: `realtime` or `virtual`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clock: Option<String>,
+    /// `teleop run` only: the instance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub instance: Option<String>,
+    /// `teleop run` only: loop timing of `master`, `slave`, `channel`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<BTreeMap<String, ProcessTiming>>,
+    /// `teleop run` only: the channel per direction, `m2s` and `s2m`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub channel: Option<BTreeMap<String, DirectionStats>>,
 }
 
 impl Summary {
@@ -102,6 +119,10 @@ impl Summary {
             final_q: m.final_q(),
             settle_time_s: m.settle_time_s(),
             theorem2,
+            clock: None,
+            instance: None,
+            timing: None,
+            channel: None,
         }
     }
 }
@@ -148,6 +169,95 @@ pub fn comparison_table(rows: &[Summary]) -> String {
             opt(s.settle_time_s, 3),
             s.theorem2.as_ref().map_or_else(|| "n/a".into(), |p| format!("{:.3}", p.predicted_total_s)),
         ));
+    }
+    out
+}
+
+/// A `teleop run` summary with its runtime sections filled in.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// The whole summary.
+    pub summary: Summary,
+}
+
+impl RunReport {
+    /// Adds the runtime sections to a tracking summary.
+    pub fn new(
+        mut summary: Summary,
+        args: &RunArgs,
+        master: ProcessTiming,
+        slave: ProcessTiming,
+        channel: ProcessTiming,
+        directions: BTreeMap<String, DirectionStats>,
+    ) -> Self {
+        summary.clock = Some(args.clock.name().into());
+        summary.instance = Some(args.instance.clone());
+        summary.timing = Some(BTreeMap::from([
+            ("master".to_string(), master),
+            ("slave".to_string(), slave),
+            ("channel".to_string(), channel),
+        ]));
+        summary.channel = Some(directions);
+        Self { summary }
+    }
+}
+
+fn q(x: &Option<crate::logs::Quantiles>, f: fn(&crate::logs::Quantiles) -> f64) -> String {
+    x.as_ref().map_or_else(|| "-".into(), |v| format!("{:.1}", f(v)))
+}
+
+/// The short timing and channel table of `teleop run`.
+pub fn runtime_table(r: &RunReport) -> String {
+    let mut out = String::new();
+    if let Some(t) = &r.summary.timing {
+        out.push_str(&format!(
+            "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6}\n",
+            "process",
+            "ticks",
+            "missed",
+            "wake p50",
+            "wake p99",
+            "p99.9",
+            "wake max",
+            "cpu p50",
+            "cpu p99",
+            "allocs"
+        ));
+        for (name, p) in t {
+            out.push_str(&format!(
+                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6}\n",
+                name,
+                p.ticks,
+                p.missed_deadlines,
+                q(&p.wake_latency_us, |v| v.p50),
+                q(&p.wake_latency_us, |v| v.p99),
+                q(&p.wake_latency_us, |v| v.p999),
+                q(&p.wake_latency_us, |v| v.max),
+                q(&p.compute_us, |v| v.p50),
+                q(&p.compute_us, |v| v.p99),
+                p.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+            ));
+        }
+        out.push_str("(µs; channel wake = release minus due time)\n");
+    }
+    if let Some(c) = &r.summary.channel {
+        out.push_str(&format!(
+            "{:<8} {:>8} {:>8} {:>6} {:>6} {:>11} {:>11} {:>11}\n",
+            "link", "in", "out", "gaps", "lost", "delay err50", "delay err99", "delay errmx"
+        ));
+        for (name, d) in c {
+            out.push_str(&format!(
+                "{:<8} {:>8} {:>8} {:>6} {:>6} {:>11} {:>11} {:>11}\n",
+                name,
+                d.samples_in,
+                d.samples_out,
+                d.sequence_gaps,
+                d.lost,
+                q(&d.delay_error_us, |v| v.p50),
+                q(&d.delay_error_us, |v| v.p99),
+                q(&d.delay_error_us, |v| v.max),
+            ));
+        }
     }
     out
 }

@@ -1,2 +1,13 @@
-//! Teleop master process: its fixed-rate loop arrives with the three-process runtime
-//! (issue 3). The tick it will run is `teleop_common::tick::Side::tick`.
+//! The master process: the operator's arm and its controller, ticking at the
+//! scenario's rate. It runs `teleop_runtime::side`'s loop with [`Role::Master`];
+//! `teleop run` starts it as `teleop process master …`.
+
+use teleop_common::control::Role;
+use teleop_runtime::RuntimeError;
+use teleop_runtime::args::ProcessArgs;
+use teleop_runtime::signals::StopFlag;
+
+/// Runs the master until the scenario ends or a stop arrives.
+pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
+    teleop_runtime::side::run(Role::Master, args, stop)
+}

@@ -1,2 +1,13 @@
-//! Teleop slave process: its fixed-rate loop arrives with the three-process runtime
-//! (issue 3). The tick it will run is `teleop_common::tick::Side::tick`.
+//! The slave process: the remote arm and its controller, ticking at the
+//! scenario's rate. It runs `teleop_runtime::side`'s loop with [`Role::Slave`];
+//! `teleop run` starts it as `teleop process slave …`.
+
+use teleop_common::control::Role;
+use teleop_runtime::RuntimeError;
+use teleop_runtime::args::ProcessArgs;
+use teleop_runtime::signals::StopFlag;
+
+/// Runs the slave until the scenario ends or a stop arrives.
+pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
+    teleop_runtime::side::run(Role::Slave, args, stop)
+}

@@ -47,3 +47,105 @@ pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// A background `teleop` whose stderr lines are collected; killed on drop.
+pub struct Background {
+    pub child: std::process::Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    pub seen: Vec<String>,
+    stdout: Option<std::thread::JoinHandle<Vec<u8>>>,
+}
+
+impl Background {
+    /// Starts `cmd` with piped output.
+    pub fn start(mut cmd: Command) -> Self {
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let mut child = cmd.spawn().expect("spawn teleop");
+        let err = child.stderr.take().expect("stderr");
+        let mut out = child.stdout.take().expect("stdout");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let stdout = std::thread::spawn(move || {
+            let mut v = Vec::new();
+            std::io::Read::read_to_end(&mut out, &mut v).ok();
+            v
+        });
+        Self { child, lines: rx, seen: Vec::new(), stdout: Some(stdout) }
+    }
+
+    /// Waits up to `limit` for a stderr line containing `needle`; returns it.
+    pub fn wait_for_line(&mut self, needle: &str, limit: Duration) -> String {
+        self.wait_for_all(&[needle], limit)
+    }
+
+    /// Waits up to `limit` for a stderr line containing every one of `needles`.
+    pub fn wait_for_all(&mut self, needles: &[&str], limit: Duration) -> String {
+        let t0 = std::time::Instant::now();
+        let hit = |l: &str| needles.iter().all(|n| l.contains(n));
+        if let Some(l) = self.seen.iter().find(|l| hit(l)) {
+            return l.clone();
+        }
+        let needle = needles.join(" … ");
+        while t0.elapsed() < limit {
+            match self.lines.recv_timeout(Duration::from_millis(50)) {
+                Ok(l) => {
+                    self.seen.push(l.clone());
+                    if hit(&l) {
+                        return l;
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                Err(_) => break,
+            }
+        }
+        panic!("watchdog: no line with {needle:?} within {limit:?}; saw:\n{}", self.seen.join("\n"));
+    }
+
+    /// The pid printed by the launcher for `process` (`[launch] <process> pid N`).
+    pub fn pid_of(&mut self, process: &str) -> i32 {
+        let line = self.wait_for_line(&format!("[launch] {process} pid "), Duration::from_secs(20));
+        line.rsplit(' ').next().and_then(|p| p.parse().ok()).expect("pid")
+    }
+
+    /// Waits for exit within `limit` (kills and panics after); returns the status and
+    /// everything written to stderr.
+    pub fn wait(mut self, limit: Duration) -> (std::process::ExitStatus, String, String) {
+        let status = match self.child.wait_timeout(limit).expect("wait") {
+            Some(s) => s,
+            None => {
+                self.child.kill().ok();
+                self.child.wait().ok();
+                panic!(
+                    "watchdog: teleop still running after {limit:?}; killed. stderr:\n{}",
+                    self.seen.join("\n")
+                );
+            }
+        };
+        while let Ok(l) = self.lines.recv_timeout(Duration::from_millis(200)) {
+            self.seen.push(l);
+        }
+        let stdout = self.stdout.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        (status, self.seen.join("\n"), String::from_utf8_lossy(&stdout).into_owned())
+    }
+}
+
+impl Drop for Background {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            self.child.kill().ok();
+            self.child.wait().ok();
+        }
+    }
+}
+
+/// A unique instance name for one test.
+pub fn instance(test: &str) -> String {
+    format!("t{}-{test}", std::process::id())
+}

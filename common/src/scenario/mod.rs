@@ -228,6 +228,36 @@ impl Scenario {
     }
 }
 
+/// Why a scenario could not be loaded with command-line overrides.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The file is unreadable or invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// An override is out of range.
+    #[error(transparent)]
+    Override(#[from] FieldError),
+}
+
+impl Scenario {
+    /// The scenario at `path` (the paper's when `None`) with the delays overridden
+    /// by `--tm`/`--ts` where given; the same function serves `teleop sim` and every
+    /// runtime process, so they all run the same scenario.
+    pub fn load(path: Option<&Path>, tm_s: Option<f64>, ts_s: Option<f64>) -> Result<Self, LoadError> {
+        let mut sc = match path {
+            Some(p) => Self::from_file(p)?,
+            None => Self::paper(),
+        };
+        if let Some(tm) = tm_s {
+            sc.network.tm_s = check_delay("--tm", tm)?;
+        }
+        if let Some(ts) = ts_s {
+            sc.network.ts_s = check_delay("--ts", ts)?;
+        }
+        Ok(sc)
+    }
+}
+
 /// Checks a delay given outside a file (`--tm`, `--ts`): finite and `>= 0` seconds.
 pub fn check_delay(name: &str, value_s: f64) -> Result<f64, FieldError> {
     if value_s.is_finite() && value_s >= 0.0 {

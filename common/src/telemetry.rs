@@ -1,0 +1,390 @@
+//! The runtime's binary logs: one versioned encode/decode pair (bincode 2) for
+//! every record a process writes, so the format can change in one file.
+//!
+//! A log is the 8-byte magic `TELEOPLG`, the format version (`u32`, little
+//! endian), then frames: a `u32` little-endian length and that many bytes of one
+//! bincode-encoded entry. The first frame is a [`LogHeader`]; the rest are
+//! [`SideEntry`] (master, slave) or [`ChannelEntry`] (channel). A run that was
+//! killed leaves at most a torn last frame, which [`FrameReader`] reports as a
+//! truncated tail while every complete frame before it stays readable.
+
+use std::io::{self, Read, Write};
+
+use bincode::{Decode, Encode};
+
+use crate::tick::TickRecord;
+
+/// The first bytes of every log.
+pub const MAGIC: [u8; 8] = *b"TELEOPLG";
+/// The log format version; bump on any change to the entries below.
+pub const FORMAT_VERSION: u32 = 1;
+/// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
+pub const MAX_FRAME: usize = 1 << 20;
+
+/// Joints in the logs (the shipped arm).
+pub const N: usize = crate::SHIPPED_JOINTS;
+
+/// What a log is about.
+#[derive(Debug, Clone, PartialEq, Encode, Decode)]
+pub struct LogHeader {
+    /// `master`, `slave` or `channel`.
+    pub process: String,
+    /// The run instance.
+    pub instance: String,
+    /// Tick rate (Hz).
+    pub rate_hz: f64,
+    /// `realtime` or `virtual`.
+    pub clock: String,
+    /// Controller kind.
+    pub controller: String,
+    /// Scenario name.
+    pub scenario: String,
+}
+
+/// One tick of one side, with its timing.
+#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+pub struct SideTick {
+    /// Tick index `k`.
+    pub k: u64,
+    /// `t_k` (s).
+    pub t_s: f64,
+    /// `q` (rad).
+    pub q: [f64; N],
+    /// `q'` (rad/s).
+    pub qd: [f64; N],
+    /// `q''` (rad/s²).
+    pub qdd: [f64; N],
+    /// `tau` (N m).
+    pub tau: [f64; N],
+    /// `e` (rad).
+    pub e: [f64; N],
+    /// `e'` (rad/s).
+    pub ed: [f64; N],
+    /// `s`.
+    pub s: [f64; N],
+    /// `w_hat` (N m).
+    pub w_hat: f64,
+    /// `theta`, row by rule.
+    pub theta: [[f64; N]; crate::control::RULES],
+    /// Sequence number of the remote sample used; `u64::MAX` for MODEL §2's history.
+    pub remote_seq: u64,
+    /// Actual minus scheduled wake-up (ns); 0 in virtual time.
+    pub wake_latency_ns: i64,
+    /// Time from wake-up to the sample being published (ns).
+    pub compute_ns: u64,
+    /// Deadlines missed just before this tick (their periods were held, ZOH).
+    pub missed_before: u64,
+}
+
+impl SideTick {
+    /// A log entry from a tick record and its timing.
+    pub fn new(
+        r: &TickRecord<N>,
+        remote_seq: Option<u64>,
+        wake_latency_ns: i64,
+        compute_ns: u64,
+        missed_before: u64,
+    ) -> Self {
+        let mut theta = [[0.0; N]; crate::control::RULES];
+        for (i, row) in theta.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = r.theta[(i, j)];
+            }
+        }
+        Self {
+            k: r.k,
+            t_s: r.t_s,
+            q: r.q.into(),
+            qd: r.qd.into(),
+            qdd: r.qdd.into(),
+            tau: r.tau.into(),
+            e: r.e.into(),
+            ed: r.ed.into(),
+            s: r.s.into(),
+            w_hat: r.w_hat,
+            theta,
+            remote_seq: remote_seq.unwrap_or(u64::MAX),
+            wake_latency_ns,
+            compute_ns,
+            missed_before,
+        }
+    }
+
+    /// The tick record back (for the CSV writer and the metrics).
+    pub fn record(&self) -> TickRecord<N> {
+        let theta = nalgebra::SMatrix::<f64, { crate::control::RULES }, N>::from_fn(|i, j| self.theta[i][j]);
+        TickRecord {
+            k: self.k,
+            t_s: self.t_s,
+            q: self.q.into(),
+            qd: self.qd.into(),
+            qdd: self.qdd.into(),
+            tau: self.tau.into(),
+            e: self.e.into(),
+            ed: self.ed.into(),
+            s: self.s.into(),
+            w_hat: self.w_hat,
+            theta,
+        }
+    }
+}
+
+/// What a side's log holds.
+#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+pub enum SideEntry {
+    /// One tick.
+    Tick(SideTick),
+    /// The last entry of a run that ended in order.
+    End {
+        /// How it ended.
+        end: RunEnd,
+        /// `q` after the last tick's integration (rad).
+        final_q: [f64; N],
+    },
+}
+
+/// How a process's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
+pub struct RunEnd {
+    /// Ticks run (sides) or samples handled (channel).
+    pub count: u64,
+    /// Deadlines missed over the run (sides).
+    pub missed: u64,
+    /// Entries that could not enter the telemetry queue because it was full.
+    pub dropped_entries: u64,
+    /// True if a stop request ended the run before its duration.
+    pub stopped_early: bool,
+    /// Heap allocations made by the loop's thread after warm-up (counted when the
+    /// process runs with the counting allocator).
+    pub loop_allocations: u64,
+    /// Of those, the ones made inside iceoryx2's publish calls (iceoryx2 0.10
+    /// allocates one small `Rc` per loaned sample). `loop_allocations -
+    /// transport_allocations` is Teleop's own share and must be 0.
+    pub transport_allocations: u64,
+}
+
+/// Which way a sample travels through the channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Encode, Decode)]
+pub enum Direction {
+    /// Master to slave (`T_m`).
+    MasterToSlave,
+    /// Slave to master (`T_s`).
+    SlaveToMaster,
+}
+
+impl Direction {
+    /// `m2s` or `s2m`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MasterToSlave => "m2s",
+            Self::SlaveToMaster => "s2m",
+        }
+    }
+}
+
+/// One sample through the channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
+pub struct ChannelSample {
+    /// Direction.
+    pub direction: Direction,
+    /// The sender's sequence number.
+    pub seq: u64,
+    /// The sender's tick time (ns).
+    pub t_ns: u64,
+    /// When the sender published it (ns).
+    pub publish_ns: u64,
+    /// When the channel took it in (ns).
+    pub arrival_ns: u64,
+    /// When it was due out: `t_ns + delay` (ns).
+    pub due_ns: u64,
+    /// When it went out (ns).
+    pub release_ns: u64,
+}
+
+/// What the channel's log holds.
+#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+pub enum ChannelEntry {
+    /// One released sample.
+    Sample(ChannelSample),
+    /// A sequence gap on the way in: `missing` samples before `seq` never arrived.
+    Gap {
+        /// Direction.
+        direction: Direction,
+        /// The first sequence number after the gap.
+        seq: u64,
+        /// How many are missing.
+        missing: u64,
+    },
+    /// Per-direction totals, written once at the end.
+    Counts {
+        /// Direction.
+        direction: Direction,
+        /// Samples taken in.
+        received: u64,
+        /// Samples still held when the run ended (due after the end).
+        undelivered: u64,
+    },
+    /// The last entry of a run that ended in order.
+    End(RunEnd),
+}
+
+fn config() -> impl bincode::config::Config {
+    bincode::config::standard().with_little_endian().with_fixed_int_encoding()
+}
+
+/// Errors reading a log.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file could not be read.
+    #[error("reading the log: {0}")]
+    Io(#[from] io::Error),
+    /// Not a Teleop log, or another format version.
+    #[error("not a Teleop log of format version {FORMAT_VERSION} (found {0})")]
+    Format(String),
+    /// A frame did not decode.
+    #[error("frame {frame}: {message}")]
+    Decode {
+        /// 0-based frame index.
+        frame: u64,
+        /// The decoder's message.
+        message: String,
+    },
+}
+
+/// Writes the magic and version.
+pub fn write_preamble<W: Write>(w: &mut W) -> io::Result<()> {
+    w.write_all(&MAGIC)?;
+    w.write_all(&FORMAT_VERSION.to_le_bytes())
+}
+
+/// Encodes one entry as a frame (the one encoder).
+pub fn encode_frame<T: Encode, W: Write>(entry: &T, w: &mut W) -> io::Result<()> {
+    let bytes = bincode::encode_to_vec(entry, config()).map_err(io::Error::other)?;
+    w.write_all(&(bytes.len() as u32).to_le_bytes())?;
+    w.write_all(&bytes)
+}
+
+/// Reads frames back (the one decoder).
+#[derive(Debug)]
+pub struct FrameReader<R> {
+    r: R,
+    frame: u64,
+    truncated: bool,
+    buf: Vec<u8>,
+}
+
+impl<R: Read> FrameReader<R> {
+    /// Checks the preamble.
+    pub fn new(mut r: R) -> Result<Self, LogError> {
+        let mut pre = [0u8; 12];
+        r.read_exact(&mut pre).map_err(|_| LogError::Format("a file shorter than the preamble".into()))?;
+        if pre[..8] != MAGIC {
+            return Err(LogError::Format("no TELEOPLG magic".into()));
+        }
+        let version = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
+        if version != FORMAT_VERSION {
+            return Err(LogError::Format(format!("version {version}")));
+        }
+        Ok(Self { r, frame: 0, truncated: false, buf: Vec::new() })
+    }
+
+    /// The next entry; `None` at the end of the file or at a torn last frame (see
+    /// [`FrameReader::truncated`]).
+    pub fn next_entry<T: Decode<()>>(&mut self) -> Result<Option<T>, LogError> {
+        let mut len = [0u8; 4];
+        match read_full(&mut self.r, &mut len)? {
+            0 => return Ok(None),
+            4 => {}
+            _ => {
+                self.truncated = true;
+                return Ok(None);
+            }
+        }
+        let len = u32::from_le_bytes(len) as usize;
+        if len > MAX_FRAME {
+            return Err(LogError::Decode {
+                frame: self.frame,
+                message: format!("frame length {len} is too large"),
+            });
+        }
+        self.buf.resize(len, 0);
+        if read_full(&mut self.r, &mut self.buf)? < len {
+            self.truncated = true;
+            return Ok(None);
+        }
+        let (v, _) = bincode::decode_from_slice(&self.buf, config())
+            .map_err(|e| LogError::Decode { frame: self.frame, message: e.to_string() })?;
+        self.frame += 1;
+        Ok(Some(v))
+    }
+
+    /// True if the log ended inside a frame (the writer was killed mid-write).
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+}
+
+/// Reads until `buf` is full or the input ends; returns the bytes read.
+fn read_full<R: Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> LogHeader {
+        LogHeader {
+            process: "master".into(),
+            instance: "t".into(),
+            rate_hz: 1000.0,
+            clock: "virtual".into(),
+            controller: "nftsm".into(),
+            scenario: "paper".into(),
+        }
+    }
+
+    #[test]
+    fn a_torn_last_frame_keeps_every_frame_before_it() {
+        let mut bytes = Vec::new();
+        write_preamble(&mut bytes).unwrap();
+        encode_frame(&header(), &mut bytes).unwrap();
+        let end = SideEntry::End {
+            end: RunEnd {
+                count: 3,
+                missed: 1,
+                dropped_entries: 0,
+                stopped_early: true,
+                loop_allocations: 0,
+                transport_allocations: 0,
+            },
+            final_q: [0.5, -0.5],
+        };
+        encode_frame(&end, &mut bytes).unwrap();
+        let whole = bytes.len();
+        encode_frame(&end, &mut bytes).unwrap();
+        bytes.truncate(whole + 5); // killed mid-frame
+        let mut r = FrameReader::new(bytes.as_slice()).unwrap();
+        assert_eq!(r.next_entry::<LogHeader>().unwrap(), Some(header()));
+        assert_eq!(r.next_entry::<SideEntry>().unwrap(), Some(end));
+        assert_eq!(r.next_entry::<SideEntry>().unwrap(), None);
+        assert!(r.truncated());
+    }
+
+    #[test]
+    fn other_files_are_refused() {
+        assert!(FrameReader::new(&b"PNG....."[..]).is_err());
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&99u32.to_le_bytes());
+        assert!(matches!(FrameReader::new(bytes.as_slice()), Err(LogError::Format(_))));
+    }
+}

@@ -1,0 +1,220 @@
+//! What crosses shared memory between the three processes: fixed-size
+//! `#[repr(C)]` payloads (iceoryx2 `ZeroCopySend`), modules named by direction,
+//! and the service names of one run instance.
+//!
+//! Every service name carries the instance, `teleop/<instance>/<service>`, and the
+//! iceoryx2 configuration of an instance uses the prefix `teleop_<instance>_`
+//! (the prefix is what separates `/dev/shm` files; the name alone does not).
+
+use iceoryx2::prelude::*;
+
+use crate::tick::Sample;
+
+/// Joints on the wire (the shipped arm).
+pub const N: usize = crate::SHIPPED_JOINTS;
+
+/// One side's state sample as it travels (MODEL §7 step 4), used in all four
+/// data directions: master → channel, slave → channel, channel → slave, channel
+/// → master.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("teleop::WireSample")]
+pub struct WireSample {
+    /// The sender's tick index `k`.
+    pub seq: u64,
+    /// The sender's tick time `t_k` (ns, CLOCK_MONOTONIC; `k · period` in virtual time).
+    pub t_ns: u64,
+    /// When the sender actually published it (ns, CLOCK_MONOTONIC).
+    pub publish_ns: u64,
+    /// When the channel released it (ns, CLOCK_MONOTONIC); 0 on the way in.
+    pub release_ns: u64,
+    /// `q` (rad).
+    pub q: [f64; N],
+    /// `q'` (rad/s).
+    pub qd: [f64; N],
+    /// `q''` (rad/s²).
+    pub qdd: [f64; N],
+    /// `tau` (N m).
+    pub tau: [f64; N],
+}
+
+impl WireSample {
+    /// The tick sample with its absolute tick time and publish time.
+    pub fn from_sample(s: &Sample<N>, t_ns: u64, publish_ns: u64) -> Self {
+        Self { seq: s.seq, t_ns, publish_ns, release_ns: 0, q: s.q, qd: s.qd, qdd: s.qdd, tau: s.tau }
+    }
+
+    /// The tick sample (with `t_ns` as carried).
+    pub fn sample(&self) -> Sample<N> {
+        Sample { seq: self.seq, t_ns: self.t_ns, q: self.q, qd: self.qd, qdd: self.qdd, tau: self.tau }
+    }
+}
+
+/// Virtual clock only: the channel allows a side to run every tick up to `tick`
+/// (all samples due by then are in place).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("teleop::Grant")]
+pub struct Grant {
+    /// The last tick the side may run.
+    pub tick: u64,
+}
+
+/// Launcher → processes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("teleop::Control")]
+pub struct Control {
+    /// [`Control::START`] or [`Control::STOP`].
+    pub command: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+    /// With START: tick 0 is due at this CLOCK_MONOTONIC time (ns).
+    pub epoch_ns: u64,
+}
+
+impl Control {
+    /// Start ticking at `epoch_ns`.
+    pub const START: u32 = 1;
+    /// Stop now.
+    pub const STOP: u32 = 2;
+}
+
+/// Processes → launcher.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("teleop::Status")]
+pub struct Status {
+    /// [`Process::code`] of the sender.
+    pub process: u32,
+    /// [`Status::READY`] (ports created, waiting for START) or [`Status::DONE`].
+    pub state: u32,
+    /// The sender's pid.
+    pub pid: u64,
+}
+
+impl Status {
+    /// Ports are up; waiting for the start command.
+    pub const READY: u32 = 1;
+    /// Ran to the end.
+    pub const DONE: u32 = 2;
+}
+
+/// The three processes of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Process {
+    /// The master side.
+    Master,
+    /// The slave side.
+    Slave,
+    /// The delay-injecting channel.
+    Channel,
+}
+
+impl Process {
+    /// All three, in start order.
+    pub const ALL: [Self; 3] = [Self::Channel, Self::Master, Self::Slave];
+
+    /// `"master"`, `"slave"` or `"channel"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Master => "master",
+            Self::Slave => "slave",
+            Self::Channel => "channel",
+        }
+    }
+
+    /// The code carried in [`Status::process`].
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Master => 1,
+            Self::Slave => 2,
+            Self::Channel => 3,
+        }
+    }
+
+    /// The inverse of [`Process::code`].
+    pub fn from_code(code: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.code() == code)
+    }
+}
+
+/// The longest instance name (the iceoryx2 prefix and file names stay short).
+pub const MAX_INSTANCE_LEN: usize = 32;
+
+/// Checks an instance name: 1 to 32 ASCII letters, digits, `-` or `_`.
+pub fn check_instance(name: &str) -> Result<(), String> {
+    if name.is_empty()
+        || name.len() > MAX_INSTANCE_LEN
+        || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(format!(
+            "--instance {name:?}: allowed: 1 to {MAX_INSTANCE_LEN} ASCII letters, digits, '-' or '_'"
+        ));
+    }
+    Ok(())
+}
+
+/// The iceoryx2 file prefix of an instance.
+pub fn instance_prefix(instance: &str) -> String {
+    format!("teleop_{instance}_")
+}
+
+/// Service names of one instance.
+pub mod services {
+    /// `teleop/<instance>/<leaf>`.
+    pub fn name(instance: &str, leaf: &str) -> String {
+        format!("teleop/{instance}/{leaf}")
+    }
+    /// Master's samples into the channel.
+    pub const MASTER_TO_CHANNEL: &str = "master_to_channel";
+    /// Slave's samples into the channel.
+    pub const SLAVE_TO_CHANNEL: &str = "slave_to_channel";
+    /// Delayed master samples out to the slave.
+    pub const CHANNEL_TO_SLAVE: &str = "channel_to_slave";
+    /// Delayed slave samples out to the master.
+    pub const CHANNEL_TO_MASTER: &str = "channel_to_master";
+    /// Virtual clock: grants to the master.
+    pub const GRANT_TO_MASTER: &str = "grant_to_master";
+    /// Virtual clock: grants to the slave.
+    pub const GRANT_TO_SLAVE: &str = "grant_to_slave";
+    /// Event: a side published (wakes the channel).
+    pub const CHANNEL_WAKE: &str = "channel_wake";
+    /// Event: the channel released or granted to the master (virtual clock).
+    pub const MASTER_WAKE: &str = "master_wake";
+    /// Event: the channel released or granted to the slave (virtual clock).
+    pub const SLAVE_WAKE: &str = "slave_wake";
+    /// Launcher → processes.
+    pub const CONTROL: &str = "control";
+    /// Processes → launcher.
+    pub const STATUS: &str = "status";
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wire_sample_roundtrips_the_tick_sample() {
+        let s = Sample::<N> {
+            seq: 7,
+            t_ns: 7_000_000,
+            q: [1.0, 2.0],
+            qd: [3.0, 4.0],
+            qdd: [5.0, 6.0],
+            tau: [7.0, 8.0],
+        };
+        let w = WireSample::from_sample(&s, 123, 456);
+        assert_eq!(w.sample(), Sample { t_ns: 123, ..s });
+        assert_eq!(w.publish_ns, 456);
+    }
+
+    #[test]
+    fn instance_names_are_checked() {
+        assert!(check_instance("run-1_a").is_ok());
+        for bad in ["", "a/b", "sp ace", &"x".repeat(33)] {
+            let e = check_instance(bad).expect_err(bad);
+            assert!(e.contains("--instance"), "{e}");
+        }
+    }
+}

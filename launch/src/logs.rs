@@ -1,0 +1,265 @@
+//! Reading the runtime's telemetry logs back and turning them into the same
+//! `master.csv`, `slave.csv` and `summary.json` that `teleop sim` writes, plus
+//! loop timing and channel statistics.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use hdrhistogram::Histogram;
+use serde::Serialize;
+use teleop_common::metrics::RunMetrics;
+use teleop_common::telemetry::{
+    ChannelEntry, ChannelSample, Direction, FrameReader, LogHeader, RunEnd, SideEntry, SideTick,
+};
+
+use crate::output::RecordWriter;
+
+/// A side's log.
+#[derive(Debug, Default)]
+pub struct SideLog {
+    /// The header, if the file got that far.
+    pub header: Option<LogHeader>,
+    /// Every complete tick entry.
+    pub ticks: Vec<SideTick>,
+    /// The end entry of a run that ended in order.
+    pub end: Option<(RunEnd, [f64; 2])>,
+    /// True if the last frame was torn (the process was killed mid-write).
+    pub truncated: bool,
+}
+
+/// The channel's log.
+#[derive(Debug, Default)]
+pub struct ChannelLog {
+    /// The header.
+    pub header: Option<LogHeader>,
+    /// Every released sample.
+    pub samples: Vec<ChannelSample>,
+    /// Sequence gaps on the way in: `(direction, missing)`.
+    pub gaps: Vec<(Direction, u64)>,
+    /// Per direction: `(received, undelivered)` at the end.
+    pub counts: BTreeMap<&'static str, (u64, u64)>,
+    /// The end entry.
+    pub end: Option<RunEnd>,
+    /// True if the last frame was torn.
+    pub truncated: bool,
+}
+
+/// Reads a side's log (a missing file is an empty log).
+pub fn read_side_log(path: &Path) -> Result<SideLog> {
+    let mut log = SideLog::default();
+    let Ok(file) = File::open(path) else { return Ok(log) };
+    let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
+    log.header = r.next_entry::<LogHeader>().with_context(|| path.display().to_string())?;
+    while let Some(e) = r.next_entry::<SideEntry>().with_context(|| path.display().to_string())? {
+        match e {
+            SideEntry::Tick(t) => log.ticks.push(t),
+            SideEntry::End { end, final_q } => log.end = Some((end, final_q)),
+        }
+    }
+    log.truncated = r.truncated();
+    Ok(log)
+}
+
+/// Reads the channel's log (a missing file is an empty log).
+pub fn read_channel_log(path: &Path) -> Result<ChannelLog> {
+    let mut log = ChannelLog::default();
+    let Ok(file) = File::open(path) else { return Ok(log) };
+    let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
+    log.header = r.next_entry::<LogHeader>().with_context(|| path.display().to_string())?;
+    while let Some(e) = r.next_entry::<ChannelEntry>().with_context(|| path.display().to_string())? {
+        match e {
+            ChannelEntry::Sample(s) => log.samples.push(s),
+            ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
+            ChannelEntry::Counts { direction, received, undelivered } => {
+                log.counts.insert(direction.name(), (received, undelivered));
+            }
+            ChannelEntry::End(end) => log.end = Some(end),
+        }
+    }
+    log.truncated = r.truncated();
+    Ok(log)
+}
+
+/// Writes `path` as CSV from a side's ticks.
+pub fn write_side_csv(path: &Path, ticks: &[SideTick]) -> Result<()> {
+    let mut w = RecordWriter::create::<2>(path)?;
+    for t in ticks {
+        w.write(&t.record())?;
+    }
+    w.finish()
+}
+
+/// The run's tracking metrics from both sides' logs.
+pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog) -> RunMetrics<2> {
+    let mut m = RunMetrics::<2>::new(dt_s);
+    for t in &master.ticks {
+        m.observe_side(0, &t.record());
+    }
+    for t in &slave.ticks {
+        m.observe_side(1, &t.record());
+    }
+    let last_q =
+        |l: &SideLog| l.end.map(|(_, q)| q).or_else(|| l.ticks.last().map(|t| t.q)).unwrap_or([f64::NAN; 2]);
+    m.finish(last_q(master), last_q(slave));
+    m
+}
+
+/// Percentiles of a latency (µs).
+#[derive(Debug, Clone, Serialize)]
+pub struct Quantiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Largest.
+    pub max: f64,
+    /// Number of values.
+    pub count: u64,
+}
+
+/// Quantiles in µs of values in ns (negative values count as 0).
+pub fn quantiles_us(values_ns: impl IntoIterator<Item = i64>) -> Option<Quantiles> {
+    let mut h = Histogram::<u64>::new(3).ok()?;
+    for v in values_ns {
+        // `record` grows the auto-resizing histogram; `saturating_record` would clamp
+        // to its initial range.
+        let _ = h.record(v.max(0) as u64);
+    }
+    if h.is_empty() {
+        return None;
+    }
+    let us = |ns: u64| ns as f64 / 1000.0;
+    Some(Quantiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        p999: us(h.value_at_quantile(0.999)),
+        max: us(h.max()),
+        count: h.len(),
+    })
+}
+
+/// One process's loop timing.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessTiming {
+    /// Ticks run (sides) or samples released (channel).
+    pub ticks: u64,
+    /// Deadlines missed (sides: whole periods held; channel: releases more than a
+    /// period late).
+    pub missed_deadlines: u64,
+    /// Actual minus scheduled wake-up (sides) or release minus due time (channel), µs.
+    pub wake_latency_us: Option<Quantiles>,
+    /// Wake-up to publish (sides), µs.
+    pub compute_us: Option<Quantiles>,
+    /// Heap allocations of the loop thread after warm-up made by Teleop's own code
+    /// (must be 0).
+    pub loop_allocations: Option<u64>,
+    /// Heap allocations inside iceoryx2 0.10's publish calls (one `Rc` per loaned
+    /// sample, an upstream property), reported apart.
+    pub transport_allocations: Option<u64>,
+    /// Telemetry entries dropped because the queue was full.
+    pub dropped_telemetry: Option<u64>,
+    /// The process ended in order (its log has an end entry).
+    pub ended_in_order: bool,
+    /// The log's last frame was torn.
+    pub log_truncated: bool,
+}
+
+/// A side's timing from its log.
+pub fn side_timing(log: &SideLog) -> ProcessTiming {
+    ProcessTiming {
+        ticks: log.ticks.len() as u64,
+        missed_deadlines: log.ticks.iter().map(|t| t.missed_before).sum(),
+        wake_latency_us: quantiles_us(log.ticks.iter().map(|t| t.wake_latency_ns)),
+        compute_us: quantiles_us(log.ticks.iter().map(|t| t.compute_ns as i64)),
+        loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
+        transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
+        dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
+        ended_in_order: log.end.is_some(),
+        log_truncated: log.truncated,
+    }
+}
+
+/// One direction through the channel.
+#[derive(Debug, Clone, Serialize)]
+pub struct DirectionStats {
+    /// Samples taken in.
+    pub samples_in: u64,
+    /// Samples released.
+    pub samples_out: u64,
+    /// Samples still held when the run ended (their release was after the end).
+    pub undelivered_at_end: u64,
+    /// Sequence numbers skipped on the way in.
+    pub sequence_gaps: u64,
+    /// Of those, ticks the sender held after missing deadlines (never published).
+    pub held_by_sender: u64,
+    /// Skipped numbers not explained by the sender: lost in transport.
+    pub lost: u64,
+    /// Achieved delay minus the target delay (release minus due time), µs.
+    pub delay_error_us: Option<Quantiles>,
+    /// Sender's publish to the channel's release, µs (at zero delay: forwarding latency).
+    pub publish_to_release_us: Option<Quantiles>,
+}
+
+/// The channel's statistics per direction (`m2s`, `s2m`) and its timing.
+pub fn channel_stats(
+    log: &ChannelLog,
+    master: &SideLog,
+    slave: &SideLog,
+    period_ns: u64,
+) -> (BTreeMap<String, DirectionStats>, ProcessTiming) {
+    let realtime = log.header.as_ref().is_none_or(|h| h.clock == "realtime");
+    let mut out = BTreeMap::new();
+    for (dir, sender) in [(Direction::MasterToSlave, master), (Direction::SlaveToMaster, slave)] {
+        let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
+        let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
+        let held: u64 = sender.ticks.iter().map(|t| t.missed_before).sum();
+        out.insert(
+            dir.name().to_string(),
+            DirectionStats {
+                samples_in: log.counts.get(dir.name()).map_or(samples.len() as u64, |c| c.0),
+                undelivered_at_end: log.counts.get(dir.name()).map_or(0, |c| c.1),
+                samples_out: samples.len() as u64,
+                sequence_gaps: gaps,
+                held_by_sender: held.min(gaps),
+                lost: gaps.saturating_sub(held),
+                // In virtual time due times are virtual: no delay error to speak of.
+                delay_error_us: if realtime {
+                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))
+                } else {
+                    None
+                },
+                publish_to_release_us: if realtime {
+                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.publish_ns as i64))
+                } else {
+                    None
+                },
+            },
+        );
+    }
+    let late = if realtime {
+        log.samples.iter().filter(|s| s.release_ns.saturating_sub(s.due_ns) > period_ns).count() as u64
+    } else {
+        0
+    };
+    let timing = ProcessTiming {
+        ticks: log.samples.len() as u64,
+        missed_deadlines: late,
+        wake_latency_us: if realtime {
+            quantiles_us(log.samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))
+        } else {
+            None
+        },
+        compute_us: None,
+        loop_allocations: log.end.map(|e| e.loop_allocations - e.transport_allocations),
+        transport_allocations: log.end.map(|e| e.transport_allocations),
+        dropped_telemetry: log.end.map(|e| e.dropped_entries),
+        ended_in_order: log.end.is_some(),
+        log_truncated: log.truncated,
+    };
+    (out, timing)
+}

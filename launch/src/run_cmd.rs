@@ -1,0 +1,348 @@
+//! `teleop run`: the three processes of a run, supervised.
+//!
+//! Start-up: the launcher refuses an instance that a live run holds (a lock file
+//! and iceoryx2's list of live nodes), cleans what dead nodes of the instance left
+//! behind (a SIGKILLed run), opens the control and status services, spawns the
+//! channel, the master and the slave (`teleop process <role>`), waits until all
+//! three report READY, and hands them one epoch: tick `k` of both sides is due at
+//! `epoch + k · period`. It then supervises: a process that exits early or
+//! crashes ends the run with its name and exit status or signal, and the other
+//! two are stopped; SIGINT/SIGTERM stops all three. Whatever happened, the logs
+//! written so far are converted into `master.csv`, `slave.csv` and `summary.json`.
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use nix::fcntl::{Flock, FlockArg};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use teleop_common::scenario::Scenario;
+use teleop_common::theorem::predict;
+use teleop_common::wire::{Control, Process, Status, check_instance, services};
+use teleop_runtime::args::ClockMode;
+use teleop_runtime::clock::monotonic_ns;
+use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, instance_has_live_nodes};
+use teleop_runtime::signals::StopFlag;
+
+use crate::cli::RunArgs;
+use crate::logs::{channel_stats, metrics, read_channel_log, read_side_log, side_timing, write_side_csv};
+use crate::output::fresh_run_dir;
+use crate::summary::{RunReport, Summary, comparison_table, runtime_table};
+
+/// How long the three get to report READY.
+const READY_TIMEOUT: Duration = Duration::from_secs(20);
+/// Margin between START and tick 0, so every process is asleep before it.
+const EPOCH_MARGIN_NS: u64 = 100_000_000;
+/// How long a stopped process may take before it is killed.
+const STOP_GRACE: Duration = Duration::from_millis(800);
+
+/// Holds `<tmp>/teleop/<instance>.lock` (flock) for the life of a run.
+#[derive(Debug)]
+pub struct InstanceLock {
+    _lock: Flock<std::fs::File>,
+}
+
+impl InstanceLock {
+    /// Takes the lock, or explains who holds it.
+    pub fn acquire(instance: &str) -> Result<Self> {
+        let dir = std::env::temp_dir().join("teleop");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join(format!("{instance}.lock"));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
+            Ok(lock) => {
+                let _ = std::fs::write(&path, format!("{}\n", std::process::id()));
+                Ok(Self { _lock: lock })
+            }
+            Err((_, _)) => {
+                let pid = std::fs::read_to_string(&path).unwrap_or_default();
+                bail!(
+                    "instance {instance:?} is in use by a live run (launcher pid {}); pick another --instance",
+                    pid.trim()
+                )
+            }
+        }
+    }
+}
+
+struct Running {
+    process: Process,
+    child: Child,
+    exit: Option<ExitStatus>,
+    forwarders: Vec<std::thread::JoinHandle<()>>,
+}
+
+fn describe(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(s)) => format!(
+            "signal {}",
+            Signal::try_from(s).map_or_else(|_| s.to_string(), |sig| sig.as_str().to_string())
+        ),
+        _ => "an unknown status".into(),
+    }
+}
+
+fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        for line in BufReader::new(r).lines().map_while(Result::ok) {
+            eprintln!("[{name}] {line}");
+        }
+    })
+}
+
+fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) -> Result<Running> {
+    let exe = std::env::current_exe().context("locating the teleop executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("process").arg(process.name());
+    cmd.arg("--instance").arg(&args.instance).arg("--out").arg(out).arg("--clock").arg(args.clock.name());
+    if let Some(s) = scenario {
+        cmd.arg("--scenario").arg(s);
+    }
+    if let Some(c) = &args.controller {
+        cmd.arg("--controller").arg(c);
+    }
+    if let Some(tm) = args.tm {
+        cmd.arg("--tm").arg(tm.to_string());
+    }
+    if let Some(ts) = args.ts {
+        cmd.arg("--ts").arg(ts.to_string());
+    }
+    cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
+    let mut forwarders = Vec::new();
+    if let Some(o) = child.stdout.take() {
+        forwarders.push(forward(process.name(), o));
+    }
+    if let Some(e) = child.stderr.take() {
+        forwarders.push(forward(process.name(), e));
+    }
+    eprintln!("[launch] {} pid {}", process.name(), child.id());
+    Ok(Running { process, child, exit: None, forwarders })
+}
+
+/// Why supervision ended.
+#[derive(Debug, Clone, PartialEq)]
+enum Outcome {
+    Completed,
+    Interrupted,
+    Failed(String),
+}
+
+fn poll(children: &mut [Running]) {
+    for c in children.iter_mut().filter(|c| c.exit.is_none()) {
+        if let Ok(Some(st)) = c.child.try_wait() {
+            c.exit = Some(st);
+        }
+    }
+}
+
+fn stop_all(
+    children: &mut [Running],
+    control: &iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, Control, ()>,
+) {
+    let _ = control.send_copy(Control { command: Control::STOP, reserved: 0, epoch_ns: 0 });
+    for c in children.iter().filter(|c| c.exit.is_none()) {
+        let _ = kill(Pid::from_raw(c.child.id() as i32), Signal::SIGTERM);
+    }
+    let t0 = Instant::now();
+    while t0.elapsed() < STOP_GRACE && children.iter().any(|c| c.exit.is_none()) {
+        poll(children);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for c in children.iter_mut().filter(|c| c.exit.is_none()) {
+        eprintln!("[launch] {} did not stop within {:?}; killing it", c.process.name(), STOP_GRACE);
+        let _ = c.child.kill();
+        c.exit = c.child.wait().ok();
+    }
+}
+
+/// `teleop run`.
+pub fn run(args: &RunArgs) -> Result<ExitCode> {
+    check_instance(&args.instance).map_err(|e| anyhow!(e))?;
+    let mut sc = Scenario::load(args.scenario.as_deref(), args.tm, args.ts)?;
+    if let Some(k) = &args.controller {
+        sc = sc.with_controller(k.parse().map_err(|e| anyhow!("--controller: {e}"))?);
+    }
+    let scenario_path: Option<PathBuf> =
+        args.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()));
+
+    let _lock = InstanceLock::acquire(&args.instance)?;
+    if instance_has_live_nodes(&args.instance)? {
+        bail!(
+            "instance {:?} has live iceoryx2 nodes (a run started outside this launcher?); pick another --instance",
+            args.instance
+        );
+    }
+    let cleaned = cleanup_dead_nodes(&args.instance)?;
+    if cleaned > 0 {
+        eprintln!("[launch] cleaned the resources of {cleaned} dead node(s) of instance {:?}", args.instance);
+    }
+    let out = match &args.out {
+        Some(d) => {
+            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            d.clone()
+        }
+        None => fresh_run_dir(&format!("run-{}", sc.name))?,
+    };
+
+    let stop = StopFlag::install().context("installing signal handlers")?;
+    let ipc = Ipc::new(&args.instance, "launch")?;
+    let control = ipc.publisher::<Control>(services::CONTROL)?;
+    let statuses = ipc.subscriber::<Status>(services::STATUS)?;
+
+    let mut children = Vec::new();
+    for p in Process::ALL {
+        match spawn(p, args, scenario_path.as_deref(), &out) {
+            Ok(r) => children.push(r),
+            Err(e) => {
+                stop_all(&mut children, &control);
+                return Err(e);
+            }
+        }
+    }
+
+    let outcome = supervise(&mut children, &control, &statuses, &stop, &sc, args.clock);
+    if outcome != Outcome::Completed {
+        stop_all(&mut children, &control);
+    }
+    for c in &mut children {
+        for f in c.forwarders.drain(..) {
+            let _ = f.join();
+        }
+    }
+
+    let report = convert(&out, &sc, args)?;
+    println!("{}", comparison_table(std::slice::from_ref(&report.summary)));
+    println!("{}", runtime_table(&report));
+    println!("results in {}", out.display());
+    match outcome {
+        Outcome::Completed => Ok(ExitCode::SUCCESS),
+        Outcome::Interrupted => {
+            eprintln!("teleop: interrupted; every sample recorded so far is in {}", out.display());
+            Ok(ExitCode::from(130))
+        }
+        Outcome::Failed(why) => {
+            eprintln!(
+                "teleop: error: {why}; the other processes were stopped; results so far in {}",
+                out.display()
+            );
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+fn supervise(
+    children: &mut [Running],
+    control: &iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, Control, ()>,
+    statuses: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
+    stop: &StopFlag,
+    sc: &Scenario,
+    clock: ClockMode,
+) -> Outcome {
+    let early = |children: &[Running], done: &[Process]| -> Option<String> {
+        children.iter().find_map(|c| match c.exit {
+            Some(st) if !st.success() => {
+                Some(format!("the {} process ended with {}", c.process.name(), describe(st)))
+            }
+            Some(_) if !done.contains(&c.process) => {
+                Some(format!("the {} process exited before the run ended", c.process.name()))
+            }
+            _ => None,
+        })
+    };
+    // READY from all three.
+    let mut ready: Vec<Process> = Vec::new();
+    let mut done: Vec<Process> = Vec::new();
+    let t0 = Instant::now();
+    while ready.len() < 3 {
+        if stop.is_set() {
+            return Outcome::Interrupted;
+        }
+        poll(children);
+        if let Some(why) = early(children, &done) {
+            return Outcome::Failed(why);
+        }
+        while let Ok(Some(s)) = statuses.receive() {
+            if let Some(p) = Process::from_code(s.payload().process)
+                && s.payload().state == Status::READY
+                && !ready.contains(&p)
+            {
+                ready.push(p);
+            }
+        }
+        if t0.elapsed() > READY_TIMEOUT {
+            return Outcome::Failed(format!(
+                "not every process was ready within {READY_TIMEOUT:?} (ready: {ready:?})"
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let epoch_ns = match clock {
+        ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
+        ClockMode::Virtual => 0,
+    };
+    if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
+        return Outcome::Failed("cannot publish the start command".into());
+    }
+    let max_delay = sc.network.tm_s.max(sc.network.ts_s);
+    let limit = match clock {
+        ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
+        ClockMode::Virtual => Duration::from_secs_f64(60.0 + sc.duration_s * 20.0),
+    };
+    let started = Instant::now();
+    loop {
+        if stop.is_set() {
+            return Outcome::Interrupted;
+        }
+        while let Ok(Some(s)) = statuses.receive() {
+            if let Some(p) = Process::from_code(s.payload().process)
+                && s.payload().state == Status::DONE
+                && !done.contains(&p)
+            {
+                done.push(p);
+            }
+        }
+        poll(children);
+        if let Some(why) = early(children, &done) {
+            return Outcome::Failed(why);
+        }
+        if children.iter().all(|c| c.exit.is_some()) {
+            return Outcome::Completed;
+        }
+        if started.elapsed() > limit {
+            return Outcome::Failed(format!("the run did not end within {limit:?}"));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Reads the three logs in `out` and writes the `sim` outputs plus timing.
+pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs) -> Result<RunReport> {
+    let master = read_side_log(&out.join("master.tlog"))?;
+    let slave = read_side_log(&out.join("slave.tlog"))?;
+    let channel = read_channel_log(&out.join("channel.tlog"))?;
+    write_side_csv(&out.join("master.csv"), &master.ticks)?;
+    write_side_csv(&out.join("slave.csv"), &slave.ticks)?;
+    let m = metrics(sc.timing.dt_s(), &master, &slave);
+    let sim = sc.simulation();
+    let prediction = predict(sim.master(), sim.slave());
+    let kind = sc.master.controller.kind;
+    let summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
+    let (directions, channel_timing) = channel_stats(&channel, &master, &slave, sc.timing.period_ns());
+    let report =
+        RunReport::new(summary, args, side_timing(&master), side_timing(&slave), channel_timing, directions);
+    let json = serde_json::to_string_pretty(&report.summary)? + "\n";
+    std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
+    Ok(report)
+}

@@ -1,0 +1,63 @@
+//! The command line every runtime process takes (the launcher builds it).
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+
+/// How ticks are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClockMode {
+    /// CLOCK_MONOTONIC, absolute deadlines `epoch + k · period`.
+    Realtime,
+    /// Lockstep: each tick runs when the channel grants it, as fast as possible;
+    /// bit-identical to `teleop sim`.
+    Virtual,
+}
+
+impl ClockMode {
+    /// `realtime` or `virtual`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::Virtual => "virtual",
+        }
+    }
+}
+
+/// Arguments of `teleop process <master|slave|channel>`.
+#[derive(Debug, Clone, Args)]
+pub struct ProcessArgs {
+    /// The run instance (service names and shared-memory prefix).
+    #[arg(long)]
+    pub instance: String,
+    /// Directory for this process's telemetry log.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scenario file; the paper's when left out.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Controller on both sides (overrides the scenario).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// T_m override (s).
+    #[arg(long, allow_negative_numbers = true)]
+    pub tm: Option<f64>,
+    /// T_s override (s).
+    #[arg(long, allow_negative_numbers = true)]
+    pub ts: Option<f64>,
+    /// Tick pacing.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: ClockMode,
+}
+
+impl ProcessArgs {
+    /// The scenario these arguments name, with every override applied.
+    pub fn scenario(&self) -> Result<teleop_common::scenario::Scenario, crate::RuntimeError> {
+        let mut sc = teleop_common::scenario::Scenario::load(self.scenario.as_deref(), self.tm, self.ts)?;
+        if let Some(k) = &self.controller {
+            let kind = k.parse().map_err(crate::RuntimeError::Usage)?;
+            sc = sc.with_controller(kind);
+        }
+        Ok(sc)
+    }
+}

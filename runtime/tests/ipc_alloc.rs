@@ -1,0 +1,60 @@
+//! The iceoryx2 operations a loop performs every tick allocate nothing: receive,
+//! send_copy, notify, and draining a listener. (Creating ports allocates; that is
+//! start-up.) A regression in iceoryx2 or in how the loops call it shows here.
+
+use teleop_common::alloc_count::{CountingAllocator, count_allocations};
+use teleop_common::wire::{WireSample, services};
+use teleop_runtime::ipc::Ipc;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+#[test]
+fn per_tick_ipc_operations_do_not_allocate() {
+    let instance = format!("alloc{}", std::process::id());
+    let ipc = Ipc::new(&instance, "test").expect("node");
+    let publisher = ipc.publisher::<WireSample>(services::MASTER_TO_CHANNEL).expect("pub");
+    let subscriber = ipc.subscriber::<WireSample>(services::MASTER_TO_CHANNEL).expect("sub");
+    let notifier = ipc.notifier(services::CHANNEL_WAKE).expect("notifier");
+    let listener = ipc.listener(services::CHANNEL_WAKE).expect("listener");
+    let w = WireSample {
+        seq: 0,
+        t_ns: 0,
+        publish_ns: 0,
+        release_ns: 0,
+        q: [0.0; 2],
+        qd: [0.0; 2],
+        qdd: [0.0; 2],
+        tau: [0.0; 2],
+    };
+    // Warm up every path once.
+    for _ in 0..3 {
+        publisher.send_copy(w).expect("send");
+        notifier.notify().expect("notify");
+        while let Ok(Some(_)) = subscriber.receive() {}
+        let _ = listener.try_wait(|_| {});
+    }
+    let (_, send) = count_allocations(|| {
+        for _ in 0..100 {
+            publisher.loan_uninit().expect("loan").write_payload(w).send().expect("send");
+        }
+    });
+    let (_, recv) = count_allocations(|| {
+        let mut n = 0;
+        while let Ok(Some(s)) = subscriber.receive() {
+            n += s.payload().seq;
+        }
+        n
+    });
+    let (_, notify) = count_allocations(|| {
+        for _ in 0..100 {
+            notifier.notify().expect("notify");
+        }
+    });
+    let (_, drain) = count_allocations(|| {
+        for _ in 0..100 {
+            let _ = listener.try_wait(|_| {});
+        }
+    });
+    assert_eq!((send, recv, notify, drain), (0, 0, 0, 0), "allocations: send, receive, notify, drain");
+}

@@ -1,0 +1,334 @@
+//! The three-process runtime as a user runs it: `teleop run` against the real
+//! binaries. Every test has its own instance name and a watchdog; the realtime
+//! runs are serialised so that they do not compete for the two cores.
+
+mod support;
+
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::Duration;
+
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use support::{Background, instance, read_json, run_with_watchdog, teleop};
+
+/// One realtime run at a time.
+static REALTIME: Mutex<()> = Mutex::new(());
+
+fn scenario(dir: &Path, name: &str, duration_s: f64) -> std::path::PathBuf {
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, format!("name = \"{name}\"\nduration_s = {duration_s}\n")).expect("write scenario");
+    p
+}
+
+fn run_cmd(args: &[&str]) -> std::process::Command {
+    let mut c = teleop();
+    c.arg("run").args(args);
+    c
+}
+
+fn sim(out: &Path, extra: &[&str]) {
+    let mut c = teleop();
+    c.arg("sim").args(extra).arg("--out").arg(out);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse::<f64>().expect("number")).collect()).collect()
+}
+
+fn assert_same_summary(sim: &serde_json::Value, run: &serde_json::Value) {
+    for key in
+        ["controller", "ticks", "max_abs_err", "iae", "max_abs_tau", "final_q", "settle_time_s", "theorem2"]
+    {
+        assert_eq!(sim[key], run[key], "summary field {key}");
+    }
+}
+
+#[test]
+fn virtual_clock_is_bit_identical_to_sim() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    sim(&s, &[]);
+    let inst = instance("virt");
+    let o = run_with_watchdog(
+        run_cmd(&["--clock", "virtual", "--instance", &inst, "--out", r.to_str().expect("utf8")]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv"] {
+        let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
+        assert!(a == b, "{f}: the virtual-clock run differs from teleop sim");
+    }
+    let (js, jr) = (read_json(&s.join("summary.json")), read_json(&r.join("summary.json")));
+    assert_same_summary(&js, &jr);
+    assert_eq!(jr["clock"], "virtual");
+    for dir in ["m2s", "s2m"] {
+        assert_eq!(jr["channel"][dir]["samples_in"], 6000, "{dir}");
+        assert_eq!(jr["channel"][dir]["lost"], 0, "{dir}");
+    }
+}
+
+#[test]
+fn the_controller_and_delays_reach_all_three_processes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let sc = scenario(tmp.path(), "dff-short", 1.5);
+    let sc = sc.to_str().expect("utf8");
+    sim(&s, &[sc, "--controller", "dff", "--tm", "0.05", "--ts", "0.2"]);
+    let inst = instance("dff");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc,
+            "--controller",
+            "dff",
+            "--tm",
+            "0.05",
+            "--ts",
+            "0.2",
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            r.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
+    );
+    assert_eq!(read_json(&r.join("summary.json"))["controller"], "dff");
+}
+
+#[test]
+fn no_loop_allocates_over_ten_thousand_ticks() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "ten-k", 10.0);
+    let inst = instance("alloc");
+    let out = tmp.path().join("run");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc.to_str().expect("utf8"),
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            out.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_json(&out.join("summary.json"));
+    let ticks = |p: &str| j["timing"][p]["ticks"].as_u64().expect("ticks");
+    for p in ["master", "slave", "channel"] {
+        let t = &j["timing"][p];
+        assert!(ticks(p) >= 10_000, "{p}: {t}");
+        assert_eq!(t["loop_allocations"], 0, "{p}: Teleop's own loop code allocated: {t}");
+        // iceoryx2 0.10 allocates at most one Rc per published sample: a side
+        // publishes once a tick; the channel publishes every release and, in
+        // virtual time, one grant per side tick.
+        let published =
+            if p == "channel" { ticks("channel") + ticks("master") + ticks("slave") } else { ticks(p) };
+        assert!(t["transport_allocations"].as_u64().expect("n") <= published, "{p}: {t}");
+    }
+}
+
+#[test]
+fn two_instances_run_side_by_side() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "two", 2.0);
+    let sc = sc.to_str().expect("utf8");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let (ia, ib) = (instance("pair-a"), instance("pair-b"));
+    let ra = Background::start(run_cmd(&[
+        sc,
+        "--clock",
+        "virtual",
+        "--instance",
+        &ia,
+        "--out",
+        a.to_str().expect("utf8"),
+    ]));
+    let rb = Background::start(run_cmd(&[
+        sc,
+        "--clock",
+        "virtual",
+        "--instance",
+        &ib,
+        "--out",
+        b.to_str().expect("utf8"),
+    ]));
+    let (sa, ea, _) = ra.wait(Duration::from_secs(120));
+    let (sb, eb, _) = rb.wait(Duration::from_secs(120));
+    assert!(sa.success(), "{ea}");
+    assert!(sb.success(), "{eb}");
+    assert!(
+        std::fs::read(a.join("master.csv")).expect("a") == std::fs::read(b.join("master.csv")).expect("b")
+    );
+}
+
+#[test]
+fn realtime_run_tracks_the_simulation_within_tolerance() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    sim(&s, &[]);
+    let inst = instance("rt");
+    let o = run_with_watchdog(
+        run_cmd(&["--instance", &inst, "--out", r.to_str().expect("utf8")]),
+        Duration::from_secs(60),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (csv_rows(&s.join("master.csv")), csv_rows(&r.join("master.csv")));
+    let (sa, sb) = (csv_rows(&s.join("slave.csv")), csv_rows(&r.join("slave.csv")));
+    // Rows are ticks; a held (missed) tick has no row, so match rows by time.
+    let mut worst: f64 = 0.0;
+    for (sim_rows, run_rows) in [(&a, &b), (&sa, &sb)] {
+        assert!(run_rows.len() > 5000, "too few ticks: {}", run_rows.len());
+        for row in run_rows {
+            let k = (row[0] * 1000.0).round() as usize;
+            for j in 1..=2 {
+                worst = worst.max((row[j] - sim_rows[k][j]).abs());
+            }
+        }
+    }
+    println!("max |q_run - q_sim| = {worst:.5} rad\n{stdout}");
+    assert!(worst < 0.02, "max |q_run - q_sim| = {worst} rad");
+    let j = read_json(&r.join("summary.json"));
+    for p in ["master", "slave", "channel"] {
+        assert!(j["timing"][p]["wake_latency_us"]["count"].as_u64().unwrap_or(0) > 0, "{p} timing missing");
+    }
+    assert!(j["channel"]["m2s"]["delay_error_us"]["p99"].as_f64().is_some());
+}
+
+#[test]
+fn a_live_instance_name_is_refused() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "long", 30.0);
+    let inst = instance("live");
+    let mut first = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        tmp.path().join("a").to_str().expect("utf8"),
+    ]));
+    first.wait_for_line("[master]", Duration::from_secs(20));
+    let o = run_with_watchdog(
+        run_cmd(&["--instance", &inst, "--out", tmp.path().join("b").to_str().expect("utf8")]),
+        Duration::from_secs(30),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains(&inst) && err.contains("in use"), "{err}");
+    kill(Pid::from_raw(first.child.id() as i32), Signal::SIGINT).expect("SIGINT");
+    let (status, log, _) = first.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(130), "{log}");
+}
+
+#[test]
+fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "long", 30.0);
+    let inst = instance("sigint");
+    let out = tmp.path().join("run");
+    let mut run = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        out.to_str().expect("utf8"),
+    ]));
+    let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
+    run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    let t0 = std::time::Instant::now();
+    kill(Pid::from_raw(run.child.id() as i32), Signal::SIGINT).expect("SIGINT");
+    // All three are gone within a second (the launcher reaps them; a reaped pid
+    // no longer exists). They stop at their next tick, so the margin is wide.
+    while pids.iter().any(|p| kill(Pid::from_raw(*p), None).is_ok()) && t0.elapsed() < Duration::from_secs(5)
+    {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let stopped_after = t0.elapsed();
+    let (status, log, _) = run.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(130), "{log}");
+    assert!(stopped_after < Duration::from_secs(1), "the processes took {stopped_after:?} to stop:\n{log}");
+    assert!(log.contains("interrupted"), "{log}");
+    let rows = csv_rows(&out.join("master.csv"));
+    assert!(rows.len() > 1000, "only {} ticks kept", rows.len());
+    let j = read_json(&out.join("summary.json"));
+    assert!(j["timing"]["master"]["ended_in_order"].as_bool().expect("bool"), "{j}");
+}
+
+#[test]
+fn a_killed_channel_ends_the_run_with_a_clear_error() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "long", 30.0);
+    let inst = instance("killch");
+    let out = tmp.path().join("run");
+    let mut run = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        out.to_str().expect("utf8"),
+    ]));
+    let channel = run.pid_of("channel");
+    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1000));
+    kill(Pid::from_raw(channel), Signal::SIGKILL).expect("SIGKILL");
+    let (status, log, _) = run.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains("channel process ended with signal SIGKILL"), "{log}");
+    // What the sides recorded until then is readable.
+    assert!(csv_rows(&out.join("slave.csv")).len() > 200);
+}
+
+#[test]
+fn a_run_after_sigkill_of_everything_works() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "long", 30.0);
+    let inst = instance("sigkill");
+    let mut run = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        tmp.path().join("a").to_str().expect("utf8"),
+    ]));
+    let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
+    run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(500));
+    kill(Pid::from_raw(run.child.id() as i32), Signal::SIGKILL).expect("kill launcher");
+    for pid in &pids {
+        let _ = kill(Pid::from_raw(*pid), Signal::SIGKILL);
+    }
+    let _ = run.wait(Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(200));
+    let short = scenario(tmp.path(), "short", 1.0);
+    let o = run_with_watchdog(
+        run_cmd(&[
+            short.to_str().expect("utf8"),
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            tmp.path().join("b").to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "relaunch after SIGKILL failed:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(csv_rows(&tmp.path().join("b").join("master.csv")).len(), 1000);
+}
