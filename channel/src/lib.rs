@@ -30,7 +30,7 @@ use teleop_common::telemetry::{ChannelEntry, Direction, LogHeader, RunEnd};
 use teleop_common::wire::{Control, Grant, Process, Status, WireSample, services};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::{ClockMode, ProcessArgs};
-use teleop_runtime::clock::{minimise_timer_slack, monotonic_ns};
+use teleop_runtime::clock::{minimise_timer_slack, monotonic_ns, process_cpu_ns};
 use teleop_runtime::ipc::Ipc;
 use teleop_runtime::side::{TELEMETRY_QUEUE, stop_requested, wait_for_start};
 use teleop_runtime::signals::StopFlag;
@@ -106,6 +106,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
             stopped_early: true,
             loop_allocations: 0,
             transport_allocations: 0,
+            cpu_time_ns: process_cpu_ns(),
+            wall_ns: 0,
         };
         sink.finish(ChannelEntry::End(end))?;
         return Ok(());
@@ -128,6 +130,7 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         ok
     };
     let started = Instant::now();
+    let started_ns = monotonic_ns();
     loop {
         wakes += 1;
         if wakes == 100 {
@@ -233,6 +236,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         stopped_early,
         loop_allocations,
         transport_allocations,
+        cpu_time_ns: process_cpu_ns(),
+        wall_ns: monotonic_ns().saturating_sub(started_ns),
     };
     sink.finish(ChannelEntry::End(end))?;
     let _ = status.send_copy(Status {

@@ -161,6 +161,10 @@ pub struct RunEnd {
     /// allocates one small `Rc` per loaned sample). `loop_allocations -
     /// transport_allocations` is Teleop's own share and must be 0.
     pub transport_allocations: u64,
+    /// CPU time the whole process used by the end (ns, CLOCK_PROCESS_CPUTIME_ID).
+    pub cpu_time_ns: u64,
+    /// Wall time from the start command to the end (ns).
+    pub wall_ns: u64,
 }
 
 /// Which way a sample travels through the channel.
@@ -366,6 +370,8 @@ mod tests {
                 stopped_early: true,
                 loop_allocations: 0,
                 transport_allocations: 0,
+                cpu_time_ns: 5,
+                wall_ns: 7,
             },
             final_q: [0.5, -0.5],
         };
@@ -378,6 +384,46 @@ mod tests {
         assert_eq!(r.next_entry::<SideEntry>().unwrap(), Some(end));
         assert_eq!(r.next_entry::<SideEntry>().unwrap(), None);
         assert!(r.truncated());
+    }
+
+    use proptest::prelude::*;
+
+    fn roundtrip<T: Encode + Decode<()> + PartialEq + std::fmt::Debug>(v: &T) -> T {
+        let mut bytes = Vec::new();
+        write_preamble(&mut bytes).unwrap();
+        encode_frame(v, &mut bytes).unwrap();
+        FrameReader::new(bytes.as_slice()).unwrap().next_entry::<T>().unwrap().unwrap()
+    }
+
+    proptest! {
+        #[test]
+        fn side_ticks_roundtrip(k in any::<u64>(), x in prop::array::uniform2(any::<f64>()),
+                                lat in any::<i64>(), seq in any::<u64>()) {
+            let t = SideTick {
+                k, t_s: x[0], q: x, qd: x, qdd: x, tau: x, e: x, ed: x, s: x, w_hat: x[1],
+                theta: [x; crate::control::RULES], remote_seq: seq, wake_latency_ns: lat,
+                compute_ns: seq / 2, missed_before: k / 3,
+            };
+            let back = roundtrip(&SideEntry::Tick(t));
+            // Compare bit patterns: NaN != NaN but must survive the codec.
+            let SideEntry::Tick(b) = back else { panic!("variant changed") };
+            prop_assert_eq!(b.k, t.k);
+            prop_assert_eq!(b.q.map(f64::to_bits), t.q.map(f64::to_bits));
+            prop_assert_eq!(b.theta[4].map(f64::to_bits), t.theta[4].map(f64::to_bits));
+            prop_assert_eq!((b.remote_seq, b.wake_latency_ns, b.compute_ns, b.missed_before),
+                            (t.remote_seq, t.wake_latency_ns, t.compute_ns, t.missed_before));
+        }
+
+        #[test]
+        fn channel_entries_roundtrip(seq in any::<u64>(), a in any::<u64>(), b in any::<u64>(), up in any::<bool>()) {
+            let direction = if up { Direction::MasterToSlave } else { Direction::SlaveToMaster };
+            let s = ChannelEntry::Sample(ChannelSample {
+                direction, seq, t_ns: a, publish_ns: b, arrival_ns: a ^ b, due_ns: a / 2, release_ns: b / 2,
+            });
+            prop_assert_eq!(roundtrip(&s), s);
+            let g = ChannelEntry::Gap { direction, seq, missing: a };
+            prop_assert_eq!(roundtrip(&g), g);
+        }
     }
 
     #[test]

@@ -95,7 +95,23 @@ impl SlidingLaw {
         let f = |u: f64| 1.0 / (one_minus_g2 * (self.a1 * u.powf(k) + self.a2));
         // Scale the target to the answer's size: 1e-14 relative.
         let scale = upper / (one_minus_g2 * self.a2);
-        quadrature::double_exponential::integrate(f, 0.0, upper, 1e-14 * scale).integral
+        let integrate =
+            |a: f64, b: f64| quadrature::double_exponential::integrate(f, a, b, 1e-14 * scale).integral;
+        // The integrand is flat up to the knee a1 u^k = a2 and falls like u^-k after
+        // it: integrate [0, knee], then the tail in doubling pieces, each smooth on
+        // its own scale.
+        let knee = if self.a1 > 0.0 { (self.a2 / self.a1).powf(1.0 / k) } else { f64::INFINITY };
+        if !(knee > 0.0 && knee < upper) {
+            return integrate(0.0, upper);
+        }
+        let mut total = integrate(0.0, knee);
+        let mut a = knee;
+        while a < upper {
+            let b = (2.0 * a).min(upper);
+            total += integrate(a, b);
+            a = b;
+        }
+        total
     }
 }
 

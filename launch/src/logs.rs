@@ -163,10 +163,16 @@ pub struct ProcessTiming {
     pub transport_allocations: Option<u64>,
     /// Telemetry entries dropped because the queue was full.
     pub dropped_telemetry: Option<u64>,
+    /// CPU time of the whole process over the run, as a share of one core (%).
+    pub cpu_percent: Option<f64>,
     /// The process ended in order (its log has an end entry).
     pub ended_in_order: bool,
     /// The log's last frame was torn.
     pub log_truncated: bool,
+}
+
+fn cpu_percent(e: &RunEnd) -> Option<f64> {
+    (e.wall_ns > 0).then(|| 100.0 * e.cpu_time_ns as f64 / e.wall_ns as f64)
 }
 
 /// A side's timing from its log.
@@ -178,6 +184,7 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
         compute_us: quantiles_us(log.ticks.iter().map(|t| t.compute_ns as i64)),
         loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
         transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
+        cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
         dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
@@ -257,9 +264,28 @@ pub fn channel_stats(
         compute_us: None,
         loop_allocations: log.end.map(|e| e.loop_allocations - e.transport_allocations),
         transport_allocations: log.end.map(|e| e.transport_allocations),
+        cpu_percent: log.end.as_ref().and_then(cpu_percent),
         dropped_telemetry: log.end.map(|e| e.dropped_entries),
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
     };
     (out, timing)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_cover_the_whole_range_of_values() {
+        // 1..=10_000 µs: p50 ≈ 5 ms, p99 ≈ 9.9 ms, max 10 ms (3 significant digits).
+        let q = quantiles_us((1..=10_000).map(|us| us * 1000)).expect("values");
+        assert!((q.p50 - 5000.0).abs() < 10.0, "{q:?}");
+        assert!((q.p99 - 9900.0).abs() < 20.0, "{q:?}");
+        assert!((q.max - 10_000.0).abs() < 10.0, "{q:?}");
+        assert_eq!(q.count, 10_000);
+        assert!(quantiles_us(std::iter::empty()).is_none());
+        // Negative latencies (early) count as 0.
+        assert_eq!(quantiles_us([-5]).expect("one").max, 0.0);
+    }
 }

@@ -33,6 +33,8 @@ use crate::logs::{channel_stats, metrics, read_channel_log, read_side_log, side_
 use crate::output::fresh_run_dir;
 use crate::summary::{RunReport, Summary, comparison_table, runtime_table};
 
+/// The highest tick rate the runtime accepts (Hz).
+pub const MAX_RUNTIME_RATE_HZ: f64 = 10_000.0;
 /// How long the three get to report READY.
 const READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// Margin between START and tick 0, so every process is asleep before it.
@@ -173,6 +175,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut sc = Scenario::load(args.scenario.as_deref(), args.tm, args.ts)?;
     if let Some(k) = &args.controller {
         sc = sc.with_controller(k.parse().map_err(|e| anyhow!("--controller: {e}"))?);
+    }
+    if sc.timing.rate_hz > MAX_RUNTIME_RATE_HZ {
+        bail!(
+            "rate_hz = {}: allowed for teleop run: up to {MAX_RUNTIME_RATE_HZ} Hz (teleop sim takes any rate)",
+            sc.timing.rate_hz
+        );
     }
     let scenario_path: Option<PathBuf> =
         args.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()));

@@ -225,7 +225,7 @@ pub fn runtime_table(r: &RunReport) -> String {
         ));
         for (name, p) in t {
             out.push_str(&format!(
-                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6}\n",
+                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6} {:>6}\n",
                 name,
                 p.ticks,
                 p.missed_deadlines,
@@ -235,6 +235,7 @@ pub fn runtime_table(r: &RunReport) -> String {
                 q(&p.wake_latency_us, |v| v.max),
                 q(&p.compute_us, |v| v.p50),
                 q(&p.compute_us, |v| v.p99),
+                p.cpu_percent.map_or_else(|| "-".into(), |c| format!("{c:.1}")),
                 p.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
             ));
         }

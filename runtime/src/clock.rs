@@ -16,6 +16,13 @@ pub fn monotonic_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// CPU time this process has used (ns, CLOCK_PROCESS_CPUTIME_ID).
+pub fn process_cpu_ns() -> u64 {
+    clock_gettime(ClockId::CLOCK_PROCESS_CPUTIME_ID)
+        .map(|t| t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
+        .unwrap_or(0)
+}
+
 /// Sleeps until CLOCK_MONOTONIC reads `deadline_ns` (absolute; returns at once if
 /// it has passed). Restarts after signals.
 #[inline]

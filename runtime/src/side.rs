@@ -23,7 +23,7 @@ use teleop_common::wire::{Control, Grant, N, Process, Status, WireSample, servic
 
 use crate::RuntimeError;
 use crate::args::{ClockMode, ProcessArgs};
-use crate::clock::{minimise_timer_slack, monotonic_ns, sleep_until_ns};
+use crate::clock::{minimise_timer_slack, monotonic_ns, process_cpu_ns, sleep_until_ns};
 use crate::ipc::Ipc;
 use crate::signals::StopFlag;
 use crate::telemetry::TelemetrySink;
@@ -196,11 +196,14 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
             stopped_early: true,
             loop_allocations: 0,
             transport_allocations: 0,
+            cpu_time_ns: process_cpu_ns(),
+            wall_ns: 0,
         };
         sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
         return Ok(());
     };
 
+    let started_ns = monotonic_ns();
     let mut latest: Option<Sample<N>> = None;
     let mut granted: Option<u64> = None;
     let mut missed_total = 0u64;
@@ -227,7 +230,9 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
                     k += missed;
                     missed_total += missed;
                 }
-                (now, now as i64 - (epoch_ns + k * period_ns) as i64, missed)
+                // The lateness against the deadline this wake was for, however
+                // many periods it spans (what cyclictest reports too).
+                (now, late as i64, missed)
             }
             Some((grants, wake)) => {
                 if !wait_for_grant(grants, wake, &mut granted, k, stop)? {
@@ -271,6 +276,8 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         stopped_early,
         loop_allocations,
         transport_allocations,
+        cpu_time_ns: process_cpu_ns(),
+        wall_ns: monotonic_ns().saturating_sub(started_ns),
     };
     sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
     let _ = status.send_copy(Status {

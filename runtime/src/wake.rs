@@ -5,6 +5,13 @@
 //! coarse for a channel that must release within 200 µs of a deadline. This waits
 //! on the listener's file descriptor with `ppoll` instead (an hrtimer, with the
 //! thread's timer slack), then drains the listener without blocking.
+//!
+//! The listener is drained *before* sleeping too. iceoryx2's notifiers skip the
+//! wake-up datagram while the listener's state says "notified"; with two
+//! notifiers that state can be left set after the datagrams were consumed, and a
+//! `ppoll` on the empty socket would then sleep through every later notification.
+//! Draining first resets the state (iceoryx2's own waits do the same check before
+//! blocking), so the next notification sends a datagram again.
 #![allow(unsafe_code)]
 
 use std::os::fd::BorrowedFd;
@@ -44,6 +51,9 @@ impl EventWaiter {
     /// Waits at most `timeout` for a notification, then drains the listener.
     #[inline]
     pub fn wait_for(&self, timeout: Duration) -> bool {
+        if matches!(self.listener.try_wait(|_| {}), Ok(n) if n > 0) {
+            return true;
+        }
         // SAFETY: `self.fd` is open for as long as `self.listener` lives (see `new`).
         let fd = unsafe { BorrowedFd::borrow_raw(self.fd) };
         let mut fds = [PollFd::new(fd, PollFlags::POLLIN)];

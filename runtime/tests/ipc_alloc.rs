@@ -1,6 +1,8 @@
-//! The iceoryx2 operations a loop performs every tick allocate nothing: receive,
-//! send_copy, notify, and draining a listener. (Creating ports allocates; that is
-//! start-up.) A regression in iceoryx2 or in how the loops call it shows here.
+//! What the iceoryx2 operations of a tick allocate: receive, notify and draining
+//! a listener allocate nothing; a publish allocates exactly one small `Rc` (the
+//! shared state iceoryx2 0.10 creates in `SampleMutUninit::new` for every loan).
+//! The runtime reports that count apart as `transport_allocations`; if iceoryx2
+//! stops allocating there, or starts allocating more, this test says so.
 
 use teleop_common::alloc_count::{CountingAllocator, count_allocations};
 use teleop_common::wire::{WireSample, services};
@@ -56,5 +58,6 @@ fn per_tick_ipc_operations_do_not_allocate() {
             let _ = listener.try_wait(|_| {});
         }
     });
-    assert_eq!((send, recv, notify, drain), (0, 0, 0, 0), "allocations: send, receive, notify, drain");
+    assert_eq!((recv, notify, drain), (0, 0, 0), "allocations: receive, notify, drain");
+    assert_eq!(send, 100, "iceoryx2 0.10 allocates one Rc per loaned sample; 100 sends made {send}");
 }

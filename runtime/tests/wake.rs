@@ -1,0 +1,68 @@
+//! `EventWaiter` wakes on every notification burst and honours its deadline:
+//! two notifiers in other threads notifying at 10 kHz must never leave the waiter
+//! asleep for long (a lost wake-up shows as a long gap), and a wait with no
+//! notification must last until its deadline.
+
+use std::time::{Duration, Instant};
+
+use teleop_common::wire::services;
+use teleop_runtime::clock::monotonic_ns;
+use teleop_runtime::ipc::Ipc;
+use teleop_runtime::wake::EventWaiter;
+
+#[test]
+fn notifications_at_10_khz_always_wake_the_waiter() {
+    let instance = format!("wake{}", std::process::id());
+    let ipc = Ipc::new(&instance, "waiter").expect("node");
+    let waiter = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE).expect("listener"));
+    let inst = instance.clone();
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let done_n = done.clone();
+    // Two notifiers, as the channel has (master and slave): the case in which
+    // iceoryx2's notified state can outlive the datagrams.
+    let notifiers: Vec<_> = (0..2)
+        .map(|i| {
+            let (inst, done) = (inst.clone(), done_n.clone());
+            std::thread::spawn(move || {
+                let ipc = Ipc::new(&inst, &format!("notifier{i}")).expect("node");
+                let n = ipc.notifier(services::CHANNEL_WAKE).expect("notifier");
+                let t0 = Instant::now();
+                while t0.elapsed() < Duration::from_secs(2) {
+                    n.notify().expect("notify");
+                    std::thread::sleep(Duration::from_micros(100));
+                }
+                done.store(true, std::sync::atomic::Ordering::SeqCst);
+            })
+        })
+        .collect();
+    std::thread::sleep(Duration::from_millis(50));
+    let mut worst = Duration::ZERO;
+    let mut wakes = 0;
+    while !done.load(std::sync::atomic::Ordering::SeqCst) {
+        let t = Instant::now();
+        waiter.wait_until(monotonic_ns() + 500_000_000);
+        // The last wait may outlast the notifier; it does not count.
+        if !done.load(std::sync::atomic::Ordering::SeqCst) {
+            worst = worst.max(t.elapsed());
+        }
+        wakes += 1;
+    }
+    for n in notifiers {
+        n.join().expect("notifier");
+    }
+    println!("{wakes} wakes, longest wait {worst:?}");
+    assert!(wakes > 100, "only {wakes} wakes in 2 s of notifications");
+    // A lost wake-up sleeps until the 500 ms deadline.
+    assert!(worst < Duration::from_millis(250), "a wait lasted {worst:?} although notifications kept coming");
+}
+
+#[test]
+fn without_notifications_the_wait_lasts_until_the_deadline() {
+    let instance = format!("wakeq{}", std::process::id());
+    let ipc = Ipc::new(&instance, "waiter").expect("node");
+    let waiter = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE).expect("listener"));
+    let deadline = monotonic_ns() + 20_000_000;
+    let notified = waiter.wait_until(deadline);
+    assert!(!notified);
+    assert!(monotonic_ns() >= deadline, "woke before the deadline");
+}
