@@ -39,6 +39,8 @@ pub const MAX_RUNTIME_RATE_HZ: f64 = 10_000.0;
 const READY_TIMEOUT: Duration = Duration::from_secs(20);
 /// Margin between START and tick 0, so every process is asleep before it.
 const EPOCH_MARGIN_NS: u64 = 100_000_000;
+/// How often the launcher checks its children and the status service.
+const SUPERVISE_EVERY: Duration = Duration::from_millis(10);
 /// How long a stopped process may take before it is killed.
 const STOP_GRACE: Duration = Duration::from_millis(800);
 
@@ -294,7 +296,7 @@ fn supervise(
                 "not every process was ready within {READY_TIMEOUT:?} (ready: {ready:?})"
             ));
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(SUPERVISE_EVERY);
     }
     let epoch_ns = match clock {
         ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
@@ -331,7 +333,7 @@ fn supervise(
         if started.elapsed() > limit {
             return Outcome::Failed(format!("the run did not end within {limit:?}"));
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(SUPERVISE_EVERY);
     }
 }
 

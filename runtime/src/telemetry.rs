@@ -18,6 +18,10 @@ use teleop_common::telemetry::{LogHeader, encode_frame, write_preamble};
 
 use crate::RuntimeError;
 
+/// How long the writer sleeps when the queue is empty: long enough to stay out
+/// of the loops' way (each wake is a context switch on a 2-core machine), short
+/// enough that 65 536 entries never fill (65 ms at 1 MHz of entries).
+pub const WRITER_IDLE: Duration = Duration::from_millis(10);
 /// How often the writer flushes to the file.
 pub const FLUSH_EVERY: Duration = Duration::from_millis(50);
 
@@ -65,7 +69,7 @@ impl<T: Encode + Send + 'static> TelemetrySink<T> {
                         last_flush = Instant::now();
                     }
                     if n == 0 {
-                        std::thread::sleep(Duration::from_millis(2));
+                        std::thread::sleep(WRITER_IDLE);
                     }
                 }
             })
