@@ -332,3 +332,40 @@ fn a_run_after_sigkill_of_everything_works() {
     assert!(o.status.success(), "relaunch after SIGKILL failed:\n{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(csv_rows(&tmp.path().join("b").join("master.csv")).len(), 1000);
 }
+
+#[test]
+fn the_same_profile_seed_gives_the_same_network_in_sim_and_runtime() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let sc = scenario(tmp.path(), "lossy", 3.0);
+    let sc = sc.to_str().expect("utf8");
+    sim(&s, &[sc, "--profile", "wifi-lossy"]);
+    let inst = instance("profile");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc,
+            "--profile",
+            "wifi-lossy",
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            r.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv"] {
+        assert!(std::fs::read(s.join(f)).expect(f) == std::fs::read(r.join(f)).expect(f), "{f} differs");
+    }
+    let j = read_json(&r.join("summary.json"));
+    for d in ["m2s", "s2m"] {
+        let c = &j["channel"][d];
+        assert_eq!(c["profile"], "wifi-lossy");
+        let dropped = c["dropped_by_profile"].as_u64().expect("n");
+        // ~3.8% of 3000 samples, in bursts of about 4.
+        assert!((50..250).contains(&dropped), "{d}: {c}");
+        assert!(c["mean_loss_burst"].as_f64().expect("burst") > 1.5, "{d}: {c}");
+    }
+}

@@ -99,3 +99,61 @@ fn bad_input_fails_with_the_field_named() {
         assert!(!tmp.path().join("runs").exists(), "{args:?}: nothing may run on bad input");
     }
 }
+
+#[test]
+fn profiles_are_listed_shown_and_used() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let mut list = teleop();
+    list.args(["profile", "list"]);
+    let out = run_with_watchdog(list, LIMIT);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in
+        ["paper", "lan", "wan-jitter", "wifi-lossy", "geo-satellite", "congested-ramp", "trace-replay"]
+    {
+        assert!(text.contains(name), "profile list lacks {name}:\n{text}");
+    }
+    let mut show = teleop();
+    show.args(["profile", "show", "wifi-lossy"]);
+    let out = run_with_watchdog(show, LIMIT);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("gilbert-elliott"));
+    // A profile changes the run, and the summary names it.
+    let o = sim(&["--profile", "geo-satellite", "--out", "geo"], tmp.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&tmp.path().join("geo").join("summary.json"));
+    assert_eq!(
+        (s["m2s_profile"].as_str(), s["s2m_profile"].as_str()),
+        (Some("geo-satellite"), Some("geo-satellite"))
+    );
+    // An unknown one is refused, naming the option and the library.
+    let o = sim(&["--profile", "moon-relay"], tmp.path());
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--profile") && err.contains("wan-jitter"), "{err}");
+}
+
+#[test]
+fn a_ping_log_becomes_a_trace_profile() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let log = tmp.path().join("ping.txt");
+    std::fs::write(
+        &log,
+        "64 bytes from 127.0.0.1: icmp_seq=1 ttl=64 time=30.0 ms\n64 bytes from 127.0.0.1: icmp_seq=3 ttl=64 time=50.0 ms\n",
+    )
+    .expect("write");
+    let csv = tmp.path().join("trace.csv");
+    let mut c = teleop();
+    c.args(["profile", "from-ping"]).arg(&log).arg("--out").arg(&csv);
+    let o = run_with_watchdog(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    assert_eq!(text, "t_s,delay_ms,lost\n0.000000,15,0\n1.000000,15,1\n2.000000,25,0\n");
+    // And the trace runs.
+    std::fs::write(
+        tmp.path().join("mine.toml"),
+        "description = \"mine\"\n[trace]\npath = \"trace.csv\"\nloop = true\n",
+    )
+    .expect("w");
+    let o =
+        sim(&["--profile", tmp.path().join("mine.toml").to_str().expect("utf8"), "--out", "t"], tmp.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

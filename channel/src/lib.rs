@@ -25,7 +25,6 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::alloc_count::thread_allocations;
-use teleop_common::sim::delay_ticks;
 use teleop_common::telemetry::{ChannelEntry, Direction, LogHeader, RunEnd};
 use teleop_common::wire::{Control, Grant, Process, Status, WireSample, services};
 use teleop_runtime::RuntimeError;
@@ -76,8 +75,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
     let rate = sc.timing.rate_hz;
     let ticks = sc.ticks();
     let mut links = [
-        Link::new(Direction::MasterToSlave, sc.network.tm_s, delay_ticks(sc.network.tm_s, &sc.timing), rate),
-        Link::new(Direction::SlaveToMaster, sc.network.ts_s, delay_ticks(sc.network.ts_s, &sc.timing), rate),
+        Link::new(Direction::MasterToSlave, sc.network.m2s_profile(), rate),
+        Link::new(Direction::SlaveToMaster, sc.network.s2m_profile(), rate),
     ];
     let header = LogHeader {
         process: "channel".into(),
@@ -91,8 +90,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         TelemetrySink::<ChannelEntry>::spawn(&args.out.join("channel.tlog"), header, TELEMETRY_QUEUE)?;
     let slack = minimise_timer_slack();
     tracing::info!(
-        tm_s = sc.network.tm_s,
-        ts_s = sc.network.ts_s,
+        m2s = sc.network.m2s_profile().name.as_str(),
+        s2m = sc.network.s2m_profile().name.as_str(),
         queue_capacity = links[0].capacity(),
         timer_slack_minimised = slack,
         clock = args.clock.name(),
@@ -108,6 +107,7 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
             transport_allocations: 0,
             cpu_time_ns: process_cpu_ns(),
             wall_ns: 0,
+            stale_dropped: 0,
         };
         sink.finish(ChannelEntry::End(end))?;
         return Ok(());
@@ -152,8 +152,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         }
         for (link, ports) in links.iter_mut().zip([&m2s, &s2m]) {
             while let Ok(Some(s)) = ports.from.receive() {
-                if let Some(gap) = link.arrive(*s.payload(), monotonic_ns()) {
-                    sink.push(gap);
+                for entry in link.arrive(*s.payload(), monotonic_ns()).into_iter().flatten() {
+                    sink.push(entry);
                 }
             }
         }
@@ -238,6 +238,7 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         transport_allocations,
         cpu_time_ns: process_cpu_ns(),
         wall_ns: monotonic_ns().saturating_sub(started_ns),
+        stale_dropped: 0,
     };
     sink.finish(ChannelEntry::End(end))?;
     let _ = status.send_copy(Status {

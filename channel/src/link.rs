@@ -1,7 +1,9 @@
-//! One direction of the channel: a FIFO of samples waiting for their release.
+//! One direction of the channel: samples waiting for their release, scheduled by
+//! the direction's delay profile (the same `LinkModel` the simulator uses).
 
 use std::collections::VecDeque;
 
+use teleop_common::network::{LinkModel, Profile, release_tick};
 use teleop_common::telemetry::{ChannelEntry, ChannelSample, Direction};
 use teleop_common::wire::WireSample;
 
@@ -15,36 +17,50 @@ struct Held {
     due_tick: u64,
 }
 
-/// One direction: a queue allocated once for the longest delay at the run's rate.
+/// One direction: a queue sorted by release time, allocated once for the
+/// profile's longest delay at the run's rate.
 #[derive(Debug)]
 pub struct Link {
     direction: Direction,
-    delay_ns: u64,
-    delay_ticks: u64,
+    model: LinkModel,
+    rate_hz: f64,
+    /// Virtual clock: no sample is visible sooner than this many ticks after it
+    /// was sent (the constant delay, or one tick).
+    min_delay_ticks: u64,
     queue: VecDeque<Held>,
     capacity: usize,
     last_seq: Option<u64>,
+    last_released_seq: Option<u64>,
     closed: bool,
     received: u64,
     released: u64,
+    lost: u64,
+    duplicated: u64,
+    reordered: u64,
     overflowed: u64,
 }
 
 impl Link {
-    /// A link with a constant delay `delay_s` (= `delay_ticks` ticks in virtual
-    /// time) at `rate_hz`; the queue holds the delay plus a second of samples.
-    pub fn new(direction: Direction, delay_s: f64, delay_ticks: usize, rate_hz: f64) -> Self {
-        let capacity = ((delay_s + 1.0) * rate_hz).ceil() as usize + 64;
+    /// A link following `profile` at `rate_hz`.
+    pub fn new(direction: Direction, profile: Profile, rate_hz: f64) -> Self {
+        let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
+        let model = LinkModel::new(profile);
+        let min_delay_ticks = ((model.min_delay_s() * rate_hz).round() as u64).max(1);
         Self {
             direction,
-            delay_ns: (delay_s * 1e9).round() as u64,
-            delay_ticks: delay_ticks as u64,
+            model,
+            rate_hz,
+            min_delay_ticks,
             queue: VecDeque::with_capacity(capacity),
             capacity,
             last_seq: None,
+            last_released_seq: None,
             closed: false,
             received: 0,
             released: 0,
+            lost: 0,
+            duplicated: 0,
+            reordered: 0,
             overflowed: 0,
         }
     }
@@ -54,11 +70,12 @@ impl Link {
         self.capacity
     }
 
-    /// Takes a sample in; returns a gap entry if sequence numbers were skipped.
-    /// A full queue (which sizing rules out) releases its oldest sample's slot by
-    /// dropping it, counted, rather than growing.
+    /// Takes a sample in and schedules it by the profile; returns the log entries
+    /// this makes: a gap if sequence numbers were skipped on the way in, a loss if
+    /// the profile drops it. A full queue (which sizing rules out) drops its
+    /// oldest sample, counted, rather than growing.
     #[inline]
-    pub fn arrive(&mut self, sample: WireSample, arrival_ns: u64) -> Option<ChannelEntry> {
+    pub fn arrive(&mut self, sample: WireSample, arrival_ns: u64) -> [Option<ChannelEntry>; 2] {
         let gap = match self.last_seq {
             Some(last) if sample.seq > last + 1 => Some(ChannelEntry::Gap {
                 direction: self.direction,
@@ -72,17 +89,31 @@ impl Link {
         };
         self.last_seq = Some(self.last_seq.map_or(sample.seq, |l| l.max(sample.seq)));
         self.received += 1;
-        if self.queue.len() == self.capacity {
-            self.queue.pop_front();
-            self.overflowed += 1;
+        // The sender's tick time in seconds, exactly as the simulator computes it.
+        let t_s = sample.seq as f64 / self.rate_hz;
+        let fate = self.model.fate(sample.seq, t_s);
+        if fate.lost {
+            self.lost += 1;
+            return [gap, Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq })];
         }
-        self.queue.push_back(Held {
+        let delay_ns = ((fate.release_s - t_s) * 1e9).round().max(0.0) as u64;
+        let held = Held {
             sample,
             arrival_ns,
-            due_ns: sample.t_ns + self.delay_ns,
-            due_tick: sample.seq + self.delay_ticks,
-        });
-        gap
+            due_ns: sample.t_ns + delay_ns,
+            due_tick: release_tick(sample.seq, t_s, &fate, self.rate_hz),
+        };
+        let copies = if fate.duplicate { 2 } else { 1 };
+        self.duplicated += copies - 1;
+        for _ in 0..copies {
+            if self.queue.len() == self.capacity {
+                self.queue.pop_front();
+                self.overflowed += 1;
+            }
+            let at = self.queue.partition_point(|h| h.due_ns <= held.due_ns);
+            self.queue.insert(at, held);
+        }
+        [gap, None]
     }
 
     /// The sender said it is done.
@@ -116,6 +147,9 @@ impl Link {
             direction: self.direction,
             received: self.received,
             undelivered: self.queue.len() as u64,
+            lost: self.lost,
+            duplicated: self.duplicated,
+            reordered: self.reordered,
         }
     }
 
@@ -124,7 +158,7 @@ impl Link {
         self.overflowed
     }
 
-    /// When the oldest held sample is due (ns).
+    /// When the earliest held sample is due (ns).
     pub fn next_due_ns(&self) -> Option<u64> {
         self.queue.front().map(|h| h.due_ns)
     }
@@ -134,6 +168,10 @@ impl Link {
         h.sample.release_ns = now_ns;
         send(&h.sample);
         self.released += 1;
+        if self.last_released_seq.is_some_and(|s| h.sample.seq < s) {
+            self.reordered += 1;
+        }
+        self.last_released_seq = Some(self.last_released_seq.map_or(h.sample.seq, |s| s.max(h.sample.seq)));
         Some(ChannelEntry::Sample(ChannelSample {
             direction: self.direction,
             seq: h.sample.seq,
@@ -145,7 +183,7 @@ impl Link {
         }))
     }
 
-    /// Realtime: releases the oldest sample if it is due at `now_ns`, through
+    /// Realtime: releases the earliest sample if it is due at `now_ns`, through
     /// `send`, and returns its log entry.
     #[inline]
     pub fn release_due(
@@ -160,7 +198,7 @@ impl Link {
         }
     }
 
-    /// Virtual: releases the oldest sample if it is visible by receiver tick `tick`.
+    /// Virtual: releases the earliest sample if it is visible by receiver tick `tick`.
     #[inline]
     pub fn release_through_tick(
         &mut self,
@@ -176,11 +214,12 @@ impl Link {
     }
 
     /// Virtual: true if every sample visible by receiver tick `tick` has arrived:
-    /// the next one the sender will publish, `last_seq + 1`, is due after `tick`
-    /// (or the sender has published all `ticks`).
+    /// the next one the sender will publish, `last_seq + 1`, cannot be visible
+    /// before `last_seq + 1 + min_delay_ticks` (or the sender has published all
+    /// `ticks`).
     pub fn complete_through_tick(&self, tick: u64, ticks: u64) -> bool {
         let next_seq = self.last_seq.map_or(0, |s| s + 1);
-        next_seq >= ticks || next_seq + self.delay_ticks > tick
+        next_seq >= ticks || next_seq + self.min_delay_ticks > tick
     }
 }
 
@@ -201,11 +240,15 @@ mod tests {
         }
     }
 
+    fn constant(delay_s: f64) -> Profile {
+        Profile::constant("c", delay_s)
+    }
+
     #[test]
     fn releases_in_order_exactly_once_at_the_due_time() {
-        let mut l = Link::new(Direction::MasterToSlave, 0.003, 3, 1000.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0);
         for s in 0..5 {
-            assert!(l.arrive(sample(s), s * 1_000_000).is_none());
+            assert_eq!(l.arrive(sample(s), s * 1_000_000), [None, None]);
         }
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert!(l.release_due(2_999_999, |_| true).is_none());
@@ -219,19 +262,28 @@ mod tests {
 
     #[test]
     fn gaps_are_reported() {
-        let mut l = Link::new(Direction::SlaveToMaster, 0.0, 1, 1000.0);
-        assert!(l.arrive(sample(0), 0).is_none());
-        assert!(matches!(l.arrive(sample(4), 0), Some(ChannelEntry::Gap { missing: 3, seq: 4, .. })));
+        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0);
+        assert_eq!(l.arrive(sample(0), 0), [None, None]);
+        assert!(matches!(l.arrive(sample(4), 0), [Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None]));
     }
 
     #[test]
     fn virtual_completeness_follows_the_delay() {
-        let mut l = Link::new(Direction::MasterToSlave, 0.002, 2, 1000.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0);
         // Nothing in yet: ticks 0 and 1 see only the initial history.
         assert!(l.complete_through_tick(1, 100));
         assert!(!l.complete_through_tick(2, 100));
         l.arrive(sample(0), 0);
         assert!(l.complete_through_tick(2, 100));
         assert!(!l.complete_through_tick(3, 100));
+    }
+
+    #[test]
+    fn a_lossy_profile_drops_and_counts() {
+        let p = Profile { loss: teleop_common::network::Loss::Bernoulli { p: 1.0 }, ..constant(0.001) };
+        let mut l = Link::new(Direction::MasterToSlave, p, 1000.0);
+        assert!(matches!(l.arrive(sample(0), 0), [None, Some(ChannelEntry::Lost { seq: 0, .. })]));
+        assert!(l.next_due_ns().is_none());
+        assert!(matches!(l.counts(), ChannelEntry::Counts { lost: 1, received: 1, .. }));
     }
 }

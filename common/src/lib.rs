@@ -25,6 +25,7 @@ pub mod alloc_count;
 pub mod control;
 pub mod forces;
 pub mod metrics;
+pub mod network;
 pub mod plant;
 pub mod scenario;
 pub mod sig;

@@ -6,7 +6,10 @@
 //! seen in the tick that publishes it: a delay shorter than half a tick is taken as
 //! one tick (`d >= 1`), which is also what a real channel delivers.
 
+use std::collections::VecDeque;
+
 use crate::control::Role;
+use crate::network::{LinkModel, Profile, release_tick};
 use crate::plant::Arm;
 use crate::tick::{Sample, Side, TickOutput, Timing};
 
@@ -15,30 +18,77 @@ pub fn delay_ticks(delay_s: f64, timing: &Timing) -> usize {
     ((delay_s * timing.rate_hz).round() as usize).max(1)
 }
 
-/// A fixed delay of `d` ticks: a ring of the last `d` samples, allocated once.
+/// One direction of the network in virtual time: samples scheduled by a
+/// [`LinkModel`] at the receiver tick [`release_tick`] gives them, lost ones
+/// dropped, duplicates delivered twice. The receiver sees the freshest sample
+/// released so far; an older one released after it (free ordering) is ignored
+/// and counted as stale.
 #[derive(Debug, Clone)]
-pub struct DelayLine<const N: usize> {
-    ring: Vec<Option<Sample<N>>>,
-    next: usize,
+pub struct ProfiledLink<const N: usize> {
+    model: LinkModel,
+    rate_hz: f64,
+    /// Scheduled samples, sorted by release tick (ties keep send order).
+    queue: VecDeque<(u64, Sample<N>)>,
+    freshest: Option<Sample<N>>,
+    /// Counters: lost, duplicated, stale (ignored as older than one used).
+    pub counts: LinkCounts,
 }
 
-impl<const N: usize> DelayLine<N> {
-    /// A line that delivers each sample `delay_ticks` ticks after it was pushed.
-    pub fn new(delay_ticks: usize) -> Self {
-        Self { ring: vec![None; delay_ticks.max(1)], next: 0 }
+/// What a link did to its samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkCounts {
+    /// Samples sent into the link.
+    pub sent: u64,
+    /// Samples the profile dropped.
+    pub lost: u64,
+    /// Extra copies delivered.
+    pub duplicated: u64,
+    /// Samples released after a newer one and ignored by the receiver.
+    pub stale: u64,
+}
+
+impl<const N: usize> ProfiledLink<N> {
+    /// A link following `profile` at `rate_hz`; the queue is sized once for the
+    /// profile's longest delay.
+    pub fn new(profile: Profile, rate_hz: f64) -> Self {
+        let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
+        Self {
+            model: LinkModel::new(profile),
+            rate_hz,
+            queue: VecDeque::with_capacity(capacity),
+            freshest: None,
+            counts: LinkCounts::default(),
+        }
     }
 
-    /// The sample visible now: the one pushed `d` pushes ago, if any.
-    #[inline]
-    pub fn visible(&self) -> Option<&Sample<N>> {
-        self.ring[self.next].as_ref()
+    /// Sends `s` (published at `t_s`) into the link.
+    pub fn push(&mut self, s: Sample<N>, t_s: f64) {
+        self.counts.sent += 1;
+        let fate = self.model.fate(s.seq, t_s);
+        if fate.lost {
+            self.counts.lost += 1;
+            return;
+        }
+        let tick = release_tick(s.seq, t_s, &fate, self.rate_hz);
+        let copies = if fate.duplicate { 2 } else { 1 };
+        self.counts.duplicated += copies - 1;
+        for _ in 0..copies {
+            let at = self.queue.partition_point(|(r, _)| *r <= tick);
+            self.queue.insert(at, (tick, s));
+        }
     }
 
-    /// Pushes this tick's sample (overwriting the one just made visible).
-    #[inline]
-    pub fn push(&mut self, s: Sample<N>) {
-        self.ring[self.next] = Some(s);
-        self.next = (self.next + 1) % self.ring.len();
+    /// Releases everything due by receiver tick `tick` and returns the freshest
+    /// sample seen so far (`None`: MODEL §2's initial history).
+    pub fn visible(&mut self, tick: u64) -> Option<&Sample<N>> {
+        while self.queue.front().is_some_and(|(r, _)| *r <= tick) {
+            let Some((_, s)) = self.queue.pop_front() else { break };
+            match &self.freshest {
+                Some(f) if s.seq <= f.seq => self.counts.stale += u64::from(s.seq < f.seq),
+                _ => self.freshest = Some(s),
+            }
+        }
+        self.freshest.as_ref()
     }
 }
 
@@ -47,23 +97,33 @@ impl<const N: usize> DelayLine<N> {
 pub struct Simulation<A, const N: usize> {
     master: Side<A, N>,
     slave: Side<A, N>,
-    master_to_slave: DelayLine<N>,
-    slave_to_master: DelayLine<N>,
+    master_to_slave: ProfiledLink<N>,
+    slave_to_master: ProfiledLink<N>,
 }
 
 impl<A: Arm<N>, const N: usize> Simulation<A, N> {
     /// A simulation with constant delays `T_m` (master to slave) and `T_s` (slave to
     /// master) in seconds.
     pub fn new(master: Side<A, N>, slave: Side<A, N>, tm_s: f64, ts_s: f64) -> Self {
+        Self::with_profiles(master, slave, Profile::constant("tm", tm_s), Profile::constant("ts", ts_s))
+    }
+
+    /// A simulation with a delay profile per direction.
+    pub fn with_profiles(master: Side<A, N>, slave: Side<A, N>, m2s: Profile, s2m: Profile) -> Self {
         assert_eq!(master.role(), Role::Master, "first side must be the master");
         assert_eq!(slave.role(), Role::Slave, "second side must be the slave");
-        let timing = *master.timing();
+        let rate = master.timing().rate_hz;
         Self {
             master,
             slave,
-            master_to_slave: DelayLine::new(delay_ticks(tm_s, &timing)),
-            slave_to_master: DelayLine::new(delay_ticks(ts_s, &timing)),
+            master_to_slave: ProfiledLink::new(m2s, rate),
+            slave_to_master: ProfiledLink::new(s2m, rate),
         }
+    }
+
+    /// What each link did: `(master → slave, slave → master)`.
+    pub fn link_counts(&self) -> (LinkCounts, LinkCounts) {
+        (self.master_to_slave.counts, self.slave_to_master.counts)
     }
 
     /// The master side.
@@ -79,10 +139,12 @@ impl<A: Arm<N>, const N: usize> Simulation<A, N> {
     /// Runs one tick of both sides and returns `(master, slave)` outputs.
     #[inline]
     pub fn step(&mut self) -> (TickOutput<N>, TickOutput<N>) {
-        let m = self.master.tick(self.slave_to_master.visible());
-        let s = self.slave.tick(self.master_to_slave.visible());
-        self.master_to_slave.push(m.sample);
-        self.slave_to_master.push(s.sample);
+        let k = self.master.next_tick();
+        let t = self.master.timing().tick_time_s(k);
+        let m = self.master.tick(self.slave_to_master.visible(k));
+        let s = self.slave.tick(self.master_to_slave.visible(k));
+        self.master_to_slave.push(m.sample, t);
+        self.slave_to_master.push(s.sample, t);
         (m, s)
     }
 

@@ -17,7 +17,7 @@ use crate::tick::TickRecord;
 /// The first bytes of every log.
 pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// The log format version; bump on any change to the entries below.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
 pub const MAX_FRAME: usize = 1 << 20;
 
@@ -165,6 +165,9 @@ pub struct RunEnd {
     pub cpu_time_ns: u64,
     /// Wall time from the start command to the end (ns).
     pub wall_ns: u64,
+    /// Sides: remote samples ignored because a newer one had been used already
+    /// (possible only with `free` ordering).
+    pub stale_dropped: u64,
 }
 
 /// Which way a sample travels through the channel.
@@ -219,6 +222,13 @@ pub enum ChannelEntry {
         /// How many are missing.
         missing: u64,
     },
+    /// The profile dropped this sample.
+    Lost {
+        /// Direction.
+        direction: Direction,
+        /// Its sequence number.
+        seq: u64,
+    },
     /// Per-direction totals, written once at the end.
     Counts {
         /// Direction.
@@ -227,6 +237,12 @@ pub enum ChannelEntry {
         received: u64,
         /// Samples still held when the run ended (due after the end).
         undelivered: u64,
+        /// Samples the profile dropped.
+        lost: u64,
+        /// Extra copies the profile delivered.
+        duplicated: u64,
+        /// Releases of a sample older than the one released before it.
+        reordered: u64,
     },
     /// The last entry of a run that ended in order.
     End(RunEnd),
@@ -372,6 +388,7 @@ mod tests {
                 transport_allocations: 0,
                 cpu_time_ns: 5,
                 wall_ns: 7,
+                stale_dropped: 0,
             },
             final_q: [0.5, -0.5],
         };

@@ -19,6 +19,7 @@ fn sim_with_output(c: &mut Criterion) {
                 tm: None,
                 ts: None,
                 out: Some(tmp.path().join(controller)),
+                profile: None,
             };
             b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
         });

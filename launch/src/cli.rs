@@ -21,6 +21,9 @@ pub enum Command {
     Sim(SimArgs),
     /// Run master, slave and channel as three processes over shared memory.
     Run(RunArgs),
+    /// Delay profiles: list, show, convert a ping log.
+    #[command(subcommand)]
+    Profile(ProfileCmd),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
@@ -52,6 +55,9 @@ pub struct RunArgs {
     /// bit-identical to `teleop sim`.
     #[arg(long, value_enum, default_value = "realtime")]
     pub clock: teleop_runtime::args::ClockMode,
+    /// Delay profile (library name or file) on both directions.
+    #[arg(long)]
+    pub profile: Option<String>,
 }
 
 /// Which runtime process.
@@ -94,6 +100,34 @@ pub struct SimArgs {
     /// Output directory; a fresh one under runs/ when left out.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Delay profile (library name or file) on both directions, replacing the
+    /// scenario's network.
+    #[arg(long)]
+    pub profile: Option<String>,
+}
+
+/// `teleop profile …`.
+#[derive(Debug, Subcommand)]
+pub enum ProfileCmd {
+    /// The shipped profiles with their descriptions.
+    List,
+    /// One profile: its file and what it means.
+    Show {
+        /// Library name or file.
+        name: String,
+    },
+    /// Turns the output of `ping` (or `ping -D`) into a trace CSV
+    /// (t_s,delay_ms,lost; one-way delay = RTT/2) for a `[trace]` profile.
+    FromPing {
+        /// The saved ping output.
+        file: PathBuf,
+        /// ping's interval (-i), used when lines carry no -D timestamp (s).
+        #[arg(long, default_value_t = 1.0)]
+        interval: f64,
+        /// Where to write the CSV; stdout when left out.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ pub mod cli;
 pub mod logs;
 pub mod output;
 pub mod process_cmd;
+pub mod profile_cmd;
 pub mod run_cmd;
 pub mod sim_cmd;
 pub mod summary;

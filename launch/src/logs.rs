@@ -11,6 +11,7 @@ use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use teleop_common::metrics::RunMetrics;
+use teleop_common::network::Profile;
 use teleop_common::telemetry::{
     ChannelEntry, ChannelSample, Direction, FrameReader, LogHeader, RunEnd, SideEntry, SideTick,
 };
@@ -39,12 +40,38 @@ pub struct ChannelLog {
     pub samples: Vec<ChannelSample>,
     /// Sequence gaps on the way in: `(direction, missing)`.
     pub gaps: Vec<(Direction, u64)>,
-    /// Per direction: `(received, undelivered)` at the end.
-    pub counts: BTreeMap<&'static str, (u64, u64)>,
+    /// Per direction: the channel's totals at the end.
+    pub counts: BTreeMap<&'static str, LinkTotals>,
+    /// Per direction: sequence numbers the profile dropped.
+    pub lost: BTreeMap<&'static str, Vec<u64>>,
     /// The end entry.
     pub end: Option<RunEnd>,
     /// True if the last frame was torn.
     pub truncated: bool,
+}
+
+/// One direction's totals from the channel's end entry.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkTotals {
+    /// Samples taken in.
+    pub received: u64,
+    /// Still held at the end.
+    pub undelivered: u64,
+    /// Dropped by the profile.
+    pub lost: u64,
+    /// Extra copies.
+    pub duplicated: u64,
+    /// Released after a newer one.
+    pub reordered: u64,
+}
+
+/// Mean length of runs of consecutive sequence numbers in a sorted list.
+pub fn mean_burst(seqs: &[u64]) -> Option<f64> {
+    if seqs.is_empty() {
+        return None;
+    }
+    let bursts = 1 + seqs.windows(2).filter(|w| w[1] != w[0] + 1).count();
+    Some(seqs.len() as f64 / bursts as f64)
 }
 
 /// Reads a side's log (a missing file is an empty log).
@@ -73,9 +100,13 @@ pub fn read_channel_log(path: &Path) -> Result<ChannelLog> {
         match e {
             ChannelEntry::Sample(s) => log.samples.push(s),
             ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
-            ChannelEntry::Counts { direction, received, undelivered } => {
-                log.counts.insert(direction.name(), (received, undelivered));
+            ChannelEntry::Counts { direction, received, undelivered, lost, duplicated, reordered } => {
+                log.counts.insert(
+                    direction.name(),
+                    LinkTotals { received, undelivered, lost, duplicated, reordered },
+                );
             }
+            ChannelEntry::Lost { direction, seq } => log.lost.entry(direction.name()).or_default().push(seq),
             ChannelEntry::End(end) => log.end = Some(end),
         }
     }
@@ -200,6 +231,29 @@ pub struct DirectionStats {
     pub samples_out: u64,
     /// Samples still held when the run ended (their release was after the end).
     pub undelivered_at_end: u64,
+    /// Samples the delay profile dropped.
+    pub dropped_by_profile: u64,
+    /// `dropped_by_profile / samples_in`.
+    pub loss_rate: Option<f64>,
+    /// Mean length of runs of consecutive dropped samples.
+    pub mean_loss_burst: Option<f64>,
+    /// Extra copies the profile delivered.
+    pub duplicated: u64,
+    /// Samples released after a newer one (free ordering).
+    pub reordered: u64,
+    /// Samples the receiver ignored as older than one it had used.
+    pub stale_dropped_by_receiver: u64,
+    /// The delay profile of this direction.
+    pub profile: String,
+    /// The profile's loss rate.
+    pub configured_loss_rate: f64,
+    /// The profile's mean loss burst, where it has a closed form.
+    pub configured_mean_loss_burst: Option<f64>,
+    /// Target delay the profile gave each released sample, due minus the sender's
+    /// tick time (ms).
+    pub target_delay_ms: Option<Quantiles>,
+    /// Achieved delay, release minus the sender's tick time (ms).
+    pub achieved_delay_ms: Option<Quantiles>,
     /// Sequence numbers skipped on the way in.
     pub sequence_gaps: u64,
     /// Of those, ticks the sender held after missing deadlines (never published).
@@ -212,24 +266,55 @@ pub struct DirectionStats {
     pub publish_to_release_us: Option<Quantiles>,
 }
 
+fn ms(q: Quantiles) -> Quantiles {
+    Quantiles { p50: q.p50 / 1e3, p99: q.p99 / 1e3, p999: q.p999 / 1e3, max: q.max / 1e3, count: q.count }
+}
+
 /// The channel's statistics per direction (`m2s`, `s2m`) and its timing.
 pub fn channel_stats(
     log: &ChannelLog,
     master: &SideLog,
     slave: &SideLog,
     period_ns: u64,
+    profiles: [&Profile; 2],
 ) -> (BTreeMap<String, DirectionStats>, ProcessTiming) {
     let realtime = log.header.as_ref().is_none_or(|h| h.clock == "realtime");
     let mut out = BTreeMap::new();
-    for (dir, sender) in [(Direction::MasterToSlave, master), (Direction::SlaveToMaster, slave)] {
+    for (dir, sender, receiver, profile) in [
+        (Direction::MasterToSlave, master, slave, profiles[0]),
+        (Direction::SlaveToMaster, slave, master, profiles[1]),
+    ] {
         let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
         let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
         let held: u64 = sender.ticks.iter().map(|t| t.missed_before).sum();
         out.insert(
             dir.name().to_string(),
             DirectionStats {
-                samples_in: log.counts.get(dir.name()).map_or(samples.len() as u64, |c| c.0),
-                undelivered_at_end: log.counts.get(dir.name()).map_or(0, |c| c.1),
+                samples_in: log.counts.get(dir.name()).map_or(samples.len() as u64, |c| c.received),
+                undelivered_at_end: log.counts.get(dir.name()).map_or(0, |c| c.undelivered),
+                dropped_by_profile: log.counts.get(dir.name()).map_or(0, |c| c.lost),
+                loss_rate: log
+                    .counts
+                    .get(dir.name())
+                    .filter(|c| c.received > 0)
+                    .map(|c| c.lost as f64 / c.received as f64),
+                mean_loss_burst: log.lost.get(dir.name()).and_then(|l| mean_burst(l)),
+                duplicated: log.counts.get(dir.name()).map_or(0, |c| c.duplicated),
+                reordered: log.counts.get(dir.name()).map_or(0, |c| c.reordered),
+                stale_dropped_by_receiver: receiver.end.map_or(0, |(e, _)| e.stale_dropped),
+                profile: profile.name.clone(),
+                configured_loss_rate: profile.loss.expected_rate(),
+                configured_mean_loss_burst: profile.loss.expected_burst(),
+                target_delay_ms: if realtime {
+                    quantiles_us(samples.iter().map(|s| s.due_ns as i64 - s.t_ns as i64)).map(ms)
+                } else {
+                    None
+                },
+                achieved_delay_ms: if realtime {
+                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.t_ns as i64)).map(ms)
+                } else {
+                    None
+                },
                 samples_out: samples.len() as u64,
                 sequence_gaps: gaps,
                 held_by_sender: held.min(gaps),

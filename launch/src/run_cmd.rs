@@ -122,6 +122,9 @@ fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) 
     if let Some(ts) = args.ts {
         cmd.arg("--ts").arg(ts.to_string());
     }
+    if let Some(p) = &args.profile {
+        cmd.arg("--profile").arg(p);
+    }
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
@@ -175,6 +178,9 @@ fn stop_all(
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     check_instance(&args.instance).map_err(|e| anyhow!(e))?;
     let mut sc = Scenario::load(args.scenario.as_deref(), args.tm, args.ts)?;
+    if let Some(p) = &args.profile {
+        sc = sc.with_profile(p)?;
+    }
     if let Some(k) = &args.controller {
         sc = sc.with_controller(k.parse().map_err(|e| anyhow!("--controller: {e}"))?);
     }
@@ -349,7 +355,9 @@ pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs) -> Result<RunReport> {
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;
     let summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
-    let (directions, channel_timing) = channel_stats(&channel, &master, &slave, sc.timing.period_ns());
+    let (m2s, s2m) = (sc.network.m2s_profile(), sc.network.s2m_profile());
+    let (directions, channel_timing) =
+        channel_stats(&channel, &master, &slave, sc.timing.period_ns(), [&m2s, &s2m]);
     let report =
         RunReport::new(summary, args, side_timing(&master), side_timing(&slave), channel_timing, directions);
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";

@@ -71,11 +71,14 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
 /// `teleop sim`: runs, then prints the comparison table and where the results are.
 pub fn run(args: &SimArgs) -> Result<()> {
     let (sc, summaries, out) = run_quiet(args)?;
+    let net = |p: Option<&teleop_common::network::Profile>, t: f64| {
+        p.map_or_else(|| format!("{t} s"), |p| format!("profile {}", p.name))
+    };
     println!(
-        "scenario {} — T_m = {} s, T_s = {} s, {} ticks at {} Hz",
+        "scenario {} — m2s {}, s2m {}, {} ticks at {} Hz",
         sc.name,
-        sc.network.tm_s,
-        sc.network.ts_s,
+        net(sc.network.m2s.as_ref(), sc.network.tm_s),
+        net(sc.network.s2m.as_ref(), sc.network.ts_s),
         sc.ticks(),
         sc.timing.rate_hz
     );
@@ -87,7 +90,10 @@ pub fn run(args: &SimArgs) -> Result<()> {
 /// `teleop sim` without printing: the scenario, one summary per controller, and the
 /// output directory.
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
-    let sc = load_scenario(args.scenario.as_deref(), args.tm, args.ts)?;
+    let mut sc = load_scenario(args.scenario.as_deref(), args.tm, args.ts)?;
+    if let Some(p) = &args.profile {
+        sc = sc.with_profile(p)?;
+    }
     let kinds = controllers(&args.controller, &sc)?;
     let all = args.controller == "all";
     let out: PathBuf = match &args.out {

@@ -54,6 +54,10 @@ pub struct Summary {
     pub tm_s: f64,
     /// `T_s` (s).
     pub ts_s: f64,
+    /// The delay profile master → slave (`constant` when it is `tm_s`).
+    pub m2s_profile: String,
+    /// The delay profile slave → master.
+    pub s2m_profile: String,
     /// `max |e|`, `[em1, em2, es1, es2]` (rad).
     pub max_abs_err: Vec<f64>,
     /// `∫|e| dt`, same order (rad s).
@@ -113,6 +117,8 @@ impl Summary {
             rate_hz: scenario.timing.rate_hz,
             tm_s: scenario.network.tm_s,
             ts_s: scenario.network.ts_s,
+            m2s_profile: scenario.network.m2s_profile().name,
+            s2m_profile: scenario.network.s2m_profile().name,
             max_abs_err: m.max_abs_err(),
             iae: m.iae(),
             max_abs_tau: m.max_abs_tau(),

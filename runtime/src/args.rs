@@ -48,12 +48,18 @@ pub struct ProcessArgs {
     /// Tick pacing.
     #[arg(long, value_enum, default_value = "realtime")]
     pub clock: ClockMode,
+    /// Delay profile on both directions (library name or file).
+    #[arg(long)]
+    pub profile: Option<String>,
 }
 
 impl ProcessArgs {
     /// The scenario these arguments name, with every override applied.
     pub fn scenario(&self) -> Result<teleop_common::scenario::Scenario, crate::RuntimeError> {
         let mut sc = teleop_common::scenario::Scenario::load(self.scenario.as_deref(), self.tm, self.ts)?;
+        if let Some(p) = &self.profile {
+            sc = sc.with_profile(p)?;
+        }
         if let Some(k) = &self.controller {
             let kind = k.parse().map_err(crate::RuntimeError::Usage)?;
             sc = sc.with_controller(kind);

@@ -198,6 +198,7 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
             transport_allocations: 0,
             cpu_time_ns: process_cpu_ns(),
             wall_ns: 0,
+            stale_dropped: 0,
         };
         sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
         return Ok(());
@@ -278,6 +279,7 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         transport_allocations,
         cpu_time_ns: process_cpu_ns(),
         wall_ns: monotonic_ns().saturating_sub(started_ns),
+        stale_dropped: stale_total,
     };
     sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
     let _ = status.send_copy(Status {

@@ -18,6 +18,7 @@ use crate::control::{
     SlidingSurface, SurfaceParams,
 };
 use crate::forces::ExternalLoad;
+use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
 use crate::sim::Simulation;
 use crate::tick::{Side, Timing};
@@ -78,13 +79,29 @@ pub enum ScenarioError {
     },
 }
 
-/// The network's constant delays (MODEL §2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The network: MODEL §2's constant delays, or a delay profile per direction.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Network {
-    /// `T_m`, master to slave (s).
+    /// `T_m`, master to slave (s), used when there is no `m2s` profile.
     pub tm_s: f64,
-    /// `T_s`, slave to master (s).
+    /// `T_s`, slave to master (s), used when there is no `s2m` profile.
     pub ts_s: f64,
+    /// Delay profile master → slave, replacing `tm_s`.
+    pub m2s: Option<Profile>,
+    /// Delay profile slave → master, replacing `ts_s`.
+    pub s2m: Option<Profile>,
+}
+
+impl Network {
+    /// The profile in force master → slave.
+    pub fn m2s_profile(&self) -> Profile {
+        self.m2s.clone().unwrap_or_else(|| Profile::constant("constant", self.tm_s))
+    }
+
+    /// The profile in force slave → master.
+    pub fn s2m_profile(&self) -> Profile {
+        self.s2m.clone().unwrap_or_else(|| Profile::constant("constant", self.ts_s))
+    }
 }
 
 /// Every controller's gains for one side; the kind in force picks which are used.
@@ -222,9 +239,14 @@ impl Scenario {
         )
     }
 
-    /// Both sides joined by the scenario's constant delays, at tick 0.
+    /// Both sides joined by the scenario's network, at tick 0.
     pub fn simulation(&self) -> Simulation<TwoLinkArm, N> {
-        Simulation::new(self.side(Role::Master), self.side(Role::Slave), self.network.tm_s, self.network.ts_s)
+        Simulation::with_profiles(
+            self.side(Role::Master),
+            self.side(Role::Slave),
+            self.network.m2s_profile(),
+            self.network.s2m_profile(),
+        )
     }
 }
 
@@ -250,11 +272,28 @@ impl Scenario {
         };
         if let Some(tm) = tm_s {
             sc.network.tm_s = check_delay("--tm", tm)?;
+            sc.network.m2s = None;
         }
         if let Some(ts) = ts_s {
             sc.network.ts_s = check_delay("--ts", ts)?;
+            sc.network.s2m = None;
         }
         Ok(sc)
+    }
+
+    /// The same scenario with `profile` (a library name or a file) on both
+    /// directions.
+    pub fn with_profile(mut self, profile: &str) -> Result<Self, LoadError> {
+        let p = Profile::load(profile).map_err(|e| {
+            LoadError::Override(FieldError {
+                path: "--profile".into(),
+                value: format!("{profile:?}"),
+                allowed: format!("a profile name or file ({e})"),
+            })
+        })?;
+        self.network.m2s = Some(p.clone());
+        self.network.s2m = Some(p);
+        Ok(self)
     }
 }
 

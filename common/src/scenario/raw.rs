@@ -38,6 +38,10 @@ pub struct RawScenario {
 pub struct RawNetwork {
     pub tm_s: Option<f64>,
     pub ts_s: Option<f64>,
+    /// Delay profile master → slave: a library name or a path (replaces `tm_s`).
+    pub m2s: Option<String>,
+    /// Delay profile slave → master (replaces `ts_s`).
+    pub s2m: Option<String>,
 }
 
 /// `[master]`.

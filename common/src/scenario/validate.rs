@@ -10,6 +10,7 @@ use super::{ControllerSpec, FieldError, N, Network, Scenario, SideSpec};
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
 use crate::forces::{Environment, ExternalLoad, HumanTorque, PiecewiseLinear};
+use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkParams};
 use crate::tick::Timing;
 
@@ -101,9 +102,29 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     if rate_hz.is_finite() && rate_hz > 0.0 && duration_s.is_finite() && duration_s * rate_hz < 1.0 {
         v.fail("duration_s", duration_s, format!("at least one tick at rate_hz = {rate_hz}"));
     }
+    let mut profile = |path: &str, name: &Option<String>| -> Option<Profile> {
+        let name = name.as_ref()?;
+        let candidate = base_dir.join(name);
+        let target = if candidate.extension().is_some_and(|e| e == "toml") {
+            candidate.display().to_string()
+        } else {
+            name.clone()
+        };
+        match Profile::load(&target) {
+            Ok(p) => Some(p),
+            Err(e) => {
+                v.fail(path, format!("{name:?}"), format!("a valid profile name or file ({e})"));
+                None
+            }
+        }
+    };
+    let m2s = profile("network.m2s", &raw.network.m2s);
+    let s2m = profile("network.s2m", &raw.network.s2m);
     let network = Network {
         tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::NonNegative),
         ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::NonNegative),
+        m2s,
+        s2m,
     };
 
     let m = &raw.master;

@@ -1,0 +1,85 @@
+//! `teleop profile list|show|from-ping`.
+
+use anyhow::{Context, Result};
+use teleop_common::network::{BaseDelay, Profile, library_dir, library_names, trace_from_ping};
+
+use crate::cli::ProfileCmd;
+
+/// A one-line account of a profile.
+pub fn describe(p: &Profile) -> String {
+    let delay = match &p.delay {
+        BaseDelay::Constant(d) => format!("{:.1} ms", d * 1e3),
+        BaseDelay::Sinusoid { mean_s, amplitude_s, period_s, .. } => {
+            format!("{:.1} ± {:.1} ms sinusoid, period {period_s} s", mean_s * 1e3, amplitude_s * 1e3)
+        }
+        BaseDelay::Schedule(points) => format!("schedule of {} points", points.len()),
+    };
+    let mut parts = vec![match &p.trace {
+        Some((rows, looped)) => {
+            format!("trace of {} rows{}", rows.len(), if *looped { ", looped" } else { "" })
+        }
+        None => delay,
+    }];
+    if let Some(j) = p.jitter {
+        parts.push(
+            format!("{:?} jitter σ {:.2} ms, ρ {}", j.distribution, j.std_dev_s() * 1e3, j.correlation)
+                .to_lowercase(),
+        );
+    }
+    let rate = p.loss.expected_rate();
+    if rate > 0.0 {
+        parts.push(format!("loss {:.2}%", rate * 100.0));
+    }
+    if p.duplicate > 0.0 {
+        parts.push(format!("duplicates {:.2}%", p.duplicate * 100.0));
+    }
+    parts.push(format!("{:?}", p.ordering).to_lowercase());
+    parts.join(", ")
+}
+
+/// Runs a `teleop profile` subcommand.
+pub fn run(cmd: &ProfileCmd) -> Result<()> {
+    match cmd {
+        ProfileCmd::List => {
+            println!("profiles in {}:", library_dir().display());
+            for name in library_names() {
+                let p = Profile::load(&name)?;
+                println!("  {name:<16} {}", p.description);
+                println!("  {:<16} {}", "", describe(&p));
+            }
+        }
+        ProfileCmd::Show { name } => {
+            let p = Profile::load(name)?;
+            let path = if name.ends_with(".toml") {
+                name.into()
+            } else {
+                library_dir().join(format!("{name}.toml"))
+            };
+            println!(
+                "# {}: {}\n# {}\n# seed {}, max delay ≈ {:.1} ms",
+                p.name,
+                p.description,
+                describe(&p),
+                p.seed,
+                p.max_delay_s() * 1e3
+            );
+            if let Some(b) = p.loss.expected_burst() {
+                println!(
+                    "# expected loss rate {:.3}%, mean loss burst {b:.2} samples",
+                    p.loss.expected_rate() * 100.0
+                );
+            }
+            print!("{}", std::fs::read_to_string(&path).with_context(|| path.display().to_string())?);
+        }
+        ProfileCmd::FromPing { file, interval, out } => {
+            let text =
+                std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            let csv = trace_from_ping(&text, *interval)?;
+            match out {
+                Some(o) => std::fs::write(o, csv).with_context(|| format!("writing {}", o.display()))?,
+                None => print!("{csv}"),
+            }
+        }
+    }
+    Ok(())
+}
