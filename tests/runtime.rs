@@ -369,3 +369,79 @@ fn the_same_profile_seed_gives_the_same_network_in_sim_and_runtime() {
         assert!(c["mean_loss_burst"].as_f64().expect("burst") > 1.5, "{d}: {c}");
     }
 }
+
+#[test]
+fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_nothing() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("swap.toml");
+    std::fs::write(&sc, "name = \"swap\"\nduration_s = 4.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n")
+        .expect("write");
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[jitter]\ndistribution = \"normal\"\njitter_ms = -3\n").expect("write");
+    let inst = instance("swap");
+    let out = tmp.path().join("run");
+    let mut run = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        out.to_str().expect("utf8"),
+    ]));
+    run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    let set = |args: &[&str]| {
+        let mut c = teleop();
+        c.args(["profile", "set", "--instance", &inst]).args(args);
+        run_with_watchdog(c, Duration::from_secs(20))
+    };
+    let ok = set(&["--direction", "m2s", "lan"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let refused = set(&[bad.to_str().expect("utf8")]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains("jitter.jitter_ms") && err.contains("old one stays"), "{err}");
+    let (status, log, _) = run.wait(Duration::from_secs(30));
+    assert!(status.success(), "{log}");
+    let j = read_json(&out.join("summary.json"));
+    let seg = |d: &str| j["channel"][d]["segments"].as_array().cloned().expect("segments");
+    let m2s = seg("m2s");
+    assert_eq!(m2s.len(), 2, "{m2s:?}");
+    assert_eq!(m2s[1]["profile"], "lan");
+    let p50 = |s: &serde_json::Value| s["achieved_delay_ms"]["p50"].as_f64().expect("p50");
+    assert!(p50(&m2s[0]) > 95.0 && p50(&m2s[1]) < 10.0, "{m2s:?}");
+    // The switch came in the first ~1.5-2 s; the bad profile changed nothing.
+    let from = m2s[1]["from_seq"].as_u64().expect("seq");
+    assert!((500..3500).contains(&from), "switched at {from}");
+    assert_eq!(seg("s2m").len(), 1, "s2m must keep its profile");
+}
+
+#[test]
+fn a_scheduled_switch_happens_at_its_time_in_sim_and_runtime() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("timeline.toml");
+    std::fs::write(
+        &sc,
+        "name = \"timeline\"\nduration_s = 2.0\n[network]\ntm_s = 0.2\nts_s = 0.2\n\
+         [[channel.schedule]]\nat_s = 1.0\nm2s = \"wifi-lossy\"\n",
+    )
+    .expect("write");
+    let sc = sc.to_str().expect("utf8");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    sim(&s, &[sc]);
+    let inst = instance("sched");
+    let o = run_with_watchdog(
+        run_cmd(&[sc, "--clock", "virtual", "--instance", &inst, "--out", r.to_str().expect("utf8")]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
+    );
+    let j = read_json(&r.join("summary.json"));
+    let m2s = j["channel"]["m2s"]["segments"].as_array().cloned().expect("segments");
+    assert_eq!(m2s.len(), 2);
+    assert_eq!((m2s[1]["profile"].as_str(), m2s[1]["from_seq"].as_u64()), (Some("wifi-lossy"), Some(1000)));
+    assert_eq!(m2s[0]["dropped_by_profile"], 0, "the constant segment loses nothing");
+    assert!(m2s[1]["dropped_by_profile"].as_u64().expect("n") > 0, "wifi-lossy loses samples");
+}

@@ -18,15 +18,20 @@
 //! rate, so the loop never allocates.
 
 mod link;
+mod swap_server;
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::alloc_count::thread_allocations;
+use teleop_common::network::Profile;
+use teleop_common::scenario::Network;
 use teleop_common::telemetry::{ChannelEntry, Direction, LogHeader, RunEnd};
-use teleop_common::wire::{Control, Grant, Process, Status, WireSample, services};
+use teleop_common::wire::{Control, Grant, Process, ProfileRequest, Status, WireSample, services};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::{ClockMode, ProcessArgs};
 use teleop_runtime::clock::{minimise_timer_slack, monotonic_ns, process_cpu_ns};
@@ -78,6 +83,14 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         Link::new(Direction::MasterToSlave, sc.network.m2s_profile(), rate),
         Link::new(Direction::SlaveToMaster, sc.network.s2m_profile(), rate),
     ];
+    links[0].schedule(Network::direction_schedule(&sc.schedule, true));
+    links[1].schedule(Network::direction_schedule(&sc.schedule, false));
+    // Live swaps: a control thread serves `teleop profile set`, validates (file
+    // I/O, parsing, allocation: never in this loop) and hands validated profiles
+    // over through a bounded lock-free queue.
+    let (swap_tx, mut swaps) = rtrb::RingBuffer::<(u32, Profile)>::new(16);
+    let control_stop = Arc::new(AtomicBool::new(false));
+    let control_thread = swap_server::spawn(&args.instance, swap_tx, Arc::clone(&control_stop))?;
     let header = LogHeader {
         process: "channel".into(),
         instance: args.instance.clone(),
@@ -148,6 +161,14 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
                     Some(Process::Slave) => links[1].close(),
                     _ => {}
                 }
+            }
+        }
+        while let Ok((dirs, profile)) = swaps.pop() {
+            if dirs & ProfileRequest::M2S != 0 {
+                links[0].stage(profile.clone());
+            }
+            if dirs & ProfileRequest::S2M != 0 {
+                links[1].stage(profile);
             }
         }
         for (link, ports) in links.iter_mut().zip([&m2s, &s2m]) {
@@ -225,6 +246,8 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         }
     }
     let loop_allocations = allocs_at_warmup.map_or(0, |a| thread_allocations() - a);
+    control_stop.store(true, AtomicOrdering::Relaxed);
+    let _ = control_thread.join();
     for link in &links {
         sink.push(link.counts());
     }

@@ -38,13 +38,18 @@ pub struct Link {
     duplicated: u64,
     reordered: u64,
     overflowed: u64,
+    /// Scheduled switches `(at_s, profile)`, in time order.
+    pending: VecDeque<(f64, Profile)>,
+    /// A live swap waiting for the next sample.
+    staged: Option<Profile>,
 }
 
 impl Link {
     /// A link following `profile` at `rate_hz`.
     pub fn new(direction: Direction, profile: Profile, rate_hz: f64) -> Self {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
-        let model = LinkModel::new(profile);
+        let model =
+            LinkModel::with_salt(profile, LinkModel::direction_salt(direction == Direction::MasterToSlave));
         let min_delay_ticks = ((model.min_delay_s() * rate_hz).round() as u64).max(1);
         Self {
             direction,
@@ -62,7 +67,32 @@ impl Link {
             duplicated: 0,
             reordered: 0,
             overflowed: 0,
+            pending: VecDeque::new(),
+            staged: None,
         }
+    }
+
+    /// Adds scheduled switches (`[[channel.schedule]]`). The virtual clock's
+    /// look-ahead shrinks to the smallest delay any of them can give.
+    pub fn schedule(&mut self, switches: Vec<(f64, Profile)>) {
+        for (_, p) in &switches {
+            let d = ((LinkModel::new(p.clone()).min_delay_s() * self.rate_hz).round() as u64).max(1);
+            self.min_delay_ticks = self.min_delay_ticks.min(d);
+        }
+        self.pending.extend(switches);
+    }
+
+    /// A live swap: the profile is in force from the next sample taken in.
+    /// Samples already queued keep their release times. (The virtual clock's
+    /// look-ahead drops to one tick: a live swap comes at no predictable tick.)
+    pub fn stage(&mut self, profile: Profile) {
+        self.min_delay_ticks = 1;
+        self.staged = Some(profile);
+    }
+
+    /// The profile in force.
+    pub fn profile(&self) -> &Profile {
+        self.model.profile()
     }
 
     /// Queue capacity (samples).
@@ -75,7 +105,7 @@ impl Link {
     /// the profile drops it. A full queue (which sizing rules out) drops its
     /// oldest sample, counted, rather than growing.
     #[inline]
-    pub fn arrive(&mut self, sample: WireSample, arrival_ns: u64) -> [Option<ChannelEntry>; 2] {
+    pub fn arrive(&mut self, sample: WireSample, arrival_ns: u64) -> [Option<ChannelEntry>; 3] {
         let gap = match self.last_seq {
             Some(last) if sample.seq > last + 1 => Some(ChannelEntry::Gap {
                 direction: self.direction,
@@ -91,10 +121,24 @@ impl Link {
         self.received += 1;
         // The sender's tick time in seconds, exactly as the simulator computes it.
         let t_s = sample.seq as f64 / self.rate_hz;
+        let mut switched = None;
+        while self.pending.front().is_some_and(|(at, _)| *at <= t_s) {
+            if let Some((_, p)) = self.pending.pop_front() {
+                self.model.swap(p);
+                switched = Some(());
+            }
+        }
+        if let Some(p) = self.staged.take() {
+            self.model.swap(p);
+            switched = Some(());
+        }
+        let switch = switched.map(|()| {
+            ChannelEntry::switch(self.direction, sample.seq, arrival_ns, &self.model.profile().name)
+        });
         let fate = self.model.fate(sample.seq, t_s);
         if fate.lost {
             self.lost += 1;
-            return [gap, Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq })];
+            return [gap, switch, Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq })];
         }
         let delay_ns = ((fate.release_s - t_s) * 1e9).round().max(0.0) as u64;
         let held = Held {
@@ -113,7 +157,7 @@ impl Link {
             let at = self.queue.partition_point(|h| h.due_ns <= held.due_ns);
             self.queue.insert(at, held);
         }
-        [gap, None]
+        [gap, switch, None]
     }
 
     /// The sender said it is done.
@@ -248,7 +292,7 @@ mod tests {
     fn releases_in_order_exactly_once_at_the_due_time() {
         let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0);
         for s in 0..5 {
-            assert_eq!(l.arrive(sample(s), s * 1_000_000), [None, None]);
+            assert_eq!(l.arrive(sample(s), s * 1_000_000), [None, None, None]);
         }
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert!(l.release_due(2_999_999, |_| true).is_none());
@@ -263,8 +307,11 @@ mod tests {
     #[test]
     fn gaps_are_reported() {
         let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0);
-        assert_eq!(l.arrive(sample(0), 0), [None, None]);
-        assert!(matches!(l.arrive(sample(4), 0), [Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None]));
+        assert_eq!(l.arrive(sample(0), 0), [None, None, None]);
+        assert!(matches!(
+            l.arrive(sample(4), 0),
+            [Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None, None]
+        ));
     }
 
     #[test]
@@ -279,10 +326,22 @@ mod tests {
     }
 
     #[test]
+    fn a_staged_swap_applies_from_the_next_sample_and_keeps_queued_releases() {
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0);
+        l.arrive(sample(0), 0);
+        l.stage(constant(0.002));
+        let [_, switch, _] = l.arrive(sample(1), 1_000_000);
+        assert!(matches!(switch, Some(ChannelEntry::Switch { from_seq: 1, .. })));
+        // Sample 1 (new profile, 2 ms) is due at 3 ms; sample 0 keeps 10 ms.
+        assert_eq!(l.next_due_ns(), Some(3_000_000));
+        assert_eq!(l.profile().is_constant(), Some(0.002));
+    }
+
+    #[test]
     fn a_lossy_profile_drops_and_counts() {
         let p = Profile { loss: teleop_common::network::Loss::Bernoulli { p: 1.0 }, ..constant(0.001) };
         let mut l = Link::new(Direction::MasterToSlave, p, 1000.0);
-        assert!(matches!(l.arrive(sample(0), 0), [None, Some(ChannelEntry::Lost { seq: 0, .. })]));
+        assert!(matches!(l.arrive(sample(0), 0), [None, None, Some(ChannelEntry::Lost { seq: 0, .. })]));
         assert!(l.next_due_ns().is_none());
         assert!(matches!(l.counts(), ChannelEntry::Counts { lost: 1, received: 1, .. }));
     }

@@ -30,6 +30,8 @@ pub struct ProfiledLink<const N: usize> {
     /// Scheduled samples, sorted by release tick (ties keep send order).
     queue: VecDeque<(u64, Sample<N>)>,
     freshest: Option<Sample<N>>,
+    /// Scheduled switches `(at_s, profile)` not yet applied, in time order.
+    pending: VecDeque<(f64, Profile)>,
     /// Counters: lost, duplicated, stale (ignored as older than one used).
     pub counts: LinkCounts,
 }
@@ -48,21 +50,33 @@ pub struct LinkCounts {
 }
 
 impl<const N: usize> ProfiledLink<N> {
-    /// A link following `profile` at `rate_hz`; the queue is sized once for the
-    /// profile's longest delay.
-    pub fn new(profile: Profile, rate_hz: f64) -> Self {
+    /// A link following `profile` at `rate_hz` in one direction; the queue is
+    /// sized once for the profile's longest delay.
+    pub fn new(profile: Profile, rate_hz: f64, master_to_slave: bool) -> Self {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
         Self {
-            model: LinkModel::new(profile),
+            model: LinkModel::with_salt(profile, LinkModel::direction_salt(master_to_slave)),
             rate_hz,
             queue: VecDeque::with_capacity(capacity),
             freshest: None,
+            pending: VecDeque::new(),
             counts: LinkCounts::default(),
         }
     }
 
+    /// Adds scheduled switches: from the first sample sent at or after `at_s`
+    /// the link follows the new profile.
+    pub fn schedule(&mut self, switches: Vec<(f64, Profile)>) {
+        self.pending.extend(switches);
+    }
+
     /// Sends `s` (published at `t_s`) into the link.
     pub fn push(&mut self, s: Sample<N>, t_s: f64) {
+        while self.pending.front().is_some_and(|(at, _)| *at <= t_s) {
+            if let Some((_, p)) = self.pending.pop_front() {
+                self.model.swap(p);
+            }
+        }
         self.counts.sent += 1;
         let fate = self.model.fate(s.seq, t_s);
         if fate.lost {
@@ -116,9 +130,16 @@ impl<A: Arm<N>, const N: usize> Simulation<A, N> {
         Self {
             master,
             slave,
-            master_to_slave: ProfiledLink::new(m2s, rate),
-            slave_to_master: ProfiledLink::new(s2m, rate),
+            master_to_slave: ProfiledLink::new(m2s, rate, true),
+            slave_to_master: ProfiledLink::new(s2m, rate, false),
         }
+    }
+
+    /// Applies a scenario's `[[channel.schedule]]`.
+    pub fn schedule(&mut self, schedule: &[crate::scenario::Switch]) {
+        use crate::scenario::Network;
+        self.master_to_slave.schedule(Network::direction_schedule(schedule, true));
+        self.slave_to_master.schedule(Network::direction_schedule(schedule, false));
     }
 
     /// What each link did: `(master → slave, slave → master)`.

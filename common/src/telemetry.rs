@@ -222,6 +222,19 @@ pub enum ChannelEntry {
         /// How many are missing.
         missing: u64,
     },
+    /// From `from_seq` on, this direction follows the profile `name`.
+    Switch {
+        /// Direction.
+        direction: Direction,
+        /// The first sequence number under the new profile.
+        from_seq: u64,
+        /// When the switch took effect (ns, CLOCK_MONOTONIC).
+        at_ns: u64,
+        /// Bytes of `name` in use.
+        len: u8,
+        /// The profile's name, UTF-8.
+        name: [u8; 47],
+    },
     /// The profile dropped this sample.
     Lost {
         /// Direction.
@@ -246,6 +259,17 @@ pub enum ChannelEntry {
     },
     /// The last entry of a run that ended in order.
     End(RunEnd),
+}
+
+impl ChannelEntry {
+    /// A switch entry (the name is cut to 47 bytes).
+    pub fn switch(direction: Direction, from_seq: u64, at_ns: u64, profile: &str) -> Self {
+        let bytes = profile.as_bytes();
+        let n = bytes.len().min(47);
+        let mut name = [0u8; 47];
+        name[..n].copy_from_slice(&bytes[..n]);
+        Self::Switch { direction, from_seq, at_ns, len: n as u8, name }
+    }
 }
 
 fn config() -> impl bincode::config::Config {

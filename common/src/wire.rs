@@ -100,6 +100,75 @@ impl Status {
     pub const DONE: u32 = 2;
 }
 
+/// Longest profile name or path carried by [`ProfileRequest`] (bytes).
+pub const PROFILE_PATH_LEN: usize = 1024;
+/// Longest message carried by [`ProfileResponse`] (bytes).
+pub const PROFILE_MESSAGE_LEN: usize = 2048;
+
+/// `teleop profile set` → channel: replace a direction's delay profile.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("teleop::ProfileRequest")]
+pub struct ProfileRequest {
+    /// [`ProfileRequest::M2S`], [`ProfileRequest::S2M`] or both bits.
+    pub directions: u32,
+    /// Bytes of `path` in use.
+    pub len: u32,
+    /// A library name or an absolute file path, UTF-8.
+    pub path: [u8; PROFILE_PATH_LEN],
+}
+
+impl ProfileRequest {
+    /// Master → slave.
+    pub const M2S: u32 = 1;
+    /// Slave → master.
+    pub const S2M: u32 = 2;
+
+    /// A request, or `None` if `path` is too long.
+    pub fn new(directions: u32, path: &str) -> Option<Self> {
+        let bytes = path.as_bytes();
+        (bytes.len() <= PROFILE_PATH_LEN).then(|| {
+            let mut buf = [0u8; PROFILE_PATH_LEN];
+            buf[..bytes.len()].copy_from_slice(bytes);
+            Self { directions, len: bytes.len() as u32, path: buf }
+        })
+    }
+
+    /// The name or path.
+    pub fn path(&self) -> String {
+        String::from_utf8_lossy(&self.path[..(self.len as usize).min(PROFILE_PATH_LEN)]).into_owned()
+    }
+}
+
+/// Channel → `teleop profile set`: accepted, or the validation error.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("teleop::ProfileResponse")]
+pub struct ProfileResponse {
+    /// 1 if the profile is in force from the next sample, 0 if refused.
+    pub accepted: u32,
+    /// Bytes of `message` in use.
+    pub len: u32,
+    /// What happened, UTF-8 (the validation error when refused).
+    pub message: [u8; PROFILE_MESSAGE_LEN],
+}
+
+impl ProfileResponse {
+    /// A response (the message is cut to fit).
+    pub fn new(accepted: bool, message: &str) -> Self {
+        let bytes = message.as_bytes();
+        let n = bytes.len().min(PROFILE_MESSAGE_LEN);
+        let mut buf = [0u8; PROFILE_MESSAGE_LEN];
+        buf[..n].copy_from_slice(&bytes[..n]);
+        Self { accepted: u32::from(accepted), len: n as u32, message: buf }
+    }
+
+    /// The message.
+    pub fn message(&self) -> String {
+        String::from_utf8_lossy(&self.message[..(self.len as usize).min(PROFILE_MESSAGE_LEN)]).into_owned()
+    }
+}
+
 /// The three processes of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Process {
@@ -188,6 +257,8 @@ pub mod services {
     pub const CONTROL: &str = "control";
     /// Processes → launcher.
     pub const STATUS: &str = "status";
+    /// Request-response: `teleop profile set` → channel.
+    pub const PROFILE: &str = "profile";
 }
 
 #[cfg(test)]

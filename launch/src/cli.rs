@@ -106,6 +106,17 @@ pub struct SimArgs {
     pub profile: Option<String>,
 }
 
+/// Which direction `teleop profile set` changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SwapDirection {
+    /// Master to slave.
+    M2s,
+    /// Slave to master.
+    S2m,
+    /// Both.
+    Both,
+}
+
 /// `teleop profile …`.
 #[derive(Debug, Subcommand)]
 pub enum ProfileCmd {
@@ -115,6 +126,18 @@ pub enum ProfileCmd {
     Show {
         /// Library name or file.
         name: String,
+    },
+    /// Replaces a profile in a running channel; the old one stays if the new one
+    /// is invalid. Samples already queued keep their release times.
+    Set {
+        /// The run's instance.
+        #[arg(long, default_value = "default")]
+        instance: String,
+        /// Which direction.
+        #[arg(long, value_enum, default_value = "both")]
+        direction: SwapDirection,
+        /// Library name or file.
+        profile: String,
     },
     /// Turns the output of `ping` (or `ping -D`) into a trace CSV
     /// (t_s,delay_ms,lost; one-way delay = RTT/2) for a `[trace]` profile.

@@ -44,6 +44,8 @@ pub struct ChannelLog {
     pub counts: BTreeMap<&'static str, LinkTotals>,
     /// Per direction: sequence numbers the profile dropped.
     pub lost: BTreeMap<&'static str, Vec<u64>>,
+    /// Per direction: profile switches `(from_seq, at_ns, profile)`.
+    pub switches: BTreeMap<&'static str, Vec<(u64, u64, String)>>,
     /// The end entry.
     pub end: Option<RunEnd>,
     /// True if the last frame was torn.
@@ -72,6 +74,27 @@ pub fn mean_burst(seqs: &[u64]) -> Option<f64> {
     }
     let bursts = 1 + seqs.windows(2).filter(|w| w[1] != w[0] + 1).count();
     Some(seqs.len() as f64 / bursts as f64)
+}
+
+/// One stretch of a direction under one profile.
+#[derive(Debug, Clone, Serialize)]
+pub struct Segment {
+    /// The profile.
+    pub profile: String,
+    /// The first sequence number under it.
+    pub from_seq: u64,
+    /// When it took effect (ns, CLOCK_MONOTONIC; 0 for the first).
+    pub at_ns: u64,
+    /// Samples released under it.
+    pub samples_out: u64,
+    /// Samples the profile dropped.
+    pub dropped_by_profile: u64,
+    /// Target delay (ms).
+    pub target_delay_ms: Option<Quantiles>,
+    /// Achieved delay (ms).
+    pub achieved_delay_ms: Option<Quantiles>,
+    /// Achieved minus target (µs).
+    pub delay_error_us: Option<Quantiles>,
 }
 
 /// Reads a side's log (a missing file is an empty log).
@@ -107,6 +130,10 @@ pub fn read_channel_log(path: &Path) -> Result<ChannelLog> {
                 );
             }
             ChannelEntry::Lost { direction, seq } => log.lost.entry(direction.name()).or_default().push(seq),
+            ChannelEntry::Switch { direction, from_seq, at_ns, len, name } => {
+                let name = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
+                log.switches.entry(direction.name()).or_default().push((from_seq, at_ns, name));
+            }
             ChannelEntry::End(end) => log.end = Some(end),
         }
     }
@@ -254,6 +281,8 @@ pub struct DirectionStats {
     pub target_delay_ms: Option<Quantiles>,
     /// Achieved delay, release minus the sender's tick time (ms).
     pub achieved_delay_ms: Option<Quantiles>,
+    /// The same per profile segment (one per switch, the first from sequence 0).
+    pub segments: Vec<Segment>,
     /// Sequence numbers skipped on the way in.
     pub sequence_gaps: u64,
     /// Of those, ticks the sender held after missing deadlines (never published).
@@ -302,6 +331,33 @@ pub fn channel_stats(
                 duplicated: log.counts.get(dir.name()).map_or(0, |c| c.duplicated),
                 reordered: log.counts.get(dir.name()).map_or(0, |c| c.reordered),
                 stale_dropped_by_receiver: receiver.end.map_or(0, |(e, _)| e.stale_dropped),
+                segments: {
+                    let mut bounds: Vec<(u64, u64, String)> = vec![(0, 0, profile.name.clone())];
+                    bounds.extend(log.switches.get(dir.name()).cloned().unwrap_or_default());
+                    let lost = log.lost.get(dir.name()).cloned().unwrap_or_default();
+                    (0..bounds.len())
+                        .map(|i| {
+                            let (from, at, name) = bounds[i].clone();
+                            let to = bounds.get(i + 1).map_or(u64::MAX, |b| b.0);
+                            let inside: Vec<&&ChannelSample> =
+                                samples.iter().filter(|s| s.seq >= from && s.seq < to).collect();
+                            let q = |f: &dyn Fn(&ChannelSample) -> i64| {
+                                if realtime { quantiles_us(inside.iter().map(|s| f(s))) } else { None }
+                            };
+                            Segment {
+                                profile: name,
+                                from_seq: from,
+                                at_ns: at,
+                                samples_out: inside.len() as u64,
+                                dropped_by_profile: lost.iter().filter(|s| **s >= from && **s < to).count()
+                                    as u64,
+                                target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
+                                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
+                                delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
+                            }
+                        })
+                        .collect()
+                },
                 profile: profile.name.clone(),
                 configured_loss_rate: profile.loss.expected_rate(),
                 configured_mean_loss_burst: profile.loss.expected_burst(),

@@ -3,7 +3,44 @@
 use anyhow::{Context, Result};
 use teleop_common::network::{BaseDelay, Profile, library_dir, library_names, trace_from_ping};
 
-use crate::cli::ProfileCmd;
+use crate::cli::{ProfileCmd, SwapDirection};
+
+/// How long `teleop profile set` waits for the channel's answer.
+const ANSWER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// `teleop profile set`: asks the instance's channel to swap, prints its answer.
+pub fn set(instance: &str, direction: SwapDirection, profile: &str) -> Result<()> {
+    use teleop_common::wire::{ProfileRequest, check_instance};
+    check_instance(instance).map_err(|e| anyhow::anyhow!(e))?;
+    // A file is sent as an absolute path so that the channel finds it.
+    let p = std::path::Path::new(profile);
+    let target =
+        if p.exists() { std::fs::canonicalize(p)?.display().to_string() } else { profile.to_string() };
+    let dirs = match direction {
+        SwapDirection::M2s => ProfileRequest::M2S,
+        SwapDirection::S2m => ProfileRequest::S2M,
+        SwapDirection::Both => ProfileRequest::M2S | ProfileRequest::S2M,
+    };
+    let req = ProfileRequest::new(dirs, &target).ok_or_else(|| anyhow::anyhow!("profile path too long"))?;
+    let ipc = teleop_runtime::ipc::Ipc::new(instance, "profile-set")?;
+    let client = ipc.profile_client()?;
+    let pending = client.send_copy(req).map_err(|e| anyhow::anyhow!("sending the request: {e:?}"))?;
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < ANSWER_TIMEOUT {
+        if let Ok(Some(r)) = pending.receive() {
+            let msg = r.payload().message();
+            if r.payload().accepted == 1 {
+                println!("{msg}");
+                return Ok(());
+            }
+            anyhow::bail!("the channel refused the profile, the old one stays in force: {msg}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    anyhow::bail!(
+        "no answer from a channel in instance {instance:?} within {ANSWER_TIMEOUT:?} (is a run going?)"
+    )
+}
 
 /// A one-line account of a profile.
 pub fn describe(p: &Profile) -> String {
@@ -71,6 +108,7 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
             }
             print!("{}", std::fs::read_to_string(&path).with_context(|| path.display().to_string())?);
         }
+        ProfileCmd::Set { instance, direction, profile } => set(instance, *direction, profile)?,
         ProfileCmd::FromPing { file, interval, out } => {
             let text =
                 std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;

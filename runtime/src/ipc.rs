@@ -181,6 +181,73 @@ impl Ipc {
     }
 }
 
+impl Ipc {
+    fn profile_service(
+        &self,
+    ) -> Result<
+        iceoryx2::service::port_factory::request_response::PortFactory<
+            ipc::Service,
+            teleop_common::wire::ProfileRequest,
+            (),
+            teleop_common::wire::ProfileResponse,
+            (),
+        >,
+        RuntimeError,
+    > {
+        use teleop_common::wire::{ProfileRequest, ProfileResponse};
+        let mut last = None;
+        for _ in 0..50 {
+            match self
+                .node
+                .service_builder(&self.service_name(services::PROFILE)?)
+                .request_response::<ProfileRequest, ProfileResponse>()
+                .max_servers(1)
+                .max_clients(4)
+                .open_or_create()
+            {
+                Ok(f) => return Ok(f),
+                Err(e) => {
+                    last = Some(format!("{e:?}"));
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            }
+        }
+        Err(RuntimeError::ipc("opening the profile service", last.unwrap_or_default()))
+    }
+
+    /// The channel's end of the profile service.
+    pub fn profile_server(
+        &self,
+    ) -> Result<
+        iceoryx2::port::server::Server<
+            ipc::Service,
+            teleop_common::wire::ProfileRequest,
+            (),
+            teleop_common::wire::ProfileResponse,
+            (),
+        >,
+        RuntimeError,
+    > {
+        self.profile_service()?.server_builder().create().map_err(|e| RuntimeError::ipc("profile server", e))
+    }
+
+    /// `teleop profile set`'s end of the profile service.
+    pub fn profile_client(
+        &self,
+    ) -> Result<
+        iceoryx2::port::client::Client<
+            ipc::Service,
+            teleop_common::wire::ProfileRequest,
+            (),
+            teleop_common::wire::ProfileResponse,
+            (),
+        >,
+        RuntimeError,
+    > {
+        self.profile_service()?.client_builder().create().map_err(|e| RuntimeError::ipc("profile client", e))
+    }
+}
+
 /// True if any node of `instance` is alive (another run uses the name).
 pub fn instance_has_live_nodes(instance: &str) -> Result<bool, RuntimeError> {
     let cfg = instance_config(instance)?;

@@ -27,6 +27,7 @@ pub struct Fate {
 #[derive(Debug, Clone)]
 pub struct LinkModel {
     profile: Profile,
+    salt: u64,
     rng: ChaCha8Rng,
     next_seq: u64,
     jitter_state: f64,
@@ -43,15 +44,29 @@ const PARETO_SHAPE: f64 = 5.0;
 impl LinkModel {
     /// A model at sequence number 0.
     pub fn new(profile: Profile) -> Self {
-        let rng = ChaCha8Rng::seed_from_u64(profile.seed);
+        Self::with_salt(profile, 0)
+    }
+
+    /// A model whose random stream is the profile's seed mixed with `salt`: the
+    /// two directions of a link use different salts ([`LinkModel::direction_salt`]),
+    /// so one profile on both directions does not lose the same samples both ways.
+    pub fn with_salt(profile: Profile, salt: u64) -> Self {
+        let rng = ChaCha8Rng::seed_from_u64(profile.seed ^ salt);
         Self {
             profile,
+            salt,
             rng,
             next_seq: 0,
             jitter_state: 0.0,
             bad_state: false,
             last_release_s: f64::NEG_INFINITY,
         }
+    }
+
+    /// The salt of a direction: 0 master → slave, a fixed odd constant slave →
+    /// master.
+    pub fn direction_salt(master_to_slave: bool) -> u64 {
+        if master_to_slave { 0 } else { 0x9E37_79B9_7F4A_7C15 }
     }
 
     /// The profile.
@@ -70,7 +85,7 @@ impl LinkModel {
     pub fn swap(&mut self, profile: Profile) {
         let cursor = self.last_release_s;
         let next = self.next_seq;
-        *self = Self::new(profile);
+        *self = Self::with_salt(profile, self.salt);
         self.last_release_s = cursor;
         self.next_seq = next;
     }

@@ -98,10 +98,31 @@ impl Network {
         self.m2s.clone().unwrap_or_else(|| Profile::constant("constant", self.tm_s))
     }
 
+    /// The scheduled switches of one direction: `(at_s, profile)`.
+    pub fn direction_schedule(schedule: &[Switch], m2s: bool) -> Vec<(f64, Profile)> {
+        schedule
+            .iter()
+            .filter_map(|s| if m2s { s.m2s.clone() } else { s.s2m.clone() }.map(|p| (s.at_s, p)))
+            .collect()
+    }
+
     /// The profile in force slave → master.
     pub fn s2m_profile(&self) -> Profile {
         self.s2m.clone().unwrap_or_else(|| Profile::constant("constant", self.ts_s))
     }
+}
+
+/// A scheduled profile switch (`[[channel.schedule]]`): samples sent at or after
+/// `at_s` follow the new profile(s); samples already in flight keep their
+/// release times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Switch {
+    /// When (s, the senders' tick time).
+    pub at_s: f64,
+    /// The new master → slave profile, if it changes.
+    pub m2s: Option<Profile>,
+    /// The new slave → master profile, if it changes.
+    pub s2m: Option<Profile>,
 }
 
 /// Every controller's gains for one side; the kind in force picks which are used.
@@ -168,6 +189,8 @@ pub struct Scenario {
     pub timing: Timing,
     /// The delays.
     pub network: Network,
+    /// Profile switches over the run, in time order.
+    pub schedule: Vec<Switch>,
     /// The master side.
     pub master: SideSpec,
     /// The slave side.
@@ -241,12 +264,14 @@ impl Scenario {
 
     /// Both sides joined by the scenario's network, at tick 0.
     pub fn simulation(&self) -> Simulation<TwoLinkArm, N> {
-        Simulation::with_profiles(
+        let mut sim = Simulation::with_profiles(
             self.side(Role::Master),
             self.side(Role::Slave),
             self.network.m2s_profile(),
             self.network.s2m_profile(),
-        )
+        );
+        sim.schedule(&self.schedule);
+        sim
     }
 }
 

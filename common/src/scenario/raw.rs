@@ -30,6 +30,25 @@ pub struct RawScenario {
     pub master: RawMaster,
     #[serde(default)]
     pub slave: RawSlave,
+    #[serde(default)]
+    pub channel: RawChannel,
+}
+
+/// `[channel]`: the timeline of profile switches.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawChannel {
+    #[serde(default)]
+    pub schedule: Vec<RawSwitch>,
+}
+
+/// `[[channel.schedule]]`: from `at_s` on, these profiles.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSwitch {
+    pub at_s: f64,
+    pub m2s: Option<String>,
+    pub s2m: Option<String>,
 }
 
 /// `[network]`: the constant delays of MODEL §2.

@@ -6,7 +6,7 @@ use std::path::Path;
 use nalgebra::{SMatrix, SVector};
 
 use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawHuman, RawScenario};
-use super::{ControllerSpec, FieldError, N, Network, Scenario, SideSpec};
+use super::{ControllerSpec, FieldError, N, Network, Scenario, SideSpec, Switch};
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
 use crate::forces::{Environment, ExternalLoad, HumanTorque, PiecewiseLinear};
@@ -120,6 +120,23 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     };
     let m2s = profile("network.m2s", &raw.network.m2s);
     let s2m = profile("network.s2m", &raw.network.s2m);
+    let mut schedule = Vec::new();
+    for (i, sw) in raw.channel.schedule.iter().enumerate() {
+        let at = format!("channel.schedule[{i}]");
+        let m = profile(&format!("{at}.m2s"), &sw.m2s);
+        let s = profile(&format!("{at}.s2m"), &sw.s2m);
+        schedule.push(Switch { at_s: sw.at_s, m2s: m, s2m: s });
+    }
+    for (i, sw) in raw.channel.schedule.iter().enumerate() {
+        let at = format!("channel.schedule[{i}]");
+        let previous = if i == 0 { 0.0 } else { raw.channel.schedule[i - 1].at_s };
+        if !(sw.at_s.is_finite() && sw.at_s >= previous) {
+            v.fail(&format!("{at}.at_s"), sw.at_s, "a finite time >= 0 s, not before the previous switch");
+        }
+        if sw.m2s.is_none() && sw.s2m.is_none() {
+            v.fail(&at, "{}", "a switch naming m2s, s2m or both");
+        }
+    }
     let network = Network {
         tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::NonNegative),
         ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::NonNegative),
@@ -157,7 +174,15 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     };
 
     if v.errors.is_empty() {
-        Ok(Scenario { name, duration_s, timing: Timing { rate_hz, substeps }, network, master, slave })
+        Ok(Scenario {
+            name,
+            duration_s,
+            timing: Timing { rate_hz, substeps },
+            network,
+            schedule,
+            master,
+            slave,
+        })
     } else {
         Err(v.errors)
     }
