@@ -80,13 +80,13 @@ impl LinkModel {
         self.profile.is_constant().unwrap_or(0.0)
     }
 
-    /// Replaces the profile from the next sample on, keeping the FIFO cursor (a
-    /// new sample still never overtakes one already scheduled).
+    /// Replaces the profile from the next sample on. The FIFO constraint starts
+    /// afresh with the new profile, so its delays hold from the very next sample;
+    /// samples of the old profile still in flight keep their release times, and
+    /// any the new ones overtake are ignored by the receiver as stale.
     pub fn swap(&mut self, profile: Profile) {
-        let cursor = self.last_release_s;
         let next = self.next_seq;
         *self = Self::with_salt(profile, self.salt);
-        self.last_release_s = cursor;
         self.next_seq = next;
     }
 
