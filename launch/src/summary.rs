@@ -249,22 +249,52 @@ pub fn runtime_table(r: &RunReport) -> String {
     }
     if let Some(c) = &r.summary.channel {
         out.push_str(&format!(
-            "{:<8} {:>8} {:>8} {:>6} {:>6} {:>11} {:>11} {:>11}\n",
-            "link", "in", "out", "gaps", "lost", "delay err50", "delay err99", "delay errmx"
+            "{:<5} {:<14} {:>7} {:>7} {:>5} {:>5} {:>13} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
+            "link",
+            "profile",
+            "in",
+            "out",
+            "gaps",
+            "lost",
+            "loss% (cfg)",
+            "burst",
+            "dup",
+            "reord",
+            "stale",
+            "err p50",
+            "err p99"
         ));
         for (name, d) in c {
             out.push_str(&format!(
-                "{:<8} {:>8} {:>8} {:>6} {:>6} {:>11} {:>11} {:>11}\n",
+                "{:<5} {:<14} {:>7} {:>7} {:>5} {:>5} {:>13} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
                 name,
+                d.profile,
                 d.samples_in,
                 d.samples_out,
                 d.sequence_gaps,
                 d.lost,
+                format!("{:.2} ({:.2})", 100.0 * d.loss_rate.unwrap_or(0.0), 100.0 * d.configured_loss_rate),
+                d.mean_loss_burst.map_or_else(|| "-".into(), |b| format!("{b:.2}")),
+                d.duplicated,
+                d.reordered,
+                d.stale_dropped_by_receiver,
                 q(&d.delay_error_us, |v| v.p50),
                 q(&d.delay_error_us, |v| v.p99),
-                q(&d.delay_error_us, |v| v.max),
             ));
+            if d.segments.len() > 1 {
+                for s in &d.segments {
+                    out.push_str(&format!(
+                        "      from seq {:<8} {:<14} out {:>7}  delay p50 {:>9} ms  err p99 {:>9} µs\n",
+                        s.from_seq,
+                        s.profile,
+                        s.samples_out,
+                        q(&s.achieved_delay_ms, |v| v.p50),
+                        q(&s.delay_error_us, |v| v.p99),
+                    ));
+                }
+            }
         }
+        out.push_str("(gaps: sequence numbers the sender never published (held ticks); lost: gaps not explained by that; loss%: dropped by the profile; err: release minus due, µs)\n");
     }
     out
 }
