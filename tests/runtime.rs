@@ -445,3 +445,64 @@ fn a_scheduled_switch_happens_at_its_time_in_sim_and_runtime() {
     assert_eq!(m2s[0]["dropped_by_profile"], 0, "the constant segment loses nothing");
     assert!(m2s[1]["dropped_by_profile"].as_u64().expect("n") > 0, "wifi-lossy loses samples");
 }
+
+#[test]
+fn real_time_settings_are_applied_or_refused_and_recorded() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "rt", 0.5);
+    let sc = sc.to_str().expect("utf8");
+    let out = tmp.path().join("run");
+    let inst = instance("rtflags");
+    // Priority 1 and a spin window: applied where permitted, else one warning and
+    // SCHED_OTHER; either way the summary says what was in force.
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc,
+            "--clock",
+            "virtual",
+            "--rt-priority",
+            "1",
+            "--spin-us",
+            "20",
+            "--cpu",
+            "0",
+            "--instance",
+            &inst,
+            "--out",
+            out.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_json(&out.join("summary.json"));
+    for p in ["master", "slave", "channel"] {
+        let rt = j["timing"][p]["realtime"].as_str().expect("realtime");
+        assert!(rt.contains("spin_us=20") && rt.contains("cpu=0"), "{p}: {rt}");
+        assert!(rt.contains("SCHED_FIFO:1") || rt.contains("SCHED_OTHER"), "{p}: {rt}");
+    }
+    // Out-of-range values are refused before anything starts.
+    for (args, needle) in
+        [(vec!["--rt-priority", "150"], "--rt-priority = 150"), (vec!["--cpu", "64"], "--cpu = [64]")]
+    {
+        let mut a = vec![sc, "--instance", &inst];
+        a.extend(args);
+        let o = run_with_watchdog(run_cmd(&a), Duration::from_secs(30));
+        assert!(!o.status.success());
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(needle),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[realtime]\nrt_priority = 0\n").expect("write");
+    let o = run_with_watchdog(
+        run_cmd(&[bad.to_str().expect("utf8"), "--instance", &inst]),
+        Duration::from_secs(30),
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("realtime.rt_priority = 0"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

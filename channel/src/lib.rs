@@ -34,7 +34,7 @@ use teleop_common::telemetry::{ChannelEntry, Direction, LogHeader, RunEnd};
 use teleop_common::wire::{Control, Grant, Process, ProfileRequest, Status, WireSample, services};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::{ClockMode, ProcessArgs};
-use teleop_runtime::clock::{minimise_timer_slack, monotonic_ns, process_cpu_ns};
+use teleop_runtime::clock::{monotonic_ns, process_cpu_ns};
 use teleop_runtime::ipc::Ipc;
 use teleop_runtime::side::{TELEMETRY_QUEUE, stop_requested, wait_for_start};
 use teleop_runtime::signals::StopFlag;
@@ -91,7 +91,10 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
     let (swap_tx, mut swaps) = rtrb::RingBuffer::<(u32, Profile)>::new(16);
     let control_stop = Arc::new(AtomicBool::new(false));
     let control_thread = swap_server::spawn(&args.instance, swap_tx, Arc::clone(&control_stop))?;
+    let rt = teleop_runtime::rt::apply(&args.rt_request(&sc, 2));
+    let spin_ns = rt.spin_us * 1000;
     let header = LogHeader {
+        realtime: rt.describe(),
         process: "channel".into(),
         instance: args.instance.clone(),
         rate_hz: rate,
@@ -101,12 +104,11 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
     };
     let mut sink =
         TelemetrySink::<ChannelEntry>::spawn(&args.out.join("channel.tlog"), header, TELEMETRY_QUEUE)?;
-    let slack = minimise_timer_slack();
     tracing::info!(
         m2s = sc.network.m2s_profile().name.as_str(),
         s2m = sc.network.s2m_profile().name.as_str(),
         queue_capacity = links[0].capacity(),
-        timer_slack_minimised = slack,
+        realtime = rt.describe().as_str(),
         clock = args.clock.name(),
         "ready"
     );
@@ -197,10 +199,16 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
                     None => {
                         wake.wait_for(IDLE_WAIT);
                     }
-                    Some(due) if due > monotonic_ns() => {
-                        wake.wait_until(due);
+                    Some(due) if due > monotonic_ns() + spin_ns => {
+                        wake.wait_until(due - spin_ns);
                     }
-                    Some(_) => {}
+                    Some(due) => {
+                        // Inside the spin window: spin to the release (arrivals are
+                        // drained right after it).
+                        while monotonic_ns() < due {
+                            std::hint::spin_loop();
+                        }
+                    }
                 }
             }
             Some((grant_m, notify_m, grant_s, notify_s)) => {

@@ -17,7 +17,7 @@ use crate::tick::TickRecord;
 /// The first bytes of every log.
 pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// The log format version; bump on any change to the entries below.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
 pub const MAX_FRAME: usize = 1 << 20;
 
@@ -39,6 +39,8 @@ pub struct LogHeader {
     pub controller: String,
     /// Scenario name.
     pub scenario: String,
+    /// The real-time settings actually in force (`policy=… cpu=… mlock=… …`).
+    pub realtime: String,
 }
 
 /// One tick of one side, with its timing.
@@ -394,6 +396,7 @@ mod tests {
             clock: "virtual".into(),
             controller: "nftsm".into(),
             scenario: "paper".into(),
+            realtime: "policy=SCHED_OTHER".into(),
         }
     }
 

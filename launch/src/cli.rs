@@ -58,6 +58,27 @@ pub struct RunArgs {
     /// Delay profile (library name or file) on both directions.
     #[arg(long)]
     pub profile: Option<String>,
+    /// Real-time setup of the three processes.
+    #[command(flatten)]
+    pub rt: RtArgs,
+}
+
+/// Real-time flags shared by `teleop run` and `teleop soak` (also settable in a
+/// scenario's `[realtime]`). Each falls back with one warning where not permitted.
+#[derive(Debug, Clone, Default, Args)]
+pub struct RtArgs {
+    /// SCHED_FIFO priority 1-99 for every loop.
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// CPU affinity: one CPU for all three, or master,slave,channel.
+    #[arg(long, value_delimiter = ',')]
+    pub cpu: Vec<usize>,
+    /// Lock all memory (mlockall).
+    #[arg(long)]
+    pub mlock: bool,
+    /// Spin this many µs before each deadline instead of sleeping through it.
+    #[arg(long)]
+    pub spin_us: Option<u64>,
 }
 
 /// Which runtime process.

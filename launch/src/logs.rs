@@ -223,6 +223,8 @@ pub struct ProcessTiming {
     pub dropped_telemetry: Option<u64>,
     /// CPU time of the whole process over the run, as a share of one core (%).
     pub cpu_percent: Option<f64>,
+    /// The real-time settings actually in force.
+    pub realtime: Option<String>,
     /// The process ended in order (its log has an end entry).
     pub ended_in_order: bool,
     /// The log's last frame was torn.
@@ -243,6 +245,7 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
         loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
         transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
+        realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
@@ -406,6 +409,7 @@ pub fn channel_stats(
         loop_allocations: log.end.map(|e| e.loop_allocations - e.transport_allocations),
         transport_allocations: log.end.map(|e| e.transport_allocations),
         cpu_percent: log.end.as_ref().and_then(cpu_percent),
+        realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         dropped_telemetry: log.end.map(|e| e.dropped_entries),
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,

@@ -33,6 +33,7 @@ pub struct RecordWriter {
     path: PathBuf,
     out: BufWriter<File>,
     buf: ryu::Buffer,
+    line: Vec<u8>,
 }
 
 impl RecordWriter {
@@ -43,33 +44,30 @@ impl RecordWriter {
         hdr.write_record(header::<N>())?;
         let mut out = BufWriter::with_capacity(1 << 16, file);
         out.write_all(&hdr.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
-        Ok(Self { path: path.to_owned(), out, buf: ryu::Buffer::new() })
+        Ok(Self { path: path.to_owned(), out, buf: ryu::Buffer::new(), line: Vec::with_capacity(1024) })
     }
 
-    /// Appends one row.
+    /// Appends one row (formatted into a line buffer, then one write).
     pub fn write<const N: usize>(&mut self, r: &TickRecord<N>) -> Result<()> {
-        let Self { out, buf, path } = self;
-        let mut field = |x: f64, sep: &[u8]| -> std::io::Result<()> {
-            out.write_all(sep)?;
-            out.write_all(buf.format(x).as_bytes())
+        let Self { out, buf, path, line } = self;
+        line.clear();
+        let mut field = |x: f64| {
+            line.extend_from_slice(buf.format(x).as_bytes());
+            line.push(b',');
         };
-        let io = (|| {
-            field(r.t_s, b"")?;
-            for v in [&r.q, &r.qd, &r.qdd, &r.tau, &r.e, &r.ed, &r.s] {
-                for x in v.iter() {
-                    field(*x, b",")?;
-                }
-            }
-            field(r.w_hat, b",")?;
-            for rule in 0..RULES {
-                for j in 0..N {
-                    field(r.theta[(rule, j)], b",")?;
-                }
-            }
-            Ok(())
-        })()
-        .and_then(|()| out.write_all(b"\n"));
-        io.with_context(|| format!("writing {}", path.display()))
+        field(r.t_s);
+        for v in [&r.q, &r.qd, &r.qdd, &r.tau, &r.e, &r.ed, &r.s] {
+            v.iter().for_each(|x| field(*x));
+        }
+        field(r.w_hat);
+        for rule in 0..RULES {
+            (0..N).for_each(|j| field(r.theta[(rule, j)]));
+        }
+        // The last comma becomes the newline.
+        if let Some(last) = line.last_mut() {
+            *last = b'\n';
+        }
+        out.write_all(line).with_context(|| format!("writing {}", path.display()))
     }
 
     /// Flushes everything to disk.

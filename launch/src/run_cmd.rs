@@ -125,6 +125,28 @@ fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) 
     if let Some(p) = &args.profile {
         cmd.arg("--profile").arg(p);
     }
+    if let Some(p) = args.rt.rt_priority {
+        cmd.arg("--rt-priority").arg(p.to_string());
+    }
+    let index = match process {
+        Process::Master => 0,
+        Process::Slave => 1,
+        Process::Channel => 2,
+    };
+    let cpu = match args.rt.cpu.len() {
+        0 => None,
+        1 => Some(args.rt.cpu[0]),
+        _ => args.rt.cpu.get(index).copied(),
+    };
+    if let Some(c) = cpu {
+        cmd.arg("--cpu").arg(c.to_string());
+    }
+    if args.rt.mlock {
+        cmd.arg("--mlock");
+    }
+    if let Some(s) = args.rt.spin_us {
+        cmd.arg("--spin-us").arg(s.to_string());
+    }
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
@@ -183,6 +205,19 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     if let Some(k) = &args.controller {
         sc = sc.with_controller(k.parse().map_err(|e| anyhow!("--controller: {e}"))?);
+    }
+    if let Some(p) = args.rt.rt_priority
+        && !(1..=99).contains(&p)
+    {
+        bail!("--rt-priority = {p}: allowed: a SCHED_FIFO priority from 1 to 99");
+    }
+    let ncpu = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if args.rt.cpu.len() > 3 || args.rt.cpu.iter().any(|c| *c >= ncpu) {
+        bail!(
+            "--cpu = {:?}: allowed: one CPU or three (master,slave,channel), each from 0 to {}",
+            args.rt.cpu,
+            ncpu - 1
+        );
     }
     if sc.timing.rate_hz > MAX_RUNTIME_RATE_HZ {
         bail!(

@@ -51,9 +51,32 @@ pub struct ProcessArgs {
     /// Delay profile on both directions (library name or file).
     #[arg(long)]
     pub profile: Option<String>,
+    /// SCHED_FIFO priority (1-99), overriding the scenario's `[realtime]`.
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// CPU for this process.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// mlockall.
+    #[arg(long)]
+    pub mlock: bool,
+    /// Spin window before each deadline (µs).
+    #[arg(long)]
+    pub spin_us: Option<u64>,
 }
 
 impl ProcessArgs {
+    /// The real-time setup for process `index` (0 master, 1 slave, 2 channel):
+    /// the scenario's `[realtime]` with the command line on top.
+    pub fn rt_request(&self, sc: &teleop_common::scenario::Scenario, index: usize) -> crate::rt::RtRequest {
+        crate::rt::RtRequest {
+            fifo_priority: self.rt_priority.or(sc.realtime.rt_priority),
+            cpu: self.cpu.or_else(|| sc.realtime.cpu_of(index)),
+            mlock: self.mlock || sc.realtime.mlock,
+            spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
+        }
+    }
+
     /// The scenario these arguments name, with every override applied.
     pub fn scenario(&self) -> Result<teleop_common::scenario::Scenario, crate::RuntimeError> {
         let mut sc = teleop_common::scenario::Scenario::load(self.scenario.as_deref(), self.tm, self.ts)?;

@@ -10,6 +10,7 @@ pub mod args;
 pub mod clock;
 pub mod error;
 pub mod ipc;
+pub mod rt;
 pub mod side;
 pub mod signals;
 pub mod telemetry;

@@ -23,7 +23,7 @@ use teleop_common::wire::{Control, Grant, N, Process, Status, WireSample, servic
 
 use crate::RuntimeError;
 use crate::args::{ClockMode, ProcessArgs};
-use crate::clock::{minimise_timer_slack, monotonic_ns, process_cpu_ns, sleep_until_ns};
+use crate::clock::{monotonic_ns, process_cpu_ns};
 use crate::ipc::Ipc;
 use crate::signals::StopFlag;
 use crate::telemetry::TelemetrySink;
@@ -172,7 +172,10 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         Role::Master => sc.master.controller.kind,
         Role::Slave => sc.slave.controller.kind,
     };
+    let rt = crate::rt::apply(&args.rt_request(&sc, if role == Role::Master { 0 } else { 1 }));
+    let spin_ns = rt.spin_us * 1000;
     let header = LogHeader {
+        realtime: rt.describe(),
         process: role.name().into(),
         instance: args.instance.clone(),
         rate_hz: sc.timing.rate_hz,
@@ -182,11 +185,10 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
     };
     let log_path = args.out.join(format!("{}.tlog", role.name()));
     let mut sink = TelemetrySink::<SideEntry>::spawn(&log_path, header, TELEMETRY_QUEUE)?;
-    let slack = minimise_timer_slack();
     let mut side = sc.side(role);
     let ticks = sc.ticks();
     let period_ns = sc.timing.period_ns();
-    tracing::info!(ticks, period_ns, timer_slack_minimised = slack, clock = args.clock.name(), "ready");
+    tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = args.clock.name(), "ready");
 
     let Some(epoch_ns) = wait_for_start(&control, &status, process, stop)? else {
         let end = RunEnd {
@@ -222,7 +224,7 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         let (woke, wake_latency_ns, missed) = match &virtual_ports {
             None => {
                 let deadline = epoch_ns + k * period_ns;
-                sleep_until_ns(deadline);
+                crate::rt::wait_until(deadline, spin_ns);
                 let now = monotonic_ns();
                 let late = now.saturating_sub(deadline);
                 let missed = (late / period_ns).min(ticks - 1 - k);

@@ -112,6 +112,31 @@ impl Network {
     }
 }
 
+/// The runtime's real-time setup (`[realtime]`, or `--rt-priority`, `--cpu`,
+/// `--mlock`, `--spin-us`); every part is optional and falls back gracefully.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Realtime {
+    /// SCHED_FIFO priority (1-99) for every loop.
+    pub rt_priority: Option<i32>,
+    /// CPUs for `[master, slave, channel]` (one entry: all three).
+    pub cpu: Vec<usize>,
+    /// `mlockall`.
+    pub mlock: bool,
+    /// Spin window before each deadline (µs).
+    pub spin_us: u64,
+}
+
+impl Realtime {
+    /// The CPU of process `index` (0 master, 1 slave, 2 channel), if any.
+    pub fn cpu_of(&self, index: usize) -> Option<usize> {
+        match self.cpu.len() {
+            0 => None,
+            1 => Some(self.cpu[0]),
+            _ => self.cpu.get(index).copied(),
+        }
+    }
+}
+
 /// A scheduled profile switch (`[[channel.schedule]]`): samples sent at or after
 /// `at_s` follow the new profile(s); samples already in flight keep their
 /// release times.
@@ -191,6 +216,8 @@ pub struct Scenario {
     pub network: Network,
     /// Profile switches over the run, in time order.
     pub schedule: Vec<Switch>,
+    /// The runtime's real-time setup.
+    pub realtime: Realtime,
     /// The master side.
     pub master: SideSpec,
     /// The slave side.

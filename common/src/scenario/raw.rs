@@ -32,6 +32,19 @@ pub struct RawScenario {
     pub slave: RawSlave,
     #[serde(default)]
     pub channel: RawChannel,
+    #[serde(default)]
+    pub realtime: RawRealtime,
+}
+
+/// `[realtime]`: the runtime's real-time setup (the same as the command-line flags).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRealtime {
+    pub rt_priority: Option<i64>,
+    /// One CPU for every process, or `[master, slave, channel]`.
+    pub cpu: Option<Vec<i64>>,
+    pub mlock: Option<bool>,
+    pub spin_us: Option<i64>,
 }
 
 /// `[channel]`: the timeline of profile switches.

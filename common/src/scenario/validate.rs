@@ -6,7 +6,7 @@ use std::path::Path;
 use nalgebra::{SMatrix, SVector};
 
 use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawHuman, RawScenario};
-use super::{ControllerSpec, FieldError, N, Network, Scenario, SideSpec, Switch};
+use super::{ControllerSpec, FieldError, N, Network, Realtime, Scenario, SideSpec, Switch};
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
 use crate::forces::{Environment, ExternalLoad, HumanTorque, PiecewiseLinear};
@@ -137,6 +137,34 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             v.fail(&at, "{}", "a switch naming m2s, s2m or both");
         }
     }
+    let rt = &raw.realtime;
+    let mut realtime = Realtime { mlock: rt.mlock.unwrap_or(false), ..Realtime::default() };
+    if let Some(p) = rt.rt_priority {
+        if (1..=99).contains(&p) {
+            realtime.rt_priority = Some(p as i32);
+        } else {
+            v.fail("realtime.rt_priority", p, "a SCHED_FIFO priority from 1 to 99");
+        }
+    }
+    if let Some(cpus) = &rt.cpu {
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get()) as i64;
+        if cpus.is_empty() || cpus.len() > 3 || cpus.iter().any(|c| !(0..n).contains(c)) {
+            v.fail(
+                "realtime.cpu",
+                format!("{cpus:?}"),
+                format!("one CPU or three ([master, slave, channel]), each from 0 to {}", n - 1),
+            );
+        } else {
+            realtime.cpu = cpus.iter().map(|c| *c as usize).collect();
+        }
+    }
+    if let Some(s) = rt.spin_us {
+        if (0..=10_000).contains(&s) {
+            realtime.spin_us = s as u64;
+        } else {
+            v.fail("realtime.spin_us", s, "a spin window from 0 to 10000 µs");
+        }
+    }
     let network = Network {
         tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::NonNegative),
         ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::NonNegative),
@@ -180,6 +208,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             timing: Timing { rate_hz, substeps },
             network,
             schedule,
+            realtime,
             master,
             slave,
         })
