@@ -102,8 +102,12 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         controller: sc.master.controller.kind.name().into(),
         scenario: sc.name.clone(),
     };
-    let mut sink =
-        TelemetrySink::<ChannelEntry>::spawn(&args.out.join("channel.tlog"), header, TELEMETRY_QUEUE)?;
+    let mut sink = TelemetrySink::<ChannelEntry>::spawn(
+        &args.out.join("channel.tlog"),
+        header,
+        TELEMETRY_QUEUE,
+        Some(ChannelEntry::End(RunEnd::not_started(0))),
+    )?;
     tracing::info!(
         m2s = sc.network.m2s_profile().name.as_str(),
         s2m = sc.network.s2m_profile().name.as_str(),
@@ -113,17 +117,7 @@ pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
         "ready"
     );
     let Some(_epoch) = wait_for_start(&control, &status, Process::Channel, stop)? else {
-        let end = RunEnd {
-            count: 0,
-            missed: 0,
-            dropped_entries: 0,
-            stopped_early: true,
-            loop_allocations: 0,
-            transport_allocations: 0,
-            cpu_time_ns: process_cpu_ns(),
-            wall_ns: 0,
-            stale_dropped: 0,
-        };
+        let end = RunEnd::not_started(process_cpu_ns());
         sink.finish(ChannelEntry::End(end))?;
         return Ok(());
     };

@@ -131,11 +131,26 @@ impl SideTick {
     }
 }
 
+/// One tick's timing only (soak logs: a few dozen bytes a tick).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
+pub struct TickTiming {
+    /// Tick index `k`.
+    pub k: u64,
+    /// Actual minus scheduled wake-up (ns).
+    pub wake_latency_ns: i64,
+    /// Time from wake-up to the sample being published (ns).
+    pub compute_ns: u64,
+    /// Deadlines missed just before this tick.
+    pub missed_before: u64,
+}
+
 /// What a side's log holds.
 #[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
 pub enum SideEntry {
     /// One tick.
     Tick(SideTick),
+    /// One tick, timing only.
+    Timing(TickTiming),
     /// The last entry of a run that ended in order.
     End {
         /// How it ended.
@@ -170,6 +185,23 @@ pub struct RunEnd {
     /// Sides: remote samples ignored because a newer one had been used already
     /// (possible only with `free` ordering).
     pub stale_dropped: u64,
+}
+
+impl RunEnd {
+    /// The end of a process told to stop before it started ticking.
+    pub fn not_started(cpu_time_ns: u64) -> Self {
+        Self {
+            count: 0,
+            missed: 0,
+            dropped_entries: 0,
+            stopped_early: true,
+            loop_allocations: 0,
+            transport_allocations: 0,
+            cpu_time_ns,
+            wall_ns: 0,
+            stale_dropped: 0,
+        }
+    }
 }
 
 /// Which way a sample travels through the channel.
@@ -368,6 +400,31 @@ impl<R: Read> FrameReader<R> {
     pub fn truncated(&self) -> bool {
         self.truncated
     }
+}
+
+/// Decodes the complete frames at the start of `buf` (a log read from some
+/// offset onwards, past its preamble); returns them and the bytes they used, so a
+/// reader can follow a log that is still being written.
+pub fn decode_frames<T: Decode<()>>(buf: &[u8]) -> Result<(Vec<T>, usize), LogError> {
+    let mut out = Vec::new();
+    let mut pos = 0;
+    while buf.len() >= pos + 4 {
+        let len = u32::from_le_bytes([buf[pos], buf[pos + 1], buf[pos + 2], buf[pos + 3]]) as usize;
+        if len > MAX_FRAME {
+            return Err(LogError::Decode {
+                frame: out.len() as u64,
+                message: format!("frame length {len} is too large"),
+            });
+        }
+        if buf.len() < pos + 4 + len {
+            break;
+        }
+        let (v, _) = bincode::decode_from_slice(&buf[pos + 4..pos + 4 + len], config())
+            .map_err(|e| LogError::Decode { frame: out.len() as u64, message: e.to_string() })?;
+        out.push(v);
+        pos += 4 + len;
+    }
+    Ok((out, pos))
 }
 
 /// Reads until `buf` is full or the input ends; returns the bytes read.

@@ -21,6 +21,8 @@ pub enum Command {
     Sim(SimArgs),
     /// Run master, slave and channel as three processes over shared memory.
     Run(RunArgs),
+    /// Run the three processes for a long time and report loop timing.
+    Soak(SoakArgs),
     /// Delay profiles: list, show, convert a ping log.
     #[command(subcommand)]
     Profile(ProfileCmd),
@@ -61,6 +63,53 @@ pub struct RunArgs {
     /// Real-time setup of the three processes.
     #[command(flatten)]
     pub rt: RtArgs,
+    /// Set by `teleop soak`: run this long with timing-only logs.
+    #[arg(skip)]
+    pub soak_s: Option<f64>,
+    /// Set by `teleop soak`: tick rate override.
+    #[arg(skip)]
+    pub rate: Option<f64>,
+}
+
+/// `teleop soak`.
+#[derive(Debug, Args)]
+pub struct SoakArgs {
+    /// Scenario file (TOML); the paper's experiment when left out. Its human
+    /// input repeats with the scenario's duration as the period.
+    pub scenario: Option<PathBuf>,
+    /// How long: a number with s, m or h (`30s`, `10m`, `1h`).
+    #[arg(long, default_value = "10m")]
+    pub duration: String,
+    /// Tick rate (Hz), overriding the scenario.
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Instance name.
+    #[arg(long, default_value = "soak")]
+    pub instance: String,
+    /// Output directory; a fresh one under runs/ when left out.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Delay profile on both directions.
+    #[arg(long)]
+    pub profile: Option<String>,
+    /// Real-time setup.
+    #[command(flatten)]
+    pub rt: RtArgs,
+}
+
+/// Parses `30s`, `10m`, `1.5h` or a bare number of seconds.
+pub fn parse_duration_s(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let (num, scale) = match t.chars().last() {
+        Some('s') => (&t[..t.len() - 1], 1.0),
+        Some('m') => (&t[..t.len() - 1], 60.0),
+        Some('h') => (&t[..t.len() - 1], 3600.0),
+        _ => (t, 1.0),
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        _ => Err(format!("--duration = {text:?}: allowed: a positive number with s, m or h (30s, 10m, 1h)")),
+    }
 }
 
 /// Real-time flags shared by `teleop run` and `teleop soak` (also settable in a
@@ -181,5 +230,17 @@ mod tests {
     #[test]
     fn cli_is_well_formed() {
         super::Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn durations_take_seconds_minutes_and_hours() {
+        assert_eq!(super::parse_duration_s("30s"), Ok(30.0));
+        assert_eq!(super::parse_duration_s("10m"), Ok(600.0));
+        assert_eq!(super::parse_duration_s("1.5h"), Ok(5400.0));
+        assert_eq!(super::parse_duration_s("45"), Ok(45.0));
+        for bad in ["", "m", "-3s", "0", "ten minutes"] {
+            let e = super::parse_duration_s(bad).expect_err(bad);
+            assert!(e.contains("--duration"), "{e}");
+        }
     }
 }

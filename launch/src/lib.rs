@@ -8,4 +8,5 @@ pub mod process_cmd;
 pub mod profile_cmd;
 pub mod run_cmd;
 pub mod sim_cmd;
+pub mod soak_cmd;
 pub mod summary;

@@ -13,7 +13,7 @@ use serde::Serialize;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::network::Profile;
 use teleop_common::telemetry::{
-    ChannelEntry, ChannelSample, Direction, FrameReader, LogHeader, RunEnd, SideEntry, SideTick,
+    ChannelEntry, ChannelSample, Direction, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
 };
 
 use crate::output::RecordWriter;
@@ -25,6 +25,8 @@ pub struct SideLog {
     pub header: Option<LogHeader>,
     /// Every complete tick entry.
     pub ticks: Vec<SideTick>,
+    /// Timing-only tick entries (soak logs).
+    pub timings: Vec<TickTiming>,
     /// The end entry of a run that ended in order.
     pub end: Option<(RunEnd, [f64; 2])>,
     /// True if the last frame was torn (the process was killed mid-write).
@@ -106,6 +108,7 @@ pub fn read_side_log(path: &Path) -> Result<SideLog> {
     while let Some(e) = r.next_entry::<SideEntry>().with_context(|| path.display().to_string())? {
         match e {
             SideEntry::Tick(t) => log.ticks.push(t),
+            SideEntry::Timing(t) => log.timings.push(t),
             SideEntry::End { end, final_q } => log.end = Some((end, final_q)),
         }
     }
@@ -235,13 +238,28 @@ fn cpu_percent(e: &RunEnd) -> Option<f64> {
     (e.wall_ns > 0).then(|| 100.0 * e.cpu_time_ns as f64 / e.wall_ns as f64)
 }
 
+impl SideLog {
+    /// Every tick's timing, from full or timing-only entries.
+    pub fn tick_timings(&self) -> impl Iterator<Item = TickTiming> + '_ {
+        self.ticks
+            .iter()
+            .map(|t| TickTiming {
+                k: t.k,
+                wake_latency_ns: t.wake_latency_ns,
+                compute_ns: t.compute_ns,
+                missed_before: t.missed_before,
+            })
+            .chain(self.timings.iter().copied())
+    }
+}
+
 /// A side's timing from its log.
 pub fn side_timing(log: &SideLog) -> ProcessTiming {
     ProcessTiming {
-        ticks: log.ticks.len() as u64,
-        missed_deadlines: log.ticks.iter().map(|t| t.missed_before).sum(),
-        wake_latency_us: quantiles_us(log.ticks.iter().map(|t| t.wake_latency_ns)),
-        compute_us: quantiles_us(log.ticks.iter().map(|t| t.compute_ns as i64)),
+        ticks: log.tick_timings().count() as u64,
+        missed_deadlines: log.tick_timings().map(|t| t.missed_before).sum(),
+        wake_latency_us: quantiles_us(log.tick_timings().map(|t| t.wake_latency_ns)),
+        compute_us: quantiles_us(log.tick_timings().map(|t| t.compute_ns as i64)),
         loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
         transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
@@ -318,7 +336,7 @@ pub fn channel_stats(
     ] {
         let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
         let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
-        let held: u64 = sender.ticks.iter().map(|t| t.missed_before).sum();
+        let held: u64 = sender.tick_timings().map(|t| t.missed_before).sum();
         out.insert(
             dir.name().to_string(),
             DirectionStats {

@@ -147,6 +147,12 @@ fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) 
     if let Some(s) = args.rt.spin_us {
         cmd.arg("--spin-us").arg(s.to_string());
     }
+    if let Some(d) = args.soak_s {
+        cmd.arg("--soak-s").arg(d.to_string());
+    }
+    if let Some(r) = args.rate {
+        cmd.arg("--rate").arg(r.to_string());
+    }
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
@@ -198,8 +204,31 @@ fn stop_all(
 
 /// `teleop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
+    execute(args, &mut |_, _| {}, &mut |out, sc, args| {
+        let report = convert(out, sc, args)?;
+        println!("{}", comparison_table(std::slice::from_ref(&report.summary)));
+        println!("{}", runtime_table(&report));
+        Ok(())
+    })
+}
+
+/// What a caller of [`execute`] sees while the run goes: the children's pids and
+/// the output directory, about every 10 ms.
+pub type Poll<'a> = dyn FnMut(&[(Process, u32)], &Path) + 'a;
+/// What a caller of [`execute`] does with the logs once the processes ended.
+pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs) -> Result<()> + 'a;
+
+/// Starts, supervises and stops the three processes; `poll` runs while they
+/// do, `finish` turns their logs into results whatever the outcome.
+pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> Result<ExitCode> {
     check_instance(&args.instance).map_err(|e| anyhow!(e))?;
     let mut sc = Scenario::load(args.scenario.as_deref(), args.tm, args.ts)?;
+    if let Some(r) = args.rate {
+        sc.timing.rate_hz = r;
+    }
+    if let Some(d) = args.soak_s {
+        sc = sc.for_soak(d);
+    }
     if let Some(p) = &args.profile {
         sc = sc.with_profile(p)?;
     }
@@ -263,7 +292,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         }
     }
 
-    let outcome = supervise(&mut children, &control, &statuses, &stop, &sc, args.clock);
+    let pids: Vec<(Process, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
+    let outcome =
+        supervise(&mut children, &control, &statuses, &stop, &sc, args.clock, &mut |_: &[Running]| {
+            poll(&pids, &out)
+        });
     if outcome != Outcome::Completed {
         stop_all(&mut children, &control);
     }
@@ -273,9 +306,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         }
     }
 
-    let report = convert(&out, &sc, args)?;
-    println!("{}", comparison_table(std::slice::from_ref(&report.summary)));
-    println!("{}", runtime_table(&report));
+    finish(&out, &sc, args)?;
     println!("results in {}", out.display());
     match outcome {
         Outcome::Completed => Ok(ExitCode::SUCCESS),
@@ -300,6 +331,7 @@ fn supervise(
     stop: &StopFlag,
     sc: &Scenario,
     clock: ClockMode,
+    on_poll: &mut dyn FnMut(&[Running]),
 ) -> Outcome {
     let early = |children: &[Running], done: &[Process]| -> Option<String> {
         children.iter().find_map(|c| match c.exit {
@@ -374,6 +406,7 @@ fn supervise(
         if started.elapsed() > limit {
             return Outcome::Failed(format!("the run did not end within {limit:?}"));
         }
+        on_poll(children);
         std::thread::sleep(SUPERVISE_EVERY);
     }
 }

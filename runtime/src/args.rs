@@ -63,6 +63,12 @@ pub struct ProcessArgs {
     /// Spin window before each deadline (µs).
     #[arg(long)]
     pub spin_us: Option<u64>,
+    /// Soak: run this long (s), the human's push repeating, and log timing only.
+    #[arg(long)]
+    pub soak_s: Option<f64>,
+    /// Tick rate override (Hz).
+    #[arg(long)]
+    pub rate: Option<f64>,
 }
 
 impl ProcessArgs {
@@ -82,6 +88,15 @@ impl ProcessArgs {
         let mut sc = teleop_common::scenario::Scenario::load(self.scenario.as_deref(), self.tm, self.ts)?;
         if let Some(p) = &self.profile {
             sc = sc.with_profile(p)?;
+        }
+        if let Some(r) = self.rate {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(crate::RuntimeError::Usage(format!("--rate = {r}: allowed: a rate > 0 Hz")));
+            }
+            sc.timing.rate_hz = r;
+        }
+        if let Some(d) = self.soak_s {
+            sc = sc.for_soak(d);
         }
         if let Some(k) = &self.controller {
             let kind = k.parse().map_err(crate::RuntimeError::Usage)?;

@@ -17,7 +17,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::alloc_count::thread_allocations;
 use teleop_common::control::Role;
-use teleop_common::telemetry::{LogHeader, RunEnd, SideEntry, SideTick};
+use teleop_common::telemetry::{LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
 use teleop_common::tick::Sample;
 use teleop_common::wire::{Control, Grant, N, Process, Status, WireSample, services};
 
@@ -184,29 +184,25 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         scenario: sc.name.clone(),
     };
     let log_path = args.out.join(format!("{}.tlog", role.name()));
-    let mut sink = TelemetrySink::<SideEntry>::spawn(&log_path, header, TELEMETRY_QUEUE)?;
+    let mut sink = TelemetrySink::<SideEntry>::spawn(
+        &log_path,
+        header,
+        TELEMETRY_QUEUE,
+        Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
+    )?;
     let mut side = sc.side(role);
     let ticks = sc.ticks();
     let period_ns = sc.timing.period_ns();
     tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = args.clock.name(), "ready");
 
     let Some(epoch_ns) = wait_for_start(&control, &status, process, stop)? else {
-        let end = RunEnd {
-            count: 0,
-            missed: 0,
-            dropped_entries: 0,
-            stopped_early: true,
-            loop_allocations: 0,
-            transport_allocations: 0,
-            cpu_time_ns: process_cpu_ns(),
-            wall_ns: 0,
-            stale_dropped: 0,
-        };
+        let end = RunEnd::not_started(process_cpu_ns());
         sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
         return Ok(());
     };
 
     let started_ns = monotonic_ns();
+    let timing_only = args.soak_s.is_some();
     let mut latest: Option<Sample<N>> = None;
     let mut granted: Option<u64> = None;
     let mut missed_total = 0u64;
@@ -262,13 +258,22 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         }
         let _ = channel_wake.notify();
         let compute_ns = monotonic_ns() - woke;
-        sink.push(SideEntry::Tick(SideTick::new(
-            &out.record,
-            latest.map(|s| s.seq),
-            wake_latency_ns,
-            compute_ns,
-            missed,
-        )));
+        sink.push(if timing_only {
+            SideEntry::Timing(TickTiming {
+                k: out.record.k,
+                wake_latency_ns,
+                compute_ns,
+                missed_before: missed,
+            })
+        } else {
+            SideEntry::Tick(SideTick::new(
+                &out.record,
+                latest.map(|s| s.seq),
+                wake_latency_ns,
+                compute_ns,
+                missed,
+            ))
+        });
         k += 1;
     }
     let loop_allocations = allocs_at_warmup.map_or(0, |a| thread_allocations() - a);

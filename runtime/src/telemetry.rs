@@ -36,11 +36,27 @@ pub struct TelemetrySink<T> {
 
 impl<T: Encode + Send + 'static> TelemetrySink<T> {
     /// Creates the log at `path` (preamble and header written by the writer
-    /// thread) and a queue of `capacity` entries.
-    pub fn spawn(path: &Path, header: LogHeader, capacity: usize) -> Result<Self, RuntimeError> {
+    /// thread) and a queue of `capacity` entries, pre-faulted with copies of
+    /// `probe` when given.
+    pub fn spawn(
+        path: &Path,
+        header: LogHeader,
+        capacity: usize,
+        probe: Option<T>,
+    ) -> Result<Self, RuntimeError>
+    where
+        T: Copy,
+    {
         let file = File::create(path)
             .map_err(|source| RuntimeError::Io { what: format!("creating {}", path.display()), source })?;
-        let (producer, mut consumer) = rtrb::RingBuffer::<T>::new(capacity);
+        let (mut producer, mut consumer) = rtrb::RingBuffer::<T>::new(capacity);
+        // Touch every slot once now, so the ring's pages are resident before the
+        // loop starts (otherwise RSS creeps up for the first lap of the ring and a
+        // first-touch page fault lands inside a tick).
+        if let Some(probe) = probe {
+            while producer.push(probe).is_ok() {}
+            while consumer.pop().is_ok() {}
+        }
         let done = Arc::new(AtomicBool::new(false));
         let done_w = Arc::clone(&done);
         let writer = std::thread::Builder::new()

@@ -42,6 +42,14 @@ pub enum HumanTorque<const N: usize> {
     },
     /// Piecewise-linear interpolation of a table, usually read from a CSV file.
     Table(PiecewiseLinear<N>),
+    /// Another profile repeated every `period_s` (a soak replays the scenario's
+    /// push for as long as it runs): `F_h(t) = inner(t mod period)`.
+    Periodic {
+        /// The repeated profile.
+        inner: Box<HumanTorque<N>>,
+        /// The repetition period (s), > 0.
+        period_s: f64,
+    },
 }
 
 impl<const N: usize> HumanTorque<N> {
@@ -76,6 +84,7 @@ impl<const N: usize> HumanTorque<N> {
                 offset_nm + amplitude_nm * s
             }
             Self::Table(table) => table.eval(t),
+            Self::Periodic { inner, period_s } => inner.torque(t.rem_euclid(*period_s)),
         }
     }
 }

@@ -333,6 +333,19 @@ impl Scenario {
         Ok(sc)
     }
 
+    /// The scenario stretched to `duration_s` for a soak: the human's push repeats
+    /// with the scenario's own duration as its period.
+    pub fn for_soak(mut self, duration_s: f64) -> Self {
+        if let ExternalLoad::Human(h) = &self.master.load {
+            self.master.load = ExternalLoad::Human(crate::forces::HumanTorque::Periodic {
+                inner: Box::new(h.clone()),
+                period_s: self.duration_s,
+            });
+        }
+        self.duration_s = duration_s;
+        self
+    }
+
     /// The same scenario with `profile` (a library name or a file) on both
     /// directions.
     pub fn with_profile(mut self, profile: &str) -> Result<Self, LoadError> {
