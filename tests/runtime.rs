@@ -21,6 +21,21 @@ fn scenario(dir: &Path, name: &str, duration_s: f64) -> std::path::PathBuf {
     p
 }
 
+/// A realtime run of 30 s in the background, for the supervision tests.
+fn long_run(dir: &Path, tag: &str) -> (Background, String, std::path::PathBuf) {
+    let sc = scenario(dir, "long", 30.0);
+    let inst = instance(tag);
+    let out = dir.join("run");
+    let run = Background::start(run_cmd(&[
+        sc.to_str().expect("utf8"),
+        "--instance",
+        &inst,
+        "--out",
+        out.to_str().expect("utf8"),
+    ]));
+    (run, inst, out)
+}
+
 fn run_cmd(args: &[&str]) -> std::process::Command {
     let mut c = teleop();
     c.arg("run").args(args);
@@ -237,16 +252,7 @@ fn a_live_instance_name_is_refused() {
 fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = scenario(tmp.path(), "long", 30.0);
-    let inst = instance("sigint");
-    let out = tmp.path().join("run");
-    let mut run = Background::start(run_cmd(&[
-        sc.to_str().expect("utf8"),
-        "--instance",
-        &inst,
-        "--out",
-        out.to_str().expect("utf8"),
-    ]));
+    let (mut run, _inst, out) = long_run(tmp.path(), "sigint");
     let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1500));
@@ -273,16 +279,7 @@ fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
 fn a_killed_channel_ends_the_run_with_a_clear_error() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = scenario(tmp.path(), "long", 30.0);
-    let inst = instance("killch");
-    let out = tmp.path().join("run");
-    let mut run = Background::start(run_cmd(&[
-        sc.to_str().expect("utf8"),
-        "--instance",
-        &inst,
-        "--out",
-        out.to_str().expect("utf8"),
-    ]));
+    let (mut run, _inst, out) = long_run(tmp.path(), "killch");
     let channel = run.pid_of("channel");
     run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1000));
