@@ -45,3 +45,20 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
         );
     }
 }
+
+#[test]
+fn a_baseline_without_cyclictest_says_how_to_install_it_and_goes_on() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("soak");
+    let mut c = teleop();
+    // No PATH: cyclictest cannot be found whether or not this machine has it.
+    c.env("PATH", "/nonexistent")
+        .args(["soak", "--duration", "2s", "--baseline", "--instance", &instance("nobase"), "--out"])
+        .arg(&out);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_json(&out.join("soak.json"));
+    let why = j["baseline"]["skipped"].as_str().expect("skipped");
+    assert!(why.contains("apt-get install rt-tests"), "{why}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cyclictest not found"));
+}

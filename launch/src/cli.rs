@@ -95,6 +95,10 @@ pub struct SoakArgs {
     /// Real-time setup.
     #[command(flatten)]
     pub rt: RtArgs,
+    /// Afterwards, run cyclictest with the same period, policy and priority for
+    /// the same duration and report Teleop's percentiles beside it as ratios.
+    #[arg(long)]
+    pub baseline: bool,
 }
 
 /// Parses `30s`, `10m`, `1.5h` or a bare number of seconds.

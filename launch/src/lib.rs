@@ -1,6 +1,7 @@
 //! The `teleop` command line, as a library so that tests and benchmarks can call
 //! its pieces. `main.rs` only wires [`cli::Cli`] to the subcommands.
 
+pub mod baseline;
 pub mod cli;
 pub mod logs;
 pub mod output;

@@ -304,7 +304,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             eprintln!("[soak] {t:.0} s / {duration_s:.0} s: {msg}");
         }
     };
+    let out_dir: std::cell::RefCell<Option<(PathBuf, u64)>> = std::cell::RefCell::new(None);
     let mut finish = |out: &Path, sc: &teleop_common::scenario::Scenario, _: &RunArgs| -> Result<()> {
+        *out_dir.borrow_mut() = Some((out.to_path_buf(), sc.timing.period_ns() / 1000));
         let period_ns = sc.timing.period_ns();
         let res = |name: &str| {
             let mut r = resources.borrow().get(name).cloned().unwrap_or_default();
@@ -388,5 +390,46 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         }
         Ok(())
     };
-    crate::run_cmd::execute(&run_args, &mut poll, &mut finish)
+    let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
+    let dir = out_dir.borrow().clone();
+    if let (true, Some((out, period_us))) = (args.baseline, dir) {
+        baseline(&out, duration_s, period_us, args.rt.rt_priority)?;
+    }
+    Ok(code)
+}
+
+/// Runs cyclictest back to back with the soak and adds it, with ratios, to
+/// `soak.json`.
+fn baseline(out: &Path, duration_s: f64, period_us: u64, priority: Option<i32>) -> Result<()> {
+    eprintln!("[soak] baseline: cyclictest for {duration_s} s, period {period_us} µs");
+    let path = out.join("soak.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).context("reading soak.json")?)
+            .context("parsing soak.json")?;
+    match crate::baseline::run(duration_s, period_us, priority) {
+        Ok(c) => {
+            let mut ratios = serde_json::Map::new();
+            for side in ["master", "slave"] {
+                let q = &json["sides"][side]["wake_latency"]["quantiles"];
+                let ratio = |key: &str, base: f64| q[key].as_f64().map(|v| v / base.max(1.0));
+                ratios.insert(
+                    side.to_string(),
+                    serde_json::json!({ "p50": ratio("p50", c.p50), "p99": ratio("p99", c.p99), "p999": ratio("p999", c.p999), "max": ratio("max", c.max) }),
+                );
+                println!(
+                    "{side}: p99 {:.1} µs = {:.2} × cyclictest's {:.1} µs",
+                    q["p99"].as_f64().unwrap_or(f64::NAN),
+                    ratio("p99", c.p99).unwrap_or(f64::NAN),
+                    c.p99
+                );
+            }
+            json["baseline"] = serde_json::json!({ "cyclictest": c, "ratios": ratios });
+        }
+        Err(why) => {
+            eprintln!("[soak] {why}");
+            json["baseline"] = serde_json::json!({ "skipped": why });
+        }
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&json)? + "\n").context("writing soak.json")?;
+    Ok(())
 }

@@ -1,0 +1,110 @@
+//! `teleop soak --baseline`: cyclictest (Debian rt-tests) with the same period,
+//! policy and priority for the same duration, run after the soak on the same
+//! machine, and Teleop's wake-latency percentiles as ratios to it.
+
+use std::process::Command;
+
+use serde::Serialize;
+
+/// cyclictest's latency percentiles (µs).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct CyclictestResult {
+    /// The command line that ran.
+    pub command: String,
+    /// Samples in the histogram.
+    pub count: u64,
+    /// Median (µs).
+    pub p50: f64,
+    /// 99th percentile (µs).
+    pub p99: f64,
+    /// 99.9th percentile (µs).
+    pub p999: f64,
+    /// Largest (µs).
+    pub max: f64,
+}
+
+/// Parses cyclictest's `-h` output: `#`-comment lines (with `# Max Latencies:`)
+/// and rows of `<µs> <count per thread…>`.
+pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
+    let mut rows: Vec<(u64, u64)> = Vec::new();
+    let mut max = None;
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix('#') {
+            if let Some(v) = rest.trim().strip_prefix("Max Latencies:") {
+                max = v.split_whitespace().filter_map(|x| x.parse::<u64>().ok()).max();
+            }
+            continue;
+        }
+        let mut parts = line.split_whitespace();
+        let Some(Ok(us)) = parts.next().map(str::parse::<u64>) else { continue };
+        let n: u64 = parts.filter_map(|x| x.parse::<u64>().ok()).sum();
+        rows.push((us, n));
+    }
+    let total: u64 = rows.iter().map(|r| r.1).sum();
+    if total == 0 {
+        return None;
+    }
+    let pct = |q: f64| {
+        let mut acc = 0;
+        for (us, n) in &rows {
+            acc += n;
+            if acc as f64 >= q * total as f64 {
+                return *us as f64;
+            }
+        }
+        rows.last().map_or(0.0, |r| r.0 as f64)
+    };
+    Some(CyclictestResult {
+        command: command.to_string(),
+        count: total,
+        p50: pct(0.5),
+        p99: pct(0.99),
+        p999: pct(0.999),
+        max: max.map_or_else(|| pct(1.0), |m| m as f64),
+    })
+}
+
+/// Runs cyclictest for `duration_s` at `period_us` with SCHED_FIFO `priority`
+/// (SCHED_OTHER when `None`). `Err` says why it could not run, with how to
+/// install it when it is missing.
+pub fn run(duration_s: f64, period_us: u64, priority: Option<i32>) -> Result<CyclictestResult, String> {
+    let loops = ((duration_s * 1e6) / period_us as f64).round().max(1.0) as u64;
+    let mut args = vec![
+        "-t1".to_string(),
+        format!("-i{period_us}"),
+        format!("-l{loops}"),
+        "-q".into(),
+        "-h20000".into(),
+    ];
+    match priority {
+        Some(p) => args.extend(["--policy=fifo".to_string(), format!("-p{p}")]),
+        None => args.push("--policy=other".into()),
+    }
+    let command = format!("cyclictest {}", args.join(" "));
+    let out = Command::new("cyclictest").args(&args).output().map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            "cyclictest not found: install it with `apt-get install rt-tests` (Debian/Ubuntu); continuing without the baseline".to_string()
+        } else {
+            format!("cyclictest could not start ({e}); continuing without the baseline")
+        }
+    })?;
+    parse_histogram(&String::from_utf8_lossy(&out.stdout), &command).ok_or_else(|| {
+        format!(
+            "{command} produced no histogram ({}); continuing without the baseline",
+            String::from_utf8_lossy(&out.stderr).trim()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_histogram_gives_percentiles_and_the_max_line_wins() {
+        let text = "# /dev/cpu_dma_latency set to 0us\n000040 50\n000050 40\n000090 9\n000200 1\n# Total: 000000100\n# Max Latencies: 00321\n";
+        let r = parse_histogram(text, "cyclictest x").expect("histogram");
+        assert_eq!((r.count, r.p50, r.p99, r.max), (100, 40.0, 90.0, 321.0));
+        assert!(parse_histogram("# nothing\n", "c").is_none());
+    }
+}
