@@ -147,6 +147,8 @@ pub struct SideSoak {
     pub missed_ticks: u64,
     /// Tick indices after which periods were missed (the first 1000).
     pub missed_at_tick: Vec<u64>,
+    /// The same as times since the run's epoch (s).
+    pub missed_at_s: Vec<f64>,
     /// Wake-up latency.
     pub wake_latency: Hist,
     /// Period between consecutive wake-ups.
@@ -227,6 +229,12 @@ fn side_soak(path: &Path, period_ns: u64, resources: Resources) -> Result<SideSo
         ticks: t.len() as u64,
         missed_ticks: t.iter().map(|x| x.missed_before).sum(),
         missed_at_tick: t.iter().filter(|x| x.missed_before > 0).map(|x| x.k).take(1000).collect(),
+        missed_at_s: t
+            .iter()
+            .filter(|x| x.missed_before > 0)
+            .map(|x| (x.k * period_ns) as f64 * 1e-9)
+            .take(1000)
+            .collect(),
         wake_latency: hist(wake.iter().copied())?,
         period: hist(period)?,
         compute: hist(t.iter().map(|x| x.compute_ns as i64))?,
