@@ -226,15 +226,7 @@ fn realtime_run_tracks_the_simulation_within_tolerance() {
 fn a_live_instance_name_is_refused() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = scenario(tmp.path(), "long", 30.0);
-    let inst = instance("live");
-    let mut first = Background::start(run_cmd(&[
-        sc.to_str().expect("utf8"),
-        "--instance",
-        &inst,
-        "--out",
-        tmp.path().join("a").to_str().expect("utf8"),
-    ]));
+    let (mut first, inst, _) = long_run(tmp.path(), "live");
     first.wait_for_line("[master]", Duration::from_secs(20));
     let o = run_with_watchdog(
         run_cmd(&["--instance", &inst, "--out", tmp.path().join("b").to_str().expect("utf8")]),
@@ -252,7 +244,7 @@ fn a_live_instance_name_is_refused() {
 fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let (mut run, _inst, out) = long_run(tmp.path(), "sigint");
+    let (mut run, _, out) = long_run(tmp.path(), "sigint");
     let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1500));
@@ -279,7 +271,7 @@ fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
 fn a_killed_channel_ends_the_run_with_a_clear_error() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let (mut run, _inst, out) = long_run(tmp.path(), "killch");
+    let (mut run, _, out) = long_run(tmp.path(), "killch");
     let channel = run.pid_of("channel");
     run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1000));
@@ -295,15 +287,7 @@ fn a_killed_channel_ends_the_run_with_a_clear_error() {
 fn a_run_after_sigkill_of_everything_works() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = scenario(tmp.path(), "long", 30.0);
-    let inst = instance("sigkill");
-    let mut run = Background::start(run_cmd(&[
-        sc.to_str().expect("utf8"),
-        "--instance",
-        &inst,
-        "--out",
-        tmp.path().join("a").to_str().expect("utf8"),
-    ]));
+    let (mut run, inst, _) = long_run(tmp.path(), "sigkill");
     let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(500));

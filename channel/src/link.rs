@@ -50,7 +50,7 @@ impl Link {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
         let model =
             LinkModel::with_salt(profile, LinkModel::direction_salt(direction == Direction::MasterToSlave));
-        let min_delay_ticks = ((model.min_delay_s() * rate_hz).round() as u64).max(1);
+        let min_delay_ticks = model.min_delay_ticks(rate_hz);
         Self {
             direction,
             model,
@@ -76,7 +76,7 @@ impl Link {
     /// look-ahead shrinks to the smallest delay any of them can give.
     pub fn schedule(&mut self, switches: Vec<(f64, Profile)>) {
         for (_, p) in &switches {
-            let d = ((LinkModel::new(p.clone()).min_delay_s() * self.rate_hz).round() as u64).max(1);
+            let d = LinkModel::new(p.clone()).min_delay_ticks(self.rate_hz);
             self.min_delay_ticks = self.min_delay_ticks.min(d);
         }
         self.pending.extend(switches);
@@ -272,16 +272,7 @@ mod tests {
     use super::*;
 
     fn sample(seq: u64) -> WireSample {
-        WireSample {
-            seq,
-            t_ns: seq * 1_000_000,
-            publish_ns: 0,
-            release_ns: 0,
-            q: [0.0; 2],
-            qd: [0.0; 2],
-            qdd: [0.0; 2],
-            tau: [0.0; 2],
-        }
+        WireSample { seq, t_ns: seq * 1_000_000, ..WireSample::default() }
     }
 
     fn constant(delay_s: f64) -> Profile {

@@ -11,12 +11,7 @@ use std::collections::VecDeque;
 use crate::control::Role;
 use crate::network::{LinkModel, Profile, release_tick};
 use crate::plant::Arm;
-use crate::tick::{Sample, Side, TickOutput, Timing};
-
-/// The number of ticks a sample is held for a delay `delay_s`: `max(1, round(T/dt))`.
-pub fn delay_ticks(delay_s: f64, timing: &Timing) -> usize {
-    ((delay_s * timing.rate_hz).round() as usize).max(1)
-}
+use crate::tick::{Sample, Side, TickOutput};
 
 /// One direction of the network in virtual time: samples scheduled by a
 /// [`LinkModel`] at the receiver tick [`release_tick`] gives them, lost ones
@@ -116,12 +111,6 @@ pub struct Simulation<A, const N: usize> {
 }
 
 impl<A: Arm<N>, const N: usize> Simulation<A, N> {
-    /// A simulation with constant delays `T_m` (master to slave) and `T_s` (slave to
-    /// master) in seconds.
-    pub fn new(master: Side<A, N>, slave: Side<A, N>, tm_s: f64, ts_s: f64) -> Self {
-        Self::with_profiles(master, slave, Profile::constant("tm", tm_s), Profile::constant("ts", ts_s))
-    }
-
     /// A simulation with a delay profile per direction.
     pub fn with_profiles(master: Side<A, N>, slave: Side<A, N>, m2s: Profile, s2m: Profile) -> Self {
         assert_eq!(master.role(), Role::Master, "first side must be the master");

@@ -126,6 +126,8 @@ pub struct Side<A, const N: usize> {
     remote_history: RemoteState<N>,
     /// The torque of the last tick, held by [`Side::hold`].
     tau_prev: Joints<N>,
+    /// [`Timing::period_ns`], computed once.
+    period_ns: u64,
     k: u64,
 }
 
@@ -156,6 +158,7 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
                 tau: Joints::<N>::zeros(),
             },
             tau_prev: Joints::<N>::zeros(),
+            period_ns: timing.period_ns(),
             k: 0,
         }
     }
@@ -221,7 +224,7 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
         // Step 4.
         let sample = Sample {
             seq: k,
-            t_ns: k * self.timing.period_ns(),
+            t_ns: k * self.period_ns,
             q: q.into(),
             qd: qd.into(),
             qdd: self.qdd.into(),

@@ -17,7 +17,7 @@ pub const N: usize = crate::SHIPPED_JOINTS;
 /// data directions: master → channel, slave → channel, channel → slave, channel
 /// → master.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("teleop::WireSample")]
 pub struct WireSample {
     /// The sender's tick index `k`.

@@ -13,7 +13,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use teleop_common::wire::{instance_prefix, services};
+use teleop_common::wire::{ProfileRequest, ProfileResponse, instance_prefix, services};
 
 use crate::RuntimeError;
 
@@ -43,6 +43,41 @@ fn spec(leaf: &str) -> Spec {
         _ => Spec { buffer: 16, history: 0, max_publishers: 4, max_subscribers: 2 },
     }
 }
+
+/// Another process may be creating the same service at this instant (iceoryx2
+/// then reports it as in creation or not yet complete): try again for up to a
+/// second before giving up with the last error.
+fn open_with_retry<T, E: Debug>(
+    what: &str,
+    mut open: impl FnMut() -> Result<T, E>,
+) -> Result<T, RuntimeError> {
+    let mut last = None;
+    for _ in 0..50 {
+        match open() {
+            Ok(f) => return Ok(f),
+            Err(e) => {
+                last = Some(format!("{e:?}"));
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        }
+    }
+    Err(RuntimeError::ipc(what, last.unwrap_or_default()))
+}
+
+/// The profile service's port factory, server and client types.
+type ProfileFactory = iceoryx2::service::port_factory::request_response::PortFactory<
+    ipc::Service,
+    ProfileRequest,
+    (),
+    ProfileResponse,
+    (),
+>;
+/// The channel's end of the profile service.
+pub type ProfileServer =
+    iceoryx2::port::server::Server<ipc::Service, ProfileRequest, (), ProfileResponse, ()>;
+/// `teleop profile set`'s end of the profile service.
+pub type ProfileClient =
+    iceoryx2::port::client::Client<ipc::Service, ProfileRequest, (), ProfileResponse, ()>;
 
 /// The iceoryx2 configuration of an instance.
 pub fn instance_config(instance: &str) -> Result<Config, RuntimeError> {
@@ -94,12 +129,10 @@ impl Ipc {
         RuntimeError,
     > {
         let s = spec(leaf);
-        let mut last = None;
-        // Another process may be creating the same service this instant.
-        for _ in 0..50 {
-            match self
-                .node
-                .service_builder(&self.service_name(leaf)?)
+        let name = self.service_name(leaf)?;
+        open_with_retry(&format!("opening service {leaf}"), || {
+            self.node
+                .service_builder(&name)
                 .publish_subscribe::<T>()
                 .subscriber_max_buffer_size(s.buffer)
                 .history_size(s.history)
@@ -107,15 +140,7 @@ impl Ipc {
                 .max_subscribers(s.max_subscribers)
                 .enable_safe_overflow(true)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(format!("{e:?}"));
-                    std::thread::sleep(std::time::Duration::from_millis(20));
-                }
-            }
-        }
-        Err(RuntimeError::ipc(format!("opening service {leaf}"), last.unwrap_or_default()))
+        })
     }
 
     /// A publisher on `leaf`.
@@ -144,24 +169,10 @@ impl Ipc {
         &self,
         leaf: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
-        let mut last = None;
-        for _ in 0..50 {
-            match self
-                .node
-                .service_builder(&self.service_name(leaf)?)
-                .event()
-                .max_notifiers(4)
-                .max_listeners(2)
-                .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(format!("{e:?}"));
-                    std::thread::sleep(std::time::Duration::from_millis(20));
-                }
-            }
-        }
-        Err(RuntimeError::ipc(format!("opening event {leaf}"), last.unwrap_or_default()))
+        let name = self.service_name(leaf)?;
+        open_with_retry(&format!("opening event {leaf}"), || {
+            self.node.service_builder(&name).event().max_notifiers(4).max_listeners(2).open_or_create()
+        })
     }
 
     /// A notifier on the event service `leaf`.
@@ -182,68 +193,25 @@ impl Ipc {
 }
 
 impl Ipc {
-    fn profile_service(
-        &self,
-    ) -> Result<
-        iceoryx2::service::port_factory::request_response::PortFactory<
-            ipc::Service,
-            teleop_common::wire::ProfileRequest,
-            (),
-            teleop_common::wire::ProfileResponse,
-            (),
-        >,
-        RuntimeError,
-    > {
-        use teleop_common::wire::{ProfileRequest, ProfileResponse};
-        let mut last = None;
-        for _ in 0..50 {
-            match self
-                .node
-                .service_builder(&self.service_name(services::PROFILE)?)
+    fn profile_service(&self) -> Result<ProfileFactory, RuntimeError> {
+        let name = self.service_name(services::PROFILE)?;
+        open_with_retry("opening the profile service", || {
+            self.node
+                .service_builder(&name)
                 .request_response::<ProfileRequest, ProfileResponse>()
                 .max_servers(1)
                 .max_clients(4)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(format!("{e:?}"));
-                    std::thread::sleep(std::time::Duration::from_millis(20));
-                }
-            }
-        }
-        Err(RuntimeError::ipc("opening the profile service", last.unwrap_or_default()))
+        })
     }
 
     /// The channel's end of the profile service.
-    pub fn profile_server(
-        &self,
-    ) -> Result<
-        iceoryx2::port::server::Server<
-            ipc::Service,
-            teleop_common::wire::ProfileRequest,
-            (),
-            teleop_common::wire::ProfileResponse,
-            (),
-        >,
-        RuntimeError,
-    > {
+    pub fn profile_server(&self) -> Result<ProfileServer, RuntimeError> {
         self.profile_service()?.server_builder().create().map_err(|e| RuntimeError::ipc("profile server", e))
     }
 
     /// `teleop profile set`'s end of the profile service.
-    pub fn profile_client(
-        &self,
-    ) -> Result<
-        iceoryx2::port::client::Client<
-            ipc::Service,
-            teleop_common::wire::ProfileRequest,
-            (),
-            teleop_common::wire::ProfileResponse,
-            (),
-        >,
-        RuntimeError,
-    > {
+    pub fn profile_client(&self) -> Result<ProfileClient, RuntimeError> {
         self.profile_service()?.client_builder().create().map_err(|e| RuntimeError::ipc("profile client", e))
     }
 }

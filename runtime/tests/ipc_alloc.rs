@@ -19,16 +19,7 @@ fn per_tick_ipc_operations_do_not_allocate() {
     let subscriber = ipc.subscriber::<WireSample>(services::MASTER_TO_CHANNEL).expect("sub");
     let notifier = ipc.notifier(services::CHANNEL_WAKE).expect("notifier");
     let listener = ipc.listener(services::CHANNEL_WAKE).expect("listener");
-    let w = WireSample {
-        seq: 0,
-        t_ns: 0,
-        publish_ns: 0,
-        release_ns: 0,
-        q: [0.0; 2],
-        qd: [0.0; 2],
-        qdd: [0.0; 2],
-        tau: [0.0; 2],
-    };
+    let w = WireSample::default();
     // Warm up every path once.
     for _ in 0..3 {
         publisher.send_copy(w).expect("send");

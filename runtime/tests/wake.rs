@@ -1,4 +1,8 @@
-//! `EventWaiter` wakes on every notification burst and honours its deadline:
+//! `EventWaiter` wakes on every notification burst and honours its deadline.
+//! The lost wake-up it guards against is a race: this test makes it likely
+//! (two notifiers at 10 kHz for 2 s) but cannot force it, so a pass without the
+//! drain-before-ppoll fix is possible; a fail is always a real lost wake-up.
+//!
 //! two notifiers in other threads notifying at 10 kHz must never leave the waiter
 //! asleep for long (a lost wake-up shows as a long gap), and a wait with no
 //! notification must last until its deadline.

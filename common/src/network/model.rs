@@ -80,6 +80,12 @@ impl LinkModel {
         self.profile.is_constant().unwrap_or(0.0)
     }
 
+    /// [`LinkModel::min_delay_s`] in receiver ticks at `rate_hz`, at least one (as
+    /// [`release_tick`] rounds it): how far the virtual clock may look ahead.
+    pub fn min_delay_ticks(&self, rate_hz: f64) -> u64 {
+        ((self.min_delay_s() * rate_hz).round() as u64).max(1)
+    }
+
     /// Replaces the profile from the next sample on. The FIFO constraint starts
     /// afresh with the new profile, so its delays hold from the very next sample;
     /// samples of the old profile still in flight keep their release times, and
