@@ -1,13 +1,23 @@
 //! `teleop soak --baseline`: cyclictest (Debian rt-tests) with the same period,
-//! policy and priority for the same duration, run after the soak on the same
-//! machine, and Teleop's wake-latency percentiles as ratios to it.
+//! policy, priority, affinity and memory locking for the same duration, run after
+//! the soak on the same machine, and Teleop's wake-latency percentiles as ratios
+//! to it.
+//!
+//! cyclictest runs one thread per Teleop loop (`-t3`), all waking at the same
+//! instants (`-d0`): the like-for-like of master, slave and channel sharing the
+//! machine's cores, which is the limit the three loops are held to.
 
 use std::process::Command;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// cyclictest's latency percentiles (µs).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+use crate::cli::RtArgs;
+
+/// Threads cyclictest runs: one per Teleop loop (master, slave, channel).
+pub const THREADS: usize = 3;
+
+/// cyclictest's latency percentiles (µs), over all its threads.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CyclictestResult {
     /// The command line that ran.
     pub command: String,
@@ -21,6 +31,8 @@ pub struct CyclictestResult {
     pub p999: f64,
     /// Largest (µs).
     pub max: f64,
+    /// The histogram's non-empty rows, `[µs, samples]` summed over threads.
+    pub histogram_us: Vec<(u64, u64)>,
 }
 
 /// Parses cyclictest's `-h` output: `#`-comment lines (with `# Max Latencies:`)
@@ -38,7 +50,9 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
         let mut parts = line.split_whitespace();
         let Some(Ok(us)) = parts.next().map(str::parse::<u64>) else { continue };
         let n: u64 = parts.filter_map(|x| x.parse::<u64>().ok()).sum();
-        rows.push((us, n));
+        if n > 0 {
+            rows.push((us, n));
+        }
     }
     let total: u64 = rows.iter().map(|r| r.1).sum();
     if total == 0 {
@@ -61,25 +75,44 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
         p99: pct(0.99),
         p999: pct(0.999),
         max: max.map_or_else(|| pct(1.0), |m| m as f64),
+        histogram_us: rows,
     })
 }
 
-/// Runs cyclictest for `duration_s` at `period_us` with SCHED_FIFO `priority`
-/// (SCHED_OTHER when `None`). `Err` says why it could not run, with how to
-/// install it when it is missing.
-pub fn run(duration_s: f64, period_us: u64, priority: Option<i32>) -> Result<CyclictestResult, String> {
+/// cyclictest's arguments for a soak of `duration_s` at `period_us` with the
+/// soak's real-time flags: SCHED_FIFO at the same priority (SCHED_OTHER without
+/// one), the same CPUs (`-a`), `-m` for `--mlock`. `--spin-us` has no cyclictest
+/// counterpart: it always sleeps to the deadline.
+pub fn arguments(duration_s: f64, period_us: u64, rt: &RtArgs) -> Vec<String> {
     let loops = ((duration_s * 1e6) / period_us as f64).round().max(1.0) as u64;
     let mut args = vec![
-        "-t1".to_string(),
+        format!("-t{THREADS}"),
+        "-d0".to_string(),
         format!("-i{period_us}"),
         format!("-l{loops}"),
         "-q".into(),
         "-h20000".into(),
     ];
-    match priority {
+    match rt.rt_priority {
         Some(p) => args.extend(["--policy=fifo".to_string(), format!("-p{p}")]),
         None => args.push("--policy=other".into()),
     }
+    if !rt.cpu.is_empty() {
+        let mut cpus: Vec<usize> = rt.cpu.clone();
+        cpus.sort_unstable();
+        cpus.dedup();
+        args.push(format!("-a{}", cpus.iter().map(ToString::to_string).collect::<Vec<_>>().join(",")));
+    }
+    if rt.mlock {
+        args.push("-m".into());
+    }
+    args
+}
+
+/// Runs cyclictest with [`arguments`]. `Err` says why it could not run, with how
+/// to install it when it is missing.
+pub fn run(duration_s: f64, period_us: u64, rt: &RtArgs) -> Result<CyclictestResult, String> {
+    let args = arguments(duration_s, period_us, rt);
     let command = format!("cyclictest {}", args.join(" "));
     let out = Command::new("cyclictest").args(&args).output().map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
@@ -105,6 +138,24 @@ mod tests {
         let text = "# /dev/cpu_dma_latency set to 0us\n000040 50\n000050 40\n000090 9\n000200 1\n# Total: 000000100\n# Max Latencies: 00321\n";
         let r = parse_histogram(text, "cyclictest x").expect("histogram");
         assert_eq!((r.count, r.p50, r.p99, r.max), (100, 40.0, 90.0, 321.0));
+        assert_eq!(r.histogram_us, vec![(40, 50), (50, 40), (90, 9), (200, 1)]);
         assert!(parse_histogram("# nothing\n", "c").is_none());
+    }
+
+    #[test]
+    fn three_threads_on_the_runs_cpus_with_its_policy_and_locking() {
+        let rt = RtArgs { rt_priority: Some(80), cpu: vec![1, 0, 1], mlock: true, spin_us: Some(30) };
+        let a = arguments(600.0, 250, &rt).join(" ");
+        assert_eq!(a, "-t3 -d0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m");
+        let a = arguments(2.0, 1000, &RtArgs::default()).join(" ");
+        assert_eq!(a, "-t3 -d0 -i1000 -l2000 -q -h20000 --policy=other");
+    }
+
+    #[test]
+    fn rows_are_summed_over_threads() {
+        let text = "000010 3 4 5\n000011 0 0 0\n000020 1 0 0\n# Max Latencies: 00020 00010 00012\n";
+        let r = parse_histogram(text, "c").expect("histogram");
+        assert_eq!(r.histogram_us, vec![(10, 12), (20, 1)]);
+        assert_eq!((r.count, r.max), (13, 20.0));
     }
 }

@@ -23,6 +23,8 @@ pub enum Command {
     Run(RunArgs),
     /// Run the three processes for a long time and report loop timing.
     Soak(SoakArgs),
+    /// Rebuild a soak directory's soak.json, plots and soak.html from its logs.
+    Report(ReportArgs),
     /// Delay profiles: list, show, convert a ping log.
     #[command(subcommand)]
     Profile(ProfileCmd),
@@ -99,6 +101,15 @@ pub struct SoakArgs {
     /// the same duration and report Teleop's percentiles beside it as ratios.
     #[arg(long)]
     pub baseline: bool,
+}
+
+/// `teleop report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A `teleop soak` output directory (with master.tlog, slave.tlog,
+    /// channel.tlog). Resource samples and a baseline already in its soak.json are
+    /// kept; everything else is computed again from the logs.
+    pub dir: PathBuf,
 }
 
 /// Parses `30s`, `10m`, `1.5h` or a bare number of seconds.

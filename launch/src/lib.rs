@@ -10,4 +10,5 @@ pub mod profile_cmd;
 pub mod run_cmd;
 pub mod sim_cmd;
 pub mod soak_cmd;
+pub mod soak_plots;
 pub mod summary;

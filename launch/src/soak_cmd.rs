@@ -6,6 +6,7 @@
 //! logs while they grow for the live figures and samples each process's RSS and
 //! CPU time from `/proc` once a second.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
@@ -17,12 +18,14 @@ use anyhow::{Context, Result, anyhow};
 use base64::Engine;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use teleop_common::telemetry::{SideEntry, decode_frames};
 use teleop_common::wire::Process;
 
+use crate::baseline::CyclictestResult;
 use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
-use crate::logs::{Quantiles, read_channel_log, read_side_log};
+use crate::logs::{Quantiles, SideLog, read_channel_log, read_side_log};
+use crate::soak_plots::{LatencyHist, Plot, Reference, Series};
 
 /// How often the live figures and the /proc samples are taken.
 const SAMPLE_EVERY: Duration = Duration::from_secs(1);
@@ -86,7 +89,7 @@ fn proc_sample(pid: u32) -> Option<(u64, f64)> {
 }
 
 /// Memory and CPU of one process over the soak.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Resources {
     /// `[t_s, rss_kib, cpu_s]` once a second.
     pub samples: Vec<(f64, u64, f64)>,
@@ -100,6 +103,19 @@ pub struct Resources {
     pub cpu_s: (f64, f64),
 }
 
+impl Resources {
+    /// Fills the summary fields from the samples.
+    fn summarise(mut self) -> Self {
+        self.rss_after_warmup_kib =
+            self.samples.iter().find(|s| s.0 >= 5.0).or(self.samples.first()).map(|s| s.1);
+        self.rss_end_kib = self.samples.last().map(|s| s.1);
+        self.rss_growth_kib =
+            self.rss_after_warmup_kib.zip(self.rss_end_kib).map(|(a, b)| b as i64 - a as i64);
+        self.cpu_s = (self.samples.first().map_or(0.0, |s| s.2), self.samples.last().map_or(0.0, |s| s.2));
+        self
+    }
+}
+
 /// One latency histogram: its quantiles and the histogram itself.
 #[derive(Debug, Clone, Serialize)]
 pub struct Hist {
@@ -107,6 +123,20 @@ pub struct Hist {
     pub quantiles: Option<Quantiles>,
     /// hdrhistogram V2 + deflate, base64 (values in ns).
     pub hdr_v2_deflate_base64: String,
+    /// The histogram, for the plots.
+    #[serde(skip)]
+    pub hdr: Histogram<u64>,
+}
+
+fn quantiles_of_hist(h: &Histogram<u64>) -> Option<Quantiles> {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    (!h.is_empty()).then(|| Quantiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        p999: us(h.value_at_quantile(0.999)),
+        max: us(h.max()),
+        count: h.len(),
+    })
 }
 
 fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
@@ -118,15 +148,72 @@ fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
     V2DeflateSerializer::new()
         .serialize(&h, &mut bytes)
         .map_err(|e| anyhow!("serialising a histogram: {e:?}"))?;
-    let us = |ns: u64| ns as f64 / 1000.0;
-    let quantiles = (!h.is_empty()).then(|| Quantiles {
-        p50: us(h.value_at_quantile(0.5)),
-        p99: us(h.value_at_quantile(0.99)),
-        p999: us(h.value_at_quantile(0.999)),
-        max: us(h.max()),
-        count: h.len(),
-    });
-    Ok(Hist { quantiles, hdr_v2_deflate_base64: base64::engine::general_purpose::STANDARD.encode(bytes) })
+    Ok(Hist {
+        quantiles: quantiles_of_hist(&h),
+        hdr_v2_deflate_base64: base64::engine::general_purpose::STANDARD.encode(bytes),
+        hdr: h,
+    })
+}
+
+/// Latency over one interval of the run (µs).
+#[derive(Debug, Clone, Serialize)]
+pub struct Interval {
+    /// Start of the interval since the run's epoch (s).
+    pub t_s: f64,
+    /// Samples in it.
+    pub count: u64,
+    /// Median (µs).
+    pub p50_us: f64,
+    /// 99th percentile (µs).
+    pub p99_us: f64,
+    /// Largest (µs).
+    pub max_us: f64,
+    /// Deadlines missed in it (sides only; 0 for the channel).
+    pub missed: u64,
+}
+
+/// Cuts `(t_ns, value_ns, missed)` triples, in time order, into intervals of
+/// `interval_s` with their quantiles.
+fn intervals(points: impl Iterator<Item = (u64, i64, u64)>, interval_s: f64) -> Result<Vec<Interval>> {
+    let width_ns = (interval_s * 1e9) as u64;
+    let mut out = Vec::new();
+    let mut h = Histogram::<u64>::new(3)?;
+    let mut missed = 0;
+    let mut current = None;
+    let flush = |index: u64, h: &mut Histogram<u64>, missed: &mut u64, out: &mut Vec<Interval>| {
+        if let Some(q) = quantiles_of_hist(h) {
+            out.push(Interval {
+                t_s: index as f64 * interval_s,
+                count: q.count,
+                p50_us: q.p50,
+                p99_us: q.p99,
+                max_us: q.max,
+                missed: *missed,
+            });
+        }
+        h.reset();
+        *missed = 0;
+    };
+    for (t_ns, v, m) in points {
+        let index = t_ns / width_ns.max(1);
+        if current.is_some_and(|c| c != index) {
+            flush(current.unwrap_or(0), &mut h, &mut missed, &mut out);
+        }
+        current = Some(index);
+        let _ = h.record(v.max(0) as u64);
+        missed += m;
+    }
+    if let Some(c) = current {
+        flush(c, &mut h, &mut missed, &mut out);
+    }
+    Ok(out)
+}
+
+/// The interval of the time series: a minute for runs of ten minutes or more,
+/// else a tenth of the run (at least a second), so that short soaks still draw
+/// a line.
+pub fn interval_for(duration_s: f64) -> f64 {
+    if duration_s >= 600.0 { 60.0 } else { (duration_s / 10.0).max(1.0).round() }
 }
 
 /// p50 and p99 of the first and last tenth of a run (µs).
@@ -145,6 +232,8 @@ pub struct SideSoak {
     pub ticks: u64,
     /// Deadlines missed.
     pub missed_ticks: u64,
+    /// Missed deadlines per million ticks.
+    pub missed_per_million: f64,
     /// Tick indices after which periods were missed (the first 1000).
     pub missed_at_tick: Vec<u64>,
     /// The same as times since the run's epoch (s).
@@ -157,6 +246,8 @@ pub struct SideSoak {
     pub compute: Hist,
     /// Wake latency drift.
     pub wake_latency_drift: Drift,
+    /// Wake latency and misses per interval (`interval_s` of the report).
+    pub per_interval: Vec<Interval>,
     /// The real-time settings in force.
     pub realtime: Option<String>,
     /// The process ended in order.
@@ -180,23 +271,8 @@ pub struct DirectionSoak {
     pub duplicated: u64,
     /// Release minus due time.
     pub delay_error: Hist,
-}
-
-/// The whole `soak.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct SoakReport {
-    /// Requested duration (s).
-    pub duration_s: f64,
-    /// Tick rate (Hz).
-    pub rate_hz: f64,
-    /// Instance.
-    pub instance: String,
-    /// Master and slave.
-    pub sides: BTreeMap<String, SideSoak>,
-    /// The channel's settings, end and resources.
-    pub channel: ChannelSoak,
-    /// Per direction.
-    pub directions: BTreeMap<String, DirectionSoak>,
+    /// Delay error per interval.
+    pub per_interval: Vec<Interval>,
 }
 
 /// The channel process over the soak.
@@ -212,12 +288,64 @@ pub struct ChannelSoak {
     pub resources: Resources,
 }
 
+/// Teleop's wake-latency percentiles over cyclictest's.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Ratios {
+    /// p50 ratio.
+    pub p50: Option<f64>,
+    /// p99 ratio.
+    pub p99: Option<f64>,
+    /// p99.9 ratio.
+    pub p999: Option<f64>,
+    /// max ratio.
+    pub max: Option<f64>,
+}
+
+/// `--baseline`: cyclictest's run and the ratios, or why it was skipped.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Baseline {
+    /// cyclictest ran.
+    Ran {
+        /// Its percentiles.
+        cyclictest: CyclictestResult,
+        /// Per side, Teleop over cyclictest.
+        ratios: BTreeMap<String, Ratios>,
+    },
+    /// It could not run.
+    Skipped {
+        /// Why, and how to install it.
+        skipped: String,
+    },
+}
+
+/// The whole `soak.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SoakReport {
+    /// Requested duration (s).
+    pub duration_s: f64,
+    /// Tick rate (Hz).
+    pub rate_hz: f64,
+    /// Instance.
+    pub instance: String,
+    /// Width of the `per_interval` series (s).
+    pub interval_s: f64,
+    /// Master and slave.
+    pub sides: BTreeMap<String, SideSoak>,
+    /// The channel's settings, end and resources.
+    pub channel: ChannelSoak,
+    /// Per direction.
+    pub directions: BTreeMap<String, DirectionSoak>,
+    /// cyclictest beside it (`--baseline`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<Baseline>,
+}
+
 fn quantiles_of(values: &[i64]) -> Option<Quantiles> {
     crate::logs::quantiles_us(values.iter().copied())
 }
 
-fn side_soak(path: &Path, period_ns: u64, resources: Resources) -> Result<SideSoak> {
-    let log = read_side_log(path)?;
+fn side_soak(log: &SideLog, period_ns: u64, interval_s: f64, resources: Resources) -> Result<SideSoak> {
     let t: Vec<_> = log.tick_timings().collect();
     let wake: Vec<i64> = t.iter().map(|x| x.wake_latency_ns).collect();
     let period = t.windows(2).map(|w| {
@@ -225,9 +353,12 @@ fn side_soak(path: &Path, period_ns: u64, resources: Resources) -> Result<SideSo
         dk * period_ns as i64 + w[1].wake_latency_ns - w[0].wake_latency_ns
     });
     let tenth = (wake.len() / 10).max(1);
+    let missed_ticks: u64 = t.iter().map(|x| x.missed_before).sum();
+    let ticks = t.len() as u64;
     Ok(SideSoak {
-        ticks: t.len() as u64,
-        missed_ticks: t.iter().map(|x| x.missed_before).sum(),
+        ticks,
+        missed_ticks,
+        missed_per_million: missed_ticks as f64 * 1e6 / (ticks + missed_ticks).max(1) as f64,
         missed_at_tick: t.iter().filter(|x| x.missed_before > 0).map(|x| x.k).take(1000).collect(),
         missed_at_s: t
             .iter()
@@ -242,10 +373,360 @@ fn side_soak(path: &Path, period_ns: u64, resources: Resources) -> Result<SideSo
             first_tenth: quantiles_of(&wake[..tenth.min(wake.len())]),
             last_tenth: quantiles_of(&wake[wake.len().saturating_sub(tenth)..]),
         },
+        per_interval: intervals(
+            t.iter().map(|x| (x.k * period_ns, x.wake_latency_ns, x.missed_before)),
+            interval_s,
+        )?,
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         ended_in_order: log.end.is_some(),
         resources,
     })
+}
+
+/// Reads a soak directory's three logs into a report (no baseline).
+pub fn analyse(
+    out: &Path,
+    duration_s: f64,
+    rate_hz: f64,
+    instance: &str,
+    resources: &BTreeMap<String, Resources>,
+) -> Result<SoakReport> {
+    let period_ns = (1e9 / rate_hz).round() as u64;
+    let logs = [read_side_log(&out.join("master.tlog"))?, read_side_log(&out.join("slave.tlog"))?];
+    // A soak stopped early is cut into intervals of what it ran.
+    let ran_s = logs
+        .iter()
+        .filter_map(|l| l.tick_timings().last())
+        .map(|t| (t.k + 1) as f64 / rate_hz)
+        .fold(0.0, f64::max);
+    let interval_s = interval_for(duration_s.min(ran_s.max(1.0)));
+    let res = |name: &str| resources.get(name).cloned().unwrap_or_default().summarise();
+    let mut sides = BTreeMap::new();
+    for (name, log) in ["master", "slave"].into_iter().zip(&logs) {
+        sides.insert(name.to_string(), side_soak(log, period_ns, interval_s, res(name))?);
+    }
+    let ch = read_channel_log(&out.join("channel.tlog"))?;
+    let mut directions = BTreeMap::new();
+    for (dir, sender) in [("m2s", "master"), ("s2m", "slave")] {
+        let samples: Vec<_> = ch.samples.iter().filter(|s| s.direction.name() == dir).collect();
+        let gaps: u64 = ch.gaps.iter().filter(|(d, _)| d.name() == dir).map(|(_, n)| n).sum();
+        let held = sides.get(sender).map_or(0, |s| s.missed_ticks);
+        let counts = ch.counts.get(dir).copied().unwrap_or_default();
+        // A sample's `t_ns` is its sender's tick time on CLOCK_MONOTONIC,
+        // `epoch + seq · period`: the run's epoch is one sample away.
+        let epoch_ns = samples.first().map_or(0, |s| s.t_ns.saturating_sub(s.seq * period_ns));
+        let error = |s: &&teleop_common::telemetry::ChannelSample| s.release_ns as i64 - s.due_ns as i64;
+        directions.insert(
+            dir.to_string(),
+            DirectionSoak {
+                samples_in: counts.received,
+                samples_out: samples.len() as u64,
+                sequence_gaps: gaps,
+                lost: gaps.saturating_sub(held),
+                duplicated: counts.duplicated,
+                delay_error: hist(samples.iter().map(error))?,
+                per_interval: intervals(
+                    samples.iter().map(|s| (s.t_ns.saturating_sub(epoch_ns), error(s), 0)),
+                    interval_s,
+                )?,
+            },
+        );
+    }
+    Ok(SoakReport {
+        duration_s,
+        rate_hz,
+        instance: instance.to_string(),
+        interval_s,
+        sides,
+        channel: ChannelSoak {
+            released: ch.samples.len() as u64,
+            realtime: ch.header.as_ref().map(|h| h.realtime.clone()),
+            ended_in_order: ch.end.is_some(),
+            resources: res("channel"),
+        },
+        directions,
+        baseline: None,
+    })
+}
+
+/// The ratios of the sides' wake latency to cyclictest's.
+fn baseline_of(report: &SoakReport, c: CyclictestResult) -> Baseline {
+    let mut ratios = BTreeMap::new();
+    for (side, s) in &report.sides {
+        let q = s.wake_latency.quantiles.as_ref();
+        let r = |v: Option<f64>, base: f64| v.map(|v| v / base.max(1.0));
+        ratios.insert(
+            side.clone(),
+            Ratios {
+                p50: r(q.map(|q| q.p50), c.p50),
+                p99: r(q.map(|q| q.p99), c.p99),
+                p999: r(q.map(|q| q.p999), c.p999),
+                max: r(q.map(|q| q.max), c.max),
+            },
+        );
+    }
+    Baseline::Ran { cyclictest: c, ratios }
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.digits$}"))
+}
+
+/// Writes `soak.json`, the plots (SVG and PNG) and `soak.html` into `out`.
+pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
+    std::fs::write(out.join("soak.json"), serde_json::to_string_pretty(report)? + "\n")
+        .context("writing soak.json")?;
+    let cyclictest = match &report.baseline {
+        Some(Baseline::Ran { cyclictest, .. }) => Some(cyclictest),
+        _ => None,
+    };
+    let mut baseline_hist = Histogram::<u64>::new(3)?;
+    if let Some(c) = cyclictest {
+        for &(us, n) in &c.histogram_us {
+            let _ = baseline_hist.record_n(us * 1000, n);
+        }
+    }
+    let mut wake: Vec<LatencyHist<'_>> = report
+        .sides
+        .iter()
+        .map(|(name, s)| LatencyHist { label: format!("{name} wake latency"), hist: &s.wake_latency.hdr })
+        .collect();
+    if cyclictest.is_some() {
+        wake.push(LatencyHist {
+            label: format!("cyclictest -t{} -d0 (all threads)", crate::baseline::THREADS),
+            hist: &baseline_hist,
+        });
+    }
+    let interval = report.interval_s;
+    let x_label = if interval == 60.0 { "time (min)".to_string() } else { "time (s)".to_string() };
+    let x_of = |t_s: f64| if interval == 60.0 { t_s / 60.0 } else { t_s };
+    let per = if interval == 60.0 { "minute".to_string() } else { format!("{interval:.0} s") };
+    let mut p99 = Vec::new();
+    let mut misses = Vec::new();
+    for (name, s) in &report.sides {
+        p99.push(Series {
+            label: format!("{name} wake latency"),
+            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
+        });
+        misses.push(Series {
+            label: name.clone(),
+            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.missed as f64)).collect(),
+        });
+    }
+    for (name, d) in &report.directions {
+        p99.push(Series {
+            label: format!("{name} delay error"),
+            points: d.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
+        });
+    }
+    let mut rss = Vec::new();
+    for (name, r) in report
+        .sides
+        .iter()
+        .map(|(n, s)| (n.as_str(), &s.resources))
+        .chain([("channel", &report.channel.resources)])
+    {
+        rss.push(Series {
+            label: name.to_string(),
+            points: r.samples.iter().map(|s| (x_of(s.0), s.1 as f64 / 1024.0)).collect(),
+        });
+    }
+    let references = cyclictest
+        .map(|c| vec![Reference { label: format!("cyclictest p99 ({:.0} µs)", c.p99), y: c.p99 }])
+        .unwrap_or_default();
+    let title_rate = format!("{} Hz, {:.0} s", report.rate_hz, report.duration_s);
+    let plots = [
+        (
+            "wake_latency",
+            "Wake-up latency",
+            Plot::Histogram {
+                title: format!("Wake-up latency ({title_rate})"),
+                x_label: "wake-up latency, wake-up − deadline (µs)".into(),
+                series: wake,
+            },
+        ),
+        (
+            "delay_error",
+            "Channel delay error (release − due)",
+            Plot::Histogram {
+                title: format!("Channel delay error, release − due ({title_rate})"),
+                x_label: "delay error (µs)".into(),
+                series: report
+                    .directions
+                    .iter()
+                    .map(|(name, d)| LatencyHist { label: name.clone(), hist: &d.delay_error.hdr })
+                    .collect(),
+            },
+        ),
+        (
+            "p99",
+            "p99 over time",
+            Plot::Lines {
+                title: format!("p99 per {per}"),
+                x_label: x_label.clone(),
+                y_label: "p99 (µs)".into(),
+                log_y: true,
+                series: p99,
+                references,
+            },
+        ),
+        (
+            "misses",
+            "Missed deadlines over time",
+            Plot::Lines {
+                title: format!("Missed deadlines per {per}"),
+                x_label: x_label.clone(),
+                y_label: "missed ticks".into(),
+                log_y: false,
+                series: misses,
+                references: vec![],
+            },
+        ),
+        (
+            "rss",
+            "Resident memory over time",
+            Plot::Lines {
+                title: "Resident set size (sampled every second)".into(),
+                x_label,
+                y_label: "RSS (MiB)".into(),
+                log_y: false,
+                series: rss,
+                references: vec![],
+            },
+        ),
+    ];
+    for (stem, _, plot) in &plots {
+        crate::soak_plots::save(out, stem, plot)?;
+    }
+    let pictures: Vec<(&str, &str)> = plots.iter().map(|(stem, caption, _)| (*stem, *caption)).collect();
+    std::fs::write(
+        out.join("soak.html"),
+        crate::soak_plots::html(&html_title(report), &tables(report), &pictures),
+    )
+    .context("writing soak.html")?;
+    Ok(())
+}
+
+fn html_title(r: &SoakReport) -> String {
+    format!("Teleop soak: {} at {} Hz for {:.0} s", r.instance, r.rate_hz, r.duration_s)
+}
+
+/// The tables of `soak.html` (and the figures the terminal shows).
+fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
+    let mut loops = vec![
+        [
+            "process",
+            "ticks",
+            "missed",
+            "per million",
+            "wake p50 µs",
+            "p99 µs",
+            "p99.9 µs",
+            "max µs",
+            "RSS Δ KiB",
+            "settings",
+        ]
+        .map(String::from)
+        .to_vec(),
+    ];
+    for (name, s) in &r.sides {
+        let q = s.wake_latency.quantiles.as_ref();
+        loops.push(vec![
+            name.clone(),
+            s.ticks.to_string(),
+            s.missed_ticks.to_string(),
+            format!("{:.1}", s.missed_per_million),
+            fmt_opt(q.map(|q| q.p50), 1),
+            fmt_opt(q.map(|q| q.p99), 1),
+            fmt_opt(q.map(|q| q.p999), 1),
+            fmt_opt(q.map(|q| q.max), 1),
+            s.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+            s.realtime.clone().unwrap_or_default(),
+        ]);
+    }
+    let c = &r.channel;
+    loops.push(vec![
+        "channel".into(),
+        c.released.to_string(),
+        "-".into(),
+        "-".into(),
+        "-".into(),
+        "-".into(),
+        "-".into(),
+        "-".into(),
+        c.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+        c.realtime.clone().unwrap_or_default(),
+    ]);
+    let mut dirs = vec![
+        ["direction", "in", "out", "lost", "duplicated", "error p50 µs", "p99 µs", "p99.9 µs", "max µs"]
+            .map(String::from)
+            .to_vec(),
+    ];
+    for (name, d) in &r.directions {
+        let q = d.delay_error.quantiles.as_ref();
+        dirs.push(vec![
+            name.clone(),
+            d.samples_in.to_string(),
+            d.samples_out.to_string(),
+            d.lost.to_string(),
+            d.duplicated.to_string(),
+            fmt_opt(q.map(|q| q.p50), 1),
+            fmt_opt(q.map(|q| q.p99), 1),
+            fmt_opt(q.map(|q| q.p999), 1),
+            fmt_opt(q.map(|q| q.max), 1),
+        ]);
+    }
+    let mut out = vec![("Loops".to_string(), loops), ("Channel directions".to_string(), dirs)];
+    match &r.baseline {
+        Some(Baseline::Ran { cyclictest, ratios }) => {
+            let mut rows = vec![["", "p50", "p99", "p99.9", "max"].map(String::from).to_vec()];
+            rows.push(vec![
+                "cyclictest (µs)".into(),
+                format!("{:.0}", cyclictest.p50),
+                format!("{:.0}", cyclictest.p99),
+                format!("{:.0}", cyclictest.p999),
+                format!("{:.0}", cyclictest.max),
+            ]);
+            for (side, q) in ratios {
+                rows.push(vec![
+                    format!("{side} / cyclictest"),
+                    fmt_opt(q.p50, 2),
+                    fmt_opt(q.p99, 2),
+                    fmt_opt(q.p999, 2),
+                    fmt_opt(q.max, 2),
+                ]);
+            }
+            out.push((format!("Baseline: {}", cyclictest.command), rows));
+        }
+        Some(Baseline::Skipped { skipped }) => {
+            out.push(("Baseline skipped".into(), vec![vec![skipped.clone()]]))
+        }
+        None => {}
+    }
+    out
+}
+
+fn print_tables(r: &SoakReport) {
+    println!("soak of {} s at {} Hz", r.duration_s, r.rate_hz);
+    for (caption, rows) in tables(r) {
+        println!("{caption}");
+        let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+        // The settings column (last of the loops table) is left-aligned and unpadded.
+        let widths: Vec<usize> = (0..columns)
+            .map(|c| rows.iter().filter_map(|row| row.get(c)).map(|s| s.chars().count()).max().unwrap_or(0))
+            .collect();
+        for row in &rows {
+            let mut line = String::new();
+            for (c, cell) in row.iter().enumerate() {
+                if c == 0 || caption == "Loops" && c + 1 == columns {
+                    line.push_str(&format!("{cell:<w$}  ", w = if c == 0 { widths[c] } else { 0 }));
+                } else {
+                    line.push_str(&format!("{cell:>w$}  ", w = widths[c]));
+                }
+            }
+            println!("  {}", line.trim_end());
+        }
+    }
 }
 
 /// `teleop soak`.
@@ -273,8 +754,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let started = Instant::now();
     let mut last = Instant::now() - SAMPLE_EVERY;
     let mut tails: Option<[Tail; 2]> = None;
-    let resources: std::cell::RefCell<BTreeMap<&'static str, Resources>> =
-        std::cell::RefCell::new(BTreeMap::new());
+    let resources: RefCell<BTreeMap<String, Resources>> = RefCell::new(BTreeMap::new());
     let mut poll = |pids: &[(Process, u32)], out: &Path| {
         if last.elapsed() < SAMPLE_EVERY {
             return;
@@ -284,8 +764,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         for (p, pid) in pids {
             if let Some((rss, cpu)) = proc_sample(*pid) {
                 let mut map = resources.borrow_mut();
-                let r = map.entry(p.name()).or_default();
-                r.samples.push((t, rss, cpu));
+                map.entry(p.name().to_string()).or_default().samples.push((t, rss, cpu));
             }
         }
         if tails.is_none() {
@@ -312,132 +791,89 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             eprintln!("[soak] {t:.0} s / {duration_s:.0} s: {msg}");
         }
     };
-    let out_dir: std::cell::RefCell<Option<(PathBuf, u64)>> = std::cell::RefCell::new(None);
+    let done: RefCell<Option<(PathBuf, SoakReport)>> = RefCell::new(None);
     let mut finish = |out: &Path, sc: &teleop_common::scenario::Scenario, _: &RunArgs| -> Result<()> {
-        *out_dir.borrow_mut() = Some((out.to_path_buf(), sc.timing.period_ns() / 1000));
-        let period_ns = sc.timing.period_ns();
-        let res = |name: &str| {
-            let mut r = resources.borrow().get(name).cloned().unwrap_or_default();
-            r.rss_after_warmup_kib = r.samples.iter().find(|s| s.0 >= 5.0).or(r.samples.first()).map(|s| s.1);
-            r.rss_end_kib = r.samples.last().map(|s| s.1);
-            r.rss_growth_kib = r.rss_after_warmup_kib.zip(r.rss_end_kib).map(|(a, b)| b as i64 - a as i64);
-            r.cpu_s = (r.samples.first().map_or(0.0, |s| s.2), r.samples.last().map_or(0.0, |s| s.2));
-            r
-        };
-        let mut sides = BTreeMap::new();
-        for name in ["master", "slave"] {
-            sides.insert(
-                name.to_string(),
-                side_soak(&out.join(format!("{name}.tlog")), period_ns, res(name))?,
-            );
-        }
-        let ch = read_channel_log(&out.join("channel.tlog"))?;
-        let mut directions = BTreeMap::new();
-        for (dir, sender) in [("m2s", "master"), ("s2m", "slave")] {
-            let samples: Vec<_> = ch.samples.iter().filter(|s| s.direction.name() == dir).collect();
-            let gaps: u64 = ch.gaps.iter().filter(|(d, _)| d.name() == dir).map(|(_, n)| n).sum();
-            let held = sides.get(sender).map_or(0, |s| s.missed_ticks);
-            let counts = ch.counts.get(dir).copied().unwrap_or_default();
-            directions.insert(
-                dir.to_string(),
-                DirectionSoak {
-                    samples_in: counts.received,
-                    samples_out: samples.len() as u64,
-                    sequence_gaps: gaps,
-                    lost: gaps.saturating_sub(held),
-                    duplicated: counts.duplicated,
-                    delay_error: hist(samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))?,
-                },
-            );
-        }
-        let report = SoakReport {
-            duration_s,
-            rate_hz: sc.timing.rate_hz,
-            instance: args.instance.clone(),
-            sides,
-            channel: ChannelSoak {
-                released: ch.samples.len() as u64,
-                realtime: ch.header.as_ref().map(|h| h.realtime.clone()),
-                ended_in_order: ch.end.is_some(),
-                resources: res("channel"),
-            },
-            directions,
-        };
-        std::fs::write(out.join("soak.json"), serde_json::to_string_pretty(&report)? + "\n")
-            .context("writing soak.json")?;
         bar.finish_and_clear();
-        println!("soak of {duration_s} s at {} Hz", sc.timing.rate_hz);
-        println!(
-            "{:<8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>9} {:>10}",
-            "process", "ticks", "missed", "wake p50", "wake p99", "p99.9", "max", "RSS Δ KiB"
-        );
-        for (name, s) in &report.sides {
-            let q = s.wake_latency.quantiles.clone();
-            let f = |v: Option<f64>| v.map_or_else(|| "-".into(), |x| format!("{x:.1}"));
-            println!(
-                "{name:<8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>9} {:>10}",
-                s.ticks,
-                s.missed_ticks,
-                f(q.as_ref().map(|q| q.p50)),
-                f(q.as_ref().map(|q| q.p99)),
-                f(q.as_ref().map(|q| q.p999)),
-                f(q.as_ref().map(|q| q.max)),
-                s.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string())
-            );
-        }
-        for (d, s) in &report.directions {
-            let q = s.delay_error.quantiles.clone();
-            println!(
-                "{d:<8} in {} out {} lost {} duplicated {} delay error p99 {} µs",
-                s.samples_in,
-                s.samples_out,
-                s.lost,
-                s.duplicated,
-                q.map_or_else(|| "-".into(), |q| format!("{:.1}", q.p99))
-            );
-        }
+        let report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
+        write_outputs(out, &report)?;
+        print_tables(&report);
+        println!("report: {}", out.join("soak.html").display());
+        *done.borrow_mut() = Some((out.to_path_buf(), report));
         Ok(())
     };
     let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
-    let dir = out_dir.borrow().clone();
-    if let (true, Some((out, period_us))) = (args.baseline, dir) {
-        baseline(&out, duration_s, period_us, args.rt.rt_priority)?;
+    if let (true, Some((out, mut report))) = (args.baseline, done.into_inner()) {
+        let period_us = (1e6 / report.rate_hz).round() as u64;
+        eprintln!(
+            "[soak] baseline: {} for {duration_s} s",
+            crate::baseline::arguments(duration_s, period_us, &args.rt).join(" ")
+        );
+        report.baseline = Some(match crate::baseline::run(duration_s, period_us, &args.rt) {
+            Ok(c) => {
+                for (side, s) in &report.sides {
+                    let p99 = s.wake_latency.quantiles.as_ref().map_or(f64::NAN, |q| q.p99);
+                    println!(
+                        "{side}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
+                        p99 / c.p99.max(1.0),
+                        c.p99
+                    );
+                }
+                baseline_of(&report, c)
+            }
+            Err(why) => {
+                eprintln!("[soak] {why}");
+                Baseline::Skipped { skipped: why }
+            }
+        });
+        write_outputs(&out, &report)?;
     }
     Ok(code)
 }
 
-/// Runs cyclictest back to back with the soak and adds it, with ratios, to
-/// `soak.json`.
-fn baseline(out: &Path, duration_s: f64, period_us: u64, priority: Option<i32>) -> Result<()> {
-    eprintln!("[soak] baseline: cyclictest for {duration_s} s, period {period_us} µs");
-    let path = out.join("soak.json");
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).context("reading soak.json")?)
-            .context("parsing soak.json")?;
-    match crate::baseline::run(duration_s, period_us, priority) {
-        Ok(c) => {
-            let mut ratios = serde_json::Map::new();
-            for side in ["master", "slave"] {
-                let q = &json["sides"][side]["wake_latency"]["quantiles"];
-                let ratio = |key: &str, base: f64| q[key].as_f64().map(|v| v / base.max(1.0));
-                ratios.insert(
-                    side.to_string(),
-                    serde_json::json!({ "p50": ratio("p50", c.p50), "p99": ratio("p99", c.p99), "p999": ratio("p999", c.p999), "max": ratio("max", c.max) }),
-                );
-                println!(
-                    "{side}: p99 {:.1} µs = {:.2} × cyclictest's {:.1} µs",
-                    q["p99"].as_f64().unwrap_or(f64::NAN),
-                    ratio("p99", c.p99).unwrap_or(f64::NAN),
-                    c.p99
-                );
+/// `teleop report DIR`: rebuilds `soak.json`, the plots and `soak.html` of a soak
+/// directory from its logs — after a soak that was stopped or crashed, or with a
+/// newer `teleop`. Resource samples and a baseline already in `soak.json` are kept.
+pub fn report(dir: &Path) -> Result<ExitCode> {
+    let old: Option<serde_json::Value> = std::fs::read_to_string(dir.join("soak.json"))
+        .ok()
+        .map(|t| serde_json::from_str(&t))
+        .transpose()
+        .with_context(|| format!("{}: soak.json is not JSON", dir.display()))?;
+    let header = read_side_log(&dir.join("master.tlog"))
+        .with_context(|| format!("{} is not a soak directory", dir.display()))?
+        .header
+        .ok_or_else(|| anyhow!("{}: master.tlog has no header", dir.display()))?;
+    let mut resources = BTreeMap::new();
+    let mut duration_s = None;
+    let mut baseline = None;
+    if let Some(j) = &old {
+        for (name, r) in [
+            ("master", &j["sides"]["master"]["resources"]),
+            ("slave", &j["sides"]["slave"]["resources"]),
+            ("channel", &j["channel"]["resources"]),
+        ] {
+            if let Ok(r) = serde_json::from_value::<Resources>(r.clone()) {
+                resources.insert(name.to_string(), r);
             }
-            json["baseline"] = serde_json::json!({ "cyclictest": c, "ratios": ratios });
         }
-        Err(why) => {
-            eprintln!("[soak] {why}");
-            json["baseline"] = serde_json::json!({ "skipped": why });
+        duration_s = j["duration_s"].as_f64();
+        if let Ok(c) = serde_json::from_value::<CyclictestResult>(j["baseline"]["cyclictest"].clone()) {
+            baseline = Some(Ok(c));
+        } else if let Some(why) = j["baseline"]["skipped"].as_str() {
+            baseline = Some(Err(why.to_string()));
         }
     }
-    std::fs::write(&path, serde_json::to_string_pretty(&json)? + "\n").context("writing soak.json")?;
-    Ok(())
+    let duration_s = match duration_s {
+        Some(d) => d,
+        None => read_side_log(&dir.join("master.tlog"))?.tick_timings().count() as f64 / header.rate_hz,
+    };
+    let mut report = analyse(dir, duration_s, header.rate_hz, &header.instance, &resources)?;
+    report.baseline = baseline.map(|b| match b {
+        Ok(c) => baseline_of(&report, c),
+        Err(skipped) => Baseline::Skipped { skipped },
+    });
+    write_outputs(dir, &report)?;
+    print_tables(&report);
+    println!("report: {}", dir.join("soak.html").display());
+    Ok(ExitCode::SUCCESS)
 }
