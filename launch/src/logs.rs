@@ -118,13 +118,22 @@ pub fn read_side_log(path: &Path) -> Result<SideLog> {
 
 /// Reads the channel's log (a missing file is an empty log).
 pub fn read_channel_log(path: &Path) -> Result<ChannelLog> {
+    let mut samples = Vec::new();
+    let mut log = scan_channel_log(path, |s| samples.push(s))?;
+    log.samples = samples;
+    Ok(log)
+}
+
+/// Reads the channel's log, handing each sample to `on_sample` instead of
+/// keeping it (`samples` stays empty): a soak's log of hours in constant memory.
+pub fn scan_channel_log(path: &Path, mut on_sample: impl FnMut(ChannelSample)) -> Result<ChannelLog> {
     let mut log = ChannelLog::default();
     let Ok(file) = File::open(path) else { return Ok(log) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
     log.header = r.next_entry::<LogHeader>().with_context(|| path.display().to_string())?;
     while let Some(e) = r.next_entry::<ChannelEntry>().with_context(|| path.display().to_string())? {
         match e {
-            ChannelEntry::Sample(s) => log.samples.push(s),
+            ChannelEntry::Sample(s) => on_sample(s),
             ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
             ChannelEntry::Counts { direction, received, undelivered, lost, duplicated, reordered } => {
                 log.counts.insert(

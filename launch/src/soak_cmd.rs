@@ -24,7 +24,7 @@ use teleop_common::wire::Process;
 
 use crate::baseline::CyclictestResult;
 use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
-use crate::logs::{Quantiles, SideLog, read_channel_log, read_side_log};
+use crate::logs::{Quantiles, SideLog, read_side_log, scan_channel_log};
 use crate::soak_plots::{LatencyHist, Plot, Reference, Series};
 
 /// How often the live figures and the /proc samples are taken.
@@ -144,6 +144,10 @@ fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
     for v in values_ns {
         let _ = h.record(v.max(0) as u64);
     }
+    hist_of(h)
+}
+
+fn hist_of(h: Histogram<u64>) -> Result<Hist> {
     let mut bytes = Vec::new();
     V2DeflateSerializer::new()
         .serialize(&h, &mut bytes)
@@ -172,41 +176,59 @@ pub struct Interval {
     pub missed: u64,
 }
 
-/// Cuts `(t_ns, value_ns, missed)` triples, in time order, into intervals of
-/// `interval_s` with their quantiles.
-fn intervals(points: impl Iterator<Item = (u64, i64, u64)>, interval_s: f64) -> Result<Vec<Interval>> {
-    let width_ns = (interval_s * 1e9) as u64;
-    let mut out = Vec::new();
-    let mut h = Histogram::<u64>::new(3)?;
-    let mut missed = 0;
-    let mut current = None;
-    let flush = |index: u64, h: &mut Histogram<u64>, missed: &mut u64, out: &mut Vec<Interval>| {
-        if let Some(q) = quantiles_of_hist(h) {
-            out.push(Interval {
-                t_s: index as f64 * interval_s,
+/// Cuts `(t_ns, value_ns, missed)` points, in time order, into intervals of a
+/// fixed width with their quantiles, one point at a time.
+#[derive(Debug)]
+struct IntervalSeries {
+    interval_s: f64,
+    width_ns: u64,
+    current: Option<u64>,
+    h: Histogram<u64>,
+    missed: u64,
+    out: Vec<Interval>,
+}
+
+impl IntervalSeries {
+    fn new(interval_s: f64) -> Result<Self> {
+        Ok(Self {
+            interval_s,
+            width_ns: ((interval_s * 1e9) as u64).max(1),
+            current: None,
+            h: Histogram::new(3)?,
+            missed: 0,
+            out: Vec::new(),
+        })
+    }
+
+    fn flush(&mut self) {
+        if let (Some(index), Some(q)) = (self.current, quantiles_of_hist(&self.h)) {
+            self.out.push(Interval {
+                t_s: index as f64 * self.interval_s,
                 count: q.count,
                 p50_us: q.p50,
                 p99_us: q.p99,
                 max_us: q.max,
-                missed: *missed,
+                missed: self.missed,
             });
         }
-        h.reset();
-        *missed = 0;
-    };
-    for (t_ns, v, m) in points {
-        let index = t_ns / width_ns.max(1);
-        if current.is_some_and(|c| c != index) {
-            flush(current.unwrap_or(0), &mut h, &mut missed, &mut out);
+        self.h.reset();
+        self.missed = 0;
+    }
+
+    fn push(&mut self, t_ns: u64, value_ns: i64, missed: u64) {
+        let index = t_ns / self.width_ns;
+        if self.current.is_some_and(|c| c != index) {
+            self.flush();
         }
-        current = Some(index);
-        let _ = h.record(v.max(0) as u64);
-        missed += m;
+        self.current = Some(index);
+        let _ = self.h.record(value_ns.max(0) as u64);
+        self.missed += missed;
     }
-    if let Some(c) = current {
-        flush(c, &mut h, &mut missed, &mut out);
+
+    fn finish(mut self) -> Vec<Interval> {
+        self.flush();
+        self.out
     }
-    Ok(out)
 }
 
 /// The interval of the time series: a minute for runs of ten minutes or more,
@@ -373,10 +395,13 @@ fn side_soak(log: &SideLog, period_ns: u64, interval_s: f64, resources: Resource
             first_tenth: quantiles_of(&wake[..tenth.min(wake.len())]),
             last_tenth: quantiles_of(&wake[wake.len().saturating_sub(tenth)..]),
         },
-        per_interval: intervals(
-            t.iter().map(|x| (x.k * period_ns, x.wake_latency_ns, x.missed_before)),
-            interval_s,
-        )?,
+        per_interval: {
+            let mut series = IntervalSeries::new(interval_s)?;
+            for x in &t {
+                series.push(x.k * period_ns, x.wake_latency_ns, x.missed_before);
+            }
+            series.finish()
+        },
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         ended_in_order: log.end.is_some(),
         resources,
@@ -405,33 +430,52 @@ pub fn analyse(
     for (name, log) in ["master", "slave"].into_iter().zip(&logs) {
         sides.insert(name.to_string(), side_soak(log, period_ns, interval_s, res(name))?);
     }
-    let ch = read_channel_log(&out.join("channel.tlog"))?;
+    // The channel's log is the big one (a sample per tick per direction): it is
+    // streamed into per-direction histograms and series, never held whole.
+    struct Acc {
+        epoch_ns: Option<u64>,
+        out: u64,
+        error: Histogram<u64>,
+        series: IntervalSeries,
+    }
+    let acc = || -> Result<Acc> {
+        Ok(Acc {
+            epoch_ns: None,
+            out: 0,
+            error: Histogram::new(3)?,
+            series: IntervalSeries::new(interval_s)?,
+        })
+    };
+    let mut accs = [acc()?, acc()?];
+    let ch = scan_channel_log(&out.join("channel.tlog"), |s| {
+        let a = &mut accs[usize::from(s.direction.name() != "m2s")];
+        // A sample's `t_ns` is its sender's tick time on CLOCK_MONOTONIC,
+        // `epoch + seq · period`: the run's epoch is one sample away.
+        let epoch = *a.epoch_ns.get_or_insert(s.t_ns.saturating_sub(s.seq * period_ns));
+        let error = s.release_ns as i64 - s.due_ns as i64;
+        let _ = a.error.record(error.max(0) as u64);
+        a.series.push(s.t_ns.saturating_sub(epoch), error, 0);
+        a.out += 1;
+    })?;
     let mut directions = BTreeMap::new();
-    for (dir, sender) in [("m2s", "master"), ("s2m", "slave")] {
-        let samples: Vec<_> = ch.samples.iter().filter(|s| s.direction.name() == dir).collect();
+    for ((dir, sender), a) in [("m2s", "master"), ("s2m", "slave")].into_iter().zip(accs) {
         let gaps: u64 = ch.gaps.iter().filter(|(d, _)| d.name() == dir).map(|(_, n)| n).sum();
         let held = sides.get(sender).map_or(0, |s| s.missed_ticks);
         let counts = ch.counts.get(dir).copied().unwrap_or_default();
-        // A sample's `t_ns` is its sender's tick time on CLOCK_MONOTONIC,
-        // `epoch + seq · period`: the run's epoch is one sample away.
-        let epoch_ns = samples.first().map_or(0, |s| s.t_ns.saturating_sub(s.seq * period_ns));
-        let error = |s: &&teleop_common::telemetry::ChannelSample| s.release_ns as i64 - s.due_ns as i64;
         directions.insert(
             dir.to_string(),
             DirectionSoak {
                 samples_in: counts.received,
-                samples_out: samples.len() as u64,
+                samples_out: a.out,
                 sequence_gaps: gaps,
                 lost: gaps.saturating_sub(held),
                 duplicated: counts.duplicated,
-                delay_error: hist(samples.iter().map(error))?,
-                per_interval: intervals(
-                    samples.iter().map(|s| (s.t_ns.saturating_sub(epoch_ns), error(s), 0)),
-                    interval_s,
-                )?,
+                delay_error: hist_of(a.error)?,
+                per_interval: a.series.finish(),
             },
         );
     }
+    let released = directions.values().map(|d| d.samples_out).sum();
     Ok(SoakReport {
         duration_s,
         rate_hz,
@@ -439,7 +483,7 @@ pub fn analyse(
         interval_s,
         sides,
         channel: ChannelSoak {
-            released: ch.samples.len() as u64,
+            released,
             realtime: ch.header.as_ref().map(|h| h.realtime.clone()),
             ended_in_order: ch.end.is_some(),
             resources: res("channel"),
