@@ -6,6 +6,7 @@
 # soak.html under OUT.
 #
 #   scripts/bench-soak.sh [DURATION] [OUT]     (default 10m, bench-soak/)
+#   CONFIGS="1000:other:stagger" scripts/bench-soak.sh 10m   (other configurations)
 #
 # Each configuration takes twice DURATION (the soak, then cyclictest): 4 × 2 × 10
 # min = 80 min by default. Keep the machine otherwise idle: a compile alongside
@@ -19,15 +20,17 @@ out=${2:-bench-soak}
 cargo build --release -q -p teleop-launch
 bin=$PWD/target/release/teleop
 mkdir -p "$out"
-for rate in 1000 4000; do
-  for rt in other fifo; do
-    flags=()
-    [ "$rt" = fifo ] && flags=(--rt-priority 80)
-    dir="$out/${rate}hz-$rt"
-    rm -rf "$dir"
-    echo "== ${rate} Hz, ${rt}, ${duration} (+ cyclictest)"
-    "$bin" soak --duration "$duration" --rate "$rate" "${flags[@]}" --baseline \
-      --instance "bench-$rate-$rt" --out "$dir" 2>"$dir.stderr" | grep -v '^results in'
-  done
+# CONFIGS: rate:policy[:stagger] entries; the default is the four of BENCHMARKS.md.
+configs=${CONFIGS:-"1000:other 1000:fifo 4000:other 4000:fifo"}
+for c in $configs; do
+  IFS=: read -r rate rt extra <<<"$c"
+  flags=()
+  [ "$rt" = fifo ] && flags+=(--rt-priority 80)
+  [ "${extra:-}" = stagger ] && flags+=(--stagger)
+  dir="$out/${rate}hz-$rt${extra:+-$extra}"
+  rm -rf "$dir"
+  echo "== ${rate} Hz, ${rt}${extra:+, $extra}, ${duration} (+ cyclictest)"
+  "$bin" soak --duration "$duration" --rate "$rate" "${flags[@]}" --baseline \
+    --instance "bench-$rate-$rt${extra:+-$extra}" --out "$dir" 2>"$dir.stderr" | grep -v '^results in'
 done
 echo "== reports: $out/*/soak.html"

@@ -487,3 +487,48 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn staggered_the_slave_ticks_half_a_period_after_the_master() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "stagger", 1.0);
+    let out = tmp.path().join("run");
+    let inst = instance("stagger");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc.to_str().expect("utf8"),
+            "--stagger",
+            "--tm",
+            "0.01",
+            "--ts",
+            "0.01",
+            "--instance",
+            &inst,
+            "--out",
+            out.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_json(&out.join("summary.json"));
+    for p in ["master", "slave"] {
+        let rt = j["timing"][p]["realtime"].as_str().expect("realtime");
+        assert!(rt.contains("stagger=half-period"), "{p}: {rt}");
+    }
+    // The tick times the sides stamped on their samples: epoch + k·period for the
+    // master, epoch + k·period + period/2 for the slave.
+    let ch = teleop_launch::logs::read_channel_log(&out.join("channel.tlog")).expect("channel log");
+    let epoch = |dir: &str| {
+        let s = ch.samples.iter().find(|s| s.direction.name() == dir).expect("a sample");
+        s.t_ns - s.seq * 1_000_000
+    };
+    assert_eq!(epoch("s2m") - epoch("m2s"), 500_000);
+    // Both directions still deliver every tick, and the loop stays stable.
+    for dir in ["m2s", "s2m"] {
+        let n = ch.samples.iter().filter(|s| s.direction.name() == dir).count();
+        assert!(n >= 990, "{dir}: {n} samples released");
+    }
+    let err = j["max_abs_err"].as_array().expect("max_abs_err");
+    assert!(err.iter().all(|e| e.as_f64().is_some_and(|e| e < 0.5)), "{j}");
+}

@@ -60,7 +60,22 @@ const INVALID: &[(&str, &str, &str)] = &[
         "1 to 2",
     ),
     ("substeps = 0", "substeps", ">= 1"),
+    ("[realtime]\nrt_priority = 0", "realtime.rt_priority", "from 1 to 99"),
+    ("[realtime]\nspin_us = 20000", "realtime.spin_us", "from 0 to 10000"),
+    ("[realtime]\ncpu = [100000]", "realtime.cpu", "one CPU or three"),
 ];
+
+#[test]
+fn the_realtime_table_is_read_whole() {
+    let sc = parse("[realtime]\nrt_priority = 80\ncpu = [0]\nmlock = true\nspin_us = 30\nstagger = true")
+        .expect("valid");
+    let rt = &sc.realtime;
+    assert_eq!(
+        (rt.rt_priority, rt.cpu.as_slice(), rt.mlock, rt.spin_us, rt.stagger),
+        (Some(80), &[0][..], true, 30, true)
+    );
+    assert!(!parse("").expect("valid").realtime.stagger, "in phase by default");
+}
 
 #[test]
 fn every_invalid_value_is_refused_with_its_field_named() {

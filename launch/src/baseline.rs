@@ -144,7 +144,13 @@ mod tests {
 
     #[test]
     fn three_threads_on_the_runs_cpus_with_its_policy_and_locking() {
-        let rt = RtArgs { rt_priority: Some(80), cpu: vec![1, 0, 1], mlock: true, spin_us: Some(30) };
+        let rt = RtArgs {
+            rt_priority: Some(80),
+            cpu: vec![1, 0, 1],
+            mlock: true,
+            spin_us: Some(30),
+            stagger: true,
+        };
         let a = arguments(600.0, 250, &rt).join(" ");
         assert_eq!(a, "-t3 -d0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m");
         let a = arguments(2.0, 1000, &RtArgs::default()).join(" ");

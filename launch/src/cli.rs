@@ -143,6 +143,12 @@ pub struct RtArgs {
     /// Spin this many µs before each deadline instead of sleeping through it.
     #[arg(long)]
     pub spin_us: Option<u64>,
+    /// The slave ticks half a period after the master, so that the two sides and
+    /// the channel's releases do not all wake at the same instants; every sample
+    /// then reaches its receiver exactly the delay plus half a period after it
+    /// was sent, instead of the delay or the delay plus a period by a race.
+    #[arg(long)]
+    pub stagger: bool,
 }
 
 /// Which runtime process.

@@ -147,6 +147,9 @@ fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) 
     if let Some(s) = args.rt.spin_us {
         cmd.arg("--spin-us").arg(s.to_string());
     }
+    if args.rt.stagger {
+        cmd.arg("--stagger");
+    }
     if let Some(d) = args.soak_s {
         cmd.arg("--soak-s").arg(d.to_string());
     }

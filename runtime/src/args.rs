@@ -63,6 +63,9 @@ pub struct ProcessArgs {
     /// Spin window before each deadline (µs).
     #[arg(long)]
     pub spin_us: Option<u64>,
+    /// The slave ticks half a period after the master.
+    #[arg(long)]
+    pub stagger: bool,
     /// Soak: run this long (s), the human's push repeating, and log timing only.
     #[arg(long)]
     pub soak_s: Option<f64>,
@@ -80,6 +83,7 @@ impl ProcessArgs {
             cpu: self.cpu.or_else(|| sc.realtime.cpu_of(index)),
             mlock: self.mlock || sc.realtime.mlock,
             spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
+            stagger: self.stagger || sc.realtime.stagger,
         }
     }
 

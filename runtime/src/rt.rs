@@ -24,6 +24,8 @@ pub struct RtRequest {
     pub mlock: bool,
     /// Spin this long before each deadline instead of sleeping through it (µs).
     pub spin_us: u64,
+    /// The slave ticks half a period after the master.
+    pub stagger: bool,
 }
 
 /// What is in force.
@@ -39,6 +41,8 @@ pub struct RtInForce {
     pub timer_slack_min: bool,
     /// Spin window (µs).
     pub spin_us: u64,
+    /// The slave ticks half a period after the master.
+    pub stagger: bool,
     /// One line per request that could not be applied.
     pub warnings: Vec<String>,
 }
@@ -49,12 +53,13 @@ impl RtInForce {
         let mut s = String::new();
         let _ = write!(
             s,
-            "policy={} cpu={} mlock={} timer_slack={} spin_us={}",
+            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={}",
             self.fifo_priority.map_or_else(|| "SCHED_OTHER".to_string(), |p| format!("SCHED_FIFO:{p}")),
             self.cpu.map_or_else(|| "any".to_string(), |c| c.to_string()),
             self.mlocked,
             if self.timer_slack_min { "1ns" } else { "default" },
             self.spin_us,
+            if self.stagger { "half-period" } else { "off" },
         );
         s
     }
@@ -62,8 +67,12 @@ impl RtInForce {
 
 /// Applies `req` to the calling process and thread.
 pub fn apply(req: &RtRequest) -> RtInForce {
-    let mut f =
-        RtInForce { spin_us: req.spin_us, timer_slack_min: minimise_timer_slack(), ..RtInForce::default() };
+    let mut f = RtInForce {
+        spin_us: req.spin_us,
+        stagger: req.stagger,
+        timer_slack_min: minimise_timer_slack(),
+        ..RtInForce::default()
+    };
     if !f.timer_slack_min {
         f.warnings.push("could not set the timer slack to 1 ns (PR_SET_TIMERSLACK)".into());
     }
@@ -100,6 +109,27 @@ pub fn apply(req: &RtRequest) -> RtInForce {
         tracing::warn!("{w}");
     }
     f
+}
+
+/// Puts the calling helper thread (a telemetry writer) back to SCHED_OTHER on
+/// every CPU, whatever its loop thread was given. Threads inherit their
+/// creator's policy and affinity: left at the loop's SCHED_FIFO priority a
+/// writer's encode-and-flush would hold off the loop sharing its CPU (a FIFO
+/// thread is not preempted by another of the same priority), and pinned beside
+/// the loop it could not move to a free CPU. Under SCHED_OTHER without `--cpu`
+/// this changes nothing.
+pub fn demote_helper_thread() {
+    let param = nix::libc::sched_param { sched_priority: 0 };
+    // SAFETY: as in `apply`: a valid sched_param, pid 0 = the calling thread.
+    // Leaving SCHED_FIFO for SCHED_OTHER is always permitted.
+    let _ = unsafe { nix::libc::sched_setscheduler(0, nix::libc::SCHED_OTHER, &param) };
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut set = CpuSet::new();
+    for cpu in 0..n.min(CpuSet::count()) {
+        let _ = set.set(cpu);
+    }
+    // Within a cpuset the kernel keeps the allowed part; nothing to do on error.
+    let _ = sched_setaffinity(Pid::from_raw(0), &set);
 }
 
 /// Waits for the absolute deadline: sleeps until `spin_ns` before it, then

@@ -9,6 +9,15 @@
 //! mode the deadline is replaced by the channel's grant for tick `k`, so the run is
 //! lockstep and bit-identical to the simulator.
 //!
+//! Staggered (`--stagger`), the slave's epoch is half a period after the
+//! master's. In phase, master, slave and the channel's releases (due at the
+//! sender's tick time plus a delay of whole ticks) all wake at the same instants,
+//! contending for the cores, and whether a sample released at the receiver's
+//! tick instant is taken at that tick or the next is a race: the delay a
+//! receiver sees is `T` or `T + period`. Staggered, no two of them wake together
+//! on two cores and every sample is taken exactly `T + period/2` after it was
+//! sent.
+//!
 //! Nothing in a tick allocates, writes a file or takes a lock.
 
 use std::time::{Duration, Instant};
@@ -199,6 +208,11 @@ pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), Runtim
         let end = RunEnd::not_started(process_cpu_ns());
         sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
         return Ok(());
+    };
+    let epoch_ns = if rt.stagger && role == Role::Slave && virtual_ports.is_none() {
+        epoch_ns + period_ns / 2
+    } else {
+        epoch_ns
     };
 
     let started_ns = monotonic_ns();

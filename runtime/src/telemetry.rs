@@ -62,6 +62,7 @@ impl<T: Encode + Send + 'static> TelemetrySink<T> {
         let writer = std::thread::Builder::new()
             .name("telemetry".into())
             .spawn(move || -> std::io::Result<u64> {
+                crate::rt::demote_helper_thread();
                 let mut w = BufWriter::with_capacity(1 << 16, file);
                 write_preamble(&mut w)?;
                 encode_frame(&header, &mut w)?;

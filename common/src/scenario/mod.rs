@@ -113,7 +113,7 @@ impl Network {
 }
 
 /// The runtime's real-time setup (`[realtime]`, or `--rt-priority`, `--cpu`,
-/// `--mlock`, `--spin-us`); every part is optional and falls back gracefully.
+/// `--mlock`, `--spin-us`, `--stagger`); every part is optional and falls back gracefully.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Realtime {
     /// SCHED_FIFO priority (1-99) for every loop.
@@ -124,6 +124,9 @@ pub struct Realtime {
     pub mlock: bool,
     /// Spin window before each deadline (µs).
     pub spin_us: u64,
+    /// The slave ticks half a period after the master instead of at the same
+    /// instants (see `runtime::side`).
+    pub stagger: bool,
 }
 
 impl Realtime {

@@ -45,6 +45,7 @@ pub struct RawRealtime {
     pub cpu: Option<Vec<i64>>,
     pub mlock: Option<bool>,
     pub spin_us: Option<i64>,
+    pub stagger: Option<bool>,
 }
 
 /// `[channel]`: the timeline of profile switches.

@@ -158,6 +158,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             realtime.cpu = cpus.iter().map(|c| *c as usize).collect();
         }
     }
+    realtime.stagger = rt.stagger.unwrap_or(false);
     if let Some(s) = rt.spin_us {
         if (0..=10_000).contains(&s) {
             realtime.spin_us = s as u64;
