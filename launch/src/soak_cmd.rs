@@ -19,7 +19,7 @@ use base64::Engine;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
 use serde::{Deserialize, Serialize};
-use teleop_common::telemetry::{SideEntry, decode_frames};
+use teleop_common::telemetry::{SideEntry, TickTiming, decode_frames};
 use teleop_common::wire::Process;
 
 use crate::baseline::CyclictestResult;
@@ -247,6 +247,61 @@ pub struct Drift {
     pub last_tenth: Option<Quantiles>,
 }
 
+/// Worst wake-ups kept per side, each a distinct event.
+const WORST: usize = 10;
+
+/// One of a side's worst wake-ups, and who else was late at the same time. When
+/// another Teleop process was held off as long, the stall was outside this
+/// loop: a loop that is late to wake was not running, and a stopped vCPU or the
+/// host stops every process queued on it.
+#[derive(Debug, Clone, Serialize)]
+pub struct WorstWake {
+    /// The deadline it woke for, since the run's epoch (s).
+    pub t_s: f64,
+    /// How late (µs).
+    pub latency_us: f64,
+    /// Periods it missed.
+    pub missed: u64,
+    /// The other side's latest wake-up whose deadline fell in the window
+    /// `t ± latency` (µs).
+    pub other_side_us: f64,
+    /// The channel's largest delay error of samples due in that window (µs).
+    pub channel_error_us: f64,
+    /// The other side or the channel was at least half as late at the same
+    /// moment: a stall shared by processes, not this loop's own.
+    pub shared: bool,
+}
+
+/// The `WORST` largest wake latencies of `t`, at least 100 ms apart:
+/// `(deadline_ns since the epoch, latency_ns, missed)`, largest first.
+fn worst_wake_ups(t: &[TickTiming], period_ns: u64) -> Vec<(u64, i64, u64)> {
+    let mut order: Vec<usize> = (0..t.len()).collect();
+    order.sort_unstable_by_key(|&i| std::cmp::Reverse(t[i].wake_latency_ns));
+    let mut kept: Vec<(u64, i64, u64)> = Vec::new();
+    for i in order {
+        if kept.len() == WORST {
+            break;
+        }
+        let x = &t[i];
+        let deadline = (x.k - x.missed_before) * period_ns;
+        if kept.iter().all(|k| k.0.abs_diff(deadline) >= 100_000_000) {
+            kept.push((deadline, x.wake_latency_ns, x.missed_before));
+        }
+    }
+    kept
+}
+
+/// The largest wake latency of `t` whose deadline lies in `[from, to]` (ns).
+fn max_latency_between(t: &[TickTiming], period_ns: u64, from: u64, to: u64) -> i64 {
+    let start = t.partition_point(|x| (x.k - x.missed_before) * period_ns < from);
+    t[start..]
+        .iter()
+        .take_while(|x| (x.k - x.missed_before) * period_ns <= to)
+        .map(|x| x.wake_latency_ns)
+        .max()
+        .unwrap_or(0)
+}
+
 /// One side over the soak.
 #[derive(Debug, Clone, Serialize)]
 pub struct SideSoak {
@@ -270,6 +325,8 @@ pub struct SideSoak {
     pub wake_latency_drift: Drift,
     /// Wake latency and misses per interval (`interval_s` of the report).
     pub per_interval: Vec<Interval>,
+    /// The worst wake-ups and who else was late then.
+    pub worst_wake_ups: Vec<WorstWake>,
     /// The real-time settings in force.
     pub realtime: Option<String>,
     /// The process ended in order.
@@ -367,8 +424,13 @@ fn quantiles_of(values: &[i64]) -> Option<Quantiles> {
     crate::logs::quantiles_us(values.iter().copied())
 }
 
-fn side_soak(log: &SideLog, period_ns: u64, interval_s: f64, resources: Resources) -> Result<SideSoak> {
-    let t: Vec<_> = log.tick_timings().collect();
+fn side_soak(
+    log: &SideLog,
+    t: &[TickTiming],
+    period_ns: u64,
+    interval_s: f64,
+    resources: Resources,
+) -> Result<SideSoak> {
     let wake: Vec<i64> = t.iter().map(|x| x.wake_latency_ns).collect();
     let period = t.windows(2).map(|w| {
         let dk = (w[1].k - w[0].k) as i64;
@@ -397,11 +459,12 @@ fn side_soak(log: &SideLog, period_ns: u64, interval_s: f64, resources: Resource
         },
         per_interval: {
             let mut series = IntervalSeries::new(interval_s)?;
-            for x in &t {
+            for x in t {
                 series.push(x.k * period_ns, x.wake_latency_ns, x.missed_before);
             }
             series.finish()
         },
+        worst_wake_ups: Vec::new(),
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         ended_in_order: log.end.is_some(),
         resources,
@@ -426,10 +489,36 @@ pub fn analyse(
         .fold(0.0, f64::max);
     let interval_s = interval_for(duration_s.min(ran_s.max(1.0)));
     let res = |name: &str| resources.get(name).cloned().unwrap_or_default().summarise();
+    let timings: Vec<Vec<TickTiming>> = logs.iter().map(|l| l.tick_timings().collect()).collect();
     let mut sides = BTreeMap::new();
-    for (name, log) in ["master", "slave"].into_iter().zip(&logs) {
-        sides.insert(name.to_string(), side_soak(log, period_ns, interval_s, res(name))?);
+    for ((name, log), t) in ["master", "slave"].into_iter().zip(&logs).zip(&timings) {
+        sides.insert(name.to_string(), side_soak(log, t, period_ns, interval_s, res(name))?);
     }
+    drop(logs);
+    // The worst wake-ups of each side, and the other side's lateness around them.
+    let mut worst: Vec<Vec<(WorstWake, u64, u64)>> = Vec::new();
+    for (i, t) in timings.iter().enumerate() {
+        let other = &timings[1 - i];
+        worst.push(
+            worst_wake_ups(t, period_ns)
+                .into_iter()
+                .map(|(deadline, latency, missed)| {
+                    let (from, to) = (deadline.saturating_sub(latency as u64), deadline + latency as u64);
+                    let other_ns = max_latency_between(other, period_ns, from, to);
+                    let w = WorstWake {
+                        t_s: deadline as f64 * 1e-9,
+                        latency_us: latency as f64 / 1e3,
+                        missed,
+                        other_side_us: other_ns as f64 / 1e3,
+                        channel_error_us: 0.0,
+                        shared: 2 * other_ns >= latency,
+                    };
+                    (w, from, to)
+                })
+                .collect(),
+        );
+    }
+    drop(timings);
     // The channel's log is the big one (a sample per tick per direction): it is
     // streamed into per-direction histograms and series, never held whole.
     struct Acc {
@@ -456,6 +545,13 @@ pub fn analyse(
         let _ = a.error.record(error.max(0) as u64);
         a.series.push(s.t_ns.saturating_sub(epoch), error, 0);
         a.out += 1;
+        let due = s.due_ns.saturating_sub(epoch);
+        for (w, from, to) in worst.iter_mut().flatten() {
+            if (*from..=*to).contains(&due) {
+                w.channel_error_us = w.channel_error_us.max(error as f64 / 1e3);
+                w.shared |= 2.0 * error as f64 / 1e3 >= w.latency_us;
+            }
+        }
     })?;
     let mut directions = BTreeMap::new();
     for ((dir, sender), a) in [("m2s", "master"), ("s2m", "slave")].into_iter().zip(accs) {
@@ -476,6 +572,9 @@ pub fn analyse(
         );
     }
     let released = directions.values().map(|d| d.samples_out).sum();
+    for ((_, side), w) in sides.iter_mut().zip(worst) {
+        side.worst_wake_ups = w.into_iter().map(|(w, _, _)| w).collect();
+    }
     Ok(SoakReport {
         duration_s,
         rate_hz,
@@ -720,7 +819,33 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             fmt_opt(q.map(|q| q.max), 1),
         ]);
     }
-    let mut out = vec![("Loops".to_string(), loops), ("Channel directions".to_string(), dirs)];
+    let mut worst = vec![
+        ["side", "deadline (s)", "late µs", "missed", "other side µs", "channel error µs", "shared"]
+            .map(String::from)
+            .to_vec(),
+    ];
+    for (name, s) in &r.sides {
+        for w in &s.worst_wake_ups {
+            worst.push(vec![
+                name.clone(),
+                format!("{:.3}", w.t_s),
+                format!("{:.0}", w.latency_us),
+                w.missed.to_string(),
+                format!("{:.0}", w.other_side_us),
+                format!("{:.0}", w.channel_error_us),
+                if w.shared { "yes".into() } else { "no".into() },
+            ]);
+        }
+    }
+    let mut out = vec![
+        ("Loops".to_string(), loops),
+        ("Channel directions".to_string(), dirs),
+        (
+            "Worst wake-ups (shared: the other side or the channel was at least half as late at the same moment)"
+                .to_string(),
+            worst,
+        ),
+    ];
     match &r.baseline {
         Some(Baseline::Ran { cyclictest, ratios }) => {
             let mut rows = vec![["", "p50", "p99", "p99.9", "max"].map(String::from).to_vec()];
@@ -920,4 +1045,50 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     print_tables(&report);
     println!("report: {}", dir.join("soak.html").display());
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tick(k: u64, late_us: i64, missed: u64) -> TickTiming {
+        TickTiming { k, wake_latency_ns: late_us * 1000, compute_ns: 5_000, missed_before: missed }
+    }
+
+    #[test]
+    fn the_worst_wake_ups_are_distinct_events_largest_first() {
+        const P: u64 = 1_000_000;
+        // A 3.5 ms stall at tick 500 (3 periods missed, resumed as tick 503), a
+        // smaller one 50 ms later (same event window), and one 2 s later.
+        let mut t: Vec<TickTiming> = (0..3000).map(|k| tick(k, 40, 0)).collect();
+        t[503] = tick(503, 3500, 3);
+        t[550] = tick(550, 900, 0);
+        t[2500] = tick(2500, 1200, 1);
+        t.remove(502);
+        t.remove(501);
+        t.remove(500);
+        let w = worst_wake_ups(&t, P);
+        assert_eq!(w[0], (500 * P, 3_500_000, 3), "deadline of the wake before the skip");
+        assert_eq!(w[1], (2499 * P, 1_200_000, 1));
+        assert!(w.iter().all(|x| x.0 != 550 * P), "within 100 ms of a worse one: {w:?}");
+        assert_eq!(w.len(), WORST);
+        assert!(w.windows(2).all(|p| p[0].1 >= p[1].1));
+        assert_eq!(max_latency_between(&t, P, 499 * P, 504 * P), 3_500_000);
+        assert_eq!(max_latency_between(&t, P, 504 * P, 549 * P), 40_000);
+        assert_eq!(max_latency_between(&t, P, 5000 * P, 6000 * P), 0);
+    }
+
+    #[test]
+    fn intervals_hold_every_point_once_with_their_misses() {
+        let mut s = IntervalSeries::new(2.0).expect("series");
+        for i in 0..10u64 {
+            s.push(i * 500_000_000, (i as i64 + 1) * 1000, u64::from(i == 7));
+        }
+        let out = s.finish();
+        assert_eq!(out.iter().map(|i| i.count).collect::<Vec<_>>(), [4, 4, 2]);
+        assert_eq!(out.iter().map(|i| i.missed).collect::<Vec<_>>(), [0, 1, 0]);
+        // hdrhistogram keeps three significant digits.
+        assert_eq!(out[1].t_s, 2.0);
+        assert!((out[2].max_us - 10.0).abs() < 0.01, "{}", out[2].max_us);
+    }
 }
