@@ -138,6 +138,19 @@ fn log_bins(h: &Histogram<u64>, max_us: f64) -> Vec<(f64, f64, f64)> {
     bins
 }
 
+/// The legend box, the same on every plot.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+}
+
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &Plot<'_>) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -183,14 +196,7 @@ where
                         PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                     });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 15))
-                .draw()
-                .map_err(e)?;
+            legend(&mut chart).map_err(e)?;
         }
         Plot::Lines { series, references, log_y, .. } => {
             let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
@@ -267,14 +273,7 @@ where
             .label(r.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(e)?;
+    legend(&mut chart).map_err(e)?;
     Ok(())
 }
 
