@@ -39,7 +39,16 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
     let o = run_with_watchdog(c, Duration::from_secs(120));
     let stdout = String::from_utf8_lossy(&o.stdout);
     println!("{stdout}");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    // Off a terminal the progress is a line every 10 s: per side p99, max and
+    // misses, the channel's delay error, and lost samples (held ticks are not).
+    let progress: Vec<&str> = stderr.lines().filter(|l| l.starts_with("[soak] ")).collect();
+    assert!(progress.len() >= 2, "{stderr}");
+    for l in &progress {
+        assert!(l.contains("master p99") && l.contains("channel error p99"), "{l}");
+        assert!(l.ends_with("lost 0"), "{l}");
+    }
     let j = read_json(&out.join("soak.json"));
     for side in ["master", "slave"] {
         let s = &j["sides"][side];

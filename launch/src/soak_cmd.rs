@@ -19,7 +19,7 @@ use base64::Engine;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
 use serde::{Deserialize, Serialize};
-use teleop_common::telemetry::{SideEntry, TickTiming, decode_frames};
+use teleop_common::telemetry::{ChannelEntry, SideEntry, TickTiming, decode_frames};
 use teleop_common::wire::Process;
 
 use crate::baseline::CyclictestResult;
@@ -30,21 +30,21 @@ use crate::soak_plots::{LatencyHist, Plot, Reference, Series};
 /// How often the live figures and the /proc samples are taken.
 const SAMPLE_EVERY: Duration = Duration::from_secs(1);
 
-/// Follows a side's log as it grows, keeping live histograms.
+/// Follows a log as it grows, handing each new complete entry on.
 #[derive(Debug)]
 struct Tail {
     path: PathBuf,
     offset: u64,
-    wake: Histogram<u64>,
-    missed: u64,
 }
 
 impl Tail {
-    fn new(path: PathBuf) -> Result<Self> {
-        Ok(Self { path, offset: 0, wake: Histogram::new(3)?, missed: 0 })
+    fn new(path: PathBuf) -> Self {
+        Self { path, offset: 0 }
     }
 
-    fn update(&mut self) {
+    /// Decodes what was appended since the last call (a torn last frame waits
+    /// for the next call).
+    fn update<T: bincode::Decode<()>>(&mut self, mut on_entry: impl FnMut(T)) {
         let Ok(mut f) = File::open(&self.path) else { return };
         let mut buf = Vec::new();
         if f.seek(SeekFrom::Start(self.offset)).is_err() || f.read_to_end(&mut buf).is_err() {
@@ -62,15 +62,99 @@ impl Tail {
             }
             start = 16 + hlen;
         }
-        if let Ok((entries, used)) = decode_frames::<SideEntry>(&buf[start..]) {
-            for e in entries {
-                if let SideEntry::Timing(t) = e {
-                    let _ = self.wake.record(t.wake_latency_ns.max(0) as u64);
-                    self.missed += t.missed_before;
-                }
-            }
+        if let Ok((entries, used)) = decode_frames::<T>(&buf[start..]) {
+            entries.into_iter().for_each(&mut on_entry);
             self.offset += (start + used) as u64;
         }
+    }
+}
+
+/// The live figures of the progress line, from the three growing logs.
+#[derive(Debug)]
+struct Live {
+    sides: [Tail; 2],
+    channel: Tail,
+    wake: [Histogram<u64>; 2],
+    missed: [u64; 2],
+    /// The last tick each side has logged.
+    last_k: [u64; 2],
+    /// Per direction (m2s, s2m): missing sequence numbers of gaps at ticks the
+    /// sender has logged (so its held ticks are counted too), and gaps `(seq,
+    /// missing)` the sender's log has not reached yet.
+    gaps: [u64; 2],
+    pending: [std::collections::VecDeque<(u64, u64)>; 2],
+    delay_error: Histogram<u64>,
+}
+
+impl Live {
+    fn new(out: &Path) -> Result<Self> {
+        Ok(Self {
+            sides: [Tail::new(out.join("master.tlog")), Tail::new(out.join("slave.tlog"))],
+            channel: Tail::new(out.join("channel.tlog")),
+            wake: [Histogram::new(3)?, Histogram::new(3)?],
+            missed: [0; 2],
+            last_k: [0; 2],
+            gaps: [0; 2],
+            pending: Default::default(),
+            delay_error: Histogram::new(3)?,
+        })
+    }
+
+    fn update(&mut self) {
+        for (i, tail) in self.sides.iter_mut().enumerate() {
+            let (wake, missed, last_k) = (&mut self.wake[i], &mut self.missed[i], &mut self.last_k[i]);
+            tail.update(|e: SideEntry| {
+                if let SideEntry::Timing(t) = e {
+                    let _ = wake.record(t.wake_latency_ns.max(0) as u64);
+                    *missed += t.missed_before;
+                    *last_k = t.k;
+                }
+            });
+        }
+        let (pending, error) = (&mut self.pending, &mut self.delay_error);
+        self.channel.update(|e: ChannelEntry| match e {
+            ChannelEntry::Sample(s) => {
+                let _ = error.record(s.release_ns.saturating_sub(s.due_ns));
+            }
+            ChannelEntry::Gap { direction, seq, missing } => {
+                pending[usize::from(direction.name() != "m2s")].push_back((seq, missing));
+            }
+            _ => {}
+        });
+        // The logs are flushed at different moments: a gap counts once its
+        // sender's log has reached it, so that held ticks never show as lost.
+        for d in 0..2 {
+            while let Some(&(seq, missing)) = self.pending[d].front() {
+                if seq > self.last_k[d] {
+                    break;
+                }
+                self.gaps[d] += missing;
+                self.pending[d].pop_front();
+            }
+        }
+    }
+
+    /// Lost so far: sequence gaps a sender's held ticks do not explain.
+    fn lost(&self) -> u64 {
+        (0..2).map(|d| self.gaps[d].saturating_sub(self.missed[d])).sum()
+    }
+
+    fn message(&self) -> String {
+        let mut msg = String::new();
+        for (i, name) in ["master", "slave"].iter().enumerate() {
+            msg.push_str(&format!(
+                "{name} p99 {:.0} max {:.0} µs missed {} | ",
+                self.wake[i].value_at_quantile(0.99) as f64 / 1e3,
+                self.wake[i].max() as f64 / 1e3,
+                self.missed[i]
+            ));
+        }
+        msg.push_str(&format!(
+            "channel error p99 {:.0} µs | lost {}",
+            self.delay_error.value_at_quantile(0.99) as f64 / 1e3,
+            self.lost()
+        ));
+        msg
     }
 }
 
@@ -922,7 +1006,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let plain = bar.is_hidden();
     let started = Instant::now();
     let mut last = Instant::now() - SAMPLE_EVERY;
-    let mut tails: Option<[Tail; 2]> = None;
+    let mut live: Option<Live> = None;
     let resources: RefCell<BTreeMap<String, Resources>> = RefCell::new(BTreeMap::new());
     let mut poll = |pids: &[(Process, u32)], out: &Path| {
         if last.elapsed() < SAMPLE_EVERY {
@@ -936,24 +1020,13 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                 map.entry(p.name().to_string()).or_default().samples.push((t, rss, cpu));
             }
         }
-        if tails.is_none() {
-            tails = Tail::new(out.join("master.tlog"))
-                .ok()
-                .zip(Tail::new(out.join("slave.tlog")).ok())
-                .map(|(a, b)| [a, b]);
+        if live.is_none() {
+            live = Live::new(out).ok();
         }
-        let mut msg = String::new();
-        if let Some(ts) = tails.as_mut() {
-            for (name, tail) in ["master", "slave"].iter().zip(ts.iter_mut()) {
-                tail.update();
-                msg.push_str(&format!(
-                    "{name} p99 {:.0} max {:.0} µs, missed {} | ",
-                    tail.wake.value_at_quantile(0.99) as f64 / 1e3,
-                    tail.wake.max() as f64 / 1e3,
-                    tail.missed
-                ));
-            }
-        }
+        let msg = live.as_mut().map_or_else(String::new, |l| {
+            l.update();
+            l.message()
+        });
         bar.set_position(t as u64);
         bar.set_message(msg.clone());
         if plain && (t as u64).is_multiple_of(10) {
