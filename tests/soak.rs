@@ -60,7 +60,12 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
         }
         let growth = s["resources"]["rss_growth_kib"].as_i64().expect("rss growth");
         assert!(growth < 1024, "{side}: RSS grew by {growth} KiB");
+        // Zero allocations per tick over 30 000 ticks, timing telemetry included.
+        assert_eq!(s["loop_allocations"], 0, "{side}");
+        assert_eq!(s["dropped_telemetry"], 0, "{side}");
     }
+    assert_eq!(j["channel"]["loop_allocations"], 0);
+    assert_eq!(j["channel"]["dropped_telemetry"], 0);
     assert!(j["channel"]["ended_in_order"].as_bool().expect("bool"));
     let growth = j["channel"]["resources"]["rss_growth_kib"].as_i64().expect("rss growth");
     assert!(growth < 1024, "channel: RSS grew by {growth} KiB");

@@ -12,6 +12,9 @@ static ALLOC: teleop_common::alloc_count::CountingAllocator = teleop_common::all
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::Process(_)) {
+        quiet_on_closed_pipe();
+    }
     match cli.command {
         Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args).map(|()| ExitCode::SUCCESS)),
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
@@ -20,6 +23,17 @@ fn main() -> ExitCode {
         Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }
+}
+
+/// `teleop … | head` ends quietly, as Unix tools do, instead of panicking on the
+/// first write to the closed pipe (Rust ignores SIGPIPE by default). Not in the
+/// runtime processes: their loops must never die of a signal.
+#[allow(unsafe_code)]
+fn quiet_on_closed_pipe() {
+    use nix::sys::signal::{SigHandler, Signal, signal};
+    // SAFETY: SIG_DFL installs no handler code; called once at start-up on the
+    // main thread before any other thread exists.
+    let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
 }
 
 fn report(result: anyhow::Result<ExitCode>) -> ExitCode {

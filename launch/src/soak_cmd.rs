@@ -411,6 +411,14 @@ pub struct SideSoak {
     pub per_interval: Vec<Interval>,
     /// The worst wake-ups and who else was late then.
     pub worst_wake_ups: Vec<WorstWake>,
+    /// Heap allocations by Teleop's own loop code after warm-up (telemetry
+    /// included).
+    pub loop_allocations: Option<u64>,
+    /// Heap allocations inside iceoryx2's publish after warm-up (one per sample
+    /// in 0.10), counted apart.
+    pub transport_allocations: Option<u64>,
+    /// Telemetry entries dropped because the writer fell behind.
+    pub dropped_telemetry: Option<u64>,
     /// The real-time settings in force.
     pub realtime: Option<String>,
     /// The process ended in order.
@@ -443,6 +451,12 @@ pub struct DirectionSoak {
 pub struct ChannelSoak {
     /// Samples released.
     pub released: u64,
+    /// Heap allocations by Teleop's own loop code after warm-up.
+    pub loop_allocations: Option<u64>,
+    /// Heap allocations inside iceoryx2's publish, counted apart.
+    pub transport_allocations: Option<u64>,
+    /// Telemetry entries dropped because the writer fell behind.
+    pub dropped_telemetry: Option<u64>,
     /// The real-time settings in force.
     pub realtime: Option<String>,
     /// The process ended in order.
@@ -549,6 +563,9 @@ fn side_soak(
             series.finish()
         },
         worst_wake_ups: Vec::new(),
+        loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
+        transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
+        dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         ended_in_order: log.end.is_some(),
         resources,
@@ -667,6 +684,9 @@ pub fn analyse(
         sides,
         channel: ChannelSoak {
             released,
+            loop_allocations: ch.end.map(|e| e.loop_allocations - e.transport_allocations),
+            transport_allocations: ch.end.map(|e| e.transport_allocations),
+            dropped_telemetry: ch.end.map(|e| e.dropped_entries),
             realtime: ch.header.as_ref().map(|h| h.realtime.clone()),
             ended_in_order: ch.end.is_some(),
             resources: res("channel"),
@@ -851,6 +871,7 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             "p99.9 µs",
             "max µs",
             "RSS Δ KiB",
+            "allocs",
             "settings",
         ]
         .map(String::from)
@@ -868,6 +889,7 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             fmt_opt(q.map(|q| q.p999), 1),
             fmt_opt(q.map(|q| q.max), 1),
             s.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+            s.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
             s.realtime.clone().unwrap_or_default(),
         ]);
     }
@@ -882,6 +904,7 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
         "-".into(),
         "-".into(),
         c.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+        c.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
         c.realtime.clone().unwrap_or_default(),
     ]);
     let mut dirs = vec![
