@@ -404,7 +404,19 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
     // Priority 1 and a spin window: applied where permitted, else one warning and
     // SCHED_OTHER; either way the summary says what was in force.
     let o = run_into(
-        &[sc, "--clock", "virtual", "--rt-priority", "1", "--spin-us", "20", "--cpu", "0"],
+        &[
+            sc,
+            "--clock",
+            "virtual",
+            "--rt-priority",
+            "1",
+            "--spin-us",
+            "20",
+            "--cpu",
+            "0",
+            "--cpu-dma-latency",
+            "10",
+        ],
         &inst,
         &out,
         Duration::from_secs(60),
@@ -415,11 +427,14 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
         let rt = j["timing"][p]["realtime"].as_str().expect("realtime");
         assert!(rt.contains("spin_us=20") && rt.contains("cpu=0"), "{p}: {rt}");
         assert!(rt.contains("SCHED_FIFO:1") || rt.contains("SCHED_OTHER"), "{p}: {rt}");
+        assert!(rt.contains("cpu_dma_latency=10us") || rt.contains("cpu_dma_latency=off"), "{p}: {rt}");
     }
     // Out-of-range values are refused before anything starts.
-    for (args, needle) in
-        [(vec!["--rt-priority", "150"], "--rt-priority = 150"), (vec!["--cpu", "64"], "--cpu = [64]")]
-    {
+    for (args, needle) in [
+        (vec!["--rt-priority", "150"], "--rt-priority = 150"),
+        (vec!["--cpu", "64"], "--cpu = [64]"),
+        (vec!["--cpu-dma-latency", "soon"], "--cpu-dma-latency = \"soon\""),
+    ] {
         let mut a = vec![sc, "--instance", &inst];
         a.extend(args);
         let o = run_with_watchdog(run_cmd(&a), Duration::from_secs(30));

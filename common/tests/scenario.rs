@@ -63,18 +63,27 @@ const INVALID: &[(&str, &str, &str)] = &[
     ("[realtime]\nrt_priority = 0", "realtime.rt_priority", "from 1 to 99"),
     ("[realtime]\nspin_us = 20000", "realtime.spin_us", "from 0 to 10000"),
     ("[realtime]\ncpu = [100000]", "realtime.cpu", "one CPU or three"),
+    ("[realtime]\ncpu_dma_latency = \"never\"", "realtime.cpu_dma_latency", "or \"off\""),
+    ("[realtime]\ncpu_dma_latency = -1", "realtime.cpu_dma_latency", "from 0 to 1000000 µs"),
 ];
 
 #[test]
 fn the_realtime_table_is_read_whole() {
-    let sc = parse("[realtime]\nrt_priority = 80\ncpu = [0]\nmlock = true\nspin_us = 30\nstagger = true")
-        .expect("valid");
+    let sc = parse(
+        "[realtime]\nrt_priority = 80\ncpu = [0]\nmlock = true\nspin_us = 30\nstagger = true\ncpu_dma_latency = 20",
+    )
+    .expect("valid");
+    assert_eq!(sc.realtime.cpu_dma_latency_us, Some(20));
+    let off = parse("[realtime]\ncpu_dma_latency = \"off\"").expect("valid");
+    assert_eq!(off.realtime.cpu_dma_latency_us, None);
     let rt = &sc.realtime;
     assert_eq!(
         (rt.rt_priority, rt.cpu.as_slice(), rt.mlock, rt.spin_us, rt.stagger),
         (Some(80), &[0][..], true, 30, true)
     );
-    assert!(!parse("").expect("valid").realtime.stagger, "in phase by default");
+    let default = parse("").expect("valid").realtime;
+    assert!(!default.stagger, "in phase by default");
+    assert_eq!(default.cpu_dma_latency_us, Some(0), "idle CPUs poll by default, as under cyclictest");
 }
 
 #[test]

@@ -81,13 +81,18 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
 
 /// cyclictest's arguments for a soak of `duration_s` at `period_us` with the
 /// soak's real-time flags: SCHED_FIFO at the same priority (SCHED_OTHER without
-/// one), the same CPUs (`-a`), `-m` for `--mlock`. `--spin-us` has no cyclictest
-/// counterpart: it always sleeps to the deadline.
+/// one), the same CPUs (`-a`), `-m` for `--mlock`, the same PM QoS bound, three
+/// threads on the same period waking at the same instants (`-t3 -d0 -A0`).
+/// `--spin-us` and `--stagger` have no cyclictest counterpart: it always sleeps
+/// to the deadline, all threads in phase. It inherits the launcher's timer slack,
+/// which [`run`] sets to 1 ns as every Teleop loop does (cyclictest leaves it at
+/// SCHED_OTHER's 50 µs otherwise).
 pub fn arguments(duration_s: f64, period_us: u64, rt: &RtArgs) -> Vec<String> {
     let loops = ((duration_s * 1e6) / period_us as f64).round().max(1.0) as u64;
     let mut args = vec![
         format!("-t{THREADS}"),
         "-d0".to_string(),
+        "-A0".to_string(),
         format!("-i{period_us}"),
         format!("-l{loops}"),
         "-q".into(),
@@ -106,6 +111,13 @@ pub fn arguments(duration_s: f64, period_us: u64, rt: &RtArgs) -> Vec<String> {
     if rt.mlock {
         args.push("-m".into());
     }
+    // cyclictest holds /dev/cpu_dma_latency at 0 µs unless told another bound,
+    // as Teleop does by default; it cannot be told to leave it alone.
+    if let Some(teleop_runtime::rt::DmaLatency::Us(us)) = rt.cpu_dma_latency
+        && us != 0
+    {
+        args.push(format!("--latency={us}"));
+    }
     args
 }
 
@@ -113,6 +125,9 @@ pub fn arguments(duration_s: f64, period_us: u64, rt: &RtArgs) -> Vec<String> {
 /// to install it when it is missing.
 pub fn run(duration_s: f64, period_us: u64, rt: &RtArgs) -> Result<CyclictestResult, String> {
     let args = arguments(duration_s, period_us, rt);
+    // Inherited across fork and exec: cyclictest's threads get the same 1 ns
+    // slack as Teleop's loops.
+    let _ = teleop_runtime::clock::minimise_timer_slack();
     let command = format!("cyclictest {}", args.join(" "));
     let out = Command::new("cyclictest").args(&args).output().map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
@@ -150,11 +165,12 @@ mod tests {
             mlock: true,
             spin_us: Some(30),
             stagger: true,
+            cpu_dma_latency: Some(teleop_runtime::rt::DmaLatency::Us(5)),
         };
         let a = arguments(600.0, 250, &rt).join(" ");
-        assert_eq!(a, "-t3 -d0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m");
+        assert_eq!(a, "-t3 -d0 -A0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m --latency=5");
         let a = arguments(2.0, 1000, &RtArgs::default()).join(" ");
-        assert_eq!(a, "-t3 -d0 -i1000 -l2000 -q -h20000 --policy=other");
+        assert_eq!(a, "-t3 -d0 -A0 -i1000 -l2000 -q -h20000 --policy=other");
     }
 
     #[test]

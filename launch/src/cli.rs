@@ -149,6 +149,11 @@ pub struct RtArgs {
     /// was sent, instead of the delay or the delay plus a period by a race.
     #[arg(long)]
     pub stagger: bool,
+    /// PM QoS bound each process holds on /dev/cpu_dma_latency (µs), or `off`.
+    /// The default is the scenario's (0: idle CPUs poll instead of sleeping,
+    /// what cyclictest does too); needs root, else one warning.
+    #[arg(long)]
+    pub cpu_dma_latency: Option<teleop_runtime::rt::DmaLatency>,
 }
 
 /// Which runtime process.

@@ -150,6 +150,9 @@ fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) 
     if args.rt.stagger {
         cmd.arg("--stagger");
     }
+    if let Some(d) = args.rt.cpu_dma_latency {
+        cmd.arg("--cpu-dma-latency").arg(d.to_string());
+    }
     if let Some(d) = args.soak_s {
         cmd.arg("--soak-s").arg(d.to_string());
     }

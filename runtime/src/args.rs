@@ -66,6 +66,10 @@ pub struct ProcessArgs {
     /// The slave ticks half a period after the master.
     #[arg(long)]
     pub stagger: bool,
+    /// PM QoS bound on /dev/cpu_dma_latency (µs) or `off`, overriding the
+    /// scenario.
+    #[arg(long)]
+    pub cpu_dma_latency: Option<crate::rt::DmaLatency>,
     /// Soak: run this long (s), the human's push repeating, and log timing only.
     #[arg(long)]
     pub soak_s: Option<f64>,
@@ -84,6 +88,7 @@ impl ProcessArgs {
             mlock: self.mlock || sc.realtime.mlock,
             spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
             stagger: self.stagger || sc.realtime.stagger,
+            cpu_dma_latency_us: self.cpu_dma_latency.map_or(sc.realtime.cpu_dma_latency_us, |d| d.us()),
         }
     }
 

@@ -1,17 +1,83 @@
 //! Real-time setup of a process, every part optional with a graceful fallback:
-//! SCHED_FIFO priority, CPU affinity, `mlockall`, minimal timer slack, and a spin
-//! window before each deadline. What could not be applied is warned about once
+//! SCHED_FIFO priority, CPU affinity, `mlockall`, minimal timer slack, a PM QoS
+//! bound on `/dev/cpu_dma_latency`, and a spin window before each deadline. What could not be applied is warned about once
 //! and the run goes on; what is actually in force is recorded in the log header
 //! and so in the summary.
 #![allow(unsafe_code)]
 
-use std::fmt::Write;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::sync::OnceLock;
 
 use nix::sched::{CpuSet, sched_setaffinity};
 use nix::sys::mman::{MlockAllFlags, mlockall};
 use nix::unistd::Pid;
 
 use crate::clock::{minimise_timer_slack, monotonic_ns, sleep_until_ns};
+
+/// `--cpu-dma-latency`: a PM QoS bound in µs, or `off`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DmaLatency {
+    /// Leave power management alone.
+    Off,
+    /// Hold this bound (µs) for the life of the process.
+    Us(u32),
+}
+
+impl DmaLatency {
+    /// As an `Option` of µs.
+    pub fn us(self) -> Option<u32> {
+        match self {
+            DmaLatency::Off => None,
+            DmaLatency::Us(us) => Some(us),
+        }
+    }
+}
+
+impl std::str::FromStr for DmaLatency {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "off" => Ok(DmaLatency::Off),
+            t => match t.parse::<u32>() {
+                Ok(us) if us <= 1_000_000 => Ok(DmaLatency::Us(us)),
+                _ => Err(format!(
+                    "--cpu-dma-latency = {s:?}: allowed: a PM QoS bound from 0 to 1000000 µs, or off"
+                )),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for DmaLatency {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DmaLatency::Off => f.write_str("off"),
+            DmaLatency::Us(us) => write!(f, "{us}"),
+        }
+    }
+}
+
+/// The open `/dev/cpu_dma_latency`: the kernel keeps the request while it is
+/// open, so it is held for the life of the process.
+static CPU_DMA_LATENCY: OnceLock<(std::fs::File, u32)> = OnceLock::new();
+
+/// Asks the kernel's PM QoS to keep every CPU's idle-state exit latency at or
+/// under `us`: with 0 an idle CPU polls instead of halting (what cyclictest does
+/// unless told otherwise; on a KVM guest a halt is a VM exit, and waking from it
+/// costs tens of µs). Needs write access to `/dev/cpu_dma_latency` (root).
+fn hold_cpu_dma_latency(us: u32) -> Result<u32, String> {
+    if let Some((_, held)) = CPU_DMA_LATENCY.get() {
+        return Ok(*held);
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .map_err(|e| format!("opening /dev/cpu_dma_latency: {e}"))?;
+    f.write_all(&(us as i32).to_ne_bytes()).map_err(|e| format!("writing /dev/cpu_dma_latency: {e}"))?;
+    let _ = CPU_DMA_LATENCY.set((f, us));
+    Ok(us)
+}
 
 /// What was asked for.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -26,6 +92,8 @@ pub struct RtRequest {
     pub spin_us: u64,
     /// The slave ticks half a period after the master.
     pub stagger: bool,
+    /// PM QoS bound on `/dev/cpu_dma_latency` (µs), if any.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 /// What is in force.
@@ -43,6 +111,8 @@ pub struct RtInForce {
     pub spin_us: u64,
     /// The slave ticks half a period after the master.
     pub stagger: bool,
+    /// The PM QoS bound held (µs).
+    pub cpu_dma_latency_us: Option<u32>,
     /// One line per request that could not be applied.
     pub warnings: Vec<String>,
 }
@@ -53,13 +123,14 @@ impl RtInForce {
         let mut s = String::new();
         let _ = write!(
             s,
-            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={}",
+            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={} cpu_dma_latency={}",
             self.fifo_priority.map_or_else(|| "SCHED_OTHER".to_string(), |p| format!("SCHED_FIFO:{p}")),
             self.cpu.map_or_else(|| "any".to_string(), |c| c.to_string()),
             self.mlocked,
             if self.timer_slack_min { "1ns" } else { "default" },
             self.spin_us,
             if self.stagger { "half-period" } else { "off" },
+            self.cpu_dma_latency_us.map_or_else(|| "off".to_string(), |us| format!("{us}us")),
         );
         s
     }
@@ -75,6 +146,14 @@ pub fn apply(req: &RtRequest) -> RtInForce {
     };
     if !f.timer_slack_min {
         f.warnings.push("could not set the timer slack to 1 ns (PR_SET_TIMERSLACK)".into());
+    }
+    if let Some(us) = req.cpu_dma_latency_us {
+        match hold_cpu_dma_latency(us) {
+            Ok(held) => f.cpu_dma_latency_us = Some(held),
+            Err(e) => f.warnings.push(format!(
+                "--cpu-dma-latency {us}: not applied ({e}); idle CPUs may sleep deeply (needs root)"
+            )),
+        }
     }
     if let Some(cpu) = req.cpu {
         let mut set = CpuSet::new();
@@ -157,6 +236,24 @@ mod tests {
         assert_eq!(f.fifo_priority, None);
         assert!(f.warnings.iter().any(|w| w.contains("--rt-priority 100")), "{:?}", f.warnings);
         assert!(f.describe().contains("SCHED_OTHER"));
+    }
+
+    #[test]
+    fn the_pm_qos_bound_parses_and_is_held_or_refused_with_a_reason() {
+        assert_eq!("0".parse::<DmaLatency>(), Ok(DmaLatency::Us(0)));
+        assert_eq!("off".parse::<DmaLatency>(), Ok(DmaLatency::Off));
+        let e = "-3".parse::<DmaLatency>().expect_err("negative");
+        assert!(e.contains("--cpu-dma-latency = \"-3\"") && e.contains("or off"), "{e}");
+        let f = apply(&RtRequest { cpu_dma_latency_us: Some(0), ..RtRequest::default() });
+        match f.cpu_dma_latency_us {
+            Some(0) => assert!(f.describe().contains("cpu_dma_latency=0us")),
+            None => {
+                assert!(f.warnings.iter().any(|w| w.contains("/dev/cpu_dma_latency")), "{:?}", f.warnings)
+            }
+            Some(other) => panic!("held {other}"),
+        }
+        let off = apply(&RtRequest::default());
+        assert!(off.describe().contains("cpu_dma_latency=off"));
     }
 
     #[test]

@@ -113,8 +113,8 @@ impl Network {
 }
 
 /// The runtime's real-time setup (`[realtime]`, or `--rt-priority`, `--cpu`,
-/// `--mlock`, `--spin-us`, `--stagger`); every part is optional and falls back gracefully.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// `--mlock`, `--spin-us`, `--stagger`, `--cpu-dma-latency`); every part is optional and falls back gracefully.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Realtime {
     /// SCHED_FIFO priority (1-99) for every loop.
     pub rt_priority: Option<i32>,
@@ -127,6 +127,24 @@ pub struct Realtime {
     /// The slave ticks half a period after the master instead of at the same
     /// instants (see `runtime::side`).
     pub stagger: bool,
+    /// The PM QoS bound each process holds on `/dev/cpu_dma_latency` (µs):
+    /// `Some(0)` (the default, as cyclictest) keeps idle CPUs out of sleep
+    /// states a wake-up would have to leave; `None` leaves power management
+    /// alone.
+    pub cpu_dma_latency_us: Option<u32>,
+}
+
+impl Default for Realtime {
+    fn default() -> Self {
+        Self {
+            rt_priority: None,
+            cpu: Vec::new(),
+            mlock: false,
+            spin_us: 0,
+            stagger: false,
+            cpu_dma_latency_us: Some(0),
+        }
+    }
 }
 
 impl Realtime {

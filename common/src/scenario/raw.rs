@@ -46,6 +46,16 @@ pub struct RawRealtime {
     pub mlock: Option<bool>,
     pub spin_us: Option<i64>,
     pub stagger: Option<bool>,
+    /// A PM QoS bound in µs, or "off".
+    pub cpu_dma_latency: Option<RawDmaLatency>,
+}
+
+/// `cpu_dma_latency = 0` or `cpu_dma_latency = "off"`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum RawDmaLatency {
+    Us(i64),
+    Word(String),
 }
 
 /// `[channel]`: the timeline of profile switches.

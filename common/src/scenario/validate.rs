@@ -159,6 +159,21 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
         }
     }
     realtime.stagger = rt.stagger.unwrap_or(false);
+    match &rt.cpu_dma_latency {
+        None => {}
+        Some(super::raw::RawDmaLatency::Us(us)) if (0..=1_000_000).contains(us) => {
+            realtime.cpu_dma_latency_us = Some(*us as u32);
+        }
+        Some(super::raw::RawDmaLatency::Word(w)) if w == "off" => realtime.cpu_dma_latency_us = None,
+        Some(other) => v.fail(
+            "realtime.cpu_dma_latency",
+            match other {
+                super::raw::RawDmaLatency::Us(us) => us.to_string(),
+                super::raw::RawDmaLatency::Word(w) => format!("{w:?}"),
+            },
+            "a PM QoS bound from 0 to 1000000 µs, or \"off\"",
+        ),
+    }
     if let Some(s) = rt.spin_us {
         if (0..=10_000).contains(&s) {
             realtime.spin_us = s as u64;
