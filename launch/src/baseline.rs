@@ -32,18 +32,35 @@ pub struct CyclictestResult {
     /// Largest (µs).
     pub max: f64,
     /// The histogram's non-empty rows, `[µs, samples]` summed over threads.
+    #[serde(default)]
     pub histogram_us: Vec<(u64, u64)>,
+    /// Samples beyond the histogram's range (`-h20000`: ≥ 20 ms).
+    #[serde(default)]
+    pub overflows: u64,
+    /// Wake-ups a whole period or more late: what Teleop counts as a missed
+    /// deadline (set by [`run`], which knows the period).
+    #[serde(default)]
+    pub late_by_a_period: u64,
+    /// The same per million wake-ups.
+    #[serde(default)]
+    pub late_by_a_period_per_million: f64,
 }
 
-/// Parses cyclictest's `-h` output: `#`-comment lines (with `# Max Latencies:`)
-/// and rows of `<µs> <count per thread…>`.
+/// Parses cyclictest's `-h` output: `#`-comment lines (with `# Max Latencies:`
+/// and `# Histogram Overflows:`) and rows of `<µs> <count per thread…>`.
+/// Overflows count as samples at the largest latency.
 pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
     let mut rows: Vec<(u64, u64)> = Vec::new();
     let mut max = None;
+    let mut overflows = 0;
+    let sum = |v: &str| v.split_whitespace().filter_map(|x| x.parse::<u64>().ok()).sum::<u64>();
     for line in text.lines() {
         if let Some(rest) = line.strip_prefix('#') {
-            if let Some(v) = rest.trim().strip_prefix("Max Latencies:") {
+            let rest = rest.trim();
+            if let Some(v) = rest.strip_prefix("Max Latencies:") {
                 max = v.split_whitespace().filter_map(|x| x.parse::<u64>().ok()).max();
+            } else if let Some(v) = rest.strip_prefix("Histogram Overflows:") {
+                overflows = sum(v);
             }
             continue;
         }
@@ -54,10 +71,11 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
             rows.push((us, n));
         }
     }
-    let total: u64 = rows.iter().map(|r| r.1).sum();
+    let total: u64 = rows.iter().map(|r| r.1).sum::<u64>() + overflows;
     if total == 0 {
         return None;
     }
+    let largest = max.map_or_else(|| rows.last().map_or(0.0, |r| r.0 as f64), |m| m as f64);
     let pct = |q: f64| {
         let mut acc = 0;
         for (us, n) in &rows {
@@ -66,7 +84,7 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
                 return *us as f64;
             }
         }
-        rows.last().map_or(0.0, |r| r.0 as f64)
+        largest
     };
     Some(CyclictestResult {
         command: command.to_string(),
@@ -74,8 +92,11 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
         p50: pct(0.5),
         p99: pct(0.99),
         p999: pct(0.999),
-        max: max.map_or_else(|| pct(1.0), |m| m as f64),
+        max: largest,
         histogram_us: rows,
+        overflows,
+        late_by_a_period: 0,
+        late_by_a_period_per_million: 0.0,
     })
 }
 
@@ -136,12 +157,24 @@ pub fn run(duration_s: f64, period_us: u64, rt: &RtArgs) -> Result<CyclictestRes
             format!("cyclictest could not start ({e}); continuing without the baseline")
         }
     })?;
-    parse_histogram(&String::from_utf8_lossy(&out.stdout), &command).ok_or_else(|| {
+    let mut r = parse_histogram(&String::from_utf8_lossy(&out.stdout), &command).ok_or_else(|| {
         format!(
             "{command} produced no histogram ({}); continuing without the baseline",
             String::from_utf8_lossy(&out.stderr).trim()
         )
-    })
+    })?;
+    r.count_late(period_us);
+    Ok(r)
+}
+
+impl CyclictestResult {
+    /// Fills `late_by_a_period*`: rows at or past `period_us`, and every overflow
+    /// (past the histogram's range, so past any period it can hold).
+    pub fn count_late(&mut self, period_us: u64) {
+        self.late_by_a_period =
+            self.histogram_us.iter().filter(|r| r.0 >= period_us).map(|r| r.1).sum::<u64>() + self.overflows;
+        self.late_by_a_period_per_million = self.late_by_a_period as f64 * 1e6 / self.count.max(1) as f64;
+    }
 }
 
 #[cfg(test)]
@@ -171,6 +204,17 @@ mod tests {
         assert_eq!(a, "-t3 -d0 -A0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m --latency=5");
         let a = arguments(2.0, 1000, &RtArgs::default()).join(" ");
         assert_eq!(a, "-t3 -d0 -A0 -i1000 -l2000 -q -h20000 --policy=other");
+    }
+
+    #[test]
+    fn overflows_count_as_samples_and_as_late() {
+        let text =
+            "000010 90 90\n000300 5 0\n# Max Latencies: 00300 25000\n# Histogram Overflows: 00000 00005\n";
+        let mut r = parse_histogram(text, "c").expect("histogram");
+        assert_eq!((r.count, r.overflows, r.max), (190, 5, 25000.0));
+        r.count_late(250);
+        assert_eq!(r.late_by_a_period, 10);
+        assert!((r.late_by_a_period_per_million - 10.0 * 1e6 / 190.0).abs() < 1e-9);
     }
 
     #[test]

@@ -955,21 +955,26 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
     ];
     match &r.baseline {
         Some(Baseline::Ran { cyclictest, ratios }) => {
-            let mut rows = vec![["", "p50", "p99", "p99.9", "max"].map(String::from).to_vec()];
+            let mut rows = vec![
+                ["", "p50", "p99", "p99.9", "max", "periods late per million"].map(String::from).to_vec(),
+            ];
             rows.push(vec![
                 "cyclictest (µs)".into(),
                 format!("{:.0}", cyclictest.p50),
                 format!("{:.0}", cyclictest.p99),
                 format!("{:.0}", cyclictest.p999),
                 format!("{:.0}", cyclictest.max),
+                format!("{:.1}", cyclictest.late_by_a_period_per_million),
             ]);
             for (side, q) in ratios {
+                let missed = r.sides.get(side).map(|s| s.missed_per_million);
                 rows.push(vec![
                     format!("{side} / cyclictest"),
                     fmt_opt(q.p50, 2),
                     fmt_opt(q.p99, 2),
                     fmt_opt(q.p999, 2),
                     fmt_opt(q.max, 2),
+                    fmt_opt(missed.map(|m| m / cyclictest.late_by_a_period_per_million.max(1e-9)), 2),
                 ]);
             }
             out.push((format!("Baseline: {}", cyclictest.command), rows));
@@ -1134,7 +1139,10 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     };
     let mut report = analyse(dir, duration_s, header.rate_hz, &header.instance, &resources)?;
     report.baseline = baseline.map(|b| match b {
-        Ok(c) => baseline_of(&report, c),
+        Ok(mut c) => {
+            c.count_late((1e6 / header.rate_hz).round() as u64);
+            baseline_of(&report, c)
+        }
         Err(skipped) => Baseline::Skipped { skipped },
     });
     write_outputs(dir, &report)?;

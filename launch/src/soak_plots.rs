@@ -208,13 +208,15 @@ where
                 .collect();
             let y_max = ys.iter().copied().fold(f64::MIN, f64::max);
             let y_min = ys.iter().copied().fold(f64::MAX, f64::min);
+            // Headroom above the data for the legend box (upper right).
             if *log_y {
-                let lo = ys.iter().copied().filter(|&y| y > 0.0).fold(f64::MAX, f64::min).min(1.0);
-                let hi = if y_max > lo { y_max * 2.0 } else { lo * 10.0 };
+                let lo = ys.iter().copied().filter(|&y| y > 0.0).fold(f64::MAX, f64::min);
+                let lo = if lo == f64::MAX { 1.0 } else { lo };
+                let hi = if y_max > lo { y_max * 8.0 } else { lo * 10.0 };
                 draw_lines(root, plot, 0.0..x_max, (lo / 2.0..hi).log_scale())?;
             } else {
                 let lo = y_min.min(0.0);
-                let hi = if y_max > lo { y_max + (y_max - lo) * 0.1 } else { lo + 1.0 };
+                let hi = if y_max > lo { y_max + (y_max - lo) * 0.4 } else { lo + 1.0 };
                 draw_lines(root, plot, 0.0..x_max, lo..hi)?;
             }
         }
