@@ -19,7 +19,7 @@ use base64::Engine;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
 use serde::{Deserialize, Serialize};
-use teleop_common::telemetry::{ChannelEntry, SideEntry, TickTiming, decode_frames};
+use teleop_common::telemetry::{ChannelEntry, LogHeader, RunEnd, SideEntry, TickTiming, decode_frames};
 use teleop_common::wire::Process;
 
 use crate::baseline::CyclictestResult;
@@ -411,20 +411,9 @@ pub struct SideSoak {
     pub per_interval: Vec<Interval>,
     /// The worst wake-ups and who else was late then.
     pub worst_wake_ups: Vec<WorstWake>,
-    /// Heap allocations by Teleop's own loop code after warm-up (telemetry
-    /// included).
-    pub loop_allocations: Option<u64>,
-    /// Heap allocations inside iceoryx2's publish after warm-up (one per sample
-    /// in 0.10), counted apart.
-    pub transport_allocations: Option<u64>,
-    /// Telemetry entries dropped because the writer fell behind.
-    pub dropped_telemetry: Option<u64>,
-    /// The real-time settings in force.
-    pub realtime: Option<String>,
-    /// The process ended in order.
-    pub ended_in_order: bool,
-    /// Memory and CPU.
-    pub resources: Resources,
+    /// How it ended and what it used.
+    #[serde(flatten)]
+    pub process: ProcessSoak,
 }
 
 /// One direction through the channel over the soak.
@@ -451,9 +440,20 @@ pub struct DirectionSoak {
 pub struct ChannelSoak {
     /// Samples released.
     pub released: u64,
-    /// Heap allocations by Teleop's own loop code after warm-up.
+    /// How it ended and what it used.
+    #[serde(flatten)]
+    pub process: ProcessSoak,
+}
+
+/// What every one of the three processes reports: its allocations, dropped
+/// telemetry, settings, end and resources.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessSoak {
+    /// Heap allocations by Teleop's own loop code after warm-up (telemetry
+    /// included).
     pub loop_allocations: Option<u64>,
-    /// Heap allocations inside iceoryx2's publish, counted apart.
+    /// Heap allocations inside iceoryx2's publish after warm-up (one per sample
+    /// in 0.10), counted apart.
     pub transport_allocations: Option<u64>,
     /// Telemetry entries dropped because the writer fell behind.
     pub dropped_telemetry: Option<u64>,
@@ -463,6 +463,19 @@ pub struct ChannelSoak {
     pub ended_in_order: bool,
     /// Memory and CPU.
     pub resources: Resources,
+}
+
+impl ProcessSoak {
+    fn new(header: Option<&LogHeader>, end: Option<&RunEnd>, resources: Resources) -> Self {
+        Self {
+            loop_allocations: end.map(|e| e.loop_allocations - e.transport_allocations),
+            transport_allocations: end.map(|e| e.transport_allocations),
+            dropped_telemetry: end.map(|e| e.dropped_entries),
+            realtime: header.map(|h| h.realtime.clone()),
+            ended_in_order: end.is_some(),
+            resources,
+        }
+    }
 }
 
 /// Teleop's wake-latency percentiles over cyclictest's.
@@ -563,12 +576,7 @@ fn side_soak(
             series.finish()
         },
         worst_wake_ups: Vec::new(),
-        loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
-        transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
-        dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
-        realtime: log.header.as_ref().map(|h| h.realtime.clone()),
-        ended_in_order: log.end.is_some(),
-        resources,
+        process: ProcessSoak::new(log.header.as_ref(), log.end.as_ref().map(|(e, _)| e), resources),
     })
 }
 
@@ -684,12 +692,7 @@ pub fn analyse(
         sides,
         channel: ChannelSoak {
             released,
-            loop_allocations: ch.end.map(|e| e.loop_allocations - e.transport_allocations),
-            transport_allocations: ch.end.map(|e| e.transport_allocations),
-            dropped_telemetry: ch.end.map(|e| e.dropped_entries),
-            realtime: ch.header.as_ref().map(|h| h.realtime.clone()),
-            ended_in_order: ch.end.is_some(),
-            resources: res("channel"),
+            process: ProcessSoak::new(ch.header.as_ref(), ch.end.as_ref(), res("channel")),
         },
         directions,
         baseline: None,
@@ -770,8 +773,8 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     for (name, r) in report
         .sides
         .iter()
-        .map(|(n, s)| (n.as_str(), &s.resources))
-        .chain([("channel", &report.channel.resources)])
+        .map(|(n, s)| (n.as_str(), &s.process.resources))
+        .chain([("channel", &report.channel.process.resources)])
     {
         rss.push(Series {
             label: name.to_string(),
@@ -888,9 +891,9 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             fmt_opt(q.map(|q| q.p99), 1),
             fmt_opt(q.map(|q| q.p999), 1),
             fmt_opt(q.map(|q| q.max), 1),
-            s.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
-            s.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
-            s.realtime.clone().unwrap_or_default(),
+            s.process.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+            s.process.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+            s.process.realtime.clone().unwrap_or_default(),
         ]);
     }
     let c = &r.channel;
@@ -903,9 +906,9 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
         "-".into(),
         "-".into(),
         "-".into(),
-        c.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
-        c.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
-        c.realtime.clone().unwrap_or_default(),
+        c.process.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
+        c.process.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+        c.process.realtime.clone().unwrap_or_default(),
     ]);
     let mut dirs = vec![
         ["direction", "in", "out", "lost", "duplicated", "error p50 µs", "p99 µs", "p99.9 µs", "max µs"]
@@ -1194,5 +1197,28 @@ mod tests {
         // hdrhistogram keeps three significant digits.
         assert_eq!(out[1].t_s, 2.0);
         assert!((out[2].max_us - 10.0).abs() < 0.01, "{}", out[2].max_us);
+    }
+}
+
+#[cfg(test)]
+mod roundtrip {
+    use super::Resources;
+
+    #[test]
+    fn resource_samples_read_back_bit_for_bit() {
+        // Times as the soak samples them: seconds since start with ns digits.
+        let samples: Vec<(f64, u64, f64)> = (0..20_000u64)
+            .map(|i| (i as f64 * 1.000_123_457 + 0.063_558_904, 17_996, i as f64 * 0.07))
+            .collect();
+        let r = Resources { samples, ..Resources::default() };
+        let text = serde_json::to_string(&r).expect("json");
+        let back: Resources = serde_json::from_str(&text).expect("parse");
+        for (a, b) in r.samples.iter().zip(&back.samples) {
+            assert_eq!(
+                (a.0.to_bits(), a.2.to_bits()),
+                (b.0.to_bits(), b.2.to_bits()),
+                "{a:?} read back as {b:?}"
+            );
+        }
     }
 }
