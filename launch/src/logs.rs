@@ -200,11 +200,13 @@ pub fn quantiles_us(values_ns: impl IntoIterator<Item = i64>) -> Option<Quantile
         // to its initial range.
         let _ = h.record(v.max(0) as u64);
     }
-    if h.is_empty() {
-        return None;
-    }
+    histogram_quantiles(&h)
+}
+
+/// Quantiles in µs of a histogram of ns (`None` when it is empty).
+pub fn histogram_quantiles(h: &Histogram<u64>) -> Option<Quantiles> {
     let us = |ns: u64| ns as f64 / 1000.0;
-    Some(Quantiles {
+    (!h.is_empty()).then(|| Quantiles {
         p50: us(h.value_at_quantile(0.5)),
         p99: us(h.value_at_quantile(0.99)),
         p999: us(h.value_at_quantile(0.999)),

@@ -24,7 +24,7 @@ use teleop_common::wire::Process;
 
 use crate::baseline::CyclictestResult;
 use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
-use crate::logs::{Quantiles, SideLog, read_side_log, scan_channel_log};
+use crate::logs::{Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
 use crate::soak_plots::{LatencyHist, Plot, Reference, Series};
 
 /// How often the live figures and the /proc samples are taken.
@@ -212,17 +212,6 @@ pub struct Hist {
     pub hdr: Histogram<u64>,
 }
 
-fn quantiles_of_hist(h: &Histogram<u64>) -> Option<Quantiles> {
-    let us = |ns: u64| ns as f64 / 1000.0;
-    (!h.is_empty()).then(|| Quantiles {
-        p50: us(h.value_at_quantile(0.5)),
-        p99: us(h.value_at_quantile(0.99)),
-        p999: us(h.value_at_quantile(0.999)),
-        max: us(h.max()),
-        count: h.len(),
-    })
-}
-
 fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
     let mut h = Histogram::<u64>::new(3)?;
     for v in values_ns {
@@ -237,7 +226,7 @@ fn hist_of(h: Histogram<u64>) -> Result<Hist> {
         .serialize(&h, &mut bytes)
         .map_err(|e| anyhow!("serialising a histogram: {e:?}"))?;
     Ok(Hist {
-        quantiles: quantiles_of_hist(&h),
+        quantiles: histogram_quantiles(&h),
         hdr_v2_deflate_base64: base64::engine::general_purpose::STANDARD.encode(bytes),
         hdr: h,
     })
@@ -285,7 +274,7 @@ impl IntervalSeries {
     }
 
     fn flush(&mut self) {
-        if let (Some(index), Some(q)) = (self.current, quantiles_of_hist(&self.h)) {
+        if let (Some(index), Some(q)) = (self.current, histogram_quantiles(&self.h)) {
             self.out.push(Interval {
                 t_s: index as f64 * self.interval_s,
                 count: q.count,
