@@ -1,0 +1,93 @@
+//! Goldens: the outputs Teleop wrote before the restructuring of issue 9, kept so
+//! that any later change to what a run produces is a decision, not an accident.
+//!
+//! - `tests/golden/sim-all.json` and `sim-all-wifi-lossy.json`: per controller,
+//!   the SHA-256 of `master.csv` and `slave.csv` and the whole `summary.json` of
+//!   `teleop sim --controller all` (with `--profile wifi-lossy`). The CSVs must be
+//!   byte-identical; every value the golden summary holds must be there unchanged
+//!   (new keys such as `schema_version` may be added).
+//! - `tests/golden/soak-5s/`: the logs and `soak.json` of a 5 s soak. `teleop
+//!   report` on a copy must rebuild the same `soak.json`, apart from the
+//!   `schema_version` added since.
+//!
+//! `scripts/update-goldens.sh` writes them again after a deliberate change.
+
+mod support;
+
+use std::path::Path;
+use std::time::Duration;
+
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+use support::{read_json, run_with_watchdog, teleop};
+
+fn golden(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden").join(name)
+}
+
+fn sha256(path: &Path) -> String {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Every value of `old` is in `new` unchanged (objects may gain keys).
+fn assert_contains(old: &Value, new: &Value, path: &str) {
+    match (old, new) {
+        (Value::Object(o), Value::Object(n)) => {
+            for (k, v) in o {
+                let n = n.get(k).unwrap_or_else(|| panic!("{path}.{k}: missing in the new output"));
+                assert_contains(v, n, &format!("{path}.{k}"));
+            }
+        }
+        _ => assert_eq!(old, new, "{path}: changed"),
+    }
+}
+
+fn check_sim(golden_file: &str, extra: &[&str]) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut cmd = teleop();
+    cmd.args(["sim", "--controller", "all", "--out"]).arg(dir.path()).args(extra);
+    let out = run_with_watchdog(cmd, Duration::from_secs(120));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let want = read_json(&golden(golden_file));
+    let want = want.as_object().expect("object");
+    assert_eq!(want.len(), 6, "six controllers in the golden");
+    for (controller, g) in want {
+        let d = dir.path().join(controller);
+        for csv in ["master.csv", "slave.csv"] {
+            assert_eq!(sha256(&d.join(csv)), g[csv].as_str().expect("hash"), "{controller}/{csv} changed");
+        }
+        assert_contains(&g["summary"], &read_json(&d.join("summary.json")), controller);
+    }
+}
+
+#[test]
+fn sim_of_all_controllers_is_unchanged() {
+    check_sim("sim-all.json", &[]);
+}
+
+#[test]
+fn sim_of_all_controllers_under_wifi_lossy_is_unchanged() {
+    check_sim("sim-all-wifi-lossy.json", &["--profile", "wifi-lossy"]);
+}
+
+#[test]
+fn a_soak_report_rebuilt_from_the_golden_logs_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for f in ["master.tlog", "slave.tlog", "channel.tlog", "soak.json"] {
+        std::fs::copy(golden("soak-5s").join(f), dir.path().join(f)).expect("copy golden");
+    }
+    let mut cmd = teleop();
+    cmd.arg("report").arg(dir.path());
+    let out = run_with_watchdog(cmd, Duration::from_secs(120));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut new = read_json(&dir.path().join("soak.json"));
+    if let Some(o) = new.as_object_mut() {
+        o.remove("schema_version");
+    }
+    assert_eq!(
+        read_json(&golden("soak-5s/soak.json")),
+        new,
+        "soak.json rebuilt from the golden logs changed"
+    );
+}
