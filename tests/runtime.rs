@@ -10,7 +10,8 @@ use std::time::Duration;
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use support::{Background, instance, read_json, run_with_watchdog, teleop};
+use support::{Background, instance, read_json, read_summary, run_with_watchdog, teleop};
+use teleop_common::vocab::{Direction, Process};
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -422,12 +423,17 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
         Duration::from_secs(60),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j = read_json(&out.join("summary.json"));
-    for p in ["master", "slave", "channel"] {
-        let rt = j["timing"][p]["realtime"].as_str().expect("realtime");
+    let j = read_summary(&out.join("summary.json"));
+    // What this machine permits, asked the same way the processes ask.
+    let fifo = teleop_runtime::rt::fifo_permitted(1);
+    let dma = std::fs::OpenOptions::new().write(true).open("/dev/cpu_dma_latency").is_ok();
+    for (p, t) in j.timing.as_ref().expect("timing").iter() {
+        let rt = t.realtime.as_deref().expect("realtime");
         assert!(rt.contains("spin_us=20") && rt.contains("cpu=0"), "{p}: {rt}");
-        assert!(rt.contains("SCHED_FIFO:1") || rt.contains("SCHED_OTHER"), "{p}: {rt}");
-        assert!(rt.contains("cpu_dma_latency=10us") || rt.contains("cpu_dma_latency=off"), "{p}: {rt}");
+        let policy = if fifo { "SCHED_FIFO:1" } else { "SCHED_OTHER" };
+        assert!(rt.contains(policy), "{p}: FIFO permitted here: {fifo}; in force: {rt}");
+        let bound = if dma { "cpu_dma_latency=10us" } else { "cpu_dma_latency=off" };
+        assert!(rt.contains(bound), "{p}: /dev/cpu_dma_latency writable: {dma}; in force: {rt}");
     }
     // Out-of-range values are refused before anything starts.
     for (args, needle) in [
@@ -472,28 +478,29 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
         Duration::from_secs(60),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j = read_json(&out.join("summary.json"));
-    for p in ["master", "slave"] {
-        let rt = j["timing"][p]["realtime"].as_str().expect("realtime");
-        assert!(rt.contains("stagger=half-period"), "{p}: {rt}");
+    let j = read_summary(&out.join("summary.json"));
+    let timing = j.timing.as_ref().expect("timing");
+    for side in [&timing.master, &timing.slave] {
+        let rt = side.realtime.as_deref().expect("realtime");
+        assert!(rt.contains("stagger=half-period"), "{rt}");
     }
     // The tick times the sides stamped on their samples: epoch + k·period for the
     // master, epoch + k·period + period/2 for the slave.
     let ch = teleop_launch::logs::read_channel_log(&out.join("channel.tlog")).expect("channel log");
-    let epoch = |dir: &str| {
-        let s = ch.samples.iter().find(|s| s.direction.name() == dir).expect("a sample");
+    let epoch = |dir: Direction| {
+        let s = ch.samples.iter().find(|s| s.direction == dir).expect("a sample");
         s.t_ns - s.seq * 1_000_000
     };
-    assert_eq!(epoch("s2m") - epoch("m2s"), 500_000);
+    assert_eq!(epoch(Direction::SlaveToMaster) - epoch(Direction::MasterToSlave), 500_000);
     // Every sample a side published reached the channel, and each was released
     // or still held at the end (misses under load change how many, not this).
-    for (dir, sender) in [("m2s", "master"), ("s2m", "slave")] {
-        let released = ch.samples.iter().filter(|s| s.direction.name() == dir).count() as u64;
-        let c = ch.counts.get(dir).copied().expect("counts");
-        assert_eq!(Some(c.received), j["timing"][sender]["ticks"].as_u64(), "{dir}");
+    for dir in Direction::ALL {
+        let released = ch.samples.iter().filter(|s| s.direction == dir).count() as u64;
+        let c = ch.counts[dir].expect("counts");
+        let sender = &timing[Process::from(dir.sender())];
+        assert_eq!(c.received, sender.ticks, "{dir}");
         assert_eq!(released + c.undelivered, c.received, "{dir}");
         assert!(released > 500, "{dir}: {released} released");
     }
-    let err = j["max_abs_err"].as_array().expect("max_abs_err");
-    assert!(err.iter().all(|e| e.as_f64().is_some_and(|e| e < 0.5)), "{j}");
+    assert!(j.max_abs_err.iter().all(|e| *e < 0.5), "{:?}", j.max_abs_err);
 }

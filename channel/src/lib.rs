@@ -1,285 +1,414 @@
 //! The channel process: subscribes to both directions, holds each sample until
 //! its release time (its send stamp plus the delay of its direction, MODEL §2),
-//! then publishes it to the other side. Every sample is released exactly once and
+//! then delivers it to the other side. Every sample is released exactly once and
 //! in order.
 //!
-//! Realtime: the loop sleeps until the next due release or the next arrival,
-//! whichever is first: it waits on the `channel_wake` event (the sides notify it
-//! after every publish) with `ppoll` and a deadline at the next release (see
-//! `teleop_runtime::wake`: iceoryx2's own timed wait rounds to milliseconds).
-//! There is no polling.
+//! [`ChannelLoop::run`] is four named stages a wake-up: **take control** (a stop,
+//! a side's DONE closing its direction, a staged profile swap), **take
+//! arrivals** into each direction's [`Link`], **release** what is due, and
+//! **wait**. Releasing and waiting are what differs between the clocks, the two
+//! implementations of [`ChannelClock`]:
 //!
-//! Virtual: the channel is the clock. It grants a side tick `k` once that side has
-//! finished tick `k - 1` and every sample due at `k` (published at
-//! `k - round(T/dt)`, MODEL §7) is in and released to it. The run is then lockstep
-//! and bit-identical to `teleop sim`.
+//! - [`RealtimeRelease`]: releases every sample whose due time has come, then
+//!   sleeps until the next due release or the next arrival, whichever is first:
+//!   it waits on the `channel_wake` event (the sides notify it after every
+//!   publish) with `ppoll` and a deadline at the next release (see
+//!   `teleop_runtime::wake`: iceoryx2's own timed wait rounds to milliseconds).
+//!   There is no polling.
+//! - [`VirtualRelease`]: the channel is the clock. It grants a side tick `k` once
+//!   that side has finished tick `k - 1` and every sample due at `k` (published
+//!   at `k - round(T/dt)`, MODEL §7) is in and released to it. The run is then
+//!   lockstep and bit-identical to `teleop sim`.
 //!
-//! The queues are allocated at start-up for the longest delay at the scenario's
-//! rate, so the loop never allocates.
+//! Samples cross through a [`ChannelTransport`] (iceoryx2 today). The queues are
+//! allocated at start-up for the longest delay at the scenario's rate, so the
+//! loop never allocates.
 
 mod link;
 mod swap_server;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use teleop_common::alloc_count::thread_allocations;
+use teleop_common::control::Role;
 use teleop_common::network::Profile;
 use teleop_common::scenario::Network;
-use teleop_common::telemetry::{ChannelEntry, Direction, LogHeader, RunEnd};
-use teleop_common::wire::{Control, Grant, Process, ProfileRequest, Status, WireSample, services};
+use teleop_common::telemetry::{ChannelEntry, LogHeader, RunEnd};
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerRole, Process};
 use teleop_runtime::RuntimeError;
-use teleop_runtime::args::{ClockMode, ProcessArgs};
+use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::{monotonic_ns, process_cpu_ns};
+use teleop_runtime::control::ControlPorts;
+use teleop_runtime::counters::LoopCounters;
 use teleop_runtime::ipc::Ipc;
-use teleop_runtime::side::{TELEMETRY_QUEUE, stop_requested, wait_for_start};
+use teleop_runtime::side::TELEMETRY_QUEUE;
 use teleop_runtime::signals::StopFlag;
 use teleop_runtime::telemetry::TelemetrySink;
+use teleop_runtime::transport::{ChannelTransport, ShmChannelTransport};
 use teleop_runtime::wake::EventWaiter;
+use teleop_runtime::wire::{Grant, Status, WireSample, process_from_code, services};
 
-pub use link::Link;
+pub use link::{Link, Released};
 
 /// Longest wait on the event with nothing queued.
 const IDLE_WAIT: Duration = Duration::from_millis(20);
+/// Wake-ups after which the loop counts allocations (start-up may allocate).
+const WARMUP_WAKES: u64 = 100;
 
-struct Ports {
-    from: Subscriber<ipc::Service, WireSample, ()>,
-    to: Publisher<ipc::Service, WireSample, ()>,
+/// Where released samples go: the transport, the log, the counters.
+#[derive(Debug)]
+pub struct Outlet<'a, T> {
+    transport: &'a mut T,
+    sink: &'a mut TelemetrySink<ChannelEntry>,
+    counters: &'a mut LoopCounters,
+}
+
+impl<T: ChannelTransport> Outlet<'_, T> {
+    /// Delivers every sample `next` lets out of `link`, logging each and
+    /// counting the ones the transport refused.
+    #[inline]
+    pub fn drain(
+        &mut self,
+        link: &mut Link,
+        mut next: impl FnMut(&mut Link, &mut dyn FnMut(&WireSample) -> bool) -> Option<Released>,
+    ) {
+        let direction = link.direction();
+        loop {
+            let released = {
+                let (transport, counters) = (&mut *self.transport, &mut *self.counters);
+                let mut send = |w: &WireSample| counters.transport(|| transport.deliver(direction, w));
+                next(link, &mut send)
+            };
+            let Some(r) = released else { break };
+            self.sink.push(r.entry);
+            if !r.delivered {
+                self.counters.publish_failures += 1;
+                if let ChannelEntry::Sample(s) = r.entry {
+                    self.sink.push(ChannelEntry::DeliveryFailed { direction, seq: s.seq });
+                }
+            }
+        }
+    }
+}
+
+/// How the channel releases and waits: in real time, or as the virtual clock.
+pub trait ChannelClock {
+    /// Releases what is due (in virtual time also grants every tick that can
+    /// run); true once the run is over for the channel.
+    fn release<T: ChannelTransport>(
+        &mut self,
+        links: &mut PerDirection<Link>,
+        out: &mut Outlet<'_, T>,
+    ) -> Result<bool, RuntimeError>;
+
+    /// Sleeps until there is something to do.
+    fn wait(&mut self, links: &PerDirection<Link>, wake: &EventWaiter);
+}
+
+/// Real time: release at the due time, sleep until the next one or an arrival.
+#[derive(Debug, Clone, Copy)]
+pub struct RealtimeRelease {
+    /// Spin this long before a due release instead of sleeping through it (ns).
+    pub spin_ns: u64,
+}
+
+impl ChannelClock for RealtimeRelease {
+    #[inline]
+    fn release<T: ChannelTransport>(
+        &mut self,
+        links: &mut PerDirection<Link>,
+        out: &mut Outlet<'_, T>,
+    ) -> Result<bool, RuntimeError> {
+        for (_, link) in links.iter_mut() {
+            out.drain(link, |l, send| l.release_due(monotonic_ns(), send));
+        }
+        Ok(links.iter().all(|(_, l)| l.finished()))
+    }
+
+    #[inline]
+    fn wait(&mut self, links: &PerDirection<Link>, wake: &EventWaiter) {
+        match links.iter().filter_map(|(_, l)| l.next_due_ns()).min() {
+            None => {
+                wake.wait_for(IDLE_WAIT);
+            }
+            Some(due) if due > monotonic_ns() + self.spin_ns => {
+                wake.wait_until(due - self.spin_ns);
+            }
+            Some(due) => {
+                // Inside the spin window: spin to the release (arrivals are
+                // drained right after it).
+                while monotonic_ns() < due {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+    }
+}
+
+/// A receiver's grant port (virtual clock).
+#[derive(Debug)]
+pub struct GrantPort {
+    grants: Publisher<ipc::Service, Grant, ()>,
+    wake: Notifier<ipc::Service>,
+}
+
+/// The virtual clock: grants each side tick `k` once everything it will see
+/// at `k` is in and released to it.
+#[derive(Debug)]
+pub struct VirtualRelease {
+    ticks: u64,
+    ports: PerRole<GrantPort>,
+    /// The last tick granted to each side.
+    granted: PerRole<Option<u64>>,
+}
+
+impl VirtualRelease {
+    /// Opens both sides' grant ports for a run of `ticks`.
+    pub fn open(ipc: &Ipc, ticks: u64) -> Result<Self, RuntimeError> {
+        let port = |grants, wake| -> Result<GrantPort, RuntimeError> {
+            Ok(GrantPort { grants: ipc.publisher::<Grant>(grants)?, wake: ipc.notifier(wake)? })
+        };
+        Ok(Self {
+            ticks,
+            ports: PerRole {
+                master: port(services::GRANT_TO_MASTER, services::MASTER_WAKE)?,
+                slave: port(services::GRANT_TO_SLAVE, services::SLAVE_WAKE)?,
+            },
+            granted: PerRole::default(),
+        })
+    }
+}
+
+impl ChannelClock for VirtualRelease {
+    fn release<T: ChannelTransport>(
+        &mut self,
+        links: &mut PerDirection<Link>,
+        out: &mut Outlet<'_, T>,
+    ) -> Result<bool, RuntimeError> {
+        for receiver in [Role::Slave, Role::Master] {
+            let incoming = Direction::to_receiver(receiver);
+            let own = Direction::from_sender(receiver);
+            loop {
+                let next = self.granted[receiver].map_or(0, |g| g + 1);
+                if next >= self.ticks {
+                    break;
+                }
+                // The receiver must have finished tick next - 1 ...
+                let own_done = next == 0 || links[own].last_seq().is_some_and(|s| s + 1 >= next);
+                // ... and every sample due at `next` must be in.
+                if !own_done || !links[incoming].complete_through_tick(next, self.ticks) {
+                    break;
+                }
+                out.drain(&mut links[incoming], |l, send| l.release_through_tick(next, monotonic_ns(), send));
+                self.granted[receiver] = Some(next);
+                let port = &self.ports[receiver];
+                out.counters
+                    .transport(|| port.grants.send_copy(Grant { tick: next }))
+                    .map_err(|e| RuntimeError::GrantSend { tick: next, source: Box::new(e) })?;
+                let _ = port.wake.notify();
+            }
+        }
+        let all_granted = self.granted.iter().all(|(_, g)| g.is_some_and(|g| g + 1 >= self.ticks));
+        Ok(all_granted && links.iter().all(|(_, l)| l.closed()))
+    }
+
+    fn wait(&mut self, _links: &PerDirection<Link>, wake: &EventWaiter) {
+        wake.wait_for(IDLE_WAIT);
+    }
+}
+
+/// The channel's loop, from START to its end.
+#[derive(Debug)]
+pub struct ChannelLoop<T, C> {
+    /// One direction each.
+    pub links: PerDirection<Link>,
+    /// Where samples come from and go.
+    pub transport: T,
+    /// Release and wait.
+    pub clock: C,
+    /// STOP and DONE.
+    pub control: ControlPorts,
+    /// The sides' DONE.
+    pub statuses: Subscriber<ipc::Service, Status, ()>,
+    /// Validated profile swaps from the control thread.
+    pub swaps: rtrb::Consumer<(Direction, Profile)>,
+    /// `channel_wake`: a side published.
+    pub wake: EventWaiter,
+    /// The telemetry queue.
+    pub sink: TelemetrySink<ChannelEntry>,
+    /// What the loop counts.
+    pub counters: LoopCounters,
+}
+
+impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
+    /// Runs until both directions are closed and empty (or a stop), then writes
+    /// the end of the log and announces DONE.
+    pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
+        let mut wakes = 0u64;
+        loop {
+            wakes += 1;
+            if wakes == WARMUP_WAKES {
+                self.counters.end_warm_up();
+            }
+            if self.control.stop_requested() {
+                self.counters.stopped_early = true;
+                break;
+            }
+            self.take_control();
+            self.take_arrivals();
+            let mut out =
+                Outlet { transport: &mut self.transport, sink: &mut self.sink, counters: &mut self.counters };
+            if self.clock.release(&mut self.links, &mut out)? {
+                break;
+            }
+            self.clock.wait(&self.links, &self.wake);
+        }
+        self.finish(wakes)
+    }
+
+    /// A side's DONE closes its direction (status before data: DONE is
+    /// published after the sender's last sample); a staged swap is applied.
+    #[inline]
+    fn take_control(&mut self) {
+        while let Ok(Some(st)) = self.statuses.receive() {
+            if st.payload().state == Status::DONE
+                && let Some(role) = process_from_code(st.payload().process).and_then(Process::role)
+            {
+                self.links[Direction::from_sender(role)].close();
+            }
+        }
+        while let Ok((direction, profile)) = self.swaps.pop() {
+            self.links[direction].stage(profile);
+        }
+    }
+
+    /// Takes every arrived sample into its direction's link.
+    #[inline]
+    fn take_arrivals(&mut self) {
+        for (direction, link) in self.links.iter_mut() {
+            while let Some(s) = self.transport.receive(direction) {
+                for entry in link.arrive(s, monotonic_ns()).into_iter().flatten() {
+                    self.sink.push(entry);
+                }
+            }
+        }
+    }
+
+    fn finish(mut self, wakes: u64) -> Result<RunEnd, RuntimeError> {
+        for (_, link) in self.links.iter() {
+            self.sink.push(link.counts());
+        }
+        let released: u64 = self.links.iter().map(|(_, l)| l.released()).sum();
+        let end = self.counters.into_end(released, self.sink.dropped());
+        self.sink.finish(ChannelEntry::End(end))?;
+        let _ = self.control.announce_done();
+        tracing::info!(
+            released,
+            wakes,
+            overflowed = self.links.iter().map(|(_, l)| l.overflowed()).sum::<u64>(),
+            delivery_failures = self.counters.publish_failures,
+            loop_allocations = end.loop_allocations,
+            transport_allocations = end.transport_allocations,
+            seconds = end.wall_ns as f64 / 1e9,
+            stopped_early = end.stopped_early,
+            "done"
+        );
+        Ok(end)
+    }
 }
 
 /// Runs the channel to the end of the run (or a stop).
-pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
-    let sc = args.scenario()?;
-    let ipc = Ipc::new(&args.instance, "channel")?;
-    let m2s = Ports {
-        from: ipc.subscriber::<WireSample>(services::MASTER_TO_CHANNEL)?,
-        to: ipc.publisher::<WireSample>(services::CHANNEL_TO_SLAVE)?,
-    };
-    let s2m = Ports {
-        from: ipc.subscriber::<WireSample>(services::SLAVE_TO_CHANNEL)?,
-        to: ipc.publisher::<WireSample>(services::CHANNEL_TO_MASTER)?,
-    };
+pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
+    let sc = config.scenario()?;
+    let ipc = Ipc::new(&config.instance, Process::Channel.name())?;
+    let transport = ShmChannelTransport::open(&ipc)?;
     let wake = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE)?);
-    let control = ipc.subscriber::<Control>(services::CONTROL)?;
-    let status = ipc.publisher::<Status>(services::STATUS)?;
+    let control = ControlPorts::open(&ipc, Process::Channel, stop)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
-    let grants = match args.clock {
-        ClockMode::Virtual => Some((
-            ipc.publisher::<Grant>(services::GRANT_TO_MASTER)?,
-            ipc.notifier(services::MASTER_WAKE)?,
-            ipc.publisher::<Grant>(services::GRANT_TO_SLAVE)?,
-            ipc.notifier(services::SLAVE_WAKE)?,
-        )),
+    let virtual_release = match config.clock {
+        ClockMode::Virtual => Some(VirtualRelease::open(&ipc, sc.ticks())?),
         ClockMode::Realtime => None,
     };
-
     let rate = sc.timing.rate_hz;
-    let ticks = sc.ticks();
-    let mut links = [
-        Link::new(Direction::MasterToSlave, sc.network.m2s_profile(), rate),
-        Link::new(Direction::SlaveToMaster, sc.network.s2m_profile(), rate),
-    ];
-    links[0].schedule(Network::direction_schedule(&sc.schedule, true));
-    links[1].schedule(Network::direction_schedule(&sc.schedule, false));
+    let links = PerDirection::from_fn(|d| {
+        let mut link = Link::new(d, sc.network.profile(d), rate);
+        link.schedule(Network::direction_schedule(&sc.schedule, d));
+        link
+    });
     // Live swaps: a control thread serves `teleop profile set`, validates (file
     // I/O, parsing, allocation: never in this loop) and hands validated profiles
     // over through a bounded lock-free queue.
-    let (swap_tx, mut swaps) = rtrb::RingBuffer::<(u32, Profile)>::new(16);
+    let (swap_tx, swaps) = rtrb::RingBuffer::<(Direction, Profile)>::new(16);
     let control_stop = Arc::new(AtomicBool::new(false));
-    let control_thread = swap_server::spawn(&args.instance, swap_tx, Arc::clone(&control_stop))?;
-    let rt = teleop_runtime::rt::apply(&args.rt_request(&sc, 2));
-    let spin_ns = rt.spin_us * 1000;
+    let control_thread = swap_server::spawn(&config.instance, swap_tx, Arc::clone(&control_stop))?;
+    let rt = teleop_runtime::rt::apply(&config.rt.request(&sc, Process::Channel));
     let header = LogHeader {
         realtime: rt.describe(),
-        process: "channel".into(),
-        instance: args.instance.clone(),
+        process: Process::Channel,
+        instance: config.instance.clone(),
         rate_hz: rate,
-        clock: args.clock.name().into(),
+        clock: config.clock,
         controller: sc.master.controller.kind.name().into(),
         scenario: sc.name.clone(),
     };
-    let mut sink = TelemetrySink::<ChannelEntry>::spawn(
-        &args.out.join("channel.tlog"),
+    let sink = TelemetrySink::<ChannelEntry>::spawn(
+        &config.out.join("channel.tlog"),
         header,
         TELEMETRY_QUEUE,
         Some(ChannelEntry::End(RunEnd::not_started(0))),
     )?;
     tracing::info!(
-        m2s = sc.network.m2s_profile().name.as_str(),
-        s2m = sc.network.s2m_profile().name.as_str(),
-        queue_capacity = links[0].capacity(),
+        m2s = links.m2s.profile().name.as_str(),
+        s2m = links.s2m.profile().name.as_str(),
+        queue_capacity = links.m2s.capacity(),
         realtime = rt.describe().as_str(),
-        clock = args.clock.name(),
+        clock = config.clock.name(),
         "ready"
     );
-    let Some(_epoch) = wait_for_start(&control, &status, Process::Channel, stop)? else {
-        let end = RunEnd::not_started(process_cpu_ns());
-        sink.finish(ChannelEntry::End(end))?;
-        return Ok(());
+    let result = match control.ready_then_wait_for_start()? {
+        None => sink.finish(ChannelEntry::End(RunEnd::not_started(process_cpu_ns()))).map(|_| ()),
+        Some(_epoch) => {
+            let parts = (links, control, statuses, swaps, wake, sink);
+            match virtual_release {
+                Some(clock) => assemble(parts, transport, clock).run(),
+                None => assemble(parts, transport, RealtimeRelease { spin_ns: rt.spin_us * 1000 }).run(),
+            }
+            .map(|_| ())
+        }
     };
-
-    // Virtual clock state: the last tick granted to each receiver (slave, master)
-    // and the last tick each sender finished.
-    let mut granted: [Option<u64>; 2] = [None, None];
-    let mut stopped_early = false;
-    let mut wakes = 0u64;
-    let mut allocs_at_warmup = None;
-    // Allocations inside iceoryx2 publish calls (one small Rc per loan in 0.10).
-    let mut transport_allocations = 0u64;
-    let mut counted_send = |send: &mut dyn FnMut() -> bool, counting: bool| -> bool {
-        let before = thread_allocations();
-        let ok = send();
-        if counting {
-            transport_allocations += thread_allocations() - before;
-        }
-        ok
-    };
-    let started = Instant::now();
-    let started_ns = monotonic_ns();
-    loop {
-        wakes += 1;
-        if wakes == 100 {
-            allocs_at_warmup = Some(thread_allocations());
-        }
-        if stop_requested(&control, stop) {
-            stopped_early = true;
-            break;
-        }
-        // Status before data: a DONE is published after the sender's last sample.
-        while let Ok(Some(st)) = statuses.receive() {
-            if st.payload().state == Status::DONE {
-                match Process::from_code(st.payload().process) {
-                    Some(Process::Master) => links[0].close(),
-                    Some(Process::Slave) => links[1].close(),
-                    _ => {}
-                }
-            }
-        }
-        while let Ok((dirs, profile)) = swaps.pop() {
-            if dirs & ProfileRequest::M2S != 0 {
-                links[0].stage(profile.clone());
-            }
-            if dirs & ProfileRequest::S2M != 0 {
-                links[1].stage(profile);
-            }
-        }
-        for (link, ports) in links.iter_mut().zip([&m2s, &s2m]) {
-            while let Ok(Some(s)) = ports.from.receive() {
-                for entry in link.arrive(*s.payload(), monotonic_ns()).into_iter().flatten() {
-                    sink.push(entry);
-                }
-            }
-        }
-
-        match &grants {
-            None => {
-                let counting = allocs_at_warmup.is_some();
-                for (link, ports) in links.iter_mut().zip([&m2s, &s2m]) {
-                    while let Some(entry) = link.release_due(monotonic_ns(), |w| {
-                        counted_send(&mut || ports.to.send_copy(*w).is_ok(), counting)
-                    }) {
-                        sink.push(entry);
-                    }
-                }
-                if links.iter().all(Link::finished) {
-                    break;
-                }
-                // Sleep until the next release or the next arrival.
-                match links.iter().filter_map(Link::next_due_ns).min() {
-                    None => {
-                        wake.wait_for(IDLE_WAIT);
-                    }
-                    Some(due) if due > monotonic_ns() + spin_ns => {
-                        wake.wait_until(due - spin_ns);
-                    }
-                    Some(due) => {
-                        // Inside the spin window: spin to the release (arrivals are
-                        // drained right after it).
-                        while monotonic_ns() < due {
-                            std::hint::spin_loop();
-                        }
-                    }
-                }
-            }
-            Some((grant_m, notify_m, grant_s, notify_s)) => {
-                // Receiver of links[0] is the slave, of links[1] the master.
-                for (r, (grant_pub, notify)) in
-                    [(grant_s, notify_s), (grant_m, notify_m)].into_iter().enumerate()
-                {
-                    let (incoming, receivers_own) = if r == 0 { (0, 1) } else { (1, 0) };
-                    loop {
-                        let next = granted[r].map_or(0, |g| g + 1);
-                        if next >= ticks {
-                            break;
-                        }
-                        // The receiver must have finished tick next - 1 ...
-                        let own_done =
-                            next == 0 || links[receivers_own].last_seq().is_some_and(|s| s + 1 >= next);
-                        // ... and every sample due at `next` must be in.
-                        if !own_done || !links[incoming].complete_through_tick(next, ticks) {
-                            break;
-                        }
-                        let link = &mut links[incoming];
-                        let to = if r == 0 { &m2s.to } else { &s2m.to };
-                        let counting = allocs_at_warmup.is_some();
-                        while let Some(entry) = link.release_through_tick(next, monotonic_ns(), |w| {
-                            counted_send(&mut || to.send_copy(*w).is_ok(), counting)
-                        }) {
-                            sink.push(entry);
-                        }
-                        granted[r] = Some(next);
-                        if !counted_send(&mut || grant_pub.send_copy(Grant { tick: next }).is_ok(), counting)
-                        {
-                            return Err(RuntimeError::Peer("cannot publish a grant".into()));
-                        }
-                        let _ = notify.notify();
-                    }
-                }
-                let all_granted = granted.iter().all(|g| g.is_some_and(|g| g + 1 >= ticks));
-                if all_granted && links.iter().all(Link::closed) {
-                    break;
-                }
-                wake.wait_for(IDLE_WAIT);
-            }
-        }
-    }
-    let loop_allocations = allocs_at_warmup.map_or(0, |a| thread_allocations() - a);
     control_stop.store(true, AtomicOrdering::Relaxed);
     let _ = control_thread.join();
-    for link in &links {
-        sink.push(link.counts());
+    result
+}
+
+type Parts = (
+    PerDirection<Link>,
+    ControlPorts,
+    Subscriber<ipc::Service, Status, ()>,
+    rtrb::Consumer<(Direction, Profile)>,
+    EventWaiter,
+    TelemetrySink<ChannelEntry>,
+);
+
+fn assemble<T, C>(
+    (links, control, statuses, swaps, wake, sink): Parts,
+    transport: T,
+    clock: C,
+) -> ChannelLoop<T, C> {
+    ChannelLoop {
+        links,
+        transport,
+        clock,
+        control,
+        statuses,
+        swaps,
+        wake,
+        sink,
+        counters: LoopCounters::start(),
     }
-    let released: u64 = links.iter().map(Link::released).sum();
-    let end = RunEnd {
-        count: released,
-        missed: 0,
-        dropped_entries: sink.dropped(),
-        stopped_early,
-        loop_allocations,
-        transport_allocations,
-        cpu_time_ns: process_cpu_ns(),
-        wall_ns: monotonic_ns().saturating_sub(started_ns),
-        stale_dropped: 0,
-    };
-    sink.finish(ChannelEntry::End(end))?;
-    let _ = status.send_copy(Status {
-        process: Process::Channel.code(),
-        state: Status::DONE,
-        pid: u64::from(std::process::id()),
-    });
-    tracing::info!(
-        released,
-        wakes,
-        overflowed = links.iter().map(Link::overflowed).sum::<u64>(),
-        loop_allocations,
-        transport_allocations,
-        seconds = started.elapsed().as_secs_f64(),
-        stopped_early,
-        "done"
-    );
-    Ok(())
 }

@@ -4,8 +4,18 @@
 use std::collections::VecDeque;
 
 use teleop_common::network::{LinkModel, Profile, release_tick};
-use teleop_common::telemetry::{ChannelEntry, ChannelSample, Direction};
-use teleop_common::wire::WireSample;
+use teleop_common::telemetry::{ChannelEntry, ChannelSample};
+use teleop_common::vocab::Direction;
+use teleop_runtime::wire::WireSample;
+
+/// A sample the link let out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Released {
+    /// Its log entry.
+    pub entry: ChannelEntry,
+    /// False if the transport refused to deliver it.
+    pub delivered: bool,
+}
 
 /// A sample waiting in the channel.
 #[derive(Debug, Clone, Copy)]
@@ -48,8 +58,7 @@ impl Link {
     /// A link following `profile` at `rate_hz`.
     pub fn new(direction: Direction, profile: Profile, rate_hz: f64) -> Self {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
-        let model =
-            LinkModel::with_salt(profile, LinkModel::direction_salt(direction == Direction::MasterToSlave));
+        let model = LinkModel::with_salt(profile, LinkModel::direction_salt(direction));
         let min_delay_ticks = model.min_delay_ticks(rate_hz);
         Self {
             direction,
@@ -88,6 +97,11 @@ impl Link {
     pub fn stage(&mut self, profile: Profile) {
         self.min_delay_ticks = 1;
         self.staged = Some(profile);
+    }
+
+    /// The direction this link carries.
+    pub fn direction(&self) -> Direction {
+        self.direction
     }
 
     /// The profile in force.
@@ -207,16 +221,16 @@ impl Link {
         self.queue.front().map(|h| h.due_ns)
     }
 
-    fn release_front(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<ChannelEntry> {
+    fn release_front(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
         let mut h = self.queue.pop_front()?;
         h.sample.release_ns = now_ns;
-        send(&h.sample);
+        let delivered = send(&h.sample);
         self.released += 1;
         if self.last_released_seq.is_some_and(|s| h.sample.seq < s) {
             self.reordered += 1;
         }
         self.last_released_seq = Some(self.last_released_seq.map_or(h.sample.seq, |s| s.max(h.sample.seq)));
-        Some(ChannelEntry::Sample(ChannelSample {
+        let entry = ChannelEntry::Sample(ChannelSample {
             direction: self.direction,
             seq: h.sample.seq,
             t_ns: h.sample.t_ns,
@@ -224,17 +238,14 @@ impl Link {
             arrival_ns: h.arrival_ns,
             due_ns: h.due_ns,
             release_ns: now_ns,
-        }))
+        });
+        Some(Released { entry, delivered })
     }
 
     /// Realtime: releases the earliest sample if it is due at `now_ns`, through
     /// `send`, and returns its log entry.
     #[inline]
-    pub fn release_due(
-        &mut self,
-        now_ns: u64,
-        send: impl FnOnce(&WireSample) -> bool,
-    ) -> Option<ChannelEntry> {
+    pub fn release_due(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_ns <= now_ns) {
             self.release_front(now_ns, send)
         } else {
@@ -249,7 +260,7 @@ impl Link {
         tick: u64,
         now_ns: u64,
         send: impl FnOnce(&WireSample) -> bool,
-    ) -> Option<ChannelEntry> {
+    ) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_tick <= tick) {
             self.release_front(now_ns, send)
         } else {
@@ -288,11 +299,22 @@ mod tests {
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert!(l.release_due(2_999_999, |_| true).is_none());
         let mut out = Vec::new();
-        while let Some(ChannelEntry::Sample(s)) = l.release_due(5_000_000, |_| true) {
+        while let Some(Released { entry: ChannelEntry::Sample(s), delivered: true }) =
+            l.release_due(5_000_000, |_| true)
+        {
             out.push(s.seq);
         }
         assert_eq!(out, [0, 1, 2]);
         assert_eq!(l.released(), 3);
+    }
+
+    #[test]
+    fn a_refused_delivery_is_reported_and_the_sample_still_leaves_the_queue() {
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0);
+        l.arrive(sample(0), 0);
+        let r = l.release_due(1_000_000, |_| false).expect("due");
+        assert!(!r.delivered);
+        assert!(l.next_due_ns().is_none());
     }
 
     #[test]

@@ -9,9 +9,10 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use teleop_common::network::Profile;
-use teleop_common::wire::{ProfileRequest, ProfileResponse};
+use teleop_common::vocab::Direction;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::ipc::Ipc;
+use teleop_runtime::wire::ProfileResponse;
 
 /// How often the control thread looks for requests.
 const POLL: Duration = Duration::from_millis(10);
@@ -19,7 +20,7 @@ const POLL: Duration = Duration::from_millis(10);
 /// Starts the control thread (its own node: iceoryx2 ports are not `Send`).
 pub fn spawn(
     instance: &str,
-    mut swaps: rtrb::Producer<(u32, Profile)>,
+    mut swaps: rtrb::Producer<(Direction, Profile)>,
     stop: Arc<AtomicBool>,
 ) -> Result<JoinHandle<()>, RuntimeError> {
     let instance = instance.to_string();
@@ -44,24 +45,30 @@ pub fn spawn(
                 while let Ok(Some(active)) = server.receive() {
                     let req = *active.payload();
                     let path = req.path();
+                    let directions: Vec<Direction> = req.directions().collect();
                     let response = match Profile::load(&path) {
-                        Ok(p) if req.directions & (ProfileRequest::M2S | ProfileRequest::S2M) != 0 => {
-                            let name = p.name.clone();
-                            if swaps.push((req.directions, p)).is_ok() {
-                                tracing::info!(
-                                    profile = name.as_str(),
-                                    directions = req.directions,
-                                    "profile swap accepted"
-                                );
-                                ProfileResponse::new(
-                                    true,
-                                    &format!("profile {name} in force from the next sample"),
-                                )
-                            } else {
-                                ProfileResponse::new(false, "too many swaps in flight; try again")
-                            }
+                        Ok(_) if directions.is_empty() => ProfileResponse::new(false, "no direction given"),
+                        // Room for every direction's copy, or none is staged.
+                        Ok(_) if swaps.slots() < directions.len() => {
+                            ProfileResponse::new(false, "too many swaps in flight; try again")
                         }
-                        Ok(_) => ProfileResponse::new(false, "no direction given"),
+                        Ok(p) => {
+                            let name = p.name.clone();
+                            // The copies are made here, not in the loop.
+                            for d in &directions {
+                                let _ = swaps.push((*d, p.clone()));
+                            }
+                            let names: Vec<&str> = directions.iter().map(|d| d.name()).collect();
+                            tracing::info!(
+                                profile = name.as_str(),
+                                directions = names.join(",").as_str(),
+                                "profile swap accepted"
+                            );
+                            ProfileResponse::new(
+                                true,
+                                &format!("profile {name} in force from the next sample"),
+                            )
+                        }
                         Err(e) => {
                             tracing::warn!("profile swap refused: {e}");
                             ProfileResponse::new(false, &e.to_string())
@@ -76,6 +83,6 @@ pub fn spawn(
     match ready_rx.recv() {
         Ok(Ok(())) => Ok(handle),
         Ok(Err(e)) => Err(e),
-        Err(_) => Err(RuntimeError::Peer("the profile server thread died".into())),
+        Err(_) => Err(RuntimeError::ThreadDied("profile server")),
     }
 }

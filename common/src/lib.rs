@@ -1,8 +1,8 @@
 //! # teleop-common
 //!
 //! Everything in Teleop that is mathematics or protocol and knows nothing of
-//! processes. Each module is one concept of `MODEL.md` (the project's contract,
-//! kept in `shared/MODEL.md`), and its docs cite the section it implements:
+//! processes. Each module is one concept of `docs/MODEL.md` (the mathematics the
+//! code implements, in the repository), and its docs cite the section it implements:
 //!
 //! | module | MODEL.md | what |
 //! |---|---|---|
@@ -17,7 +17,7 @@
 //! | [`sim`] | §2, §7 | both sides in one process, in virtual time |
 //! | [`metrics`] | — | the figures of `summary.json`, accumulated tick by tick |
 //! | [`scenario`] | §8 | the TOML scenario format and its validation |
-//! | [`wire`] | §7.4 | the `#[repr(C)]` messages and service names of the runtime |
+//! | [`vocab`] | §2 | processes, directions, clock modes and maps keyed by them |
 //! | [`telemetry`] | — | the versioned binary log of every tick and every channel sample |
 #![warn(missing_docs)]
 
@@ -34,7 +34,7 @@ pub mod special;
 pub mod telemetry;
 pub mod theorem;
 pub mod tick;
-pub mod wire;
+pub mod vocab;
 
 /// Number of joints of the shipped arm (MODEL §1).
 pub const SHIPPED_JOINTS: usize = 2;

@@ -4,6 +4,7 @@
 //! Per-joint arrays are ordered master joints then slave joints:
 //! `[em1, …, emN, es1, …, esN]`.
 
+use crate::control::Role;
 use crate::tick::TickRecord;
 
 /// The error below which a run counts as settled (rad), for `settle_time_s`.
@@ -57,13 +58,18 @@ impl<const N: usize> RunMetrics<N> {
 
     /// Adds one tick of both sides. `iae` is the left Riemann sum `sum |e_k| dt`.
     pub fn observe(&mut self, master: &TickRecord<N>, slave: &TickRecord<N>) {
-        self.observe_side(0, master);
-        self.observe_side(1, slave);
+        self.observe_side(Role::Master, master);
+        self.observe_side(Role::Slave, slave);
     }
 
-    /// Adds one tick of one side (0 = master, 1 = slave). The runtime logs may
-    /// lack ticks a side held after a missed deadline; each side counts its own.
-    pub fn observe_side(&mut self, side: usize, r: &TickRecord<N>) {
+    /// Adds one tick of one side. The runtime logs may lack ticks a side held
+    /// after a missed deadline; each side counts its own.
+    pub fn observe_side(&mut self, role: Role, r: &TickRecord<N>) {
+        // Rows of the per-side arrays: master first, as in `summary.json`.
+        let side = match role {
+            Role::Master => 0,
+            Role::Slave => 1,
+        };
         let mut unsettled = false;
         for j in 0..N {
             let e = r.e[j].abs();

@@ -12,6 +12,7 @@ use crate::control::Role;
 use crate::network::{LinkModel, Profile, release_tick};
 use crate::plant::Arm;
 use crate::tick::{Sample, Side, TickOutput};
+use crate::vocab::Direction;
 
 /// One direction of the network in virtual time: samples scheduled by a
 /// [`LinkModel`] at the receiver tick [`release_tick`] gives them, lost ones
@@ -47,10 +48,10 @@ pub struct LinkCounts {
 impl<const N: usize> ProfiledLink<N> {
     /// A link following `profile` at `rate_hz` in one direction; the queue is
     /// sized once for the profile's longest delay.
-    pub fn new(profile: Profile, rate_hz: f64, master_to_slave: bool) -> Self {
+    pub fn new(profile: Profile, rate_hz: f64, direction: Direction) -> Self {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
         Self {
-            model: LinkModel::with_salt(profile, LinkModel::direction_salt(master_to_slave)),
+            model: LinkModel::with_salt(profile, LinkModel::direction_salt(direction)),
             rate_hz,
             queue: VecDeque::with_capacity(capacity),
             freshest: None,
@@ -119,16 +120,16 @@ impl<A: Arm<N>, const N: usize> Simulation<A, N> {
         Self {
             master,
             slave,
-            master_to_slave: ProfiledLink::new(m2s, rate, true),
-            slave_to_master: ProfiledLink::new(s2m, rate, false),
+            master_to_slave: ProfiledLink::new(m2s, rate, Direction::MasterToSlave),
+            slave_to_master: ProfiledLink::new(s2m, rate, Direction::SlaveToMaster),
         }
     }
 
     /// Applies a scenario's `[[channel.schedule]]`.
     pub fn schedule(&mut self, schedule: &[crate::scenario::Switch]) {
         use crate::scenario::Network;
-        self.master_to_slave.schedule(Network::direction_schedule(schedule, true));
-        self.slave_to_master.schedule(Network::direction_schedule(schedule, false));
+        self.master_to_slave.schedule(Network::direction_schedule(schedule, Direction::MasterToSlave));
+        self.slave_to_master.schedule(Network::direction_schedule(schedule, Direction::SlaveToMaster));
     }
 
     /// What each link did: `(master → slave, slave → master)`.

@@ -13,11 +13,17 @@ use std::io::{self, Read, Write};
 use bincode::{Decode, Encode};
 
 use crate::tick::TickRecord;
+pub use crate::vocab::Direction;
+use crate::vocab::{ClockMode, Process};
 
 /// The first bytes of every log.
 pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// The log format version; bump on any change to the entries below.
-pub const FORMAT_VERSION: u32 = 3;
+/// Version 4 typed the header's process and clock; version 3 logs (the same
+/// entries, a header of strings) are still read.
+pub const FORMAT_VERSION: u32 = 4;
+/// The oldest format version still read.
+pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
 pub const MAX_FRAME: usize = 1 << 20;
 
@@ -27,20 +33,46 @@ pub const N: usize = crate::SHIPPED_JOINTS;
 /// What a log is about.
 #[derive(Debug, Clone, PartialEq, Encode, Decode)]
 pub struct LogHeader {
-    /// `master`, `slave` or `channel`.
-    pub process: String,
+    /// The process that wrote the log.
+    pub process: Process,
     /// The run instance.
     pub instance: String,
     /// Tick rate (Hz).
     pub rate_hz: f64,
-    /// `realtime` or `virtual`.
-    pub clock: String,
+    /// How the run's ticks were paced.
+    pub clock: ClockMode,
     /// Controller kind.
     pub controller: String,
     /// Scenario name.
     pub scenario: String,
     /// The real-time settings actually in force (`policy=… cpu=… mlock=… …`).
     pub realtime: String,
+}
+
+/// The header of a version 3 log: the same fields as strings.
+#[derive(Debug, Clone, Decode)]
+struct LogHeaderV3 {
+    process: String,
+    instance: String,
+    rate_hz: f64,
+    clock: String,
+    controller: String,
+    scenario: String,
+    realtime: String,
+}
+
+impl LogHeaderV3 {
+    fn upgrade(self) -> Result<LogHeader, String> {
+        Ok(LogHeader {
+            process: self.process.parse()?,
+            instance: self.instance,
+            rate_hz: self.rate_hz,
+            clock: self.clock.parse()?,
+            controller: self.controller,
+            scenario: self.scenario,
+            realtime: self.realtime,
+        })
+    }
 }
 
 /// One tick of one side, with its timing.
@@ -158,6 +190,11 @@ pub enum SideEntry {
         /// `q` after the last tick's integration (rad).
         final_q: [f64; N],
     },
+    /// The transport refused to publish tick `k`'s sample (format 4).
+    PublishFailed {
+        /// The tick.
+        k: u64,
+    },
 }
 
 /// How a process's run ended.
@@ -200,25 +237,6 @@ impl RunEnd {
             cpu_time_ns,
             wall_ns: 0,
             stale_dropped: 0,
-        }
-    }
-}
-
-/// Which way a sample travels through the channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Encode, Decode)]
-pub enum Direction {
-    /// Master to slave (`T_m`).
-    MasterToSlave,
-    /// Slave to master (`T_s`).
-    SlaveToMaster,
-}
-
-impl Direction {
-    /// `m2s` or `s2m`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::MasterToSlave => "m2s",
-            Self::SlaveToMaster => "s2m",
         }
     }
 }
@@ -293,6 +311,13 @@ pub enum ChannelEntry {
     },
     /// The last entry of a run that ended in order.
     End(RunEnd),
+    /// The transport refused to deliver this released sample (format 4).
+    DeliveryFailed {
+        /// Direction.
+        direction: Direction,
+        /// Its sequence number.
+        seq: u64,
+    },
 }
 
 impl ChannelEntry {
@@ -342,89 +367,101 @@ pub fn encode_frame<T: Encode, W: Write>(entry: &T, w: &mut W) -> io::Result<()>
     w.write_all(&bytes)
 }
 
-/// Reads frames back (the one decoder).
+/// Reads frames back: the one decoder, for finished logs and for logs still
+/// being written. A frame that is not complete yet (the writer is behind, or was
+/// killed mid-write) is kept: the next call goes on reading it, so a follower
+/// calls [`FrameReader::next_entry`] again once the file has grown.
 #[derive(Debug)]
 pub struct FrameReader<R> {
     r: R,
+    version: u32,
     frame: u64,
-    truncated: bool,
+    /// The bytes of the frame being read (length prefix, then payload).
     buf: Vec<u8>,
+    /// How many of them are in.
+    have: usize,
 }
 
 impl<R: Read> FrameReader<R> {
     /// Checks the preamble.
     pub fn new(mut r: R) -> Result<Self, LogError> {
         let mut pre = [0u8; 12];
-        r.read_exact(&mut pre).map_err(|_| LogError::Format("a file shorter than the preamble".into()))?;
+        let n = read_full(&mut r, &mut pre)?;
+        if n < pre.len() {
+            return Err(LogError::Format("a file shorter than the preamble".into()));
+        }
         if pre[..8] != MAGIC {
             return Err(LogError::Format("no TELEOPLG magic".into()));
         }
         let version = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
-        if version != FORMAT_VERSION {
+        if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(LogError::Format(format!("version {version}")));
         }
-        Ok(Self { r, frame: 0, truncated: false, buf: Vec::new() })
+        Ok(Self { r, version, frame: 0, buf: Vec::new(), have: 0 })
     }
 
-    /// The next entry; `None` at the end of the file or at a torn last frame (see
-    /// [`FrameReader::truncated`]).
-    pub fn next_entry<T: Decode<()>>(&mut self) -> Result<Option<T>, LogError> {
-        let mut len = [0u8; 4];
-        match read_full(&mut self.r, &mut len)? {
-            0 => return Ok(None),
-            4 => {}
-            _ => {
-                self.truncated = true;
-                return Ok(None);
+    /// The format version of this log.
+    pub fn version(&self) -> u32 {
+        self.version
+    }
+
+    /// The header, the first frame (`None` if it is not complete yet).
+    pub fn header(&mut self) -> Result<Option<LogHeader>, LogError> {
+        if self.version == 3 {
+            let frame = self.frame;
+            return self
+                .next_entry::<LogHeaderV3>()?
+                .map(LogHeaderV3::upgrade)
+                .transpose()
+                .map_err(|message| LogError::Decode { frame, message });
+        }
+        self.next_entry::<LogHeader>()
+    }
+
+    /// Reads until `self.buf` holds `n` bytes; false if the input ended first.
+    fn fill(&mut self, n: usize) -> io::Result<bool> {
+        if self.buf.len() < n {
+            self.buf.resize(n, 0);
+        }
+        while self.have < n {
+            match self.r.read(&mut self.buf[self.have..n]) {
+                Ok(0) => return Ok(false),
+                Ok(k) => self.have += k,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
             }
         }
-        let len = u32::from_le_bytes(len) as usize;
+        Ok(true)
+    }
+
+    /// The next entry; `None` at the end of the input or inside a frame that is
+    /// not complete (see [`FrameReader::truncated`]).
+    pub fn next_entry<T: Decode<()>>(&mut self) -> Result<Option<T>, LogError> {
+        if !self.fill(4)? {
+            return Ok(None);
+        }
+        let len = u32::from_le_bytes([self.buf[0], self.buf[1], self.buf[2], self.buf[3]]) as usize;
         if len > MAX_FRAME {
             return Err(LogError::Decode {
                 frame: self.frame,
-                message: format!("frame length {len} is too large"),
+                message: format!("frame length {len} is too large (at most {MAX_FRAME})"),
             });
         }
-        self.buf.resize(len, 0);
-        if read_full(&mut self.r, &mut self.buf)? < len {
-            self.truncated = true;
+        if !self.fill(4 + len)? {
             return Ok(None);
         }
-        let (v, _) = bincode::decode_from_slice(&self.buf, config())
+        let (v, _) = bincode::decode_from_slice(&self.buf[4..4 + len], config())
             .map_err(|e| LogError::Decode { frame: self.frame, message: e.to_string() })?;
+        self.have = 0;
         self.frame += 1;
         Ok(Some(v))
     }
 
-    /// True if the log ended inside a frame (the writer was killed mid-write).
+    /// True if the input ended inside a frame (the writer was killed mid-write,
+    /// or is still writing it).
     pub fn truncated(&self) -> bool {
-        self.truncated
+        self.have > 0
     }
-}
-
-/// Decodes the complete frames at the start of `buf` (a log read from some
-/// offset onwards, past its preamble); returns them and the bytes they used, so a
-/// reader can follow a log that is still being written.
-pub fn decode_frames<T: Decode<()>>(buf: &[u8]) -> Result<(Vec<T>, usize), LogError> {
-    let mut out = Vec::new();
-    let mut pos = 0;
-    while buf.len() >= pos + 4 {
-        let len = u32::from_le_bytes([buf[pos], buf[pos + 1], buf[pos + 2], buf[pos + 3]]) as usize;
-        if len > MAX_FRAME {
-            return Err(LogError::Decode {
-                frame: out.len() as u64,
-                message: format!("frame length {len} is too large"),
-            });
-        }
-        if buf.len() < pos + 4 + len {
-            break;
-        }
-        let (v, _) = bincode::decode_from_slice(&buf[pos + 4..pos + 4 + len], config())
-            .map_err(|e| LogError::Decode { frame: out.len() as u64, message: e.to_string() })?;
-        out.push(v);
-        pos += 4 + len;
-    }
-    Ok((out, pos))
 }
 
 /// Reads until `buf` is full or the input ends; returns the bytes read.
@@ -447,10 +484,10 @@ mod tests {
 
     fn header() -> LogHeader {
         LogHeader {
-            process: "master".into(),
+            process: Process::Master,
             instance: "t".into(),
             rate_hz: 1000.0,
-            clock: "virtual".into(),
+            clock: ClockMode::Virtual,
             controller: "nftsm".into(),
             scenario: "paper".into(),
             realtime: "policy=SCHED_OTHER".into(),
@@ -481,10 +518,82 @@ mod tests {
         encode_frame(&end, &mut bytes).unwrap();
         bytes.truncate(whole + 5); // killed mid-frame
         let mut r = FrameReader::new(bytes.as_slice()).unwrap();
-        assert_eq!(r.next_entry::<LogHeader>().unwrap(), Some(header()));
+        assert_eq!(r.header().unwrap(), Some(header()));
         assert_eq!(r.next_entry::<SideEntry>().unwrap(), Some(end));
         assert_eq!(r.next_entry::<SideEntry>().unwrap(), None);
         assert!(r.truncated());
+    }
+
+    #[test]
+    fn a_growing_log_is_followed_frame_by_frame() {
+        let mut bytes = Vec::new();
+        write_preamble(&mut bytes).unwrap();
+        encode_frame(&header(), &mut bytes).unwrap();
+        let entry =
+            SideEntry::Timing(TickTiming { k: 4, wake_latency_ns: -3, compute_ns: 9, missed_before: 1 });
+        encode_frame(&entry, &mut bytes).unwrap();
+        // The reader sees the file grow a few bytes at a time.
+        let shared = std::rc::Rc::new(std::cell::RefCell::new((bytes, 0usize, 13usize)));
+        struct Growing(std::rc::Rc<std::cell::RefCell<(Vec<u8>, usize, usize)>>);
+        impl Read for Growing {
+            fn read(&mut self, out: &mut [u8]) -> io::Result<usize> {
+                let mut s = self.0.borrow_mut();
+                let (ref bytes, ref mut pos, visible) = *s;
+                let n = out.len().min(visible.min(bytes.len()) - *pos);
+                out[..n].copy_from_slice(&bytes[*pos..*pos + n]);
+                *pos += n;
+                Ok(n)
+            }
+        }
+        let mut r = FrameReader::new(Growing(shared.clone())).unwrap();
+        let mut got = Vec::new();
+        let mut header_seen = None;
+        let total = shared.borrow().0.len();
+        for visible in (13..=total).step_by(3).chain([total]) {
+            shared.borrow_mut().2 = visible;
+            if header_seen.is_none() {
+                header_seen = r.header().unwrap();
+                if header_seen.is_none() {
+                    continue;
+                }
+            }
+            while let Some(e) = r.next_entry::<SideEntry>().unwrap() {
+                got.push(e);
+            }
+        }
+        assert_eq!(header_seen, Some(header()));
+        assert_eq!(got, [entry]);
+        assert!(!r.truncated());
+    }
+
+    #[test]
+    fn a_version_3_log_is_still_read() {
+        #[derive(Encode)]
+        struct V3 {
+            process: String,
+            instance: String,
+            rate_hz: f64,
+            clock: String,
+            controller: String,
+            scenario: String,
+            realtime: String,
+        }
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&3u32.to_le_bytes());
+        let h = header();
+        let v3 = V3 {
+            process: "master".into(),
+            instance: h.instance.clone(),
+            rate_hz: h.rate_hz,
+            clock: "virtual".into(),
+            controller: h.controller.clone(),
+            scenario: h.scenario.clone(),
+            realtime: h.realtime.clone(),
+        };
+        encode_frame(&v3, &mut bytes).unwrap();
+        let mut r = FrameReader::new(bytes.as_slice()).unwrap();
+        assert_eq!(r.version(), 3);
+        assert_eq!(r.header().unwrap(), Some(h));
     }
 
     use proptest::prelude::*;

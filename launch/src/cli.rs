@@ -3,6 +3,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use teleop_common::scenario::Overrides;
+use teleop_common::vocab::{ClockMode, Process};
+pub use teleop_runtime::args::RtArgs;
 
 /// Teleop: bilateral teleoperation with the adaptive fuzzy NFTSM controller over
 /// delayed links.
@@ -57,8 +60,8 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     /// realtime: wall-clock ticks; virtual: lockstep, as fast as possible,
     /// bit-identical to `teleop sim`.
-    #[arg(long, value_enum, default_value = "realtime")]
-    pub clock: teleop_runtime::args::ClockMode,
+    #[arg(long, default_value = "realtime")]
+    pub clock: ClockMode,
     /// Delay profile (library name or file) on both directions.
     #[arg(long)]
     pub profile: Option<String>,
@@ -71,6 +74,20 @@ pub struct RunArgs {
     /// Set by `teleop soak`: tick rate override.
     #[arg(skip)]
     pub rate: Option<f64>,
+}
+
+impl RunArgs {
+    /// What the command line changes in the scenario.
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            tm_s: self.tm,
+            ts_s: self.ts,
+            profile: self.profile.clone(),
+            controller: self.controller.clone(),
+            rate_hz: self.rate,
+            soak_s: self.soak_s,
+        }
+    }
 }
 
 /// `teleop soak`.
@@ -127,55 +144,14 @@ pub fn parse_duration_s(text: &str) -> Result<f64, String> {
     }
 }
 
-/// Real-time flags shared by `teleop run` and `teleop soak` (also settable in a
-/// scenario's `[realtime]`). Each falls back with one warning where not permitted.
-#[derive(Debug, Clone, Default, Args)]
-pub struct RtArgs {
-    /// SCHED_FIFO priority 1-99 for every loop.
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
-    /// CPU affinity: one CPU for all three, or master,slave,channel.
-    #[arg(long, value_delimiter = ',')]
-    pub cpu: Vec<usize>,
-    /// Lock all memory (mlockall).
-    #[arg(long)]
-    pub mlock: bool,
-    /// Spin this many µs before each deadline instead of sleeping through it.
-    #[arg(long)]
-    pub spin_us: Option<u64>,
-    /// The slave ticks half a period after the master, so that the two sides and
-    /// the channel's releases do not all wake at the same instants; every sample
-    /// then reaches its receiver exactly the delay plus half a period after it
-    /// was sent, instead of the delay or the delay plus a period by a race.
-    #[arg(long)]
-    pub stagger: bool,
-    /// PM QoS bound each process holds on /dev/cpu_dma_latency (µs), or `off`.
-    /// The default is the scenario's (0: idle CPUs poll instead of sleeping,
-    /// what cyclictest does too); needs root, else one warning.
-    #[arg(long)]
-    pub cpu_dma_latency: Option<teleop_runtime::rt::DmaLatency>,
-}
-
-/// Which runtime process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ProcessRole {
-    /// The master side.
-    Master,
-    /// The slave side.
-    Slave,
-    /// The delay-injecting channel.
-    Channel,
-}
-
-/// `teleop process <role> …` (hidden).
+/// `teleop process <master|slave|channel> --config DIR/process.json` (hidden).
 #[derive(Debug, Args)]
 pub struct ProcessCmd {
-    /// Which process.
-    #[arg(value_enum)]
-    pub role: ProcessRole,
-    /// Its settings.
-    #[command(flatten)]
-    pub args: teleop_runtime::args::ProcessArgs,
+    /// Which process: master, slave or channel.
+    pub process: Process,
+    /// The configuration the launcher wrote into the run directory.
+    #[arg(long)]
+    pub config: PathBuf,
 }
 
 /// `teleop sim`.

@@ -2,19 +2,20 @@
 //! `master.csv`, `slave.csv` and `summary.json` that `teleop sim` writes, plus
 //! loop timing and channel statistics.
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use teleop_common::control::Role;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::network::Profile;
 use teleop_common::telemetry::{
-    ChannelEntry, ChannelSample, Direction, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
+    ChannelEntry, ChannelSample, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
 };
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerRole};
 
 use crate::output::RecordWriter;
 
@@ -29,6 +30,8 @@ pub struct SideLog {
     pub timings: Vec<TickTiming>,
     /// The end entry of a run that ended in order.
     pub end: Option<(RunEnd, [f64; 2])>,
+    /// Ticks whose sample the transport refused to publish.
+    pub publish_failures: u64,
     /// True if the last frame was torn (the process was killed mid-write).
     pub truncated: bool,
 }
@@ -43,11 +46,13 @@ pub struct ChannelLog {
     /// Sequence gaps on the way in: `(direction, missing)`.
     pub gaps: Vec<(Direction, u64)>,
     /// Per direction: the channel's totals at the end.
-    pub counts: BTreeMap<&'static str, LinkTotals>,
+    pub counts: PerDirection<Option<LinkTotals>>,
     /// Per direction: sequence numbers the profile dropped.
-    pub lost: BTreeMap<&'static str, Vec<u64>>,
+    pub lost: PerDirection<Vec<u64>>,
     /// Per direction: profile switches `(from_seq, at_ns, profile)`.
-    pub switches: BTreeMap<&'static str, Vec<(u64, u64, String)>>,
+    pub switches: PerDirection<Vec<(u64, u64, String)>>,
+    /// Per direction: released samples the transport refused to deliver.
+    pub delivery_failures: PerDirection<u64>,
     /// The end entry.
     pub end: Option<RunEnd>,
     /// True if the last frame was torn.
@@ -79,7 +84,7 @@ pub fn mean_burst(seqs: &[u64]) -> Option<f64> {
 }
 
 /// One stretch of a direction under one profile.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Segment {
     /// The profile.
     pub profile: String,
@@ -104,12 +109,13 @@ pub fn read_side_log(path: &Path) -> Result<SideLog> {
     let mut log = SideLog::default();
     let Ok(file) = File::open(path) else { return Ok(log) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
-    log.header = r.next_entry::<LogHeader>().with_context(|| path.display().to_string())?;
+    log.header = r.header().with_context(|| path.display().to_string())?;
     while let Some(e) = r.next_entry::<SideEntry>().with_context(|| path.display().to_string())? {
         match e {
             SideEntry::Tick(t) => log.ticks.push(t),
             SideEntry::Timing(t) => log.timings.push(t),
             SideEntry::End { end, final_q } => log.end = Some((end, final_q)),
+            SideEntry::PublishFailed { .. } => log.publish_failures += 1,
         }
     }
     log.truncated = r.truncated();
@@ -130,23 +136,22 @@ pub fn scan_channel_log(path: &Path, mut on_sample: impl FnMut(ChannelSample)) -
     let mut log = ChannelLog::default();
     let Ok(file) = File::open(path) else { return Ok(log) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
-    log.header = r.next_entry::<LogHeader>().with_context(|| path.display().to_string())?;
+    log.header = r.header().with_context(|| path.display().to_string())?;
     while let Some(e) = r.next_entry::<ChannelEntry>().with_context(|| path.display().to_string())? {
         match e {
             ChannelEntry::Sample(s) => on_sample(s),
             ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
             ChannelEntry::Counts { direction, received, undelivered, lost, duplicated, reordered } => {
-                log.counts.insert(
-                    direction.name(),
-                    LinkTotals { received, undelivered, lost, duplicated, reordered },
-                );
+                log.counts[direction] =
+                    Some(LinkTotals { received, undelivered, lost, duplicated, reordered });
             }
-            ChannelEntry::Lost { direction, seq } => log.lost.entry(direction.name()).or_default().push(seq),
+            ChannelEntry::Lost { direction, seq } => log.lost[direction].push(seq),
             ChannelEntry::Switch { direction, from_seq, at_ns, len, name } => {
                 let name = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
-                log.switches.entry(direction.name()).or_default().push((from_seq, at_ns, name));
+                log.switches[direction].push((from_seq, at_ns, name));
             }
             ChannelEntry::End(end) => log.end = Some(end),
+            ChannelEntry::DeliveryFailed { direction, .. } => log.delivery_failures[direction] += 1,
         }
     }
     log.truncated = r.truncated();
@@ -166,10 +171,10 @@ pub fn write_side_csv(path: &Path, ticks: &[SideTick]) -> Result<()> {
 pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog) -> RunMetrics<2> {
     let mut m = RunMetrics::<2>::new(dt_s);
     for t in &master.ticks {
-        m.observe_side(0, &t.record());
+        m.observe_side(Role::Master, &t.record());
     }
     for t in &slave.ticks {
-        m.observe_side(1, &t.record());
+        m.observe_side(Role::Slave, &t.record());
     }
     let last_q =
         |l: &SideLog| l.end.map(|(_, q)| q).or_else(|| l.ticks.last().map(|t| t.q)).unwrap_or([f64::NAN; 2]);
@@ -178,7 +183,7 @@ pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog) -> RunMetrics<2> {
 }
 
 /// Percentiles of a latency (µs).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Quantiles {
     /// Median.
     pub p50: f64,
@@ -216,7 +221,7 @@ pub fn histogram_quantiles(h: &Histogram<u64>) -> Option<Quantiles> {
 }
 
 /// One process's loop timing.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProcessTiming {
     /// Ticks run (sides) or samples released (channel).
     pub ticks: u64,
@@ -235,6 +240,9 @@ pub struct ProcessTiming {
     pub transport_allocations: Option<u64>,
     /// Telemetry entries dropped because the queue was full.
     pub dropped_telemetry: Option<u64>,
+    /// Samples the transport refused to publish (sides) or deliver (channel).
+    #[serde(default)]
+    pub publish_failures: u64,
     /// CPU time of the whole process over the run, as a share of one core (%).
     pub cpu_percent: Option<f64>,
     /// The real-time settings actually in force.
@@ -276,13 +284,14 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
+        publish_failures: log.publish_failures,
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
     }
 }
 
 /// One direction through the channel.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DirectionStats {
     /// Samples taken in.
     pub samples_in: u64,
@@ -302,6 +311,9 @@ pub struct DirectionStats {
     pub reordered: u64,
     /// Samples the receiver ignored as older than one it had used.
     pub stale_dropped_by_receiver: u64,
+    /// Released samples the transport refused to deliver.
+    #[serde(default)]
+    pub delivery_failures: u64,
     /// The delay profile of this direction.
     pub profile: String,
     /// The profile's loss rate.
@@ -331,96 +343,17 @@ fn ms(q: Quantiles) -> Quantiles {
     Quantiles { p50: q.p50 / 1e3, p99: q.p99 / 1e3, p999: q.p999 / 1e3, max: q.max / 1e3, count: q.count }
 }
 
-/// The channel's statistics per direction (`m2s`, `s2m`) and its timing.
+/// The channel's statistics per direction and its timing.
 pub fn channel_stats(
     log: &ChannelLog,
-    master: &SideLog,
-    slave: &SideLog,
+    sides: PerRole<&SideLog>,
     period_ns: u64,
-    profiles: [&Profile; 2],
-) -> (BTreeMap<String, DirectionStats>, ProcessTiming) {
-    let realtime = log.header.as_ref().is_none_or(|h| h.clock == "realtime");
-    let mut out = BTreeMap::new();
-    for (dir, sender, receiver, profile) in [
-        (Direction::MasterToSlave, master, slave, profiles[0]),
-        (Direction::SlaveToMaster, slave, master, profiles[1]),
-    ] {
-        let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
-        let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
-        let held: u64 = sender.tick_timings().map(|t| t.missed_before).sum();
-        out.insert(
-            dir.name().to_string(),
-            DirectionStats {
-                samples_in: log.counts.get(dir.name()).map_or(samples.len() as u64, |c| c.received),
-                undelivered_at_end: log.counts.get(dir.name()).map_or(0, |c| c.undelivered),
-                dropped_by_profile: log.counts.get(dir.name()).map_or(0, |c| c.lost),
-                loss_rate: log
-                    .counts
-                    .get(dir.name())
-                    .filter(|c| c.received > 0)
-                    .map(|c| c.lost as f64 / c.received as f64),
-                mean_loss_burst: log.lost.get(dir.name()).and_then(|l| mean_burst(l)),
-                duplicated: log.counts.get(dir.name()).map_or(0, |c| c.duplicated),
-                reordered: log.counts.get(dir.name()).map_or(0, |c| c.reordered),
-                stale_dropped_by_receiver: receiver.end.map_or(0, |(e, _)| e.stale_dropped),
-                segments: {
-                    let mut bounds: Vec<(u64, u64, String)> = vec![(0, 0, profile.name.clone())];
-                    bounds.extend(log.switches.get(dir.name()).cloned().unwrap_or_default());
-                    let lost = log.lost.get(dir.name()).cloned().unwrap_or_default();
-                    (0..bounds.len())
-                        .map(|i| {
-                            let (from, at, name) = bounds[i].clone();
-                            let to = bounds.get(i + 1).map_or(u64::MAX, |b| b.0);
-                            let inside: Vec<&&ChannelSample> =
-                                samples.iter().filter(|s| s.seq >= from && s.seq < to).collect();
-                            let q = |f: &dyn Fn(&ChannelSample) -> i64| {
-                                if realtime { quantiles_us(inside.iter().map(|s| f(s))) } else { None }
-                            };
-                            Segment {
-                                profile: name,
-                                from_seq: from,
-                                at_ns: at,
-                                samples_out: inside.len() as u64,
-                                dropped_by_profile: lost.iter().filter(|s| **s >= from && **s < to).count()
-                                    as u64,
-                                target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
-                                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
-                                delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
-                            }
-                        })
-                        .collect()
-                },
-                profile: profile.name.clone(),
-                configured_loss_rate: profile.loss.expected_rate(),
-                configured_mean_loss_burst: profile.loss.expected_burst(),
-                target_delay_ms: if realtime {
-                    quantiles_us(samples.iter().map(|s| s.due_ns as i64 - s.t_ns as i64)).map(ms)
-                } else {
-                    None
-                },
-                achieved_delay_ms: if realtime {
-                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.t_ns as i64)).map(ms)
-                } else {
-                    None
-                },
-                samples_out: samples.len() as u64,
-                sequence_gaps: gaps,
-                held_by_sender: held.min(gaps),
-                lost: gaps.saturating_sub(held),
-                // In virtual time due times are virtual: no delay error to speak of.
-                delay_error_us: if realtime {
-                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))
-                } else {
-                    None
-                },
-                publish_to_release_us: if realtime {
-                    quantiles_us(samples.iter().map(|s| s.release_ns as i64 - s.publish_ns as i64))
-                } else {
-                    None
-                },
-            },
-        );
-    }
+    profiles: PerDirection<&Profile>,
+) -> (PerDirection<DirectionStats>, ProcessTiming) {
+    let realtime = log.header.as_ref().is_none_or(|h| h.clock == ClockMode::Realtime);
+    let stats = PerDirection::from_fn(|dir| {
+        direction_stats(log, dir, sides[dir.sender()], sides[dir.receiver()], profiles[dir], realtime)
+    });
     let late = if realtime {
         log.samples.iter().filter(|s| s.release_ns.saturating_sub(s.due_ns) > period_ns).count() as u64
     } else {
@@ -440,10 +373,87 @@ pub fn channel_stats(
         cpu_percent: log.end.as_ref().and_then(cpu_percent),
         realtime: log.header.as_ref().map(|h| h.realtime.clone()),
         dropped_telemetry: log.end.map(|e| e.dropped_entries),
+        publish_failures: log.delivery_failures.m2s + log.delivery_failures.s2m,
         ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
     };
-    (out, timing)
+    (stats, timing)
+}
+
+/// The segments of one direction: one per profile in force, the first from
+/// sequence 0, with the quantiles of its released samples (realtime only).
+fn segments(
+    log: &ChannelLog,
+    dir: Direction,
+    samples: &[&ChannelSample],
+    profile: &Profile,
+    realtime: bool,
+) -> Vec<Segment> {
+    let mut bounds: Vec<(u64, u64, String)> = vec![(0, 0, profile.name.clone())];
+    bounds.extend(log.switches[dir].iter().cloned());
+    let lost = &log.lost[dir];
+    (0..bounds.len())
+        .map(|i| {
+            let (from, at, name) = bounds[i].clone();
+            let to = bounds.get(i + 1).map_or(u64::MAX, |b| b.0);
+            let inside: Vec<&&ChannelSample> =
+                samples.iter().filter(|s| s.seq >= from && s.seq < to).collect();
+            let q = |f: &dyn Fn(&ChannelSample) -> i64| {
+                if realtime { quantiles_us(inside.iter().map(|s| f(s))) } else { None }
+            };
+            Segment {
+                profile: name,
+                from_seq: from,
+                at_ns: at,
+                samples_out: inside.len() as u64,
+                dropped_by_profile: lost.iter().filter(|s| **s >= from && **s < to).count() as u64,
+                target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
+                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
+                delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
+            }
+        })
+        .collect()
+}
+
+fn direction_stats(
+    log: &ChannelLog,
+    dir: Direction,
+    sender: &SideLog,
+    receiver: &SideLog,
+    profile: &Profile,
+    realtime: bool,
+) -> DirectionStats {
+    let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
+    let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
+    let held: u64 = sender.tick_timings().map(|t| t.missed_before).sum();
+    let counts = log.counts[dir];
+    let q = |f: &dyn Fn(&ChannelSample) -> i64| {
+        // In virtual time due times are virtual: no delay error to speak of.
+        if realtime { quantiles_us(samples.iter().map(|s| f(s))) } else { None }
+    };
+    DirectionStats {
+        samples_in: counts.map_or(samples.len() as u64, |c| c.received),
+        undelivered_at_end: counts.map_or(0, |c| c.undelivered),
+        dropped_by_profile: counts.map_or(0, |c| c.lost),
+        loss_rate: counts.filter(|c| c.received > 0).map(|c| c.lost as f64 / c.received as f64),
+        mean_loss_burst: mean_burst(&log.lost[dir]),
+        duplicated: counts.map_or(0, |c| c.duplicated),
+        reordered: counts.map_or(0, |c| c.reordered),
+        stale_dropped_by_receiver: receiver.end.map_or(0, |(e, _)| e.stale_dropped),
+        delivery_failures: log.delivery_failures[dir],
+        segments: segments(log, dir, &samples, profile, realtime),
+        profile: profile.name.clone(),
+        configured_loss_rate: profile.loss.expected_rate(),
+        configured_mean_loss_burst: profile.loss.expected_burst(),
+        target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
+        achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
+        samples_out: samples.len() as u64,
+        sequence_gaps: gaps,
+        held_by_sender: held.min(gaps),
+        lost: gaps.saturating_sub(held),
+        delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
+        publish_to_release_us: q(&|s| s.release_ns as i64 - s.publish_ns as i64),
+    }
 }
 
 #[cfg(test)]

@@ -3,9 +3,12 @@
 
 use std::process::ExitCode;
 
+use teleop_common::vocab::Process;
+use teleop_runtime::args::ProcessConfig;
+use teleop_runtime::chain;
 use teleop_runtime::signals::{StopFlag, die_with_parent};
 
-use crate::cli::{ProcessCmd, ProcessRole};
+use crate::cli::ProcessCmd;
 
 /// Runs the process; exit code 0 on a normal end or a requested stop, 1 on error.
 pub fn run(cmd: &ProcessCmd) -> ExitCode {
@@ -18,19 +21,15 @@ pub fn run(cmd: &ProcessCmd) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    if let Err(e) = std::fs::create_dir_all(&cmd.args.out) {
-        tracing::error!("cannot create {}: {e}", cmd.args.out.display());
-        return ExitCode::from(1);
-    }
-    let result = match cmd.role {
-        ProcessRole::Master => teleop_master::run(&cmd.args, &stop),
-        ProcessRole::Slave => teleop_slave::run(&cmd.args, &stop),
-        ProcessRole::Channel => teleop_channel::run(&cmd.args, &stop),
-    };
+    let result = ProcessConfig::read(&cmd.config).and_then(|config| match cmd.process {
+        Process::Master => teleop_master::run(&config, &stop),
+        Process::Slave => teleop_slave::run(&config, &stop),
+        Process::Channel => teleop_channel::run(&config, &stop),
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            tracing::error!("{e}");
+            tracing::error!("{}", chain(&e));
             ExitCode::from(1)
         }
     }

@@ -3,6 +3,8 @@
 use anyhow::{Context, Result};
 use teleop_common::network::{BaseDelay, Profile, library_dir, library_names, trace_from_ping};
 
+use teleop_common::vocab::Direction;
+
 use crate::cli::{ProfileCmd, SwapDirection};
 
 /// How long `teleop profile set` waits for the channel's answer.
@@ -10,21 +12,22 @@ const ANSWER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// `teleop profile set`: asks the instance's channel to swap, prints its answer.
 pub fn set(instance: &str, direction: SwapDirection, profile: &str) -> Result<()> {
-    use teleop_common::wire::{ProfileRequest, check_instance};
+    use teleop_runtime::wire::{ProfileRequest, check_instance};
     check_instance(instance).map_err(|e| anyhow::anyhow!(e))?;
     // A file is sent as an absolute path so that the channel finds it.
     let p = std::path::Path::new(profile);
     let target =
         if p.exists() { std::fs::canonicalize(p)?.display().to_string() } else { profile.to_string() };
-    let dirs = match direction {
-        SwapDirection::M2s => ProfileRequest::M2S,
-        SwapDirection::S2m => ProfileRequest::S2M,
-        SwapDirection::Both => ProfileRequest::M2S | ProfileRequest::S2M,
+    let directions: &[Direction] = match direction {
+        SwapDirection::M2s => &[Direction::MasterToSlave],
+        SwapDirection::S2m => &[Direction::SlaveToMaster],
+        SwapDirection::Both => &Direction::ALL,
     };
+    let dirs = directions.iter().fold(0, |bits, d| bits | ProfileRequest::bit(*d));
     let req = ProfileRequest::new(dirs, &target).ok_or_else(|| anyhow::anyhow!("profile path too long"))?;
     let ipc = teleop_runtime::ipc::Ipc::new(instance, "profile-set")?;
     let client = ipc.profile_client()?;
-    let pending = client.send_copy(req).map_err(|e| anyhow::anyhow!("sending the request: {e:?}"))?;
+    let pending = client.send_copy(req).context("sending the request")?;
     let t0 = std::time::Instant::now();
     while t0.elapsed() < ANSWER_TIMEOUT {
         if let Ok(Some(r)) = pending.receive() {

@@ -22,11 +22,12 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::predict;
-use teleop_common::wire::{Control, Process, Status, check_instance, services};
-use teleop_runtime::args::ClockMode;
+use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, PerRole, Process};
+use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, instance_has_live_nodes};
 use teleop_runtime::signals::StopFlag;
+use teleop_runtime::wire::{Control, Status, check_instance, process_from_code, services};
 
 use crate::cli::RunArgs;
 use crate::logs::{channel_stats, metrics, read_channel_log, read_side_log, side_timing, write_side_csv};
@@ -105,60 +106,10 @@ fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::
     })
 }
 
-fn spawn(process: Process, args: &RunArgs, scenario: Option<&Path>, out: &Path) -> Result<Running> {
+fn spawn(process: Process, config: &Path) -> Result<Running> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let mut cmd = Command::new(exe);
-    cmd.arg("process").arg(process.name());
-    cmd.arg("--instance").arg(&args.instance).arg("--out").arg(out).arg("--clock").arg(args.clock.name());
-    if let Some(s) = scenario {
-        cmd.arg("--scenario").arg(s);
-    }
-    if let Some(c) = &args.controller {
-        cmd.arg("--controller").arg(c);
-    }
-    if let Some(tm) = args.tm {
-        cmd.arg("--tm").arg(tm.to_string());
-    }
-    if let Some(ts) = args.ts {
-        cmd.arg("--ts").arg(ts.to_string());
-    }
-    if let Some(p) = &args.profile {
-        cmd.arg("--profile").arg(p);
-    }
-    if let Some(p) = args.rt.rt_priority {
-        cmd.arg("--rt-priority").arg(p.to_string());
-    }
-    let index = match process {
-        Process::Master => 0,
-        Process::Slave => 1,
-        Process::Channel => 2,
-    };
-    let cpu = match args.rt.cpu.len() {
-        0 => None,
-        1 => Some(args.rt.cpu[0]),
-        _ => args.rt.cpu.get(index).copied(),
-    };
-    if let Some(c) = cpu {
-        cmd.arg("--cpu").arg(c.to_string());
-    }
-    if args.rt.mlock {
-        cmd.arg("--mlock");
-    }
-    if let Some(s) = args.rt.spin_us {
-        cmd.arg("--spin-us").arg(s.to_string());
-    }
-    if args.rt.stagger {
-        cmd.arg("--stagger");
-    }
-    if let Some(d) = args.rt.cpu_dma_latency {
-        cmd.arg("--cpu-dma-latency").arg(d.to_string());
-    }
-    if let Some(d) = args.soak_s {
-        cmd.arg("--soak-s").arg(d.to_string());
-    }
-    if let Some(r) = args.rate {
-        cmd.arg("--rate").arg(r.to_string());
-    }
+    cmd.arg("process").arg(process.name()).arg("--config").arg(config);
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
@@ -228,19 +179,8 @@ pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs) -> Result<()> + 'a;
 /// do, `finish` turns their logs into results whatever the outcome.
 pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> Result<ExitCode> {
     check_instance(&args.instance).map_err(|e| anyhow!(e))?;
-    let mut sc = Scenario::load(args.scenario.as_deref(), args.tm, args.ts)?;
-    if let Some(r) = args.rate {
-        sc.timing.rate_hz = r;
-    }
-    if let Some(d) = args.soak_s {
-        sc = sc.for_soak(d);
-    }
-    if let Some(p) = &args.profile {
-        sc = sc.with_profile(p)?;
-    }
-    if let Some(k) = &args.controller {
-        sc = sc.with_controller(k.parse().map_err(|e| anyhow!("--controller: {e}"))?);
-    }
+    let overrides = args.overrides();
+    let sc = overrides.load(args.scenario.as_deref())?;
     if let Some(p) = args.rt.rt_priority
         && !(1..=99).contains(&p)
     {
@@ -287,9 +227,18 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let control = ipc.publisher::<Control>(services::CONTROL)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
 
+    let config = ProcessConfig {
+        instance: args.instance.clone(),
+        out: std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone()),
+        scenario: scenario_path,
+        overrides,
+        clock: args.clock,
+        rt: args.rt.clone(),
+    }
+    .write(&out)?;
     let mut children = Vec::new();
     for p in Process::ALL {
-        match spawn(p, args, scenario_path.as_deref(), &out) {
+        match spawn(p, &config) {
             Ok(r) => children.push(r),
             Err(e) => {
                 stop_all(&mut children, &control);
@@ -363,7 +312,7 @@ fn supervise(
             return Outcome::Failed(why);
         }
         while let Ok(Some(s)) = statuses.receive() {
-            if let Some(p) = Process::from_code(s.payload().process)
+            if let Some(p) = process_from_code(s.payload().process)
                 && s.payload().state == Status::READY
                 && !ready.contains(&p)
             {
@@ -395,7 +344,7 @@ fn supervise(
             return Outcome::Interrupted;
         }
         while let Ok(Some(s)) = statuses.receive() {
-            if let Some(p) = Process::from_code(s.payload().process)
+            if let Some(p) = process_from_code(s.payload().process)
                 && s.payload().state == Status::DONE
                 && !done.contains(&p)
             {
@@ -429,11 +378,16 @@ pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs) -> Result<RunReport> {
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;
     let summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
-    let (m2s, s2m) = (sc.network.m2s_profile(), sc.network.s2m_profile());
-    let (directions, channel_timing) =
-        channel_stats(&channel, &master, &slave, sc.timing.period_ns(), [&m2s, &s2m]);
-    let report =
-        RunReport::new(summary, args, side_timing(&master), side_timing(&slave), channel_timing, directions);
+    let profiles = PerDirection::from_fn(|d| sc.network.profile(d));
+    let (directions, channel_timing) = channel_stats(
+        &channel,
+        PerRole { master: &master, slave: &slave },
+        sc.timing.period_ns(),
+        PerDirection { m2s: &profiles.m2s, s2m: &profiles.s2m },
+    );
+    let timing =
+        PerProcess { master: side_timing(&master), slave: side_timing(&slave), channel: channel_timing };
+    let report = RunReport::new(summary, args, timing, directions);
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";
     std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
     Ok(report)

@@ -5,18 +5,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
-use teleop_common::scenario::Scenario;
+use teleop_common::scenario::{Overrides, Scenario};
 use teleop_common::theorem::predict;
 
 use crate::cli::SimArgs;
 use crate::output::{RecordWriter, fresh_run_dir};
 use crate::summary::{Summary, comparison_table};
-
-/// Loads the scenario named on the command line (or the paper's) and applies the
-/// `--tm`/`--ts` overrides.
-pub fn load_scenario(path: Option<&Path>, tm: Option<f64>, ts: Option<f64>) -> Result<Scenario> {
-    Ok(Scenario::load(path, tm, ts)?)
-}
 
 /// `--controller`: `scenario` keeps the file's choice, `all` gives the six.
 pub fn controllers(arg: &str, sc: &Scenario) -> Result<Vec<ControllerKind>> {
@@ -90,10 +84,10 @@ pub fn run(args: &SimArgs) -> Result<()> {
 /// `teleop sim` without printing: the scenario, one summary per controller, and the
 /// output directory.
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
-    let mut sc = load_scenario(args.scenario.as_deref(), args.tm, args.ts)?;
-    if let Some(p) = &args.profile {
-        sc = sc.with_profile(p)?;
-    }
+    // `--controller` is not an override here: `all` and `scenario` are sim's own.
+    let overrides =
+        Overrides { tm_s: args.tm, ts_s: args.ts, profile: args.profile.clone(), ..Overrides::default() };
+    let sc = overrides.load(args.scenario.as_deref())?;
     let kinds = controllers(&args.controller, &sc)?;
     let all = args.controller == "all";
     let out: PathBuf = match &args.out {

@@ -7,9 +7,7 @@
 //! CPU time from `/proc` once a second.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -19,52 +17,51 @@ use base64::Engine;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
 use serde::{Deserialize, Serialize};
-use teleop_common::telemetry::{ChannelEntry, LogHeader, RunEnd, SideEntry, TickTiming, decode_frames};
-use teleop_common::wire::Process;
+use teleop_common::control::Role;
+use teleop_common::telemetry::{ChannelEntry, FrameReader, LogHeader, RunEnd, SideEntry, TickTiming};
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, PerRole, Process};
 
 use crate::baseline::CyclictestResult;
 use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
 use crate::logs::{Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
 use crate::soak_plots::{LatencyHist, Plot, Reference, Series};
 
+/// The version of `soak.json`'s layout; bump on any change a reader must know of.
+pub const SOAK_SCHEMA_VERSION: u32 = 1;
+
 /// How often the live figures and the /proc samples are taken.
 const SAMPLE_EVERY: Duration = Duration::from_secs(1);
 
-/// Follows a log as it grows, handing each new complete entry on.
+/// Follows a log as it grows, handing each new complete entry on (the one
+/// log decoder, [`FrameReader`], keeps a frame that is not complete yet for the
+/// next call).
 #[derive(Debug)]
 struct Tail {
     path: PathBuf,
-    offset: u64,
+    reader: Option<FrameReader<File>>,
+    header_read: bool,
 }
 
 impl Tail {
     fn new(path: PathBuf) -> Self {
-        Self { path, offset: 0 }
+        Self { path, reader: None, header_read: false }
     }
 
-    /// Decodes what was appended since the last call (a torn last frame waits
-    /// for the next call).
+    /// Decodes what was appended since the last call.
     fn update<T: bincode::Decode<()>>(&mut self, mut on_entry: impl FnMut(T)) {
-        let Ok(mut f) = File::open(&self.path) else { return };
-        let mut buf = Vec::new();
-        if f.seek(SeekFrom::Start(self.offset)).is_err() || f.read_to_end(&mut buf).is_err() {
-            return;
+        if self.reader.is_none() {
+            // Not there yet, or shorter than its preamble: try again next time.
+            self.reader = File::open(&self.path).ok().and_then(|f| FrameReader::new(f).ok());
         }
-        let mut start = 0;
-        if self.offset == 0 {
-            // Preamble and header frame.
-            if buf.len() < 16 {
-                return;
+        let Some(r) = self.reader.as_mut() else { return };
+        if !self.header_read {
+            match r.header() {
+                Ok(Some(_)) => self.header_read = true,
+                _ => return,
             }
-            let hlen = u32::from_le_bytes([buf[12], buf[13], buf[14], buf[15]]) as usize;
-            if buf.len() < 16 + hlen {
-                return;
-            }
-            start = 16 + hlen;
         }
-        if let Ok((entries, used)) = decode_frames::<T>(&buf[start..]) {
-            entries.into_iter().for_each(&mut on_entry);
-            self.offset += (start + used) as u64;
+        while let Ok(Some(e)) = r.next_entry::<T>() {
+            on_entry(e);
         }
     }
 }
@@ -72,38 +69,39 @@ impl Tail {
 /// The live figures of the progress line, from the three growing logs.
 #[derive(Debug)]
 struct Live {
-    sides: [Tail; 2],
+    sides: PerRole<Tail>,
     channel: Tail,
-    wake: [Histogram<u64>; 2],
-    missed: [u64; 2],
+    wake: PerRole<Histogram<u64>>,
+    missed: PerRole<u64>,
     /// The last tick each side has logged.
-    last_k: [u64; 2],
-    /// Per direction (m2s, s2m): missing sequence numbers of gaps at ticks the
-    /// sender has logged (so its held ticks are counted too), and gaps `(seq,
-    /// missing)` the sender's log has not reached yet.
-    gaps: [u64; 2],
-    pending: [std::collections::VecDeque<(u64, u64)>; 2],
+    last_k: PerRole<u64>,
+    /// Per direction: missing sequence numbers of gaps at ticks the sender has
+    /// logged (so its held ticks are counted too), and gaps `(seq, missing)` the
+    /// sender's log has not reached yet.
+    gaps: PerDirection<u64>,
+    pending: PerDirection<std::collections::VecDeque<(u64, u64)>>,
     delay_error: Histogram<u64>,
 }
 
 impl Live {
     fn new(out: &Path) -> Result<Self> {
         Ok(Self {
-            sides: [Tail::new(out.join("master.tlog")), Tail::new(out.join("slave.tlog"))],
+            sides: PerRole::from_fn(|r| Tail::new(out.join(format!("{}.tlog", r.name())))),
             channel: Tail::new(out.join("channel.tlog")),
-            wake: [Histogram::new(3)?, Histogram::new(3)?],
-            missed: [0; 2],
-            last_k: [0; 2],
-            gaps: [0; 2],
-            pending: Default::default(),
+            wake: PerRole { master: Histogram::new(3)?, slave: Histogram::new(3)? },
+            missed: PerRole::default(),
+            last_k: PerRole::default(),
+            gaps: PerDirection::default(),
+            pending: PerDirection::default(),
             delay_error: Histogram::new(3)?,
         })
     }
 
     fn update(&mut self) {
-        for (i, tail) in self.sides.iter_mut().enumerate() {
-            let (wake, missed, last_k) = (&mut self.wake[i], &mut self.missed[i], &mut self.last_k[i]);
-            tail.update(|e: SideEntry| {
+        for role in [Role::Master, Role::Slave] {
+            let (wake, missed, last_k) =
+                (&mut self.wake[role], &mut self.missed[role], &mut self.last_k[role]);
+            self.sides[role].update(|e: SideEntry| {
                 if let SideEntry::Timing(t) = e {
                     let _ = wake.record(t.wake_latency_ns.max(0) as u64);
                     *missed += t.missed_before;
@@ -117,15 +115,15 @@ impl Live {
                 let _ = error.record(s.release_ns.saturating_sub(s.due_ns));
             }
             ChannelEntry::Gap { direction, seq, missing } => {
-                pending[usize::from(direction.name() != "m2s")].push_back((seq, missing));
+                pending[direction].push_back((seq, missing));
             }
             _ => {}
         });
         // The logs are flushed at different moments: a gap counts once its
         // sender's log has reached it, so that held ticks never show as lost.
-        for d in 0..2 {
+        for d in Direction::ALL {
             while let Some(&(seq, missing)) = self.pending[d].front() {
-                if seq > self.last_k[d] {
+                if seq > self.last_k[d.sender()] {
                     break;
                 }
                 self.gaps[d] += missing;
@@ -136,17 +134,18 @@ impl Live {
 
     /// Lost so far: sequence gaps a sender's held ticks do not explain.
     fn lost(&self) -> u64 {
-        (0..2).map(|d| self.gaps[d].saturating_sub(self.missed[d])).sum()
+        Direction::ALL.into_iter().map(|d| self.gaps[d].saturating_sub(self.missed[d.sender()])).sum()
     }
 
     fn message(&self) -> String {
         let mut msg = String::new();
-        for (i, name) in ["master", "slave"].iter().enumerate() {
+        for role in [Role::Master, Role::Slave] {
             msg.push_str(&format!(
-                "{name} p99 {:.0} max {:.0} µs missed {} | ",
-                self.wake[i].value_at_quantile(0.99) as f64 / 1e3,
-                self.wake[i].max() as f64 / 1e3,
-                self.missed[i]
+                "{} p99 {:.0} max {:.0} µs missed {} | ",
+                role.name(),
+                self.wake[role].value_at_quantile(0.99) as f64 / 1e3,
+                self.wake[role].max() as f64 / 1e3,
+                self.missed[role]
             ));
         }
         msg.push_str(&format!(
@@ -201,7 +200,8 @@ impl Resources {
 }
 
 /// One latency histogram: its quantiles and the histogram itself.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "HistJson")]
 pub struct Hist {
     /// p50/p99/p99.9/max (µs).
     pub quantiles: Option<Quantiles>,
@@ -210,6 +210,26 @@ pub struct Hist {
     /// The histogram, for the plots.
     #[serde(skip)]
     pub hdr: Histogram<u64>,
+}
+
+/// A [`Hist`] as `soak.json` holds it; the histogram is decoded from its base64.
+#[derive(Deserialize)]
+struct HistJson {
+    quantiles: Option<Quantiles>,
+    hdr_v2_deflate_base64: String,
+}
+
+impl TryFrom<HistJson> for Hist {
+    type Error = String;
+    fn try_from(j: HistJson) -> Result<Self, String> {
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(&j.hdr_v2_deflate_base64)
+            .map_err(|e| format!("hdr_v2_deflate_base64: {e}"))?;
+        let hdr = hdrhistogram::serialization::Deserializer::new()
+            .deserialize(&mut bytes.as_slice())
+            .map_err(|e| format!("hdr_v2_deflate_base64: {e:?}"))?;
+        Ok(Self { quantiles: j.quantiles, hdr_v2_deflate_base64: j.hdr_v2_deflate_base64, hdr })
+    }
 }
 
 fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
@@ -233,7 +253,7 @@ fn hist_of(h: Histogram<u64>) -> Result<Hist> {
 }
 
 /// Latency over one interval of the run (µs).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Interval {
     /// Start of the interval since the run's epoch (s).
     pub t_s: f64,
@@ -312,7 +332,7 @@ pub fn interval_for(duration_s: f64) -> f64 {
 }
 
 /// p50 and p99 of the first and last tenth of a run (µs).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Drift {
     /// First tenth.
     pub first_tenth: Option<Quantiles>,
@@ -327,7 +347,7 @@ const WORST: usize = 10;
 /// another Teleop process was held off as long, the stall was outside this
 /// loop: a loop that is late to wake was not running, and a stopped vCPU or the
 /// host stops every process queued on it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct WorstWake {
     /// The deadline it woke for, since the run's epoch (s).
     pub t_s: f64,
@@ -376,7 +396,7 @@ fn max_latency_between(t: &[TickTiming], period_ns: u64, from: u64, to: u64) -> 
 }
 
 /// One side over the soak.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SideSoak {
     /// Ticks run.
     pub ticks: u64,
@@ -406,7 +426,7 @@ pub struct SideSoak {
 }
 
 /// One direction through the channel over the soak.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DirectionSoak {
     /// Samples taken in.
     pub samples_in: u64,
@@ -425,7 +445,7 @@ pub struct DirectionSoak {
 }
 
 /// The channel process over the soak.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ChannelSoak {
     /// Samples released.
     pub released: u64,
@@ -436,7 +456,7 @@ pub struct ChannelSoak {
 
 /// What every one of the three processes reports: its allocations, dropped
 /// telemetry, settings, end and resources.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProcessSoak {
     /// Heap allocations by Teleop's own loop code after warm-up (telemetry
     /// included).
@@ -468,7 +488,7 @@ impl ProcessSoak {
 }
 
 /// Teleop's wake-latency percentiles over cyclictest's.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Ratios {
     /// p50 ratio.
     pub p50: Option<f64>,
@@ -481,15 +501,17 @@ pub struct Ratios {
 }
 
 /// `--baseline`: cyclictest's run and the ratios, or why it was skipped.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(untagged)]
+// Built once per soak: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum Baseline {
     /// cyclictest ran.
     Ran {
         /// Its percentiles.
         cyclictest: CyclictestResult,
         /// Per side, Teleop over cyclictest.
-        ratios: BTreeMap<String, Ratios>,
+        ratios: PerRole<Ratios>,
     },
     /// It could not run.
     Skipped {
@@ -499,8 +521,11 @@ pub enum Baseline {
 }
 
 /// The whole `soak.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SoakReport {
+    /// [`SOAK_SCHEMA_VERSION`] (0 in files written before it existed).
+    #[serde(default)]
+    pub schema_version: u32,
     /// Requested duration (s).
     pub duration_s: f64,
     /// Tick rate (Hz).
@@ -510,13 +535,13 @@ pub struct SoakReport {
     /// Width of the `per_interval` series (s).
     pub interval_s: f64,
     /// Master and slave.
-    pub sides: BTreeMap<String, SideSoak>,
+    pub sides: PerRole<SideSoak>,
     /// The channel's settings, end and resources.
     pub channel: ChannelSoak,
     /// Per direction.
-    pub directions: BTreeMap<String, DirectionSoak>,
+    pub directions: PerDirection<DirectionSoak>,
     /// cyclictest beside it (`--baseline`).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub baseline: Option<Baseline>,
 }
 
@@ -575,46 +600,45 @@ pub fn analyse(
     duration_s: f64,
     rate_hz: f64,
     instance: &str,
-    resources: &BTreeMap<String, Resources>,
+    resources: &PerProcess<Resources>,
 ) -> Result<SoakReport> {
     let period_ns = (1e9 / rate_hz).round() as u64;
-    let logs = [read_side_log(&out.join("master.tlog"))?, read_side_log(&out.join("slave.tlog"))?];
+    let logs = PerRole {
+        master: read_side_log(&out.join("master.tlog"))?,
+        slave: read_side_log(&out.join("slave.tlog"))?,
+    };
     // A soak stopped early is cut into intervals of what it ran.
     let ran_s = logs
         .iter()
-        .filter_map(|l| l.tick_timings().last())
+        .filter_map(|(_, l)| l.tick_timings().last())
         .map(|t| (t.k + 1) as f64 / rate_hz)
         .fold(0.0, f64::max);
     let interval_s = interval_for(duration_s.min(ran_s.max(1.0)));
-    let res = |name: &str| resources.get(name).cloned().unwrap_or_default().summarise();
-    let timings: Vec<Vec<TickTiming>> = logs.iter().map(|l| l.tick_timings().collect()).collect();
-    let mut sides = BTreeMap::new();
-    for ((name, log), t) in ["master", "slave"].into_iter().zip(&logs).zip(&timings) {
-        sides.insert(name.to_string(), side_soak(log, t, period_ns, interval_s, res(name))?);
-    }
+    let res = |p: Process| resources[p].clone().summarise();
+    let timings: PerRole<Vec<TickTiming>> = PerRole::from_fn(|r| logs[r].tick_timings().collect());
+    let side = |r: Role| side_soak(&logs[r], &timings[r], period_ns, interval_s, res(Process::from(r)));
+    let mut sides = PerRole { master: side(Role::Master)?, slave: side(Role::Slave)? };
     drop(logs);
     // The worst wake-ups of each side, and the other side's lateness around them.
-    let mut worst: Vec<Vec<(WorstWake, u64, u64)>> = Vec::new();
-    for (i, t) in timings.iter().enumerate() {
-        let other = &timings[1 - i];
-        worst.push(
-            worst_wake_ups(t, period_ns)
-                .into_iter()
-                .map(|(deadline, latency, missed)| {
-                    let (from, to) = (deadline.saturating_sub(latency as u64), deadline + latency as u64);
-                    let other_ns = max_latency_between(other, period_ns, from, to);
-                    let w = WorstWake {
-                        t_s: deadline as f64 * 1e-9,
-                        latency_us: latency as f64 / 1e3,
-                        missed,
-                        other_side_us: other_ns as f64 / 1e3,
-                        channel_error_us: 0.0,
-                        shared: 2 * other_ns >= latency,
-                    };
-                    (w, from, to)
-                })
-                .collect(),
-        );
+    let mut worst: PerRole<Vec<(WorstWake, u64, u64)>> = PerRole::default();
+    for (role, t) in timings.iter() {
+        let other = &timings[other_side(role)];
+        worst[role] = worst_wake_ups(t, period_ns)
+            .into_iter()
+            .map(|(deadline, latency, missed)| {
+                let (from, to) = (deadline.saturating_sub(latency as u64), deadline + latency as u64);
+                let other_ns = max_latency_between(other, period_ns, from, to);
+                let w = WorstWake {
+                    t_s: deadline as f64 * 1e-9,
+                    latency_us: latency as f64 / 1e3,
+                    missed,
+                    other_side_us: other_ns as f64 / 1e3,
+                    channel_error_us: 0.0,
+                    shared: 2 * other_ns >= latency,
+                };
+                (w, from, to)
+            })
+            .collect();
     }
     drop(timings);
     // The channel's log is the big one (a sample per tick per direction): it is
@@ -633,9 +657,9 @@ pub fn analyse(
             series: IntervalSeries::new(interval_s)?,
         })
     };
-    let mut accs = [acc()?, acc()?];
+    let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
     let ch = scan_channel_log(&out.join("channel.tlog"), |s| {
-        let a = &mut accs[usize::from(s.direction.name() != "m2s")];
+        let a = &mut accs[s.direction];
         // A sample's `t_ns` is its sender's tick time on CLOCK_MONOTONIC,
         // `epoch + seq · period`: the run's epoch is one sample away.
         let epoch = *a.epoch_ns.get_or_insert(s.t_ns.saturating_sub(s.seq * period_ns));
@@ -644,36 +668,39 @@ pub fn analyse(
         a.series.push(s.t_ns.saturating_sub(epoch), error, 0);
         a.out += 1;
         let due = s.due_ns.saturating_sub(epoch);
-        for (w, from, to) in worst.iter_mut().flatten() {
+        for (w, from, to) in worst.master.iter_mut().chain(worst.slave.iter_mut()) {
             if (*from..=*to).contains(&due) {
                 w.channel_error_us = w.channel_error_us.max(error as f64 / 1e3);
                 w.shared |= 2.0 * error as f64 / 1e3 >= w.latency_us;
             }
         }
     })?;
-    let mut directions = BTreeMap::new();
-    for ((dir, sender), a) in [("m2s", "master"), ("s2m", "slave")].into_iter().zip(accs) {
-        let gaps: u64 = ch.gaps.iter().filter(|(d, _)| d.name() == dir).map(|(_, n)| n).sum();
-        let held = sides.get(sender).map_or(0, |s| s.missed_ticks);
-        let counts = ch.counts.get(dir).copied().unwrap_or_default();
-        directions.insert(
-            dir.to_string(),
-            DirectionSoak {
-                samples_in: counts.received,
-                samples_out: a.out,
-                sequence_gaps: gaps,
-                lost: gaps.saturating_sub(held),
-                duplicated: counts.duplicated,
-                delay_error: hist_of(a.error)?,
-                per_interval: a.series.finish(),
-            },
-        );
-    }
-    let released = directions.values().map(|d| d.samples_out).sum();
-    for ((_, side), w) in sides.iter_mut().zip(worst) {
-        side.worst_wake_ups = w.into_iter().map(|(w, _, _)| w).collect();
+    let direction = |dir: Direction, a: Acc| -> Result<DirectionSoak> {
+        let gaps: u64 = ch.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
+        let held = sides[dir.sender()].missed_ticks;
+        let counts = ch.counts[dir].unwrap_or_default();
+        Ok(DirectionSoak {
+            samples_in: counts.received,
+            samples_out: a.out,
+            sequence_gaps: gaps,
+            lost: gaps.saturating_sub(held),
+            duplicated: counts.duplicated,
+            delay_error: hist_of(a.error)?,
+            per_interval: a.series.finish(),
+        })
+    };
+    let PerDirection { m2s, s2m } = accs;
+    let directions = PerDirection {
+        m2s: direction(Direction::MasterToSlave, m2s)?,
+        s2m: direction(Direction::SlaveToMaster, s2m)?,
+    };
+    let released = directions.m2s.samples_out + directions.s2m.samples_out;
+    for role in [Role::Master, Role::Slave] {
+        sides[role].worst_wake_ups =
+            std::mem::take(&mut worst[role]).into_iter().map(|(w, _, _)| w).collect();
     }
     Ok(SoakReport {
+        schema_version: SOAK_SCHEMA_VERSION,
         duration_s,
         rate_hz,
         instance: instance.to_string(),
@@ -681,7 +708,7 @@ pub fn analyse(
         sides,
         channel: ChannelSoak {
             released,
-            process: ProcessSoak::new(ch.header.as_ref(), ch.end.as_ref(), res("channel")),
+            process: ProcessSoak::new(ch.header.as_ref(), ch.end.as_ref(), res(Process::Channel)),
         },
         directions,
         baseline: None,
@@ -690,21 +717,25 @@ pub fn analyse(
 
 /// The ratios of the sides' wake latency to cyclictest's.
 fn baseline_of(report: &SoakReport, c: CyclictestResult) -> Baseline {
-    let mut ratios = BTreeMap::new();
-    for (side, s) in &report.sides {
-        let q = s.wake_latency.quantiles.as_ref();
+    let ratios = PerRole::from_fn(|role| {
+        let q = report.sides[role].wake_latency.quantiles.as_ref();
         let r = |v: Option<f64>, base: f64| v.map(|v| v / base.max(1.0));
-        ratios.insert(
-            side.clone(),
-            Ratios {
-                p50: r(q.map(|q| q.p50), c.p50),
-                p99: r(q.map(|q| q.p99), c.p99),
-                p999: r(q.map(|q| q.p999), c.p999),
-                max: r(q.map(|q| q.max), c.max),
-            },
-        );
-    }
+        Ratios {
+            p50: r(q.map(|q| q.p50), c.p50),
+            p99: r(q.map(|q| q.p99), c.p99),
+            p999: r(q.map(|q| q.p999), c.p999),
+            max: r(q.map(|q| q.max), c.max),
+        }
+    });
     Baseline::Ran { cyclictest: c, ratios }
+}
+
+/// The other side.
+fn other_side(role: Role) -> Role {
+    match role {
+        Role::Master => Role::Slave,
+        Role::Slave => Role::Master,
+    }
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -728,7 +759,10 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     let mut wake: Vec<LatencyHist<'_>> = report
         .sides
         .iter()
-        .map(|(name, s)| LatencyHist { label: format!("{name} wake latency"), hist: &s.wake_latency.hdr })
+        .map(|(role, s)| LatencyHist {
+            label: format!("{} wake latency", role.name()),
+            hist: &s.wake_latency.hdr,
+        })
         .collect();
     if cyclictest.is_some() {
         wake.push(LatencyHist {
@@ -742,17 +776,19 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     let per = if interval == 60.0 { "minute".to_string() } else { format!("{interval:.0} s") };
     let mut p99 = Vec::new();
     let mut misses = Vec::new();
-    for (name, s) in &report.sides {
+    for (role, s) in report.sides.iter() {
+        let name = role.name();
         p99.push(Series {
             label: format!("{name} wake latency"),
             points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
         });
         misses.push(Series {
-            label: name.clone(),
+            label: name.to_string(),
             points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.missed as f64)).collect(),
         });
     }
-    for (name, d) in &report.directions {
+    for (direction, d) in report.directions.iter() {
+        let name = direction.name();
         p99.push(Series {
             label: format!("{name} delay error"),
             points: d.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
@@ -762,8 +798,8 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     for (name, r) in report
         .sides
         .iter()
-        .map(|(n, s)| (n.as_str(), &s.process.resources))
-        .chain([("channel", &report.channel.process.resources)])
+        .map(|(r, s)| (r.name(), &s.process.resources))
+        .chain([(Process::Channel.name(), &report.channel.process.resources)])
     {
         rss.push(Series {
             label: name.to_string(),
@@ -793,7 +829,7 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
                 series: report
                     .directions
                     .iter()
-                    .map(|(name, d)| LatencyHist { label: name.clone(), hist: &d.delay_error.hdr })
+                    .map(|(d, h)| LatencyHist { label: d.name().to_string(), hist: &h.delay_error.hdr })
                     .collect(),
             },
         ),
@@ -869,10 +905,10 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
         .map(String::from)
         .to_vec(),
     ];
-    for (name, s) in &r.sides {
+    for (role, s) in r.sides.iter() {
         let q = s.wake_latency.quantiles.as_ref();
         loops.push(vec![
-            name.clone(),
+            role.name().to_string(),
             s.ticks.to_string(),
             s.missed_ticks.to_string(),
             format!("{:.1}", s.missed_per_million),
@@ -887,7 +923,7 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
     }
     let c = &r.channel;
     loops.push(vec![
-        "channel".into(),
+        Process::Channel.name().into(),
         c.released.to_string(),
         "-".into(),
         "-".into(),
@@ -904,10 +940,10 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             .map(String::from)
             .to_vec(),
     ];
-    for (name, d) in &r.directions {
+    for (direction, d) in r.directions.iter() {
         let q = d.delay_error.quantiles.as_ref();
         dirs.push(vec![
-            name.clone(),
+            direction.name().to_string(),
             d.samples_in.to_string(),
             d.samples_out.to_string(),
             d.lost.to_string(),
@@ -923,10 +959,10 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             .map(String::from)
             .to_vec(),
     ];
-    for (name, s) in &r.sides {
+    for (role, s) in r.sides.iter() {
         for w in &s.worst_wake_ups {
             worst.push(vec![
-                name.clone(),
+                role.name().to_string(),
                 format!("{:.3}", w.t_s),
                 format!("{:.0}", w.latency_us),
                 w.missed.to_string(),
@@ -958,10 +994,10 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
                 format!("{:.0}", cyclictest.max),
                 format!("{:.1}", cyclictest.late_by_a_period_per_million),
             ]);
-            for (side, q) in ratios {
-                let missed = r.sides.get(side).map(|s| s.missed_per_million);
+            for (side, q) in ratios.iter() {
+                let missed = Some(r.sides[side].missed_per_million);
                 rows.push(vec![
-                    format!("{side} / cyclictest"),
+                    format!("{} / cyclictest", side.name()),
                     fmt_opt(q.p50, 2),
                     fmt_opt(q.p99, 2),
                     fmt_opt(q.p999, 2),
@@ -1012,7 +1048,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         tm: None,
         ts: None,
         out: args.out.clone(),
-        clock: teleop_runtime::args::ClockMode::Realtime,
+        clock: ClockMode::Realtime,
         profile: args.profile.clone(),
         rt: args.rt.clone(),
         soak_s: Some(duration_s),
@@ -1027,7 +1063,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let started = Instant::now();
     let mut last = Instant::now() - SAMPLE_EVERY;
     let mut live: Option<Live> = None;
-    let resources: RefCell<BTreeMap<String, Resources>> = RefCell::new(BTreeMap::new());
+    let resources: RefCell<PerProcess<Resources>> = RefCell::new(PerProcess::default());
     let mut poll = |pids: &[(Process, u32)], out: &Path| {
         if last.elapsed() < SAMPLE_EVERY {
             return;
@@ -1036,8 +1072,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         let t = started.elapsed().as_secs_f64();
         for (p, pid) in pids {
             if let Some((rss, cpu)) = proc_sample(*pid) {
-                let mut map = resources.borrow_mut();
-                map.entry(p.name().to_string()).or_default().samples.push((t, rss, cpu));
+                resources.borrow_mut()[*p].samples.push((t, rss, cpu));
             }
         }
         if live.is_none() {
@@ -1072,10 +1107,11 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         );
         report.baseline = Some(match crate::baseline::run(duration_s, period_us, &args.rt) {
             Ok(c) => {
-                for (side, s) in &report.sides {
+                for (side, s) in report.sides.iter() {
                     let p99 = s.wake_latency.quantiles.as_ref().map_or(f64::NAN, |q| q.p99);
                     println!(
-                        "{side}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
+                        "{}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
+                        side.name(),
                         p99 / c.p99.max(1.0),
                         c.p99
                     );
@@ -1096,35 +1132,25 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
 /// directory from its logs — after a soak that was stopped or crashed, or with a
 /// newer `teleop`. Resource samples and a baseline already in `soak.json` are kept.
 pub fn report(dir: &Path) -> Result<ExitCode> {
-    let old: Option<serde_json::Value> = std::fs::read_to_string(dir.join("soak.json"))
+    let old: Option<SoakReport> = std::fs::read_to_string(dir.join("soak.json"))
         .ok()
         .map(|t| serde_json::from_str(&t))
         .transpose()
-        .with_context(|| format!("{}: soak.json is not JSON", dir.display()))?;
+        .with_context(|| format!("{}: soak.json is not a soak report", dir.display()))?;
     let header = read_side_log(&dir.join("master.tlog"))
         .with_context(|| format!("{} is not a soak directory", dir.display()))?
         .header
         .ok_or_else(|| anyhow!("{}: master.tlog has no header", dir.display()))?;
-    let mut resources = BTreeMap::new();
-    let mut duration_s = None;
-    let mut baseline = None;
-    if let Some(j) = &old {
-        for (name, r) in [
-            ("master", &j["sides"]["master"]["resources"]),
-            ("slave", &j["sides"]["slave"]["resources"]),
-            ("channel", &j["channel"]["resources"]),
-        ] {
-            if let Ok(r) = serde_json::from_value::<Resources>(r.clone()) {
-                resources.insert(name.to_string(), r);
-            }
-        }
-        duration_s = j["duration_s"].as_f64();
-        if let Ok(c) = serde_json::from_value::<CyclictestResult>(j["baseline"]["cyclictest"].clone()) {
-            baseline = Some(Ok(c));
-        } else if let Some(why) = j["baseline"]["skipped"].as_str() {
-            baseline = Some(Err(why.to_string()));
-        }
-    }
+    let resources = old.as_ref().map_or_else(PerProcess::default, |j| PerProcess {
+        master: j.sides.master.process.resources.clone(),
+        slave: j.sides.slave.process.resources.clone(),
+        channel: j.channel.process.resources.clone(),
+    });
+    let duration_s = old.as_ref().map(|j| j.duration_s);
+    let baseline = old.and_then(|j| j.baseline).map(|b| match b {
+        Baseline::Ran { cyclictest, .. } => Ok(cyclictest),
+        Baseline::Skipped { skipped } => Err(skipped),
+    });
     let duration_s = match duration_s {
         Some(d) => d,
         None => read_side_log(&dir.join("master.tlog"))?.tick_timings().count() as f64 / header.rate_hz,

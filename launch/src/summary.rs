@@ -1,17 +1,24 @@
 //! `summary.json`: the figures of one run, and the comparison table.
 
-use std::collections::BTreeMap;
-
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::cli::RunArgs;
 use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::Prediction;
+use teleop_common::vocab::{ClockMode, PerDirection, PerProcess};
+
+/// The version of `summary.json`'s layout; bump on any change a reader must
+/// know of.
+pub const SUMMARY_SCHEMA_VERSION: u32 = 1;
+
+/// What Theorem 2 promises, written beside it in every summary.
+pub const THEOREM2_NOTE: &str = "Theorem 2 bounds the convergence time of the continuous-time, free-motion system; \
+                       settle_time_s is what this discrete, delayed, disturbed run measured. They are not the same quantity.";
 
 /// Theorem 2's prediction beside what the run measured (MODEL §9).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Theorem2 {
     /// `U0` at `t = 0`.
     pub u0: f64,
@@ -36,12 +43,14 @@ pub struct Theorem2 {
     /// `T2` at the error measured then (s), or null: the paper's `T2(e(T1))`.
     pub sliding_time_measured_s: Vec<Option<f64>>,
     /// What the theorem does and does not promise.
-    pub note: &'static str,
+    pub note: String,
 }
 
 /// The contents of `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
+    /// [`SUMMARY_SCHEMA_VERSION`].
+    pub schema_version: u32,
     /// Controller kind on both sides.
     pub controller: String,
     /// Scenario name.
@@ -70,18 +79,18 @@ pub struct Summary {
     pub settle_time_s: Option<f64>,
     /// Theorem 2 (null for the baselines, to which it does not apply).
     pub theorem2: Option<Theorem2>,
-    /// `teleop run` only: `realtime` or `virtual`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub clock: Option<String>,
+    /// `teleop run` only: how the ticks were paced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock: Option<ClockMode>,
     /// `teleop run` only: the instance.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instance: Option<String>,
     /// `teleop run` only: loop timing of `master`, `slave`, `channel`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub timing: Option<BTreeMap<String, ProcessTiming>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<PerProcess<ProcessTiming>>,
     /// `teleop run` only: the channel per direction, `m2s` and `s2m`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub channel: Option<BTreeMap<String, DirectionStats>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<PerDirection<DirectionStats>>,
 }
 
 impl Summary {
@@ -106,11 +115,11 @@ impl Summary {
                 surface_threshold: SURFACE_THRESHOLD,
                 surface_reached_s: reached.iter().map(|r| r.map(|r| r.t_s)).collect(),
                 sliding_time_measured_s: reached.iter().map(|r| r.map(|r| p.law.sliding_time(r.e))).collect(),
-                note: "Theorem 2 bounds the convergence time of the continuous-time, free-motion system; \
-                       settle_time_s is what this discrete, delayed, disturbed run measured. They are not the same quantity.",
+                note: THEOREM2_NOTE.into(),
             }
         });
         Self {
+            schema_version: SUMMARY_SCHEMA_VERSION,
             controller: controller.into(),
             scenario: scenario.name.clone(),
             ticks: m.ticks(),
@@ -191,18 +200,12 @@ impl RunReport {
     pub fn new(
         mut summary: Summary,
         args: &RunArgs,
-        master: ProcessTiming,
-        slave: ProcessTiming,
-        channel: ProcessTiming,
-        directions: BTreeMap<String, DirectionStats>,
+        timing: PerProcess<ProcessTiming>,
+        directions: PerDirection<DirectionStats>,
     ) -> Self {
-        summary.clock = Some(args.clock.name().into());
+        summary.clock = Some(args.clock);
         summary.instance = Some(args.instance.clone());
-        summary.timing = Some(BTreeMap::from([
-            ("master".to_string(), master),
-            ("slave".to_string(), slave),
-            ("channel".to_string(), channel),
-        ]));
+        summary.timing = Some(timing);
         summary.channel = Some(directions);
         Self { summary }
     }
@@ -217,7 +220,7 @@ pub fn runtime_table(r: &RunReport) -> String {
     let mut out = String::new();
     if let Some(t) = &r.summary.timing {
         out.push_str(&format!(
-            "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6}\n",
+            "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
             "process",
             "ticks",
             "missed",
@@ -225,14 +228,15 @@ pub fn runtime_table(r: &RunReport) -> String {
             "wake p99",
             "p99.9",
             "wake max",
-            "cpu p50",
-            "cpu p99",
+            "compute p50",
+            "compute p99",
+            "cpu %",
             "allocs"
         ));
-        for (name, p) in t {
+        for (process, p) in t.iter() {
             out.push_str(&format!(
-                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>6} {:>6}\n",
-                name,
+                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
+                process.name(),
                 p.ticks,
                 p.missed_deadlines,
                 q(&p.wake_latency_us, |v| v.p50),
@@ -264,10 +268,10 @@ pub fn runtime_table(r: &RunReport) -> String {
             "err p50",
             "err p99"
         ));
-        for (name, d) in c {
+        for (direction, d) in c.iter() {
             out.push_str(&format!(
                 "{:<5} {:<14} {:>7} {:>7} {:>5} {:>5} {:>13} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
-                name,
+                direction.name(),
                 d.profile,
                 d.samples_in,
                 d.samples_out,
@@ -297,4 +301,71 @@ pub fn runtime_table(r: &RunReport) -> String {
         out.push_str("(gaps: sequence numbers the sender never published (held ticks); lost: gaps not explained by that; loss%: dropped by the profile; err: release minus due, µs)\n");
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::logs::Quantiles;
+
+    fn timing(ticks: u64, cpu: f64, allocs: u64) -> ProcessTiming {
+        let q = |v: f64| Some(Quantiles { p50: v, p99: 2.0 * v, p999: 3.0 * v, max: 4.0 * v, count: ticks });
+        ProcessTiming {
+            ticks,
+            missed_deadlines: 3,
+            wake_latency_us: q(10.0),
+            compute_us: q(1.0),
+            loop_allocations: Some(allocs),
+            transport_allocations: Some(ticks),
+            dropped_telemetry: Some(0),
+            publish_failures: 0,
+            cpu_percent: Some(cpu),
+            realtime: None,
+            ended_in_order: true,
+            log_truncated: false,
+        }
+    }
+
+    #[test]
+    fn every_value_of_the_run_table_sits_under_its_label() {
+        let sc = Scenario::paper();
+        let m = RunMetrics::<2>::new(sc.timing.dt_s());
+        let mut summary = Summary::new(&sc, "nftsm", &m, None);
+        summary.timing = Some(PerProcess {
+            master: timing(6000, 2.5, 0),
+            slave: timing(5999, 3.5, 0),
+            channel: timing(11999, 4.5, 7),
+        });
+        let table = runtime_table(&RunReport { summary });
+        let lines: Vec<&str> = table.lines().collect();
+        let header = lines[0];
+        let labels = [
+            "process",
+            "ticks",
+            "missed",
+            "wake p50",
+            "wake p99",
+            "p99.9",
+            "wake max",
+            "compute p50",
+            "compute p99",
+            "cpu %",
+            "allocs",
+        ];
+        let mut at = 0;
+        for l in labels {
+            at +=
+                header[at..].find(l).unwrap_or_else(|| panic!("{l:?} missing or out of order in {header:?}"));
+        }
+        for (row, (name, cpu, allocs)) in
+            lines[1..4].iter().zip([("master", "2.5", "0"), ("slave", "3.5", "0"), ("channel", "4.5", "7")])
+        {
+            assert_eq!(row.chars().count(), header.chars().count(), "{row:?} under {header:?}");
+            let cells: Vec<&str> = row.split_whitespace().collect();
+            assert_eq!(cells.len(), labels.len(), "{row:?}");
+            assert_eq!((cells[0], cells[9], cells[10]), (name, cpu, allocs), "{row:?}");
+            // compute p50 and p99 are the compute quantiles, not the wake ones.
+            assert_eq!((cells[7], cells[8]), ("1.0", "2.0"), "{row:?}");
+        }
+    }
 }

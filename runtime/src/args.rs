@@ -1,116 +1,135 @@
-//! The command line every runtime process takes (the launcher builds it).
+//! What a runtime process is told: one typed value, built by the launcher from
+//! its command line and handed to every process it starts as a file in the run
+//! directory (`process.json`), so each flag is declared once ([`RtArgs`] here,
+//! the scenario overrides in `teleop_common::scenario::Overrides`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use clap::{Args, ValueEnum};
+use serde::{Deserialize, Serialize};
+use teleop_common::scenario::{Overrides, Scenario, cpu_of};
+use teleop_common::vocab::{ClockMode, Process};
 
-/// How ticks are paced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ClockMode {
-    /// CLOCK_MONOTONIC, absolute deadlines `epoch + k · period`.
-    Realtime,
-    /// Lockstep: each tick runs when the channel grants it, as fast as possible;
-    /// bit-identical to `teleop sim`.
-    Virtual,
-}
+use crate::RuntimeError;
+use crate::rt::{DmaLatency, RtRequest};
 
-impl ClockMode {
-    /// `realtime` or `virtual`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Realtime => "realtime",
-            Self::Virtual => "virtual",
-        }
-    }
-}
+/// The file in a run directory that holds the [`ProcessConfig`].
+pub const CONFIG_FILE: &str = "process.json";
 
-/// Arguments of `teleop process <master|slave|channel>`.
-#[derive(Debug, Clone, Args)]
-pub struct ProcessArgs {
-    /// The run instance (service names and shared-memory prefix).
-    #[arg(long)]
-    pub instance: String,
-    /// Directory for this process's telemetry log.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Scenario file; the paper's when left out.
-    #[arg(long)]
-    pub scenario: Option<PathBuf>,
-    /// Controller on both sides (overrides the scenario).
-    #[arg(long)]
-    pub controller: Option<String>,
-    /// T_m override (s).
-    #[arg(long, allow_negative_numbers = true)]
-    pub tm: Option<f64>,
-    /// T_s override (s).
-    #[arg(long, allow_negative_numbers = true)]
-    pub ts: Option<f64>,
-    /// Tick pacing.
-    #[arg(long, value_enum, default_value = "realtime")]
-    pub clock: ClockMode,
-    /// Delay profile on both directions (library name or file).
-    #[arg(long)]
-    pub profile: Option<String>,
-    /// SCHED_FIFO priority (1-99), overriding the scenario's `[realtime]`.
+/// Real-time flags of `teleop run` and `teleop soak` (each also settable in a
+/// scenario's `[realtime]`, which they override). Each falls back with one
+/// warning where not permitted.
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args, Serialize, Deserialize)]
+pub struct RtArgs {
+    /// SCHED_FIFO priority 1-99 for every loop.
     #[arg(long)]
     pub rt_priority: Option<i32>,
-    /// CPU for this process.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// mlockall.
+    /// CPU affinity: one CPU for all three, or master,slave,channel.
+    #[arg(long, value_delimiter = ',')]
+    pub cpu: Vec<usize>,
+    /// Lock all memory (mlockall).
     #[arg(long)]
     pub mlock: bool,
-    /// Spin window before each deadline (µs).
+    /// Spin this many µs before each deadline instead of sleeping through it.
     #[arg(long)]
     pub spin_us: Option<u64>,
-    /// The slave ticks half a period after the master.
+    /// The slave ticks half a period after the master, so that the two sides and
+    /// the channel's releases do not all wake at the same instants; every sample
+    /// then reaches its receiver exactly the delay plus half a period after it
+    /// was sent, instead of the delay or the delay plus a period by a race.
     #[arg(long)]
     pub stagger: bool,
-    /// PM QoS bound on /dev/cpu_dma_latency (µs) or `off`, overriding the
-    /// scenario.
+    /// PM QoS bound each process holds on /dev/cpu_dma_latency (µs), or `off`.
+    /// The default is the scenario's (0: idle CPUs poll instead of sleeping,
+    /// what cyclictest does too); needs root, else one warning.
     #[arg(long)]
-    pub cpu_dma_latency: Option<crate::rt::DmaLatency>,
-    /// Soak: run this long (s), the human's push repeating, and log timing only.
-    #[arg(long)]
-    pub soak_s: Option<f64>,
-    /// Tick rate override (Hz).
-    #[arg(long)]
-    pub rate: Option<f64>,
+    pub cpu_dma_latency: Option<DmaLatency>,
 }
 
-impl ProcessArgs {
-    /// The real-time setup for process `index` (0 master, 1 slave, 2 channel):
-    /// the scenario's `[realtime]` with the command line on top.
-    pub fn rt_request(&self, sc: &teleop_common::scenario::Scenario, index: usize) -> crate::rt::RtRequest {
-        crate::rt::RtRequest {
+impl RtArgs {
+    /// The real-time setup of `process`: the scenario's `[realtime]` with these
+    /// flags on top.
+    pub fn request(&self, sc: &Scenario, process: Process) -> RtRequest {
+        RtRequest {
             fifo_priority: self.rt_priority.or(sc.realtime.rt_priority),
-            cpu: self.cpu.or_else(|| sc.realtime.cpu_of(index)),
+            cpu: cpu_of(&self.cpu, process).or_else(|| sc.realtime.cpu_of(process)),
             mlock: self.mlock || sc.realtime.mlock,
             spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
             stagger: self.stagger || sc.realtime.stagger,
-            cpu_dma_latency_us: self.cpu_dma_latency.map_or(sc.realtime.cpu_dma_latency_us, |d| d.us()),
+            cpu_dma_latency_us: self.cpu_dma_latency.map_or(sc.realtime.cpu_dma_latency_us, DmaLatency::us),
         }
     }
+}
 
-    /// The scenario these arguments name, with every override applied.
-    pub fn scenario(&self) -> Result<teleop_common::scenario::Scenario, crate::RuntimeError> {
-        let mut sc = teleop_common::scenario::Scenario::load(self.scenario.as_deref(), self.tm, self.ts)?;
-        if let Some(p) = &self.profile {
-            sc = sc.with_profile(p)?;
-        }
-        if let Some(r) = self.rate {
-            if !(r.is_finite() && r > 0.0) {
-                return Err(crate::RuntimeError::Usage(format!("--rate = {r}: allowed: a rate > 0 Hz")));
-            }
-            sc.timing.rate_hz = r;
-        }
-        if let Some(d) = self.soak_s {
-            sc = sc.for_soak(d);
-        }
-        if let Some(k) = &self.controller {
-            let kind = k.parse().map_err(crate::RuntimeError::Usage)?;
-            sc = sc.with_controller(kind);
-        }
-        Ok(sc)
+/// Everything a runtime process needs to know about its run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessConfig {
+    /// The run instance (service names and shared-memory prefix).
+    pub instance: String,
+    /// The run directory (each process writes its telemetry log there).
+    pub out: PathBuf,
+    /// Scenario file (absolute); the paper's when `None`.
+    pub scenario: Option<PathBuf>,
+    /// The command line's changes to the scenario.
+    pub overrides: Overrides,
+    /// Tick pacing.
+    pub clock: ClockMode,
+    /// Real-time flags.
+    pub rt: RtArgs,
+}
+
+impl ProcessConfig {
+    /// The scenario, with every override applied exactly as the launcher did.
+    pub fn scenario(&self) -> Result<Scenario, RuntimeError> {
+        Ok(self.overrides.load(self.scenario.as_deref())?)
+    }
+
+    /// Writes the configuration to `dir/process.json`; returns the path.
+    pub fn write(&self, dir: &Path) -> Result<PathBuf, RuntimeError> {
+        let path = dir.join(CONFIG_FILE);
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| RuntimeError::Config { path: path.clone(), message: e.to_string() })?;
+        std::fs::write(&path, text + "\n")
+            .map_err(|source| RuntimeError::Io { what: format!("writing {}", path.display()), source })?;
+        Ok(path)
+    }
+
+    /// Reads a configuration written by [`ProcessConfig::write`].
+    pub fn read(path: &Path) -> Result<Self, RuntimeError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| RuntimeError::Io { what: format!("reading {}", path.display()), source })?;
+        serde_json::from_str(&text)
+            .map_err(|e| RuntimeError::Config { path: path.to_path_buf(), message: e.to_string() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_configuration_reads_back_as_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = ProcessConfig {
+            instance: "x".into(),
+            out: dir.path().into(),
+            scenario: None,
+            overrides: Overrides { tm_s: Some(0.25), profile: Some("lan".into()), ..Overrides::default() },
+            clock: ClockMode::Virtual,
+            rt: RtArgs { cpu: vec![0, 1, 1], cpu_dma_latency: Some(DmaLatency::Off), ..RtArgs::default() },
+        };
+        let path = c.write(dir.path()).unwrap();
+        assert_eq!(ProcessConfig::read(&path).unwrap(), c);
+    }
+
+    #[test]
+    fn each_process_gets_its_own_cpu_and_the_flags_override_the_scenario() {
+        let mut sc = Scenario::paper();
+        sc.realtime.cpu = vec![1];
+        sc.realtime.spin_us = 7;
+        let rt = RtArgs { cpu: vec![0, 1, 0], ..RtArgs::default() };
+        assert_eq!(rt.request(&sc, Process::Slave).cpu, Some(1));
+        assert_eq!(rt.request(&sc, Process::Channel).cpu, Some(0));
+        assert_eq!(RtArgs::default().request(&sc, Process::Channel).cpu, Some(1));
+        assert_eq!(rt.request(&sc, Process::Master).spin_us, 7);
     }
 }

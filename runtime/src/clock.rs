@@ -55,7 +55,42 @@ mod tests {
             sleep_until_ns(deadline);
             assert!(monotonic_ns() >= deadline);
         }
-        // A deadline in the past returns at once.
-        sleep_until_ns(start);
+    }
+
+    #[test]
+    #[allow(unsafe_code)]
+    fn a_signal_does_not_cut_the_sleep_short() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::{Arc, mpsc};
+        // A handler that does nothing but count: the sleep is interrupted (EINTR)
+        // and must go back to sleep until its deadline.
+        let hits = Arc::new(AtomicUsize::new(0));
+        let h = Arc::clone(&hits);
+        // SAFETY: the handler only increments an atomic (async-signal-safe).
+        let id = unsafe {
+            signal_hook::low_level::register(signal_hook::consts::SIGUSR1, move || {
+                h.fetch_add(1, Ordering::Relaxed);
+            })
+        }
+        .expect("handler");
+        let (tx, rx) = mpsc::channel();
+        let sleeper = std::thread::spawn(move || {
+            // SAFETY: pthread_self has no preconditions.
+            tx.send(unsafe { nix::libc::pthread_self() }).expect("send id");
+            let deadline = monotonic_ns() + 200_000_000;
+            sleep_until_ns(deadline);
+            (deadline, monotonic_ns())
+        });
+        let thread = rx.recv().expect("thread id");
+        for _ in 0..5 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            // SAFETY: the thread is alive (it sleeps for 200 ms and is joined
+            // below); SIGUSR1 has a handler installed.
+            unsafe { nix::libc::pthread_kill(thread, nix::libc::SIGUSR1) };
+        }
+        let (deadline, woke) = sleeper.join().expect("sleeper");
+        signal_hook::low_level::unregister(id);
+        assert!(hits.load(Ordering::Relaxed) > 0, "no signal arrived; the test proved nothing");
+        assert!(woke >= deadline, "woke {} ns before its deadline", deadline - woke);
     }
 }

@@ -1,6 +1,13 @@
-//! Why a process could not run.
+//! Why a process could not run. Causes stay attached as [`std::error::Error::source`]
+//! (never flattened into a string), and no message repeats its cause: print the
+//! chain with [`chain`].
+
+use std::path::PathBuf;
 
 use teleop_common::scenario::LoadError;
+
+/// A boxed cause from another crate (iceoryx2's typed errors).
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 /// Why a runtime process stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -9,35 +16,88 @@ pub enum RuntimeError {
     #[error(transparent)]
     Scenario(#[from] LoadError),
     /// An iceoryx2 node, service or port could not be created or used.
-    #[error("iceoryx2: {what}: {detail}")]
+    #[error("iceoryx2: {what}")]
     Ipc {
         /// What was being done.
         what: String,
         /// iceoryx2's error.
-        detail: String,
+        #[source]
+        source: Cause,
     },
-    /// A file could not be written.
-    #[error("{what}: {source}")]
+    /// A file could not be read or written.
+    #[error("{what}")]
     Io {
-        /// What was being done.
+        /// What was being done, naming the file.
         what: String,
         /// The cause.
+        #[source]
         source: std::io::Error,
+    },
+    /// The process configuration file is not what the launcher writes.
+    #[error("{}: {message}", path.display())]
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
     },
     /// The launcher's start command did not come.
     #[error("no start command within {0} s (is the launcher alive?)")]
     StartTimeout(u64),
-    /// A peer stopped answering (virtual clock).
-    #[error("{0}")]
-    Peer(String),
-    /// A bad command-line value.
-    #[error("{0}")]
-    Usage(String),
+    /// Virtual clock: the channel granted no tick within the timeout.
+    #[error("no grant for tick {tick} from the channel within {timeout_s} s")]
+    GrantTimeout {
+        /// The tick waited for.
+        tick: u64,
+        /// How long the side waited (s).
+        timeout_s: u64,
+    },
+    /// Virtual clock: the channel could not publish a grant.
+    #[error("cannot publish the grant for tick {tick}")]
+    GrantSend {
+        /// The tick it was for.
+        tick: u64,
+        /// iceoryx2's error.
+        #[source]
+        source: Cause,
+    },
+    /// A helper thread (the telemetry writer, the profile server) panicked or
+    /// ended before it was ready.
+    #[error("the {0} thread died")]
+    ThreadDied(&'static str),
 }
 
 impl RuntimeError {
     /// Wraps an iceoryx2 error with what was being done.
-    pub fn ipc(what: impl Into<String>, e: impl std::fmt::Debug) -> Self {
-        Self::Ipc { what: what.into(), detail: format!("{e:?}") }
+    pub fn ipc(what: impl Into<String>, e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Ipc { what: what.into(), source: Box::new(e) }
+    }
+}
+
+/// An error and its causes, `outer: cause: root`, each once.
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !out.ends_with(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+        cause = c.source();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_is_kept_and_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = RuntimeError::Io { what: "reading x.json".into(), source: io };
+        assert!(std::error::Error::source(&e).is_some());
+        assert_eq!(chain(&e), "reading x.json: no such file");
     }
 }

@@ -8,12 +8,12 @@
 
 use std::fmt::Debug;
 
+use crate::wire::{ProfileRequest, ProfileResponse, instance_prefix, services};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use teleop_common::wire::{ProfileRequest, ProfileResponse, instance_prefix, services};
 
 use crate::RuntimeError;
 
@@ -47,21 +47,21 @@ fn spec(leaf: &str) -> Spec {
 /// Another process may be creating the same service at this instant (iceoryx2
 /// then reports it as in creation or not yet complete): try again for up to a
 /// second before giving up with the last error.
-fn open_with_retry<T, E: Debug>(
+fn open_with_retry<T, E: std::error::Error + Send + Sync + 'static>(
     what: &str,
     mut open: impl FnMut() -> Result<T, E>,
 ) -> Result<T, RuntimeError> {
-    let mut last = None;
-    for _ in 0..50 {
+    let mut attempt = 1;
+    loop {
         match open() {
             Ok(f) => return Ok(f),
-            Err(e) => {
-                last = Some(format!("{e:?}"));
+            Err(e) if attempt >= 50 => return Err(RuntimeError::ipc(what, e)),
+            Err(_) => {
+                attempt += 1;
                 std::thread::sleep(std::time::Duration::from_millis(20));
             }
         }
     }
-    Err(RuntimeError::ipc(what, last.unwrap_or_default()))
 }
 
 /// The profile service's port factory, server and client types.

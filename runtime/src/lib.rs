@@ -1,22 +1,31 @@
 //! # teleop-runtime
 //!
 //! What the three processes (master, slave, channel) share and `common` must not
-//! know: iceoryx2 nodes and ports of one instance ([`ipc`]), CLOCK_MONOTONIC with
-//! absolute deadlines ([`clock`]), telemetry through a bounded lock-free queue to a
-//! writer thread ([`telemetry`]), stop signals ([`signals`]), the command line of a
-//! process ([`args`]), and the loop both sides run ([`side`]).
+//! know: the shared-memory messages and service names ([`wire`]), iceoryx2 nodes
+//! and ports of one instance ([`ipc`]), the sample transport seam
+//! ([`transport`]), the launcher's control and status ([`control`]),
+//! CLOCK_MONOTONIC with absolute deadlines ([`clock`]) and the pacing of ticks
+//! ([`pacing`]), real-time setup ([`rt`]), telemetry through a bounded lock-free
+//! queue to a writer thread ([`telemetry`]), loop counters ([`counters`]), stop
+//! signals ([`signals`]), what a process is told ([`args`]), and the loop both
+//! sides run ([`side`]).
 
 pub mod args;
 pub mod clock;
+pub mod control;
+pub mod counters;
 pub mod error;
 pub mod ipc;
+pub mod pacing;
 pub mod rt;
 pub mod side;
 pub mod signals;
 pub mod telemetry;
+pub mod transport;
 pub mod wake;
+pub mod wire;
 
-pub use error::RuntimeError;
+pub use error::{RuntimeError, chain};
 
 /// Sets up logging to stderr (the launcher prefixes each line with the process
 /// name) and routes iceoryx2's own log through `tracing`. `RUST_LOG` filters.

@@ -16,7 +16,7 @@ use nix::unistd::Pid;
 use crate::clock::{minimise_timer_slack, monotonic_ns, sleep_until_ns};
 
 /// `--cpu-dma-latency`: a PM QoS bound in µs, or `off`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum DmaLatency {
     /// Leave power management alone.
     Off,
@@ -188,6 +188,19 @@ pub fn apply(req: &RtRequest) -> RtInForce {
         tracing::warn!("{w}");
     }
     f
+}
+
+/// True if this process may run a thread at SCHED_FIFO priority `priority`:
+/// tried on a short-lived thread of its own, so the caller's policy is untouched.
+pub fn fifo_permitted(priority: i32) -> bool {
+    std::thread::spawn(move || {
+        let param = nix::libc::sched_param { sched_priority: priority };
+        // SAFETY: `param` is a valid, initialised sched_param that outlives the
+        // call; pid 0 is this short-lived thread; the call only reads it.
+        unsafe { nix::libc::sched_setscheduler(0, nix::libc::SCHED_FIFO, &param) == 0 }
+    })
+    .join()
+    .unwrap_or(false)
 }
 
 /// Puts the calling helper thread (a telemetry writer) back to SCHED_OTHER on

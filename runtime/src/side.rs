@@ -1,13 +1,12 @@
 //! The loop of a side process (master or slave): MODEL §7 on a real clock.
 //!
-//! Both sides run the very `Side::tick` that `teleop sim` runs. Per tick, in
-//! realtime mode: sleep to the absolute deadline `epoch + k · period`; if the wake
-//! is a whole period or more late, hold the plant over the missed periods with the
-//! last torque (ZOH) and count them, never running catch-up control ticks; take
-//! the freshest sample the channel released (MODEL §2's history before the
-//! first); tick; publish; notify the channel; queue the telemetry entry. In virtual
-//! mode the deadline is replaced by the channel's grant for tick `k`, so the run is
-//! lockstep and bit-identical to the simulator.
+//! Both sides run the very `Side::tick` that `teleop sim` runs. Each tick of
+//! [`SideLoop::run`] is five named stages: **pace** to tick `k` (a
+//! [`Pacer`]: the absolute deadline, or the channel's grant in virtual time; a
+//! wake a whole period or more late holds the plant over the missed periods with
+//! the last torque and never runs catch-up ticks), **drain** the inbox keeping the
+//! freshest remote sample (MODEL §2's history before the first), **tick**,
+//! **publish** through the [`SideTransport`], and **record** the telemetry entry.
 //!
 //! Staggered (`--stagger`), the slave's epoch is half a period after the
 //! master's. In phase, master, slave and the channel's releases (due at the
@@ -20,304 +19,237 @@
 //!
 //! Nothing in a tick allocates, writes a file or takes a lock.
 
-use std::time::{Duration, Instant};
-
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
-use teleop_common::alloc_count::thread_allocations;
 use teleop_common::control::Role;
+use teleop_common::plant::TwoLinkArm;
 use teleop_common::telemetry::{LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
-use teleop_common::tick::Sample;
-use teleop_common::wire::{Control, Grant, N, Process, Status, WireSample, services};
+use teleop_common::tick::{Sample, Side, TickOutput};
+use teleop_common::vocab::{ClockMode, Process};
 
 use crate::RuntimeError;
-use crate::args::{ClockMode, ProcessArgs};
+use crate::args::ProcessConfig;
 use crate::clock::{monotonic_ns, process_cpu_ns};
+use crate::control::ControlPorts;
+use crate::counters::LoopCounters;
 use crate::ipc::Ipc;
+use crate::pacing::{Paced, Pacer, RealtimePacer, VirtualPacer};
 use crate::signals::StopFlag;
 use crate::telemetry::TelemetrySink;
+use crate::transport::{ShmSideTransport, SideTransport};
 use crate::wake::EventWaiter;
+use crate::wire::{N, WireSample, services};
 
 /// Telemetry queue length: 65 536 ticks, over a minute at 1 kHz of writer stall.
 pub const TELEMETRY_QUEUE: usize = 1 << 16;
-/// How long a process waits for the launcher's start command.
-pub const START_TIMEOUT: Duration = Duration::from_secs(30);
-/// Virtual clock: how long a side waits for a grant before giving up.
-pub const GRANT_TIMEOUT: Duration = Duration::from_secs(10);
 /// Ticks after which the loop counts allocations (start-up may allocate).
 pub const WARMUP_TICKS: u64 = 10;
 
-/// The process of a role.
-pub fn process_of(role: Role) -> Process {
-    match role {
-        Role::Master => Process::Master,
-        Role::Slave => Process::Slave,
-    }
+/// One side's loop, from its first tick to its end.
+#[derive(Debug)]
+pub struct SideLoop<P, T> {
+    /// The arm, its controller and the tick (MODEL §7).
+    pub side: Side<TwoLinkArm, N>,
+    /// When each tick may run.
+    pub pacer: P,
+    /// Where samples go and come from.
+    pub transport: T,
+    /// STOP and DONE.
+    pub control: ControlPorts,
+    /// The telemetry queue.
+    pub sink: TelemetrySink<SideEntry>,
+    /// Tick 0's time (ns, CLOCK_MONOTONIC; 0 in virtual time): sample `k` is
+    /// stamped `epoch_ns + k · period_ns`.
+    pub epoch_ns: u64,
+    /// The period (ns).
+    pub period_ns: u64,
+    /// Ticks in the run.
+    pub ticks: u64,
+    /// Soak: log timing only.
+    pub timing_only: bool,
+    /// The freshest remote sample so far (`None`: MODEL §2's history).
+    pub latest: Option<Sample<N>>,
+    /// What the loop counts.
+    pub counters: LoopCounters,
 }
 
-/// Publishes READY and waits for START (or STOP / a signal). Returns the epoch,
-/// or `None` if told to stop first.
-pub fn wait_for_start(
-    control: &Subscriber<ipc::Service, Control, ()>,
-    status: &iceoryx2::port::publisher::Publisher<ipc::Service, Status, ()>,
-    process: Process,
-    stop: &StopFlag,
-) -> Result<Option<u64>, RuntimeError> {
-    status
-        .send_copy(Status {
-            process: process.code(),
-            state: Status::READY,
-            pid: u64::from(std::process::id()),
-        })
-        .map_err(|e| RuntimeError::ipc("publishing READY", e))?;
-    let t0 = Instant::now();
-    while t0.elapsed() < START_TIMEOUT {
-        if stop.is_set() {
+impl<P: Pacer, T: SideTransport> SideLoop<P, T> {
+    /// Runs every tick (or until a stop), then writes the end of the log and
+    /// announces DONE.
+    pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
+        let mut k = 0;
+        while k < self.ticks {
+            if k == WARMUP_TICKS {
+                self.counters.end_warm_up();
+            }
+            let Some(paced) = self.pace(k)? else { break };
+            k += paced.missed;
+            if self.control.stop_requested() {
+                self.counters.stopped_early = true;
+                break;
+            }
+            self.drain_inbox();
+            let out = self.side.tick(self.latest.as_ref());
+            self.publish(&out, k);
+            self.record(&out, &paced);
+            k += 1;
+        }
+        self.finish()
+    }
+
+    /// Waits for tick `k`; holds the plant over missed periods (ZOH).
+    #[inline]
+    fn pace(&mut self, k: u64) -> Result<Option<Paced>, RuntimeError> {
+        let control = &self.control;
+        let Some(paced) = self.pacer.pace(k, self.ticks, &|| control.stop_requested())? else {
+            self.counters.stopped_early = true;
             return Ok(None);
-        }
-        while let Ok(Some(c)) = control.receive() {
-            match c.payload().command {
-                Control::START => return Ok(Some(c.payload().epoch_ns)),
-                Control::STOP => return Ok(None),
-                _ => {}
-            }
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Err(RuntimeError::StartTimeout(START_TIMEOUT.as_secs()))
-}
-
-/// True if the launcher sent STOP (checked once a tick; no allocation).
-#[inline]
-pub fn stop_requested(control: &Subscriber<ipc::Service, Control, ()>, stop: &StopFlag) -> bool {
-    if stop.is_set() {
-        return true;
-    }
-    while let Ok(Some(c)) = control.receive() {
-        if c.payload().command == Control::STOP {
-            stop.set();
-        }
-    }
-    stop.is_set()
-}
-
-/// Drains `sub`, keeping the freshest sample (highest sequence number). Returns
-/// how many arrived older than the one already held (possible only if the
-/// channel reorders).
-#[inline]
-fn drain_freshest(sub: &Subscriber<ipc::Service, WireSample, ()>, latest: &mut Option<Sample<N>>) -> u64 {
-    let mut stale = 0;
-    while let Ok(Some(s)) = sub.receive() {
-        let w = *s.payload();
-        match latest {
-            Some(l) if w.seq <= l.seq => stale += 1,
-            _ => *latest = Some(w.sample()),
-        }
-    }
-    stale
-}
-
-/// Virtual clock: waits until the channel has granted tick `k`.
-fn wait_for_grant(
-    grants: &Subscriber<ipc::Service, Grant, ()>,
-    wake: &EventWaiter,
-    granted: &mut Option<u64>,
-    k: u64,
-    stop: &StopFlag,
-) -> Result<bool, RuntimeError> {
-    let t0 = Instant::now();
-    loop {
-        while let Ok(Some(g)) = grants.receive() {
-            *granted = Some(granted.map_or(g.payload().tick, |x| x.max(g.payload().tick)));
-        }
-        if granted.is_some_and(|g| g >= k) {
-            return Ok(true);
-        }
-        if stop.is_set() {
-            return Ok(false);
-        }
-        if t0.elapsed() > GRANT_TIMEOUT {
-            return Err(RuntimeError::Peer(format!(
-                "no grant for tick {k} from the channel within {} s",
-                GRANT_TIMEOUT.as_secs()
-            )));
-        }
-        wake.wait_for(Duration::from_millis(20));
-    }
-}
-
-/// Runs one side process to the end of the scenario (or a stop).
-pub fn run(role: Role, args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
-    let sc = args.scenario()?;
-    let process = process_of(role);
-    let (out_leaf, in_leaf, grant_leaf, wake_leaf) = match role {
-        Role::Master => (
-            services::MASTER_TO_CHANNEL,
-            services::CHANNEL_TO_MASTER,
-            services::GRANT_TO_MASTER,
-            services::MASTER_WAKE,
-        ),
-        Role::Slave => (
-            services::SLAVE_TO_CHANNEL,
-            services::CHANNEL_TO_SLAVE,
-            services::GRANT_TO_SLAVE,
-            services::SLAVE_WAKE,
-        ),
-    };
-    let ipc = Ipc::new(&args.instance, role.name())?;
-    let publisher = ipc.publisher::<WireSample>(out_leaf)?;
-    let inbox = ipc.subscriber::<WireSample>(in_leaf)?;
-    let channel_wake = ipc.notifier(services::CHANNEL_WAKE)?;
-    let control = ipc.subscriber::<Control>(services::CONTROL)?;
-    let status = ipc.publisher::<Status>(services::STATUS)?;
-    let virtual_ports = match args.clock {
-        ClockMode::Virtual => {
-            Some((ipc.subscriber::<Grant>(grant_leaf)?, EventWaiter::new(ipc.listener(wake_leaf)?)))
-        }
-        ClockMode::Realtime => None,
-    };
-
-    let controller = match role {
-        Role::Master => sc.master.controller.kind,
-        Role::Slave => sc.slave.controller.kind,
-    };
-    let rt = crate::rt::apply(&args.rt_request(&sc, if role == Role::Master { 0 } else { 1 }));
-    let spin_ns = rt.spin_us * 1000;
-    let header = LogHeader {
-        realtime: rt.describe(),
-        process: role.name().into(),
-        instance: args.instance.clone(),
-        rate_hz: sc.timing.rate_hz,
-        clock: args.clock.name().into(),
-        controller: controller.name().into(),
-        scenario: sc.name.clone(),
-    };
-    let log_path = args.out.join(format!("{}.tlog", role.name()));
-    let mut sink = TelemetrySink::<SideEntry>::spawn(
-        &log_path,
-        header,
-        TELEMETRY_QUEUE,
-        Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
-    )?;
-    let mut side = sc.side(role);
-    let ticks = sc.ticks();
-    let period_ns = sc.timing.period_ns();
-    tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = args.clock.name(), "ready");
-
-    let Some(epoch_ns) = wait_for_start(&control, &status, process, stop)? else {
-        let end = RunEnd::not_started(process_cpu_ns());
-        sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
-        return Ok(());
-    };
-    let epoch_ns = if rt.stagger && role == Role::Slave && virtual_ports.is_none() {
-        epoch_ns + period_ns / 2
-    } else {
-        epoch_ns
-    };
-
-    let started_ns = monotonic_ns();
-    let timing_only = args.soak_s.is_some();
-    let mut latest: Option<Sample<N>> = None;
-    let mut granted: Option<u64> = None;
-    let mut missed_total = 0u64;
-    let mut stale_total = 0u64;
-    let mut send_errors = 0u64;
-    let mut allocs_at_warmup = None;
-    let mut transport_allocations = 0u64;
-    let mut stopped_early = false;
-    let mut k = 0u64;
-    while k < ticks {
-        if k == WARMUP_TICKS {
-            allocs_at_warmup = Some(thread_allocations());
-        }
-        // Pace the tick.
-        let (woke, wake_latency_ns, missed) = match &virtual_ports {
-            None => {
-                let deadline = epoch_ns + k * period_ns;
-                crate::rt::wait_until(deadline, spin_ns);
-                let now = monotonic_ns();
-                let late = now.saturating_sub(deadline);
-                let missed = (late / period_ns).min(ticks - 1 - k);
-                if missed > 0 {
-                    side.hold(missed);
-                    k += missed;
-                    missed_total += missed;
-                }
-                // The lateness against the deadline this wake was for, however
-                // many periods it spans (what cyclictest reports too).
-                (now, late as i64, missed)
-            }
-            Some((grants, wake)) => {
-                if !wait_for_grant(grants, wake, &mut granted, k, stop)? {
-                    stopped_early = true;
-                    break;
-                }
-                (monotonic_ns(), 0, 0)
-            }
         };
-        if stop_requested(&control, stop) {
-            stopped_early = true;
-            break;
+        if paced.missed > 0 {
+            self.side.hold(paced.missed);
+            self.counters.missed += paced.missed;
         }
-        stale_total += drain_freshest(&inbox, &mut latest);
-        let out = side.tick(latest.as_ref());
-        let t_ns = epoch_ns + k * period_ns;
-        let wire = WireSample::from_sample(&out.sample, t_ns, monotonic_ns());
-        let before = thread_allocations();
-        if publisher.send_copy(wire).is_err() {
-            send_errors += 1;
+        Ok(Some(paced))
+    }
+
+    /// Keeps the freshest remote sample delivered so far.
+    #[inline]
+    fn drain_inbox(&mut self) {
+        self.counters.stale_dropped += self.transport.drain_freshest(&mut self.latest);
+    }
+
+    /// Publishes tick `k`'s sample stamped with its tick time.
+    #[inline]
+    fn publish(&mut self, out: &TickOutput<N>, k: u64) {
+        let wire = WireSample::from_sample(&out.sample, self.epoch_ns + k * self.period_ns, monotonic_ns());
+        let transport = &mut self.transport;
+        if !self.counters.transport(|| transport.publish(&wire)) {
+            self.counters.publish_failures += 1;
+            self.sink.push(SideEntry::PublishFailed { k });
         }
-        if allocs_at_warmup.is_some() {
-            transport_allocations += thread_allocations() - before;
-        }
-        let _ = channel_wake.notify();
-        let compute_ns = monotonic_ns() - woke;
-        sink.push(if timing_only {
+    }
+
+    /// Queues the tick's telemetry entry.
+    #[inline]
+    fn record(&mut self, out: &TickOutput<N>, paced: &Paced) {
+        let compute_ns = monotonic_ns() - paced.woke_ns;
+        self.sink.push(if self.timing_only {
             SideEntry::Timing(TickTiming {
                 k: out.record.k,
-                wake_latency_ns,
+                wake_latency_ns: paced.wake_latency_ns,
                 compute_ns,
-                missed_before: missed,
+                missed_before: paced.missed,
             })
         } else {
             SideEntry::Tick(SideTick::new(
                 &out.record,
-                latest.map(|s| s.seq),
-                wake_latency_ns,
+                self.latest.map(|s| s.seq),
+                paced.wake_latency_ns,
                 compute_ns,
-                missed,
+                paced.missed,
             ))
         });
-        k += 1;
     }
-    let loop_allocations = allocs_at_warmup.map_or(0, |a| thread_allocations() - a);
-    let end = RunEnd {
-        count: side.next_tick(),
-        missed: missed_total,
-        dropped_entries: sink.dropped(),
-        stopped_early,
-        loop_allocations,
-        transport_allocations,
-        cpu_time_ns: process_cpu_ns(),
-        wall_ns: monotonic_ns().saturating_sub(started_ns),
-        stale_dropped: stale_total,
+
+    /// Writes the log's end entry, announces DONE and wakes the channel.
+    fn finish(mut self) -> Result<RunEnd, RuntimeError> {
+        let end = self.counters.into_end(self.side.next_tick(), self.sink.dropped());
+        self.sink.finish(SideEntry::End { end, final_q: self.side.state().q.into() })?;
+        let _ = self.control.announce_done();
+        self.transport.wake_channel();
+        tracing::info!(
+            ticks = end.count,
+            missed = end.missed,
+            stale = end.stale_dropped,
+            publish_failures = self.counters.publish_failures,
+            loop_allocations = end.loop_allocations,
+            transport_allocations = end.transport_allocations,
+            stopped_early = end.stopped_early,
+            "done"
+        );
+        Ok(end)
+    }
+}
+
+/// The grant service and wake event of a side (virtual clock).
+fn grant_leaves(role: Role) -> (&'static str, &'static str) {
+    match role {
+        Role::Master => (services::GRANT_TO_MASTER, services::MASTER_WAKE),
+        Role::Slave => (services::GRANT_TO_SLAVE, services::SLAVE_WAKE),
+    }
+}
+
+/// Runs one side process to the end of the scenario (or a stop).
+pub fn run(role: Role, config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
+    let sc = config.scenario()?;
+    let process = Process::from(role);
+    let ipc = Ipc::new(&config.instance, role.name())?;
+    let transport = ShmSideTransport::open(&ipc, role)?;
+    let control = ControlPorts::open(&ipc, process, stop)?;
+    let virtual_pacer = match config.clock {
+        ClockMode::Virtual => {
+            let (grants, wake) = grant_leaves(role);
+            Some(VirtualPacer::new(ipc.subscriber(grants)?, EventWaiter::new(ipc.listener(wake)?)))
+        }
+        ClockMode::Realtime => None,
     };
-    sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
-    let _ = status.send_copy(Status {
-        process: process.code(),
-        state: Status::DONE,
-        pid: u64::from(std::process::id()),
-    });
-    let _ = channel_wake.notify();
-    tracing::info!(
-        ticks = side.next_tick(),
-        missed = missed_total,
-        stale = stale_total,
-        send_errors,
-        loop_allocations,
-        transport_allocations,
-        stopped_early,
-        "done"
-    );
-    Ok(())
+    let rt = crate::rt::apply(&config.rt.request(&sc, process));
+    let header = LogHeader {
+        realtime: rt.describe(),
+        process,
+        instance: config.instance.clone(),
+        rate_hz: sc.timing.rate_hz,
+        clock: config.clock,
+        controller: sc.side_spec(role).controller.kind.name().into(),
+        scenario: sc.name.clone(),
+    };
+    let sink = TelemetrySink::<SideEntry>::spawn(
+        &config.out.join(format!("{}.tlog", role.name())),
+        header,
+        TELEMETRY_QUEUE,
+        Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
+    )?;
+    let side = sc.side(role);
+    let (ticks, period_ns) = (sc.ticks(), sc.timing.period_ns());
+    tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = config.clock.name(), "ready");
+
+    let Some(epoch_ns) = control.ready_then_wait_for_start()? else {
+        let end = RunEnd::not_started(process_cpu_ns());
+        sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
+        return Ok(());
+    };
+    let parts = |epoch_ns| (side, control, sink, epoch_ns);
+    match virtual_pacer {
+        Some(pacer) => SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config).run(),
+        None => {
+            let epoch_ns =
+                if rt.stagger && role == Role::Slave { epoch_ns + period_ns / 2 } else { epoch_ns };
+            let pacer = RealtimePacer { epoch_ns, period_ns, spin_ns: rt.spin_us * 1000 };
+            SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config).run()
+        }
+    }
+    .map(|_| ())
+}
+
+impl<P: Pacer, T: SideTransport> SideLoop<P, T> {
+    fn assemble(
+        (side, control, sink, epoch_ns): (Side<TwoLinkArm, N>, ControlPorts, TelemetrySink<SideEntry>, u64),
+        pacer: P,
+        transport: T,
+        ticks: u64,
+        period_ns: u64,
+        config: &ProcessConfig,
+    ) -> Self {
+        Self {
+            side,
+            pacer,
+            transport,
+            control,
+            sink,
+            epoch_ns,
+            period_ns,
+            ticks,
+            timing_only: config.overrides.soak_s.is_some(),
+            latest: None,
+            counters: LoopCounters::start(),
+        }
+    }
 }

@@ -125,7 +125,7 @@ impl<T: Encode + Send + 'static> TelemetrySink<T> {
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(Ok(n))) => Ok(n),
             Some(Ok(Err(source))) => Err(RuntimeError::Io { what: "writing telemetry".into(), source }),
-            _ => Err(RuntimeError::Peer("the telemetry thread panicked".into())),
+            _ => Err(RuntimeError::ThreadDied("telemetry writer")),
         }
     }
 }

@@ -41,10 +41,10 @@ fn the_writer_of_a_fifo_loop_runs_sched_other() {
                 eprintln!("SCHED_FIFO not permitted here: checking only that the writer is SCHED_OTHER");
             }
             let header = LogHeader {
-                process: "test".into(),
+                process: teleop_common::vocab::Process::Master,
                 instance: "t".into(),
                 rate_hz: 1000.0,
-                clock: "realtime".into(),
+                clock: teleop_common::vocab::ClockMode::Realtime,
                 controller: "nftsm".into(),
                 scenario: "t".into(),
                 realtime: rt.describe(),

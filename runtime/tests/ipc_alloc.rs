@@ -5,8 +5,8 @@
 //! stops allocating there, or starts allocating more, this test says so.
 
 use teleop_common::alloc_count::{CountingAllocator, count_allocations};
-use teleop_common::wire::{WireSample, services};
 use teleop_runtime::ipc::Ipc;
+use teleop_runtime::wire::{WireSample, services};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -32,13 +32,14 @@ fn per_tick_ipc_operations_do_not_allocate() {
             publisher.loan_uninit().expect("loan").write_payload(w).send().expect("send");
         }
     });
-    let (_, recv) = count_allocations(|| {
-        let mut n = 0;
-        while let Ok(Some(s)) = subscriber.receive() {
-            n += s.payload().seq;
+    let (received, recv) = count_allocations(|| {
+        let mut n = 0u64;
+        while let Ok(Some(_)) = subscriber.receive() {
+            n += 1;
         }
         n
     });
+    assert_eq!(received, 100, "every sample sent is received (the buffer holds 1024)");
     let (_, notify) = count_allocations(|| {
         for _ in 0..100 {
             notifier.notify().expect("notify");

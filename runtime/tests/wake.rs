@@ -9,10 +9,10 @@
 
 use std::time::{Duration, Instant};
 
-use teleop_common::wire::services;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::Ipc;
 use teleop_runtime::wake::EventWaiter;
+use teleop_runtime::wire::services;
 
 #[test]
 fn notifications_at_10_khz_always_wake_the_waiter() {

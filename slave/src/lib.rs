@@ -4,10 +4,10 @@
 
 use teleop_common::control::Role;
 use teleop_runtime::RuntimeError;
-use teleop_runtime::args::ProcessArgs;
+use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
 
 /// Runs the slave until the scenario ends or a stop arrives.
-pub fn run(args: &ProcessArgs, stop: &StopFlag) -> Result<(), RuntimeError> {
-    teleop_runtime::side::run(Role::Slave, args, stop)
+pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
+    teleop_runtime::side::run(Role::Slave, config, stop)
 }

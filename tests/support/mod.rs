@@ -48,6 +48,12 @@ pub fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// Reads a `summary.json` as the type `teleop` writes.
+pub fn read_summary(path: &Path) -> teleop_launch::summary::Summary {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// A background `teleop` whose stderr lines are collected; killed on drop.
 pub struct Background {
     pub child: std::process::Child,

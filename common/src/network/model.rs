@@ -65,8 +65,11 @@ impl LinkModel {
 
     /// The salt of a direction: 0 master → slave, a fixed odd constant slave →
     /// master.
-    pub fn direction_salt(master_to_slave: bool) -> u64 {
-        if master_to_slave { 0 } else { 0x9E37_79B9_7F4A_7C15 }
+    pub fn direction_salt(direction: crate::vocab::Direction) -> u64 {
+        match direction {
+            crate::vocab::Direction::MasterToSlave => 0,
+            crate::vocab::Direction::SlaveToMaster => 0x9E37_79B9_7F4A_7C15,
+        }
     }
 
     /// The profile.

@@ -7,8 +7,11 @@
 //!
 //! The shipped default is `scenarios/paper.toml`, compiled in as [`PAPER_TOML`].
 
+mod overrides;
 mod raw;
 mod validate;
+
+pub use overrides::Overrides;
 
 use std::fmt;
 use std::path::Path;
@@ -22,6 +25,7 @@ use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
 use crate::sim::Simulation;
 use crate::tick::{Side, Timing};
+use crate::vocab::{Direction, Process};
 
 /// The paper's scenario (MODEL §8), exactly as shipped in `scenarios/paper.toml`.
 pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
@@ -93,22 +97,41 @@ pub struct Network {
 }
 
 impl Network {
-    /// The profile in force master → slave.
-    pub fn m2s_profile(&self) -> Profile {
-        self.m2s.clone().unwrap_or_else(|| Profile::constant("constant", self.tm_s))
+    /// The profile in force in `direction` at the start: its profile, or the
+    /// constant `tm_s` (`ts_s`).
+    pub fn profile(&self, direction: Direction) -> Profile {
+        match direction {
+            Direction::MasterToSlave => {
+                self.m2s.clone().unwrap_or_else(|| Profile::constant("constant", self.tm_s))
+            }
+            Direction::SlaveToMaster => {
+                self.s2m.clone().unwrap_or_else(|| Profile::constant("constant", self.ts_s))
+            }
+        }
     }
 
-    /// The scheduled switches of one direction: `(at_s, profile)`.
-    pub fn direction_schedule(schedule: &[Switch], m2s: bool) -> Vec<(f64, Profile)> {
-        schedule
-            .iter()
-            .filter_map(|s| if m2s { s.m2s.clone() } else { s.s2m.clone() }.map(|p| (s.at_s, p)))
-            .collect()
+    /// The profile in force master → slave.
+    pub fn m2s_profile(&self) -> Profile {
+        self.profile(Direction::MasterToSlave)
     }
 
     /// The profile in force slave → master.
     pub fn s2m_profile(&self) -> Profile {
-        self.s2m.clone().unwrap_or_else(|| Profile::constant("constant", self.ts_s))
+        self.profile(Direction::SlaveToMaster)
+    }
+
+    /// The scheduled switches of `direction`: `(at_s, profile)`.
+    pub fn direction_schedule(schedule: &[Switch], direction: Direction) -> Vec<(f64, Profile)> {
+        schedule
+            .iter()
+            .filter_map(|s| {
+                match direction {
+                    Direction::MasterToSlave => s.m2s.clone(),
+                    Direction::SlaveToMaster => s.s2m.clone(),
+                }
+                .map(|p| (s.at_s, p))
+            })
+            .collect()
     }
 }
 
@@ -148,13 +171,25 @@ impl Default for Realtime {
 }
 
 impl Realtime {
-    /// The CPU of process `index` (0 master, 1 slave, 2 channel), if any.
-    pub fn cpu_of(&self, index: usize) -> Option<usize> {
-        match self.cpu.len() {
-            0 => None,
-            1 => Some(self.cpu[0]),
-            _ => self.cpu.get(index).copied(),
-        }
+    /// The CPU of `process`, if any: the one CPU given, or the process's entry
+    /// of `[master, slave, channel]`.
+    pub fn cpu_of(&self, process: Process) -> Option<usize> {
+        cpu_of(&self.cpu, process)
+    }
+}
+
+/// The CPU of `process` in a `--cpu`/`cpu` list: its one entry for all three, or
+/// the process's place in `[master, slave, channel]`.
+pub fn cpu_of(cpus: &[usize], process: Process) -> Option<usize> {
+    let index = match process {
+        Process::Master => 0,
+        Process::Slave => 1,
+        Process::Channel => 2,
+    };
+    match cpus.len() {
+        0 => None,
+        1 => Some(cpus[0]),
+        _ => cpus.get(index).copied(),
     }
 }
 
@@ -293,6 +328,14 @@ impl Scenario {
         self
     }
 
+    /// The specification of the side `role`.
+    pub fn side_spec(&self, role: Role) -> &SideSpec {
+        match role {
+            Role::Master => &self.master,
+            Role::Slave => &self.slave,
+        }
+    }
+
     /// The side `role` at tick 0, with the controller kind the scenario selects.
     pub fn side(&self, role: Role) -> Side<TwoLinkArm, N> {
         let (me, other) = match role {
@@ -335,25 +378,6 @@ pub enum LoadError {
 }
 
 impl Scenario {
-    /// The scenario at `path` (the paper's when `None`) with the delays overridden
-    /// by `--tm`/`--ts` where given; the same function serves `teleop sim` and every
-    /// runtime process, so they all run the same scenario.
-    pub fn load(path: Option<&Path>, tm_s: Option<f64>, ts_s: Option<f64>) -> Result<Self, LoadError> {
-        let mut sc = match path {
-            Some(p) => Self::from_file(p)?,
-            None => Self::paper(),
-        };
-        if let Some(tm) = tm_s {
-            sc.network.tm_s = check_delay("--tm", tm)?;
-            sc.network.m2s = None;
-        }
-        if let Some(ts) = ts_s {
-            sc.network.ts_s = check_delay("--ts", ts)?;
-            sc.network.s2m = None;
-        }
-        Ok(sc)
-    }
-
     /// The scenario stretched to `duration_s` for a soak: the human's push repeats
     /// with the scenario's own duration as its period.
     pub fn for_soak(mut self, duration_s: f64) -> Self {

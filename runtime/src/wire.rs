@@ -8,10 +8,11 @@
 
 use iceoryx2::prelude::*;
 
-use crate::tick::Sample;
+use teleop_common::tick::Sample;
+use teleop_common::vocab::{Direction, Process};
 
 /// Joints on the wire (the shipped arm).
-pub const N: usize = crate::SHIPPED_JOINTS;
+pub const N: usize = teleop_common::SHIPPED_JOINTS;
 
 /// One side's state sample as it travels (MODEL §7 step 4), used in all four
 /// data directions: master → channel, slave → channel, channel → slave, channel
@@ -85,7 +86,7 @@ impl Control {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[type_name("teleop::Status")]
 pub struct Status {
-    /// [`Process::code`] of the sender.
+    /// [`process_code`] of the sender.
     pub process: u32,
     /// [`Status::READY`] (ports created, waiting for START) or [`Status::DONE`].
     pub state: u32,
@@ -134,6 +135,19 @@ impl ProfileRequest {
         })
     }
 
+    /// The directions the request names.
+    pub fn directions(&self) -> impl Iterator<Item = Direction> + '_ {
+        Direction::ALL.into_iter().filter(|d| self.directions & Self::bit(*d) != 0)
+    }
+
+    /// The bit of `direction` in [`ProfileRequest::directions`].
+    pub fn bit(direction: Direction) -> u32 {
+        match direction {
+            Direction::MasterToSlave => Self::M2S,
+            Direction::SlaveToMaster => Self::S2M,
+        }
+    }
+
     /// The name or path.
     pub fn path(&self) -> String {
         String::from_utf8_lossy(&self.path[..(self.len as usize).min(PROFILE_PATH_LEN)]).into_owned()
@@ -169,43 +183,18 @@ impl ProfileResponse {
     }
 }
 
-/// The three processes of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Process {
-    /// The master side.
-    Master,
-    /// The slave side.
-    Slave,
-    /// The delay-injecting channel.
-    Channel,
+/// The code a process carries in [`Status::process`].
+pub fn process_code(p: Process) -> u32 {
+    match p {
+        Process::Master => 1,
+        Process::Slave => 2,
+        Process::Channel => 3,
+    }
 }
 
-impl Process {
-    /// All three, in start order.
-    pub const ALL: [Self; 3] = [Self::Channel, Self::Master, Self::Slave];
-
-    /// `"master"`, `"slave"` or `"channel"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Master => "master",
-            Self::Slave => "slave",
-            Self::Channel => "channel",
-        }
-    }
-
-    /// The code carried in [`Status::process`].
-    pub fn code(self) -> u32 {
-        match self {
-            Self::Master => 1,
-            Self::Slave => 2,
-            Self::Channel => 3,
-        }
-    }
-
-    /// The inverse of [`Process::code`].
-    pub fn from_code(code: u32) -> Option<Self> {
-        Self::ALL.into_iter().find(|p| p.code() == code)
-    }
+/// The inverse of [`process_code`].
+pub fn process_from_code(code: u32) -> Option<Process> {
+    Process::ALL.into_iter().find(|p| process_code(*p) == code)
 }
 
 /// The longest instance name (the iceoryx2 prefix and file names stay short).

@@ -1,0 +1,77 @@
+//! What the command line changes in a scenario, applied in one order by every
+//! command (`sim`, `run`, `soak`) and every runtime process, so that they all run
+//! the same scenario: the file (or the paper's), then `--tm`/`--ts`, then
+//! `--profile`, then `--controller`, then the soak's rate and duration.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::{FieldError, LoadError, Scenario, check_delay};
+
+/// Command-line overrides of a scenario. Serialisable: the launcher hands the
+/// very value it applied to each process it starts.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Overrides {
+    /// `--tm`: `T_m` (s), replacing the scenario's master → slave network.
+    pub tm_s: Option<f64>,
+    /// `--ts`: `T_s` (s), replacing the scenario's slave → master network.
+    pub ts_s: Option<f64>,
+    /// `--profile`: a delay profile (library name or file) on both directions.
+    pub profile: Option<String>,
+    /// `--controller`: one controller kind on both sides.
+    pub controller: Option<String>,
+    /// `--rate`: the tick rate (Hz).
+    pub rate_hz: Option<f64>,
+    /// `teleop soak`: run this long (s), the human's push repeating.
+    pub soak_s: Option<f64>,
+}
+
+impl Overrides {
+    /// The scenario at `path` (the paper's when `None`) with these overrides.
+    pub fn load(&self, path: Option<&Path>) -> Result<Scenario, LoadError> {
+        let sc = match path {
+            Some(p) => Scenario::from_file(p)?,
+            None => Scenario::paper(),
+        };
+        self.apply(sc)
+    }
+
+    /// `sc` with these overrides, in the order the module doc gives.
+    pub fn apply(&self, mut sc: Scenario) -> Result<Scenario, LoadError> {
+        if let Some(tm) = self.tm_s {
+            sc.network.tm_s = check_delay("--tm", tm)?;
+            sc.network.m2s = None;
+        }
+        if let Some(ts) = self.ts_s {
+            sc.network.ts_s = check_delay("--ts", ts)?;
+            sc.network.s2m = None;
+        }
+        if let Some(p) = &self.profile {
+            sc = sc.with_profile(p)?;
+        }
+        if let Some(k) = &self.controller {
+            let kind = k.parse().map_err(|allowed| FieldError {
+                path: "--controller".into(),
+                value: format!("{k:?}"),
+                allowed,
+            })?;
+            sc = sc.with_controller(kind);
+        }
+        if let Some(r) = self.rate_hz {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(FieldError {
+                    path: "--rate".into(),
+                    value: r.to_string(),
+                    allowed: "a rate > 0 Hz".into(),
+                }
+                .into());
+            }
+            sc.timing.rate_hz = r;
+        }
+        if let Some(d) = self.soak_s {
+            sc = sc.for_soak(d);
+        }
+        Ok(sc)
+    }
+}

@@ -1,0 +1,138 @@
+//! The sample transport seam: how a side's samples leave it and the remote
+//! side's samples reach it, and how the channel takes them in and lets them
+//! out. iceoryx2 shared memory ([`ShmSideTransport`], [`ShmChannelTransport`])
+//! is the transport today; a network bridge can carry the same [`WireSample`]s
+//! later by implementing the same two traits, without touching the loops.
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use teleop_common::control::Role;
+use teleop_common::tick::Sample;
+use teleop_common::vocab::{Direction, PerDirection};
+
+use crate::RuntimeError;
+use crate::ipc::Ipc;
+use crate::wire::{N, WireSample, services};
+
+/// A side's end of the transport.
+pub trait SideTransport {
+    /// Publishes the local sample and wakes the channel; false if the transport
+    /// refused it (counted by the loop).
+    fn publish(&mut self, sample: &WireSample) -> bool;
+    /// Takes every remote sample delivered since the last call, keeping the
+    /// freshest (highest sequence number) in `latest`; returns how many arrived
+    /// older than the one already held (possible only if the channel reorders).
+    fn drain_freshest(&mut self, latest: &mut Option<Sample<N>>) -> u64;
+    /// Wakes the channel once more (after the side's DONE).
+    fn wake_channel(&mut self);
+}
+
+/// The channel's end of the transport.
+pub trait ChannelTransport {
+    /// The next sample that arrived in `direction`, if any.
+    fn receive(&mut self, direction: Direction) -> Option<WireSample>;
+    /// Delivers a released sample to `direction`'s receiver; false if refused.
+    fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool;
+}
+
+/// The leaf a side publishes to and the leaf it receives from.
+fn side_leaves(role: Role) -> (&'static str, &'static str) {
+    match role {
+        Role::Master => (services::MASTER_TO_CHANNEL, services::CHANNEL_TO_MASTER),
+        Role::Slave => (services::SLAVE_TO_CHANNEL, services::CHANNEL_TO_SLAVE),
+    }
+}
+
+/// A side over iceoryx2: publisher into the channel, subscriber out of it,
+/// notifier on `channel_wake`.
+#[derive(Debug)]
+pub struct ShmSideTransport {
+    publisher: Publisher<ipc::Service, WireSample, ()>,
+    inbox: Subscriber<ipc::Service, WireSample, ()>,
+    channel_wake: Notifier<ipc::Service>,
+}
+
+impl ShmSideTransport {
+    /// Opens the ports of `role`.
+    pub fn open(ipc: &Ipc, role: Role) -> Result<Self, RuntimeError> {
+        let (out_leaf, in_leaf) = side_leaves(role);
+        Ok(Self {
+            publisher: ipc.publisher::<WireSample>(out_leaf)?,
+            inbox: ipc.subscriber::<WireSample>(in_leaf)?,
+            channel_wake: ipc.notifier(services::CHANNEL_WAKE)?,
+        })
+    }
+}
+
+impl SideTransport for ShmSideTransport {
+    #[inline]
+    fn publish(&mut self, sample: &WireSample) -> bool {
+        let sent = self.publisher.send_copy(*sample).is_ok();
+        let _ = self.channel_wake.notify();
+        sent
+    }
+
+    #[inline]
+    fn drain_freshest(&mut self, latest: &mut Option<Sample<N>>) -> u64 {
+        let mut stale = 0;
+        while let Ok(Some(s)) = self.inbox.receive() {
+            let w = *s.payload();
+            match latest {
+                Some(l) if w.seq <= l.seq => stale += 1,
+                _ => *latest = Some(w.sample()),
+            }
+        }
+        stale
+    }
+
+    fn wake_channel(&mut self) {
+        let _ = self.channel_wake.notify();
+    }
+}
+
+/// One direction's ports at the channel.
+#[derive(Debug)]
+struct DirectionPorts {
+    from: Subscriber<ipc::Service, WireSample, ()>,
+    to: Publisher<ipc::Service, WireSample, ()>,
+}
+
+/// The channel over iceoryx2: a subscriber and a publisher per direction.
+#[derive(Debug)]
+pub struct ShmChannelTransport {
+    ports: PerDirection<DirectionPorts>,
+}
+
+impl ShmChannelTransport {
+    /// Opens both directions' ports.
+    pub fn open(ipc: &Ipc) -> Result<Self, RuntimeError> {
+        let open = |d: Direction| -> Result<DirectionPorts, RuntimeError> {
+            let (from, _) = side_leaves(d.sender());
+            let (_, to) = side_leaves(d.receiver());
+            Ok(DirectionPorts {
+                from: ipc.subscriber::<WireSample>(from)?,
+                to: ipc.publisher::<WireSample>(to)?,
+            })
+        };
+        Ok(Self {
+            ports: PerDirection {
+                m2s: open(Direction::MasterToSlave)?,
+                s2m: open(Direction::SlaveToMaster)?,
+            },
+        })
+    }
+}
+
+impl ChannelTransport for ShmChannelTransport {
+    #[inline]
+    fn receive(&mut self, direction: Direction) -> Option<WireSample> {
+        self.ports[direction].from.receive().ok().flatten().map(|s| *s.payload())
+    }
+
+    #[inline]
+    fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool {
+        self.ports[direction].to.send_copy(*sample).is_ok()
+    }
+}
