@@ -51,6 +51,7 @@ pub struct LogHeader {
 
 /// The header of a version 3 log: the same fields as strings.
 #[derive(Debug, Clone, Decode)]
+#[cfg_attr(test, derive(Encode))]
 struct LogHeaderV3 {
     process: String,
     instance: String,
@@ -568,20 +569,10 @@ mod tests {
 
     #[test]
     fn a_version_3_log_is_still_read() {
-        #[derive(Encode)]
-        struct V3 {
-            process: String,
-            instance: String,
-            rate_hz: f64,
-            clock: String,
-            controller: String,
-            scenario: String,
-            realtime: String,
-        }
         let mut bytes = MAGIC.to_vec();
         bytes.extend_from_slice(&3u32.to_le_bytes());
         let h = header();
-        let v3 = V3 {
+        let v3 = LogHeaderV3 {
             process: "master".into(),
             instance: h.instance.clone(),
             rate_hz: h.rate_hz,

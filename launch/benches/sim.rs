@@ -14,12 +14,9 @@ fn sim_with_output(c: &mut Criterion) {
     for controller in ["nftsm", "all"] {
         g.bench_function(controller, |b| {
             let args = SimArgs {
-                scenario: None,
+                scenario: Default::default(),
                 controller: controller.into(),
-                tm: None,
-                ts: None,
                 out: Some(tmp.path().join(controller)),
-                profile: None,
             };
             b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
         });

@@ -39,8 +39,9 @@ pub enum Command {
 /// `teleop run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Scenario file (TOML); the paper's experiment when left out.
-    pub scenario: Option<PathBuf>,
+    /// The scenario and its network.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// Controller on both sides (nftsm, ntsm, ftsm, pd, pdd, dff); the scenario's
     /// when left out.
     #[arg(long)]
@@ -49,12 +50,6 @@ pub struct RunArgs {
     /// with different names never see each other.
     #[arg(long, default_value = "default")]
     pub instance: String,
-    /// Delay master -> slave T_m (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
-    pub tm: Option<f64>,
-    /// Delay slave -> master T_s (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
-    pub ts: Option<f64>,
     /// Output directory; a fresh one under runs/ when left out.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -62,9 +57,6 @@ pub struct RunArgs {
     /// bit-identical to `teleop sim`.
     #[arg(long, default_value = "realtime")]
     pub clock: ClockMode,
-    /// Delay profile (library name or file) on both directions.
-    #[arg(long)]
-    pub profile: Option<String>,
     /// Real-time setup of the three processes.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -80,22 +72,46 @@ impl RunArgs {
     /// What the command line changes in the scenario.
     pub fn overrides(&self) -> Overrides {
         Overrides {
-            tm_s: self.tm,
-            ts_s: self.ts,
-            profile: self.profile.clone(),
             controller: self.controller.clone(),
             rate_hz: self.rate,
             soak_s: self.soak_s,
+            ..self.scenario.overrides()
         }
+    }
+}
+
+/// The scenario of `sim`, `run` and `soak`, and what the command line changes in
+/// its network.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML); the paper's experiment when left out.
+    pub scenario: Option<PathBuf>,
+    /// Delay master -> slave T_m (s), overriding the scenario.
+    #[arg(long, allow_negative_numbers = true)]
+    pub tm: Option<f64>,
+    /// Delay slave -> master T_s (s), overriding the scenario.
+    #[arg(long, allow_negative_numbers = true)]
+    pub ts: Option<f64>,
+    /// Delay profile (library name or file) on both directions, replacing the
+    /// scenario's network.
+    #[arg(long)]
+    pub profile: Option<String>,
+}
+
+impl ScenarioArgs {
+    /// The network overrides these flags give.
+    pub fn overrides(&self) -> Overrides {
+        Overrides { tm_s: self.tm, ts_s: self.ts, profile: self.profile.clone(), ..Overrides::default() }
     }
 }
 
 /// `teleop soak`.
 #[derive(Debug, Args)]
 pub struct SoakArgs {
-    /// Scenario file (TOML); the paper's experiment when left out. Its human
-    /// input repeats with the scenario's duration as the period.
-    pub scenario: Option<PathBuf>,
+    /// The scenario (its human input repeats with the scenario's duration as the
+    /// period) and its network.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// How long: a number with s, m or h (`30s`, `10m`, `1h`).
     #[arg(long, default_value = "10m")]
     pub duration: String,
@@ -108,9 +124,6 @@ pub struct SoakArgs {
     /// Output directory; a fresh one under runs/ when left out.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Delay profile on both directions.
-    #[arg(long)]
-    pub profile: Option<String>,
     /// Real-time setup.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -157,25 +170,16 @@ pub struct ProcessCmd {
 /// `teleop sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
-    /// Scenario file (TOML); the paper's experiment when left out.
-    pub scenario: Option<PathBuf>,
+    /// The scenario and its network.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// Controller on both sides: nftsm, ntsm, ftsm, pd, pdd, dff, or all (each of
     /// the six into its own sub-directory, with a comparison table).
     #[arg(long, default_value = "scenario")]
     pub controller: String,
-    /// Delay master -> slave T_m (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
-    pub tm: Option<f64>,
-    /// Delay slave -> master T_s (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
-    pub ts: Option<f64>,
     /// Output directory; a fresh one under runs/ when left out.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Delay profile (library name or file) on both directions, replacing the
-    /// scenario's network.
-    #[arg(long)]
-    pub profile: Option<String>,
 }
 
 /// Which direction `teleop profile set` changes.

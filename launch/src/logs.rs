@@ -459,6 +459,92 @@ fn direction_stats(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use teleop_common::telemetry::ChannelSample;
+    use teleop_common::vocab::ClockMode;
+
+    fn header(clock: ClockMode) -> LogHeader {
+        LogHeader {
+            process: teleop_common::vocab::Process::Channel,
+            instance: "t".into(),
+            rate_hz: 1000.0,
+            clock,
+            controller: "nftsm".into(),
+            scenario: "paper".into(),
+            realtime: String::new(),
+        }
+    }
+
+    fn sample(direction: Direction, seq: u64, delay_ms: u64, late_us: u64) -> ChannelSample {
+        let t_ns = 1_000_000_000 + seq * 1_000_000;
+        let due_ns = t_ns + delay_ms * 1_000_000;
+        ChannelSample {
+            direction,
+            seq,
+            t_ns,
+            publish_ns: t_ns + 10_000,
+            arrival_ns: t_ns + 20_000,
+            due_ns,
+            release_ns: due_ns + late_us * 1000,
+        }
+    }
+
+    #[test]
+    fn held_ticks_are_told_from_losses_and_a_switch_starts_a_segment() {
+        let m2s = Direction::MasterToSlave;
+        let mut log = ChannelLog { header: Some(header(ClockMode::Realtime)), ..ChannelLog::default() };
+        // m2s: 0..10 at 5 ms, a switch at seq 10, 10..20 at 50 ms; seqs 12..=14
+        // never arrived (3 missing) and the master held 2 ticks.
+        for seq in (0..20).filter(|s| !(12..=14).contains(s)) {
+            log.samples.push(sample(m2s, seq, if seq < 10 { 5 } else { 50 }, 30));
+        }
+        log.gaps.push((m2s, 3));
+        log.switches.m2s.push((10, 0, "slow".into()));
+        let mut master = SideLog::default();
+        master.timings.push(TickTiming {
+            k: 14,
+            wake_latency_ns: 2_000_000,
+            compute_ns: 0,
+            missed_before: 2,
+        });
+        let slave = SideLog::default();
+        let fast = Profile::constant("fast", 0.005);
+        let slow = Profile::constant("slow", 0.05);
+        let (stats, timing) = channel_stats(
+            &log,
+            PerRole { master: &master, slave: &slave },
+            1_000_000,
+            PerDirection { m2s: &fast, s2m: &slow },
+        );
+        let d = &stats.m2s;
+        assert_eq!((d.sequence_gaps, d.held_by_sender, d.lost), (3, 2, 1));
+        assert_eq!(d.samples_out, 17);
+        assert_eq!(d.segments.len(), 2);
+        let (a, b) = (&d.segments[0], &d.segments[1]);
+        assert_eq!(
+            (a.profile.as_str(), a.samples_out, b.profile.as_str(), b.samples_out),
+            ("fast", 10, "slow", 7)
+        );
+        let p50 = |s: &Segment| s.target_delay_ms.as_ref().expect("realtime").p50;
+        assert!((p50(a) - 5.0).abs() < 0.01 && (p50(b) - 50.0).abs() < 0.1, "{} {}", p50(a), p50(b));
+        assert!((d.delay_error_us.as_ref().expect("error").p50 - 30.0).abs() < 0.1);
+        assert_eq!(stats.s2m.samples_out, 0);
+        assert_eq!(timing.ticks, 17);
+    }
+
+    #[test]
+    fn in_virtual_time_no_delay_error_is_reported() {
+        let mut log = ChannelLog { header: Some(header(ClockMode::Virtual)), ..ChannelLog::default() };
+        log.samples.push(sample(Direction::SlaveToMaster, 0, 600, 0));
+        let p = Profile::constant("constant", 0.6);
+        let (stats, timing) = channel_stats(
+            &log,
+            PerRole { master: &SideLog::default(), slave: &SideLog::default() },
+            1_000_000,
+            PerDirection { m2s: &p, s2m: &p },
+        );
+        assert_eq!(stats.s2m.samples_out, 1);
+        assert!(stats.s2m.delay_error_us.is_none() && timing.wake_latency_us.is_none());
+    }
 
     #[test]
     fn quantiles_cover_the_whole_range_of_values() {

@@ -18,8 +18,8 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args).map(|()| ExitCode::SUCCESS)),
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
-        Command::Soak(args) => report(teleop_launch::soak_cmd::run(&args)),
-        Command::Report(r) => report(teleop_launch::soak_cmd::report(&r.dir)),
+        Command::Soak(args) => report(teleop_launch::soak::run(&args)),
+        Command::Report(r) => report(teleop_launch::soak::report(&r.dir)),
         Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }

@@ -180,7 +180,7 @@ pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs) -> Result<()> + 'a;
 pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> Result<ExitCode> {
     check_instance(&args.instance).map_err(|e| anyhow!(e))?;
     let overrides = args.overrides();
-    let sc = overrides.load(args.scenario.as_deref())?;
+    let sc = overrides.load(args.scenario.scenario.as_deref())?;
     if let Some(p) = args.rt.rt_priority
         && !(1..=99).contains(&p)
     {
@@ -200,8 +200,11 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             sc.timing.rate_hz
         );
     }
-    let scenario_path: Option<PathBuf> =
-        args.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()));
+    let scenario_path: Option<PathBuf> = args
+        .scenario
+        .scenario
+        .as_deref()
+        .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()));
 
     let _lock = InstanceLock::acquire(&args.instance)?;
     if instance_has_live_nodes(&args.instance)? {

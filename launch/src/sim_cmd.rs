@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
-use teleop_common::scenario::{Overrides, Scenario};
+use teleop_common::scenario::Scenario;
 use teleop_common::theorem::predict;
 
 use crate::cli::SimArgs;
@@ -85,9 +85,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
 /// output directory.
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
     // `--controller` is not an override here: `all` and `scenario` are sim's own.
-    let overrides =
-        Overrides { tm_s: args.tm, ts_s: args.ts, profile: args.profile.clone(), ..Overrides::default() };
-    let sc = overrides.load(args.scenario.as_deref())?;
+    let sc = args.scenario.overrides().load(args.scenario.scenario.as_deref())?;
     let kinds = controllers(&args.controller, &sc)?;
     let all = args.controller == "all";
     let out: PathBuf = match &args.out {
