@@ -489,7 +489,7 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
     let ch = teleop_launch::logs::read_channel_log(&out.join("channel.tlog")).expect("channel log");
     let epoch = |dir: Direction| {
         let s = ch.samples.iter().find(|s| s.direction == dir).expect("a sample");
-        s.t_ns - s.seq * 1_000_000
+        s.tick_mono_ns - s.seq * 1_000_000
     };
     assert_eq!(epoch(Direction::SlaveToMaster) - epoch(Direction::MasterToSlave), 500_000);
     // Every sample a side published reached the channel, and each was released

@@ -158,7 +158,7 @@ impl Link {
         let held = Held {
             sample,
             arrival_ns,
-            due_ns: sample.t_ns + delay_ns,
+            due_ns: sample.tick_mono_ns + delay_ns,
             due_tick: release_tick(sample.seq, t_s, &fate, self.rate_hz),
         };
         let copies = if fate.duplicate { 2 } else { 1 };
@@ -233,7 +233,7 @@ impl Link {
         let entry = ChannelEntry::Sample(ChannelSample {
             direction: self.direction,
             seq: h.sample.seq,
-            t_ns: h.sample.t_ns,
+            tick_mono_ns: h.sample.tick_mono_ns,
             publish_ns: h.sample.publish_ns,
             arrival_ns: h.arrival_ns,
             due_ns: h.due_ns,
@@ -283,7 +283,7 @@ mod tests {
     use super::*;
 
     fn sample(seq: u64) -> WireSample {
-        WireSample { seq, t_ns: seq * 1_000_000, ..WireSample::default() }
+        WireSample { seq, tick_mono_ns: seq * 1_000_000, ..WireSample::default() }
     }
 
     fn constant(delay_s: f64) -> Profile {

@@ -25,7 +25,7 @@ fn one_tick(c: &mut Criterion) {
 fn paper_scenario(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_scenario_6s_both_sides");
     g.sample_size(30);
-    for kind in [ControllerKind::Nftsm, ControllerKind::Pd] {
+    for kind in [ControllerKind::Nftsm, ControllerKind::PPlusD] {
         let sc = Scenario::paper().with_controller(kind);
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
             b.iter(|| {

@@ -19,10 +19,8 @@ use crate::plant::{Arm, ArmState, Joints, rk4_zoh};
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample<const N: usize> {
-    /// Sequence number: the sender's tick index `k`.
+    /// Sequence number: the sender's tick index `k`, its stamp (`t_k = k dt`).
     pub seq: u64,
-    /// The sender's tick time `t_k` (ns since the run's epoch).
-    pub t_ns: u64,
     /// `q` (rad).
     pub q: [f64; N],
     /// `q'` (rad/s).
@@ -126,8 +124,6 @@ pub struct Side<A, const N: usize> {
     remote_history: RemoteState<N>,
     /// The torque of the last tick, held by [`Side::hold`].
     tau_prev: Joints<N>,
-    /// [`Timing::period_ns`], computed once.
-    period_ns: u64,
     k: u64,
 }
 
@@ -158,7 +154,6 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
                 tau: Joints::<N>::zeros(),
             },
             tau_prev: Joints::<N>::zeros(),
-            period_ns: timing.period_ns(),
             k: 0,
         }
     }
@@ -222,14 +217,7 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
             None => (f64::NAN, SMatrix::<f64, RULES, N>::repeat(f64::NAN)),
         };
         // Step 4.
-        let sample = Sample {
-            seq: k,
-            t_ns: k * self.period_ns,
-            q: q.into(),
-            qd: qd.into(),
-            qdd: self.qdd.into(),
-            tau: out.tau.into(),
-        };
+        let sample = Sample { seq: k, q: q.into(), qd: qd.into(), qdd: self.qdd.into(), tau: out.tau.into() };
         let record = TickRecord {
             k,
             t_s: t,

@@ -74,7 +74,7 @@ fn same_inputs_give_bit_identical_runs() {
 #[test]
 fn the_controllers_differ_and_baselines_have_no_surface() {
     let (nftsm, _, _) = run(&Scenario::paper());
-    let (pd, _, _) = run(&Scenario::paper().with_controller(ControllerKind::Pd));
+    let (pd, _, _) = run(&Scenario::paper().with_controller(ControllerKind::PPlusD));
     assert_ne!(nftsm[100].tau, pd[100].tau);
     assert!(pd[100].s.iter().all(|s| s.is_nan()) && pd[100].w_hat.is_nan());
     assert!(nftsm[100].s.iter().all(|s| s.is_finite()) && nftsm[100].w_hat > 0.0);

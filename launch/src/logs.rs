@@ -407,8 +407,8 @@ fn segments(
                 at_ns: at,
                 samples_out: inside.len() as u64,
                 dropped_by_profile: lost.iter().filter(|s| **s >= from && **s < to).count() as u64,
-                target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
-                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
+                target_delay_ms: q(&|s| s.due_ns as i64 - s.tick_mono_ns as i64).map(ms),
+                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.tick_mono_ns as i64).map(ms),
                 delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
             }
         })
@@ -445,8 +445,8 @@ fn direction_stats(
         profile: profile.name.clone(),
         configured_loss_rate: profile.loss.expected_rate(),
         configured_mean_loss_burst: profile.loss.expected_burst(),
-        target_delay_ms: q(&|s| s.due_ns as i64 - s.t_ns as i64).map(ms),
-        achieved_delay_ms: q(&|s| s.release_ns as i64 - s.t_ns as i64).map(ms),
+        target_delay_ms: q(&|s| s.due_ns as i64 - s.tick_mono_ns as i64).map(ms),
+        achieved_delay_ms: q(&|s| s.release_ns as i64 - s.tick_mono_ns as i64).map(ms),
         samples_out: samples.len() as u64,
         sequence_gaps: gaps,
         held_by_sender: held.min(gaps),
@@ -475,14 +475,14 @@ mod tests {
     }
 
     fn sample(direction: Direction, seq: u64, delay_ms: u64, late_us: u64) -> ChannelSample {
-        let t_ns = 1_000_000_000 + seq * 1_000_000;
-        let due_ns = t_ns + delay_ms * 1_000_000;
+        let tick_mono_ns = 1_000_000_000 + seq * 1_000_000;
+        let due_ns = tick_mono_ns + delay_ms * 1_000_000;
         ChannelSample {
             direction,
             seq,
-            t_ns,
-            publish_ns: t_ns + 10_000,
-            arrival_ns: t_ns + 20_000,
+            tick_mono_ns,
+            publish_ns: tick_mono_ns + 10_000,
+            arrival_ns: tick_mono_ns + 20_000,
             due_ns,
             release_ns: due_ns + late_us * 1000,
         }

@@ -12,7 +12,7 @@
 
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
@@ -175,12 +175,9 @@ pub type Poll<'a> = dyn FnMut(&[(Process, u32)], &Path) + 'a;
 /// What a caller of [`execute`] does with the logs once the processes ended.
 pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs) -> Result<()> + 'a;
 
-/// Starts, supervises and stops the three processes; `poll` runs while they
-/// do, `finish` turns their logs into results whatever the outcome.
-pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> Result<ExitCode> {
-    check_instance(&args.instance).map_err(|e| anyhow!(e))?;
-    let overrides = args.overrides();
-    let sc = overrides.load(args.scenario.scenario.as_deref())?;
+/// Refuses real-time flags and rates the runtime cannot honour, before anything
+/// starts.
+fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
     if let Some(p) = args.rt.rt_priority
         && !(1..=99).contains(&p)
     {
@@ -200,23 +197,33 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             sc.timing.rate_hz
         );
     }
-    let scenario_path: Option<PathBuf> = args
-        .scenario
-        .scenario
-        .as_deref()
-        .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()));
+    Ok(())
+}
 
-    let _lock = InstanceLock::acquire(&args.instance)?;
-    if instance_has_live_nodes(&args.instance)? {
+/// Takes the instance for this run: its lock, no live node of another run, and
+/// the leftovers of dead ones (a SIGKILLed run) cleaned.
+fn claim_instance(instance: &str) -> Result<InstanceLock> {
+    let lock = InstanceLock::acquire(instance)?;
+    if instance_has_live_nodes(instance)? {
         bail!(
-            "instance {:?} has live iceoryx2 nodes (a run started outside this launcher?); pick another --instance",
-            args.instance
+            "instance {instance:?} has live iceoryx2 nodes (a run started outside this launcher?); pick another --instance"
         );
     }
-    let cleaned = cleanup_dead_nodes(&args.instance)?;
+    let cleaned = cleanup_dead_nodes(instance)?;
     if cleaned > 0 {
-        eprintln!("[launch] cleaned the resources of {cleaned} dead node(s) of instance {:?}", args.instance);
+        eprintln!("[launch] cleaned the resources of {cleaned} dead node(s) of instance {instance:?}");
     }
+    Ok(lock)
+}
+
+/// Starts, supervises and stops the three processes; `poll` runs while they
+/// do, `finish` turns their logs into results whatever the outcome.
+pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> Result<ExitCode> {
+    check_instance(&args.instance).map_err(|e| anyhow!(e))?;
+    let overrides = args.overrides();
+    let sc = overrides.load(args.scenario.scenario.as_deref())?;
+    check_runtime_args(args, &sc)?;
+    let _lock = claim_instance(&args.instance)?;
     let out = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
@@ -224,16 +231,14 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         }
         None => fresh_run_dir(&format!("run-{}", sc.name))?,
     };
-
     let stop = StopFlag::install().context("installing signal handlers")?;
     let ipc = Ipc::new(&args.instance, "launch")?;
     let control = ipc.publisher::<Control>(services::CONTROL)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
-
     let config = ProcessConfig {
         instance: args.instance.clone(),
         out: std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone()),
-        scenario: scenario_path,
+        scenario: args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into())),
         overrides,
         clock: args.clock,
         rt: args.rt.clone(),
@@ -249,12 +254,10 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             }
         }
     }
-
     let pids: Vec<(Process, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
-    let outcome =
-        supervise(&mut children, &control, &statuses, &stop, &sc, args.clock, &mut |_: &[Running]| {
-            poll(&pids, &out)
-        });
+    let mut supervisor = Supervisor { children, statuses, stop, ready: Vec::new(), done: Vec::new() };
+    let outcome = supervisor.run(&control, &sc, args.clock, &mut || poll(&pids, &out));
+    let mut children = supervisor.children;
     if outcome != Outcome::Completed {
         stop_all(&mut children, &control);
     }
@@ -263,109 +266,126 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             let _ = f.join();
         }
     }
-
     finish(&out, &sc, args)?;
     println!("results in {}", out.display());
+    Ok(report_outcome(outcome, &out))
+}
+
+/// The exit code of a run, with the line that says why.
+fn report_outcome(outcome: Outcome, out: &Path) -> ExitCode {
     match outcome {
-        Outcome::Completed => Ok(ExitCode::SUCCESS),
+        Outcome::Completed => ExitCode::SUCCESS,
         Outcome::Interrupted => {
             eprintln!("teleop: interrupted; every sample recorded so far is in {}", out.display());
-            Ok(ExitCode::from(130))
+            ExitCode::from(130)
         }
         Outcome::Failed(why) => {
             eprintln!(
                 "teleop: error: {why}; the other processes were stopped; results so far in {}",
                 out.display()
             );
-            Ok(ExitCode::from(1))
+            ExitCode::from(1)
         }
     }
 }
 
-fn supervise(
-    children: &mut [Running],
-    control: &iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, Control, ()>,
-    statuses: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
-    stop: &StopFlag,
-    sc: &Scenario,
-    clock: ClockMode,
-    on_poll: &mut dyn FnMut(&[Running]),
-) -> Outcome {
-    let early = |children: &[Running], done: &[Process]| -> Option<String> {
-        children.iter().find_map(|c| match c.exit {
+/// The launcher's view of its three children while a run goes.
+struct Supervisor {
+    children: Vec<Running>,
+    statuses: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
+    stop: StopFlag,
+    /// Who reported READY, and who DONE.
+    ready: Vec<Process>,
+    done: Vec<Process>,
+}
+
+impl Supervisor {
+    /// Waits for READY from all three, hands them one epoch, and follows them to
+    /// the end.
+    fn run(
+        &mut self,
+        control: &iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, Control, ()>,
+        sc: &Scenario,
+        clock: ClockMode,
+        on_poll: &mut dyn FnMut(),
+    ) -> Outcome {
+        if let Err(outcome) = self.wait_for_ready() {
+            return outcome;
+        }
+        let epoch_ns = match clock {
+            ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
+            ClockMode::Virtual => 0,
+        };
+        if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
+            return Outcome::Failed("cannot publish the start command".into());
+        }
+        let max_delay = sc.network.tm_s.max(sc.network.ts_s);
+        let limit = match clock {
+            ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
+            ClockMode::Virtual => Duration::from_secs_f64(60.0 + sc.duration_s * 20.0),
+        };
+        let started = Instant::now();
+        loop {
+            if let Err(outcome) = self.check() {
+                return outcome;
+            }
+            if self.children.iter().all(|c| c.exit.is_some()) {
+                return Outcome::Completed;
+            }
+            if started.elapsed() > limit {
+                return Outcome::Failed(format!("the run did not end within {limit:?}"));
+            }
+            on_poll();
+            std::thread::sleep(SUPERVISE_EVERY);
+        }
+    }
+
+    /// Until all three are READY.
+    fn wait_for_ready(&mut self) -> Result<(), Outcome> {
+        let t0 = Instant::now();
+        while self.ready.len() < Process::ALL.len() {
+            self.check()?;
+            if t0.elapsed() > READY_TIMEOUT {
+                return Err(Outcome::Failed(format!(
+                    "not every process was ready within {READY_TIMEOUT:?} (ready: {:?})",
+                    self.ready
+                )));
+            }
+            std::thread::sleep(SUPERVISE_EVERY);
+        }
+        Ok(())
+    }
+
+    /// Takes statuses and exits; a stop request or a child that ended early
+    /// ends the run.
+    fn check(&mut self) -> Result<(), Outcome> {
+        if self.stop.is_set() {
+            return Err(Outcome::Interrupted);
+        }
+        while let Ok(Some(s)) = self.statuses.receive() {
+            let Some(p) = process_from_code(s.payload().process) else { continue };
+            let list = match s.payload().state {
+                Status::READY => &mut self.ready,
+                Status::DONE => &mut self.done,
+                _ => continue,
+            };
+            if !list.contains(&p) {
+                list.push(p);
+            }
+        }
+        poll(&mut self.children);
+        match self.children.iter().find_map(|c| match c.exit {
             Some(st) if !st.success() => {
                 Some(format!("the {} process ended with {}", c.process.name(), describe(st)))
             }
-            Some(_) if !done.contains(&c.process) => {
+            Some(_) if !self.done.contains(&c.process) => {
                 Some(format!("the {} process exited before the run ended", c.process.name()))
             }
             _ => None,
-        })
-    };
-    // READY from all three.
-    let mut ready: Vec<Process> = Vec::new();
-    let mut done: Vec<Process> = Vec::new();
-    let t0 = Instant::now();
-    while ready.len() < 3 {
-        if stop.is_set() {
-            return Outcome::Interrupted;
+        }) {
+            Some(why) => Err(Outcome::Failed(why)),
+            None => Ok(()),
         }
-        poll(children);
-        if let Some(why) = early(children, &done) {
-            return Outcome::Failed(why);
-        }
-        while let Ok(Some(s)) = statuses.receive() {
-            if let Some(p) = process_from_code(s.payload().process)
-                && s.payload().state == Status::READY
-                && !ready.contains(&p)
-            {
-                ready.push(p);
-            }
-        }
-        if t0.elapsed() > READY_TIMEOUT {
-            return Outcome::Failed(format!(
-                "not every process was ready within {READY_TIMEOUT:?} (ready: {ready:?})"
-            ));
-        }
-        std::thread::sleep(SUPERVISE_EVERY);
-    }
-    let epoch_ns = match clock {
-        ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
-        ClockMode::Virtual => 0,
-    };
-    if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
-        return Outcome::Failed("cannot publish the start command".into());
-    }
-    let max_delay = sc.network.tm_s.max(sc.network.ts_s);
-    let limit = match clock {
-        ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
-        ClockMode::Virtual => Duration::from_secs_f64(60.0 + sc.duration_s * 20.0),
-    };
-    let started = Instant::now();
-    loop {
-        if stop.is_set() {
-            return Outcome::Interrupted;
-        }
-        while let Ok(Some(s)) = statuses.receive() {
-            if let Some(p) = process_from_code(s.payload().process)
-                && s.payload().state == Status::DONE
-                && !done.contains(&p)
-            {
-                done.push(p);
-            }
-        }
-        poll(children);
-        if let Some(why) = early(children, &done) {
-            return Outcome::Failed(why);
-        }
-        if children.iter().all(|c| c.exit.is_some()) {
-            return Outcome::Completed;
-        }
-        if started.elapsed() > limit {
-            return Outcome::Failed(format!("the run did not end within {limit:?}"));
-        }
-        on_poll(children);
-        std::thread::sleep(SUPERVISE_EVERY);
     }
 }
 

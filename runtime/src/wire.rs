@@ -23,8 +23,9 @@ pub const N: usize = teleop_common::SHIPPED_JOINTS;
 pub struct WireSample {
     /// The sender's tick index `k`.
     pub seq: u64,
-    /// The sender's tick time `t_k` (ns, CLOCK_MONOTONIC; `k · period` in virtual time).
-    pub t_ns: u64,
+    /// The sender's tick time `t_k` as an absolute CLOCK_MONOTONIC time (ns):
+    /// `epoch + k · period` (the epoch is 0 in virtual time).
+    pub tick_mono_ns: u64,
     /// When the sender actually published it (ns, CLOCK_MONOTONIC).
     pub publish_ns: u64,
     /// When the channel released it (ns, CLOCK_MONOTONIC); 0 on the way in.
@@ -41,13 +42,13 @@ pub struct WireSample {
 
 impl WireSample {
     /// The tick sample with its absolute tick time and publish time.
-    pub fn from_sample(s: &Sample<N>, t_ns: u64, publish_ns: u64) -> Self {
-        Self { seq: s.seq, t_ns, publish_ns, release_ns: 0, q: s.q, qd: s.qd, qdd: s.qdd, tau: s.tau }
+    pub fn from_sample(s: &Sample<N>, tick_mono_ns: u64, publish_ns: u64) -> Self {
+        Self { seq: s.seq, tick_mono_ns, publish_ns, release_ns: 0, q: s.q, qd: s.qd, qdd: s.qdd, tau: s.tau }
     }
 
-    /// The tick sample (with `t_ns` as carried).
+    /// The tick sample (its stamp is its sequence number).
     pub fn sample(&self) -> Sample<N> {
-        Sample { seq: self.seq, t_ns: self.t_ns, q: self.q, qd: self.qd, qdd: self.qdd, tau: self.tau }
+        Sample { seq: self.seq, q: self.q, qd: self.qd, qdd: self.qdd, tau: self.tau }
     }
 }
 
@@ -256,16 +257,10 @@ mod tests {
 
     #[test]
     fn wire_sample_roundtrips_the_tick_sample() {
-        let s = Sample::<N> {
-            seq: 7,
-            t_ns: 7_000_000,
-            q: [1.0, 2.0],
-            qd: [3.0, 4.0],
-            qdd: [5.0, 6.0],
-            tau: [7.0, 8.0],
-        };
+        let s = Sample::<N> { seq: 7, q: [1.0, 2.0], qd: [3.0, 4.0], qdd: [5.0, 6.0], tau: [7.0, 8.0] };
         let w = WireSample::from_sample(&s, 123, 456);
-        assert_eq!(w.sample(), Sample { t_ns: 123, ..s });
+        assert_eq!(w.sample(), s);
+        assert_eq!(w.tick_mono_ns, 123);
         assert_eq!(w.publish_ns, 456);
     }
 

@@ -50,17 +50,17 @@ pub enum ControllerKind {
     Ntsm,
     /// The same controller on the FTSM surface (eq. 46).
     Ftsm,
-    /// P+d (eq. 42).
-    Pd,
-    /// PD+d (eq. 43).
-    Pdd,
+    /// P+d (eq. 42); `pd` on the command line.
+    PPlusD,
+    /// PD+d (eq. 43); `pdd` on the command line.
+    PdPlusD,
     /// Direct force feedback (eq. 44).
     Dff,
 }
 
 impl ControllerKind {
     /// All six, in the order of the comparison table.
-    pub const ALL: [Self; 6] = [Self::Nftsm, Self::Ntsm, Self::Ftsm, Self::Pd, Self::Pdd, Self::Dff];
+    pub const ALL: [Self; 6] = [Self::Nftsm, Self::Ntsm, Self::Ftsm, Self::PPlusD, Self::PdPlusD, Self::Dff];
 
     /// The command-line and file name.
     pub fn name(self) -> &'static str {
@@ -68,8 +68,8 @@ impl ControllerKind {
             Self::Nftsm => "nftsm",
             Self::Ntsm => "ntsm",
             Self::Ftsm => "ftsm",
-            Self::Pd => "pd",
-            Self::Pdd => "pdd",
+            Self::PPlusD => "pd",
+            Self::PdPlusD => "pdd",
             Self::Dff => "dff",
         }
     }
@@ -80,7 +80,7 @@ impl ControllerKind {
             Self::Nftsm => Some(SurfaceKind::Nftsm),
             Self::Ntsm => Some(SurfaceKind::Ntsm),
             Self::Ftsm => Some(SurfaceKind::Ftsm),
-            Self::Pd | Self::Pdd | Self::Dff => None,
+            Self::PPlusD | Self::PdPlusD | Self::Dff => None,
         }
     }
 }
@@ -158,9 +158,9 @@ pub enum Controller<const N: usize> {
     /// NFTSM, NTSM or FTSM (MODEL §5).
     Smc(AdaptiveFuzzySmc<N>),
     /// P+d (MODEL §6).
-    Pd(PPlusD<N>),
+    PPlusD(PPlusD<N>),
     /// PD+d (MODEL §6).
-    Pdd(PdPlusD<N>),
+    PdPlusD(PdPlusD<N>),
     /// DFF (MODEL §6).
     Dff(Dff<N>),
 }
@@ -174,8 +174,8 @@ impl<const N: usize> Controller<N> {
                 SurfaceKind::Ntsm => ControllerKind::Ntsm,
                 SurfaceKind::Ftsm => ControllerKind::Ftsm,
             },
-            Self::Pd(_) => ControllerKind::Pd,
-            Self::Pdd(_) => ControllerKind::Pdd,
+            Self::PPlusD(_) => ControllerKind::PPlusD,
+            Self::PdPlusD(_) => ControllerKind::PdPlusD,
             Self::Dff(_) => ControllerKind::Dff,
         }
     }
@@ -185,8 +185,8 @@ impl<const N: usize> Controller<N> {
     pub fn compute(&self, input: &ControlInput<N>) -> ControlOutput<N> {
         match self {
             Self::Smc(c) => c.compute(input),
-            Self::Pd(c) => c.compute(input),
-            Self::Pdd(c) => c.compute(input),
+            Self::PPlusD(c) => c.compute(input),
+            Self::PdPlusD(c) => c.compute(input),
             Self::Dff(c) => c.compute(input),
         }
     }

@@ -234,8 +234,8 @@ impl ControllerSpec {
                     self.adaptive,
                 ))
             }
-            ControllerKind::Pd => Controller::Pd(self.pd),
-            ControllerKind::Pdd => Controller::Pdd(self.pdd),
+            ControllerKind::PPlusD => Controller::PPlusD(self.pd),
+            ControllerKind::PdPlusD => Controller::PdPlusD(self.pdd),
             ControllerKind::Dff => {
                 let [b, d, f] = self.dff;
                 Controller::Dff(Dff { role, b, d, f })

@@ -16,9 +16,9 @@ use super::model::{
 };
 use super::resources::Resources;
 use crate::baseline::CyclictestResult;
-use crate::logs::{Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
+use crate::logs::{ChannelLog, Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
 
-/// Cuts `(t_ns, value_ns, missed)` points, in time order, into intervals of a
+/// Cuts `(tick_mono_ns, value_ns, missed)` points, in time order, into intervals of a
 /// fixed width with their quantiles, one point at a time.
 #[derive(Debug)]
 struct IntervalSeries {
@@ -57,8 +57,8 @@ impl IntervalSeries {
         self.missed = 0;
     }
 
-    fn push(&mut self, t_ns: u64, value_ns: i64, missed: u64) {
-        let index = t_ns / self.width_ns;
+    fn push(&mut self, tick_mono_ns: u64, value_ns: i64, missed: u64) {
+        let index = tick_mono_ns / self.width_ns;
         if self.current.is_some_and(|c| c != index) {
             self.flush();
         }
@@ -162,6 +162,78 @@ fn side_soak(
     })
 }
 
+/// The worst wake-ups of `role`, each with the other side's lateness in the same
+/// window, and the window `(from, to)` in ns since the epoch (for the channel's).
+fn worst_beside_the_other_side(
+    timings: &PerRole<Vec<TickTiming>>,
+    role: Role,
+    period_ns: u64,
+) -> Vec<(WorstWake, u64, u64)> {
+    let other = &timings[other_side(role)];
+    worst_wake_ups(&timings[role], period_ns)
+        .into_iter()
+        .map(|(deadline, latency, missed)| {
+            let (from, to) = (deadline.saturating_sub(latency as u64), deadline + latency as u64);
+            let other_ns = max_latency_between(other, period_ns, from, to);
+            let w = WorstWake {
+                t_s: deadline as f64 * 1e-9,
+                latency_us: latency as f64 / 1e3,
+                missed,
+                other_side_us: other_ns as f64 / 1e3,
+                channel_error_us: 0.0,
+                shared: 2 * other_ns >= latency,
+            };
+            (w, from, to)
+        })
+        .collect()
+}
+
+/// One direction's figures, accumulated while the channel's log streams by.
+struct Acc {
+    epoch_ns: Option<u64>,
+    out: u64,
+    error: Histogram<u64>,
+    series: IntervalSeries,
+}
+
+/// The channel's log is the big one (a sample per tick per direction): it is
+/// streamed into per-direction histograms and series, never held whole. The
+/// worst wake-ups learn the channel's error in their windows on the way.
+fn stream_channel(
+    out: &Path,
+    period_ns: u64,
+    interval_s: f64,
+    worst: &mut PerRole<Vec<(WorstWake, u64, u64)>>,
+) -> Result<(ChannelLog, PerDirection<Acc>)> {
+    let acc = || -> Result<Acc> {
+        Ok(Acc {
+            epoch_ns: None,
+            out: 0,
+            error: Histogram::new(3)?,
+            series: IntervalSeries::new(interval_s)?,
+        })
+    };
+    let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
+    let ch = scan_channel_log(&out.join("channel.tlog"), |s| {
+        let a = &mut accs[s.direction];
+        // A sample's `tick_mono_ns` is its sender's tick time on CLOCK_MONOTONIC,
+        // `epoch + seq · period`: the run's epoch is one sample away.
+        let epoch = *a.epoch_ns.get_or_insert(s.tick_mono_ns.saturating_sub(s.seq * period_ns));
+        let error = s.release_ns as i64 - s.due_ns as i64;
+        let _ = a.error.record(error.max(0) as u64);
+        a.series.push(s.tick_mono_ns.saturating_sub(epoch), error, 0);
+        a.out += 1;
+        let due = s.due_ns.saturating_sub(epoch);
+        for (w, from, to) in worst.master.iter_mut().chain(worst.slave.iter_mut()) {
+            if (*from..=*to).contains(&due) {
+                w.channel_error_us = w.channel_error_us.max(error as f64 / 1e3);
+                w.shared |= 2.0 * error as f64 / 1e3 >= w.latency_us;
+            }
+        }
+    })?;
+    Ok((ch, accs))
+}
+
 /// Reads a soak directory's three logs into a report (no baseline).
 pub fn analyse(
     out: &Path,
@@ -187,62 +259,9 @@ pub fn analyse(
     let side = |r: Role| side_soak(&logs[r], &timings[r], period_ns, interval_s, res(Process::from(r)));
     let mut sides = PerRole { master: side(Role::Master)?, slave: side(Role::Slave)? };
     drop(logs);
-    // The worst wake-ups of each side, and the other side's lateness around them.
-    let mut worst: PerRole<Vec<(WorstWake, u64, u64)>> = PerRole::default();
-    for (role, t) in timings.iter() {
-        let other = &timings[other_side(role)];
-        worst[role] = worst_wake_ups(t, period_ns)
-            .into_iter()
-            .map(|(deadline, latency, missed)| {
-                let (from, to) = (deadline.saturating_sub(latency as u64), deadline + latency as u64);
-                let other_ns = max_latency_between(other, period_ns, from, to);
-                let w = WorstWake {
-                    t_s: deadline as f64 * 1e-9,
-                    latency_us: latency as f64 / 1e3,
-                    missed,
-                    other_side_us: other_ns as f64 / 1e3,
-                    channel_error_us: 0.0,
-                    shared: 2 * other_ns >= latency,
-                };
-                (w, from, to)
-            })
-            .collect();
-    }
+    let mut worst = PerRole::from_fn(|role| worst_beside_the_other_side(&timings, role, period_ns));
     drop(timings);
-    // The channel's log is the big one (a sample per tick per direction): it is
-    // streamed into per-direction histograms and series, never held whole.
-    struct Acc {
-        epoch_ns: Option<u64>,
-        out: u64,
-        error: Histogram<u64>,
-        series: IntervalSeries,
-    }
-    let acc = || -> Result<Acc> {
-        Ok(Acc {
-            epoch_ns: None,
-            out: 0,
-            error: Histogram::new(3)?,
-            series: IntervalSeries::new(interval_s)?,
-        })
-    };
-    let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
-    let ch = scan_channel_log(&out.join("channel.tlog"), |s| {
-        let a = &mut accs[s.direction];
-        // A sample's `t_ns` is its sender's tick time on CLOCK_MONOTONIC,
-        // `epoch + seq · period`: the run's epoch is one sample away.
-        let epoch = *a.epoch_ns.get_or_insert(s.t_ns.saturating_sub(s.seq * period_ns));
-        let error = s.release_ns as i64 - s.due_ns as i64;
-        let _ = a.error.record(error.max(0) as u64);
-        a.series.push(s.t_ns.saturating_sub(epoch), error, 0);
-        a.out += 1;
-        let due = s.due_ns.saturating_sub(epoch);
-        for (w, from, to) in worst.master.iter_mut().chain(worst.slave.iter_mut()) {
-            if (*from..=*to).contains(&due) {
-                w.channel_error_us = w.channel_error_us.max(error as f64 / 1e3);
-                w.shared |= 2.0 * error as f64 / 1e3 >= w.latency_us;
-            }
-        }
-    })?;
+    let (ch, accs) = stream_channel(out, period_ns, interval_s, &mut worst)?;
     let direction = |dir: Direction, a: Acc| -> Result<DirectionSoak> {
         let gaps: u64 = ch.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
         let held = sides[dir.sender()].missed_ticks;

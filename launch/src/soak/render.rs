@@ -44,40 +44,8 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     }
     let interval = report.interval_s;
     let x_label = if interval == 60.0 { "time (min)".to_string() } else { "time (s)".to_string() };
-    let x_of = |t_s: f64| if interval == 60.0 { t_s / 60.0 } else { t_s };
     let per = if interval == 60.0 { "minute".to_string() } else { format!("{interval:.0} s") };
-    let mut p99 = Vec::new();
-    let mut misses = Vec::new();
-    for (role, s) in report.sides.iter() {
-        let name = role.name();
-        p99.push(Series {
-            label: format!("{name} wake latency"),
-            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
-        });
-        misses.push(Series {
-            label: name.to_string(),
-            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.missed as f64)).collect(),
-        });
-    }
-    for (direction, d) in report.directions.iter() {
-        let name = direction.name();
-        p99.push(Series {
-            label: format!("{name} delay error"),
-            points: d.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
-        });
-    }
-    let mut rss = Vec::new();
-    for (name, r) in report
-        .sides
-        .iter()
-        .map(|(r, s)| (r.name(), &s.process.resources))
-        .chain([(Process::Channel.name(), &report.channel.process.resources)])
-    {
-        rss.push(Series {
-            label: name.to_string(),
-            points: r.samples.iter().map(|s| (x_of(s.0), s.1 as f64 / 1024.0)).collect(),
-        });
-    }
+    let TimeSeries { p99, misses, rss } = time_series(report);
     let references = cyclictest
         .map(|c| vec![Reference { label: format!("cyclictest p99 ({:.0} µs)", c.p99), y: c.p99 }])
         .unwrap_or_default();
@@ -152,6 +120,52 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     )
     .context("writing soak.html")?;
     Ok(())
+}
+
+/// The per-interval and per-second series of the line plots.
+struct TimeSeries {
+    p99: Vec<Series>,
+    misses: Vec<Series>,
+    rss: Vec<Series>,
+}
+
+/// The series of a report, in minutes from ten minutes up, else in seconds.
+fn time_series(report: &SoakReport) -> TimeSeries {
+    let interval = report.interval_s;
+    let x_of = |t_s: f64| if interval == 60.0 { t_s / 60.0 } else { t_s };
+    let mut p99 = Vec::new();
+    let mut misses = Vec::new();
+    for (role, s) in report.sides.iter() {
+        let name = role.name();
+        p99.push(Series {
+            label: format!("{name} wake latency"),
+            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
+        });
+        misses.push(Series {
+            label: name.to_string(),
+            points: s.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.missed as f64)).collect(),
+        });
+    }
+    for (direction, d) in report.directions.iter() {
+        let name = direction.name();
+        p99.push(Series {
+            label: format!("{name} delay error"),
+            points: d.per_interval.iter().map(|i| (x_of(i.t_s + interval / 2.0), i.p99_us)).collect(),
+        });
+    }
+    let mut rss = Vec::new();
+    for (name, r) in report
+        .sides
+        .iter()
+        .map(|(r, s)| (r.name(), &s.process.resources))
+        .chain([(Process::Channel.name(), &report.channel.process.resources)])
+    {
+        rss.push(Series {
+            label: name.to_string(),
+            points: r.samples.iter().map(|s| (x_of(s.0), s.1 as f64 / 1024.0)).collect(),
+        });
+    }
+    TimeSeries { p99, misses, rss }
 }
 
 fn html_title(r: &SoakReport) -> String {

@@ -1,53 +1,10 @@
-//! The runtime's binary logs: one versioned encode/decode pair (bincode 2) for
-//! every record a process writes, so the format can change in one file.
-//!
-//! A log is the 8-byte magic `TELEOPLG`, the format version (`u32`, little
-//! endian), then frames: a `u32` little-endian length and that many bytes of one
-//! bincode-encoded entry. The first frame is a [`LogHeader`]; the rest are
-//! [`SideEntry`] (master, slave) or [`ChannelEntry`] (channel). A run that was
-//! killed leaves at most a torn last frame, which [`FrameReader`] reports as a
-//! truncated tail while every complete frame before it stays readable.
+//! The log codec: preamble, frames, the one encoder and the one decoder.
 
 use std::io::{self, Read, Write};
 
 use bincode::{Decode, Encode};
 
-use crate::tick::TickRecord;
-pub use crate::vocab::Direction;
-use crate::vocab::{ClockMode, Process};
-
-/// The first bytes of every log.
-pub const MAGIC: [u8; 8] = *b"TELEOPLG";
-/// The log format version; bump on any change to the entries below.
-/// Version 4 typed the header's process and clock; version 3 logs (the same
-/// entries, a header of strings) are still read.
-pub const FORMAT_VERSION: u32 = 4;
-/// The oldest format version still read.
-pub const OLDEST_READABLE_VERSION: u32 = 3;
-/// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
-pub const MAX_FRAME: usize = 1 << 20;
-
-/// Joints in the logs (the shipped arm).
-pub const N: usize = crate::SHIPPED_JOINTS;
-
-/// What a log is about.
-#[derive(Debug, Clone, PartialEq, Encode, Decode)]
-pub struct LogHeader {
-    /// The process that wrote the log.
-    pub process: Process,
-    /// The run instance.
-    pub instance: String,
-    /// Tick rate (Hz).
-    pub rate_hz: f64,
-    /// How the run's ticks were paced.
-    pub clock: ClockMode,
-    /// Controller kind.
-    pub controller: String,
-    /// Scenario name.
-    pub scenario: String,
-    /// The real-time settings actually in force (`policy=… cpu=… mlock=… …`).
-    pub realtime: String,
-}
+use super::{FORMAT_VERSION, LogHeader, MAGIC, MAX_FRAME, OLDEST_READABLE_VERSION};
 
 /// The header of a version 3 log: the same fields as strings.
 #[derive(Debug, Clone, Decode)]
@@ -73,262 +30,6 @@ impl LogHeaderV3 {
             scenario: self.scenario,
             realtime: self.realtime,
         })
-    }
-}
-
-/// One tick of one side, with its timing.
-#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
-pub struct SideTick {
-    /// Tick index `k`.
-    pub k: u64,
-    /// `t_k` (s).
-    pub t_s: f64,
-    /// `q` (rad).
-    pub q: [f64; N],
-    /// `q'` (rad/s).
-    pub qd: [f64; N],
-    /// `q''` (rad/s²).
-    pub qdd: [f64; N],
-    /// `tau` (N m).
-    pub tau: [f64; N],
-    /// `e` (rad).
-    pub e: [f64; N],
-    /// `e'` (rad/s).
-    pub ed: [f64; N],
-    /// `s`.
-    pub s: [f64; N],
-    /// `w_hat` (N m).
-    pub w_hat: f64,
-    /// `theta`, row by rule.
-    pub theta: [[f64; N]; crate::control::RULES],
-    /// Sequence number of the remote sample used; `u64::MAX` for MODEL §2's history.
-    pub remote_seq: u64,
-    /// Actual minus scheduled wake-up (ns); 0 in virtual time.
-    pub wake_latency_ns: i64,
-    /// Time from wake-up to the sample being published (ns).
-    pub compute_ns: u64,
-    /// Deadlines missed just before this tick (their periods were held, ZOH).
-    pub missed_before: u64,
-}
-
-impl SideTick {
-    /// A log entry from a tick record and its timing.
-    pub fn new(
-        r: &TickRecord<N>,
-        remote_seq: Option<u64>,
-        wake_latency_ns: i64,
-        compute_ns: u64,
-        missed_before: u64,
-    ) -> Self {
-        let mut theta = [[0.0; N]; crate::control::RULES];
-        for (i, row) in theta.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = r.theta[(i, j)];
-            }
-        }
-        Self {
-            k: r.k,
-            t_s: r.t_s,
-            q: r.q.into(),
-            qd: r.qd.into(),
-            qdd: r.qdd.into(),
-            tau: r.tau.into(),
-            e: r.e.into(),
-            ed: r.ed.into(),
-            s: r.s.into(),
-            w_hat: r.w_hat,
-            theta,
-            remote_seq: remote_seq.unwrap_or(u64::MAX),
-            wake_latency_ns,
-            compute_ns,
-            missed_before,
-        }
-    }
-
-    /// The tick record back (for the CSV writer and the metrics).
-    pub fn record(&self) -> TickRecord<N> {
-        let theta = nalgebra::SMatrix::<f64, { crate::control::RULES }, N>::from_fn(|i, j| self.theta[i][j]);
-        TickRecord {
-            k: self.k,
-            t_s: self.t_s,
-            q: self.q.into(),
-            qd: self.qd.into(),
-            qdd: self.qdd.into(),
-            tau: self.tau.into(),
-            e: self.e.into(),
-            ed: self.ed.into(),
-            s: self.s.into(),
-            w_hat: self.w_hat,
-            theta,
-        }
-    }
-}
-
-/// One tick's timing only (soak logs: a few dozen bytes a tick).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
-pub struct TickTiming {
-    /// Tick index `k`.
-    pub k: u64,
-    /// Actual minus scheduled wake-up (ns).
-    pub wake_latency_ns: i64,
-    /// Time from wake-up to the sample being published (ns).
-    pub compute_ns: u64,
-    /// Deadlines missed just before this tick.
-    pub missed_before: u64,
-}
-
-/// What a side's log holds.
-#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
-pub enum SideEntry {
-    /// One tick.
-    Tick(SideTick),
-    /// One tick, timing only.
-    Timing(TickTiming),
-    /// The last entry of a run that ended in order.
-    End {
-        /// How it ended.
-        end: RunEnd,
-        /// `q` after the last tick's integration (rad).
-        final_q: [f64; N],
-    },
-    /// The transport refused to publish tick `k`'s sample (format 4).
-    PublishFailed {
-        /// The tick.
-        k: u64,
-    },
-}
-
-/// How a process's run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
-pub struct RunEnd {
-    /// Ticks run (sides) or samples handled (channel).
-    pub count: u64,
-    /// Deadlines missed over the run (sides).
-    pub missed: u64,
-    /// Entries that could not enter the telemetry queue because it was full.
-    pub dropped_entries: u64,
-    /// True if a stop request ended the run before its duration.
-    pub stopped_early: bool,
-    /// Heap allocations made by the loop's thread after warm-up (counted when the
-    /// process runs with the counting allocator).
-    pub loop_allocations: u64,
-    /// Of those, the ones made inside iceoryx2's publish calls (iceoryx2 0.10
-    /// allocates one small `Rc` per loaned sample). `loop_allocations -
-    /// transport_allocations` is Teleop's own share and must be 0.
-    pub transport_allocations: u64,
-    /// CPU time the whole process used by the end (ns, CLOCK_PROCESS_CPUTIME_ID).
-    pub cpu_time_ns: u64,
-    /// Wall time from the start command to the end (ns).
-    pub wall_ns: u64,
-    /// Sides: remote samples ignored because a newer one had been used already
-    /// (possible only with `free` ordering).
-    pub stale_dropped: u64,
-}
-
-impl RunEnd {
-    /// The end of a process told to stop before it started ticking.
-    pub fn not_started(cpu_time_ns: u64) -> Self {
-        Self {
-            count: 0,
-            missed: 0,
-            dropped_entries: 0,
-            stopped_early: true,
-            loop_allocations: 0,
-            transport_allocations: 0,
-            cpu_time_ns,
-            wall_ns: 0,
-            stale_dropped: 0,
-        }
-    }
-}
-
-/// One sample through the channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
-pub struct ChannelSample {
-    /// Direction.
-    pub direction: Direction,
-    /// The sender's sequence number.
-    pub seq: u64,
-    /// The sender's tick time (ns).
-    pub t_ns: u64,
-    /// When the sender published it (ns).
-    pub publish_ns: u64,
-    /// When the channel took it in (ns).
-    pub arrival_ns: u64,
-    /// When it was due out: `t_ns + delay` (ns).
-    pub due_ns: u64,
-    /// When it went out (ns).
-    pub release_ns: u64,
-}
-
-/// What the channel's log holds.
-#[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
-pub enum ChannelEntry {
-    /// One released sample.
-    Sample(ChannelSample),
-    /// A sequence gap on the way in: `missing` samples before `seq` never arrived.
-    Gap {
-        /// Direction.
-        direction: Direction,
-        /// The first sequence number after the gap.
-        seq: u64,
-        /// How many are missing.
-        missing: u64,
-    },
-    /// From `from_seq` on, this direction follows the profile `name`.
-    Switch {
-        /// Direction.
-        direction: Direction,
-        /// The first sequence number under the new profile.
-        from_seq: u64,
-        /// When the switch took effect (ns, CLOCK_MONOTONIC).
-        at_ns: u64,
-        /// Bytes of `name` in use.
-        len: u8,
-        /// The profile's name, UTF-8.
-        name: [u8; 47],
-    },
-    /// The profile dropped this sample.
-    Lost {
-        /// Direction.
-        direction: Direction,
-        /// Its sequence number.
-        seq: u64,
-    },
-    /// Per-direction totals, written once at the end.
-    Counts {
-        /// Direction.
-        direction: Direction,
-        /// Samples taken in.
-        received: u64,
-        /// Samples still held when the run ended (due after the end).
-        undelivered: u64,
-        /// Samples the profile dropped.
-        lost: u64,
-        /// Extra copies the profile delivered.
-        duplicated: u64,
-        /// Releases of a sample older than the one released before it.
-        reordered: u64,
-    },
-    /// The last entry of a run that ended in order.
-    End(RunEnd),
-    /// The transport refused to deliver this released sample (format 4).
-    DeliveryFailed {
-        /// Direction.
-        direction: Direction,
-        /// Its sequence number.
-        seq: u64,
-    },
-}
-
-impl ChannelEntry {
-    /// A switch entry (the name is cut to 47 bytes).
-    pub fn switch(direction: Direction, from_seq: u64, at_ns: u64, profile: &str) -> Self {
-        let bytes = profile.as_bytes();
-        let n = bytes.len().min(47);
-        let mut name = [0u8; 47];
-        name[..n].copy_from_slice(&bytes[..n]);
-        Self::Switch { direction, from_seq, at_ns, len: n as u8, name }
     }
 }
 
@@ -482,6 +183,8 @@ fn read_full<R: Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::telemetry::{ChannelEntry, ChannelSample, Direction, RunEnd, SideEntry, SideTick, TickTiming};
+    use crate::vocab::{ClockMode, Process};
 
     fn header() -> LogHeader {
         LogHeader {
@@ -619,7 +322,7 @@ mod tests {
         fn channel_entries_roundtrip(seq in any::<u64>(), a in any::<u64>(), b in any::<u64>(), up in any::<bool>()) {
             let direction = if up { Direction::MasterToSlave } else { Direction::SlaveToMaster };
             let s = ChannelEntry::Sample(ChannelSample {
-                direction, seq, t_ns: a, publish_ns: b, arrival_ns: a ^ b, due_ns: a / 2, release_ns: b / 2,
+                direction, seq, tick_mono_ns: a, publish_ns: b, arrival_ns: a ^ b, due_ns: a / 2, release_ns: b / 2,
             });
             prop_assert_eq!(roundtrip(&s), s);
             let g = ChannelEntry::Gap { direction, seq, missing: a };
