@@ -10,8 +10,10 @@ use std::time::Duration;
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use support::{Background, instance, read_json, read_summary, run_with_watchdog, teleop};
-use teleop_common::vocab::{Direction, Process};
+use support::{Background, instance, read_summary, run_with_watchdog, teleop};
+use teleop_common::vocab::{ClockMode, Direction, Process};
+use teleop_launch::logs::Segment;
+use teleop_launch::summary::Summary;
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -62,12 +64,15 @@ fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
     text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse::<f64>().expect("number")).collect()).collect()
 }
 
-fn assert_same_summary(sim: &serde_json::Value, run: &serde_json::Value) {
-    for key in
-        ["controller", "ticks", "max_abs_err", "iae", "max_abs_tau", "final_q", "settle_time_s", "theorem2"]
-    {
-        assert_eq!(sim[key], run[key], "summary field {key}");
-    }
+fn assert_same_summary(sim: &Summary, run: &Summary) {
+    assert_eq!(sim.controller, run.controller);
+    assert_eq!(sim.ticks, run.ticks);
+    assert_eq!(sim.max_abs_err, run.max_abs_err);
+    assert_eq!(sim.iae, run.iae);
+    assert_eq!(sim.max_abs_tau, run.max_abs_tau);
+    assert_eq!(sim.final_q, run.final_q);
+    assert_eq!(sim.settle_time_s, run.settle_time_s);
+    assert_eq!(sim.theorem2, run.theorem2);
 }
 
 #[test]
@@ -85,12 +90,11 @@ fn virtual_clock_is_bit_identical_to_sim() {
         let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
         assert!(a == b, "{f}: the virtual-clock run differs from teleop sim");
     }
-    let (js, jr) = (read_json(&s.join("summary.json")), read_json(&r.join("summary.json")));
+    let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
     assert_same_summary(&js, &jr);
-    assert_eq!(jr["clock"], "virtual");
-    for dir in ["m2s", "s2m"] {
-        assert_eq!(jr["channel"][dir]["samples_in"], 6000, "{dir}");
-        assert_eq!(jr["channel"][dir]["lost"], 0, "{dir}");
+    assert_eq!(jr.clock, Some(ClockMode::Virtual));
+    for (dir, c) in jr.channel.as_ref().expect("channel").iter() {
+        assert_eq!((c.samples_in, c.lost), (6000, 0), "{dir}");
     }
 }
 
@@ -112,7 +116,7 @@ fn the_controller_and_delays_reach_all_three_processes() {
     assert!(
         std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
     );
-    assert_eq!(read_json(&r.join("summary.json"))["controller"], "dff");
+    assert_eq!(read_summary(&r.join("summary.json")).controller, "dff");
 }
 
 #[test]
@@ -124,18 +128,19 @@ fn no_loop_allocates_over_ten_thousand_ticks() {
     let o =
         run_into(&[sc.to_str().expect("utf8"), "--clock", "virtual"], &inst, &out, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j = read_json(&out.join("summary.json"));
-    let ticks = |p: &str| j["timing"][p]["ticks"].as_u64().expect("ticks");
-    for p in ["master", "slave", "channel"] {
-        let t = &j["timing"][p];
-        assert!(ticks(p) >= 10_000, "{p}: {t}");
-        assert_eq!(t["loop_allocations"], 0, "{p}: Teleop's own loop code allocated: {t}");
+    let j = read_summary(&out.join("summary.json"));
+    let timing = j.timing.expect("timing");
+    for (p, t) in timing.iter() {
+        assert!(t.ticks >= 10_000, "{p}: {t:?}");
+        assert_eq!(t.end.loop_allocations, Some(0), "{p}: Teleop's own loop code allocated: {t:?}");
         // iceoryx2 0.10 allocates at most one Rc per published sample: a side
         // publishes once a tick; the channel publishes every release and, in
         // virtual time, one grant per side tick.
-        let published =
-            if p == "channel" { ticks("channel") + ticks("master") + ticks("slave") } else { ticks(p) };
-        assert!(t["transport_allocations"].as_u64().expect("n") <= published, "{p}: {t}");
+        let published = match p {
+            Process::Channel => timing.channel.ticks + timing.master.ticks + timing.slave.ticks,
+            _ => t.ticks,
+        };
+        assert!(t.end.transport_allocations.expect("n") <= published, "{p}: {t:?}");
     }
 }
 
@@ -201,11 +206,11 @@ fn realtime_run_tracks_the_simulation_within_tolerance() {
     }
     println!("max |q_run - q_sim| = {worst:.5} rad\n{stdout}");
     assert!(worst < 0.02, "max |q_run - q_sim| = {worst} rad");
-    let j = read_json(&r.join("summary.json"));
-    for p in ["master", "slave", "channel"] {
-        assert!(j["timing"][p]["wake_latency_us"]["count"].as_u64().unwrap_or(0) > 0, "{p} timing missing");
+    let j = read_summary(&r.join("summary.json"));
+    for (p, t) in j.timing.as_ref().expect("timing").iter() {
+        assert!(t.wake_latency_us.as_ref().map_or(0, |q| q.count) > 0, "{p} timing missing");
     }
-    assert!(j["channel"]["m2s"]["delay_error_us"]["p99"].as_f64().is_some());
+    assert!(j.channel.as_ref().expect("channel").m2s.delay_error_us.is_some());
 }
 
 #[test]
@@ -231,7 +236,7 @@ fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
     let (mut run, _, out) = long_run(tmp.path(), "sigint");
-    let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
+    let pids: Vec<i32> = Process::ALL.iter().map(|p| run.pid_of(p.name())).collect();
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1500));
     let t0 = std::time::Instant::now();
@@ -249,8 +254,8 @@ fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
     assert!(log.contains("interrupted"), "{log}");
     let rows = csv_rows(&out.join("master.csv"));
     assert!(rows.len() > 1000, "only {} ticks kept", rows.len());
-    let j = read_json(&out.join("summary.json"));
-    assert!(j["timing"]["master"]["ended_in_order"].as_bool().expect("bool"), "{j}");
+    let j = read_summary(&out.join("summary.json"));
+    assert!(j.timing.expect("timing").master.end.ended_in_order);
 }
 
 #[test]
@@ -274,7 +279,7 @@ fn a_run_after_sigkill_of_everything_works() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
     let (mut run, inst, _) = long_run(tmp.path(), "sigkill");
-    let pids: Vec<i32> = ["channel", "master", "slave"].iter().map(|p| run.pid_of(p)).collect();
+    let pids: Vec<i32> = Process::ALL.iter().map(|p| run.pid_of(p.name())).collect();
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(500));
     kill(Pid::from_raw(run.child.id() as i32), Signal::SIGKILL).expect("kill launcher");
@@ -308,14 +313,12 @@ fn the_same_profile_seed_gives_the_same_network_in_sim_and_runtime() {
     for f in ["master.csv", "slave.csv"] {
         assert!(std::fs::read(s.join(f)).expect(f) == std::fs::read(r.join(f)).expect(f), "{f} differs");
     }
-    let j = read_json(&r.join("summary.json"));
-    for d in ["m2s", "s2m"] {
-        let c = &j["channel"][d];
-        assert_eq!(c["profile"], "wifi-lossy");
-        let dropped = c["dropped_by_profile"].as_u64().expect("n");
+    let j = read_summary(&r.join("summary.json"));
+    for (d, c) in j.channel.as_ref().expect("channel").iter() {
+        assert_eq!(c.profile, "wifi-lossy");
         // ~3.8% of 3000 samples, in bursts of about 4.
-        assert!((50..250).contains(&dropped), "{d}: {c}");
-        assert!(c["mean_loss_burst"].as_f64().expect("burst") > 1.5, "{d}: {c}");
+        assert!((50..250).contains(&c.dropped_by_profile), "{d}: {c:?}");
+        assert!(c.mean_loss_burst.expect("burst") > 1.5, "{d}: {c:?}");
     }
 }
 
@@ -352,17 +355,17 @@ fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_noth
     assert!(err.contains("jitter.jitter_ms") && err.contains("old one stays"), "{err}");
     let (status, log, _) = run.wait(Duration::from_secs(30));
     assert!(status.success(), "{log}");
-    let j = read_json(&out.join("summary.json"));
-    let seg = |d: &str| j["channel"][d]["segments"].as_array().cloned().expect("segments");
-    let m2s = seg("m2s");
+    let j = read_summary(&out.join("summary.json"));
+    let channel = j.channel.expect("channel");
+    let m2s = &channel.m2s.segments;
     assert_eq!(m2s.len(), 2, "{m2s:?}");
-    assert_eq!(m2s[1]["profile"], "lan");
-    let p50 = |s: &serde_json::Value| s["achieved_delay_ms"]["p50"].as_f64().expect("p50");
+    assert_eq!(m2s[1].profile, "lan");
+    let p50 = |s: &Segment| s.achieved_delay_ms.as_ref().expect("p50").p50;
     assert!(p50(&m2s[0]) > 95.0 && p50(&m2s[1]) < 10.0, "{m2s:?}");
     // The switch came in the first ~1.5-2 s; the bad profile changed nothing.
-    let from = m2s[1]["from_seq"].as_u64().expect("seq");
+    let from = m2s[1].from_seq;
     assert!((500..3500).contains(&from), "switched at {from}");
-    assert_eq!(seg("s2m").len(), 1, "s2m must keep its profile");
+    assert_eq!(channel.s2m.segments.len(), 1, "s2m must keep its profile");
 }
 
 #[test]
@@ -387,12 +390,12 @@ fn a_scheduled_switch_happens_at_its_time_in_sim_and_runtime() {
     assert!(
         std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
     );
-    let j = read_json(&r.join("summary.json"));
-    let m2s = j["channel"]["m2s"]["segments"].as_array().cloned().expect("segments");
+    let j = read_summary(&r.join("summary.json"));
+    let m2s = &j.channel.as_ref().expect("channel").m2s.segments;
     assert_eq!(m2s.len(), 2);
-    assert_eq!((m2s[1]["profile"].as_str(), m2s[1]["from_seq"].as_u64()), (Some("wifi-lossy"), Some(1000)));
-    assert_eq!(m2s[0]["dropped_by_profile"], 0, "the constant segment loses nothing");
-    assert!(m2s[1]["dropped_by_profile"].as_u64().expect("n") > 0, "wifi-lossy loses samples");
+    assert_eq!((m2s[1].profile.as_str(), m2s[1].from_seq), ("wifi-lossy", 1000));
+    assert_eq!(m2s[0].dropped_by_profile, 0, "the constant segment loses nothing");
+    assert!(m2s[1].dropped_by_profile > 0, "wifi-lossy loses samples");
 }
 
 #[test]
@@ -428,7 +431,7 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
     let fifo = teleop_runtime::rt::fifo_permitted(1);
     let dma = std::fs::OpenOptions::new().write(true).open("/dev/cpu_dma_latency").is_ok();
     for (p, t) in j.timing.as_ref().expect("timing").iter() {
-        let rt = t.realtime.as_deref().expect("realtime");
+        let rt = t.end.realtime.as_deref().expect("realtime");
         assert!(rt.contains("spin_us=20") && rt.contains("cpu=0"), "{p}: {rt}");
         let policy = if fifo { "SCHED_FIFO:1" } else { "SCHED_OTHER" };
         assert!(rt.contains(policy), "{p}: FIFO permitted here: {fifo}; in force: {rt}");
@@ -481,7 +484,7 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
     let j = read_summary(&out.join("summary.json"));
     let timing = j.timing.as_ref().expect("timing");
     for side in [&timing.master, &timing.slave] {
-        let rt = side.realtime.as_deref().expect("realtime");
+        let rt = side.end.realtime.as_deref().expect("realtime");
         assert!(rt.contains("stagger=half-period"), "{rt}");
     }
     // The tick times the sides stamped on their samples: epoch + k·period for the

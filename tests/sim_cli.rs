@@ -4,7 +4,7 @@ mod support;
 
 use std::time::Duration;
 
-use support::{read_json, run_with_watchdog, teleop};
+use support::{read_summary, run_with_watchdog, teleop};
 
 const LIMIT: Duration = Duration::from_secs(120);
 
@@ -33,17 +33,15 @@ fn sim_writes_csv_and_summary_and_is_byte_identical() {
         header.starts_with("t_s,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2,e1,e2,ed1,ed2,s1,s2,w_hat,theta_r1_j1")
     );
     assert_eq!(lines.count(), 6000, "one row a tick");
-    let s = read_json(&a.join("summary.json"));
-    assert_eq!(s["controller"], "nftsm");
-    assert_eq!(s["ticks"], 6000);
-    for key in ["max_abs_err", "iae", "max_abs_tau", "final_q"] {
-        assert_eq!(s[key].as_array().map(Vec::len), Some(4), "{key}");
+    let s = read_summary(&a.join("summary.json"));
+    assert_eq!((s.controller.as_str(), s.ticks), ("nftsm", 6000));
+    for (key, v) in [("max_abs_err", &s.max_abs_err), ("iae", &s.iae), ("max_abs_tau", &s.max_abs_tau)] {
+        assert_eq!(v.len(), 4, "{key}");
     }
-    assert!(s["settle_time_s"].as_f64().is_some());
-    let t2 = &s["theorem2"];
-    let (t1, total) =
-        (t2["reaching_time_s"].as_f64().expect("T1"), t2["predicted_total_s"].as_f64().expect("T"));
-    assert!(t1 > 0.0 && total > t1);
+    assert_eq!(s.final_q.len(), 4);
+    assert!(s.settle_time_s.is_some());
+    let t2 = s.theorem2.expect("theorem2");
+    assert!(t2.reaching_time_s > 0.0 && t2.predicted_total_s > t2.reaching_time_s);
 }
 
 #[test]
@@ -54,10 +52,10 @@ fn all_controllers_are_compared_in_one_table() {
     let table = String::from_utf8_lossy(&out.stdout);
     for k in ["nftsm", "ntsm", "ftsm", "pd", "pdd", "dff"] {
         assert!(table.lines().any(|l| l.starts_with(k)), "no row for {k} in\n{table}");
-        let s = read_json(&tmp.path().join("cmp").join(k).join("summary.json"));
-        assert_eq!(s["controller"], k);
+        let s = read_summary(&tmp.path().join("cmp").join(k).join("summary.json"));
+        assert_eq!(s.controller, k);
         if ["pd", "pdd", "dff"].contains(&k) {
-            assert!(s["theorem2"].is_null(), "{k}: Theorem 2 does not apply to a baseline");
+            assert!(s.theorem2.is_none(), "{k}: Theorem 2 does not apply to a baseline");
         }
     }
 }
@@ -74,8 +72,8 @@ fn without_out_a_fresh_directory_under_runs_is_used_and_printed() {
             stdout.lines().find_map(|l| l.strip_prefix("results in ")).expect("path printed").to_string();
         assert!(dir.starts_with("runs/"), "{dir}");
         assert!(tmp.path().join(&dir).join("summary.json").exists());
-        let s = read_json(&tmp.path().join(&dir).join("summary.json"));
-        assert_eq!((s["tm_s"].as_f64(), s["ts_s"].as_f64()), (Some(0.1), Some(0.1)));
+        let s = read_summary(&tmp.path().join(&dir).join("summary.json"));
+        assert_eq!((s.tm_s, s.ts_s), (0.1, 0.1));
         dirs.push(dir);
     }
     assert_ne!(dirs[0], dirs[1], "each run gets its own directory");
@@ -119,11 +117,8 @@ fn profiles_are_listed_shown_and_used() {
     // A profile changes the run, and the summary names it.
     let o = sim(&["--profile", "geo-satellite", "--out", "geo"], tmp.path());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = read_json(&tmp.path().join("geo").join("summary.json"));
-    assert_eq!(
-        (s["m2s_profile"].as_str(), s["s2m_profile"].as_str()),
-        (Some("geo-satellite"), Some("geo-satellite"))
-    );
+    let s = read_summary(&tmp.path().join("geo").join("summary.json"));
+    assert_eq!((s.m2s_profile.as_str(), s.s2m_profile.as_str()), ("geo-satellite", "geo-satellite"));
     // An unknown one is refused, naming the option and the library.
     let o = sim(&["--profile", "moon-relay"], tmp.path());
     assert!(!o.status.success());

@@ -10,7 +10,15 @@ use std::time::Duration;
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use support::{Background, instance, read_json, run_with_watchdog, teleop};
+use support::{Background, instance, run_with_watchdog, teleop};
+use teleop_launch::soak::model::SOAK_SCHEMA_VERSION;
+use teleop_launch::soak::{Baseline, SoakReport};
+
+/// Reads a `soak.json` as the type `teleop soak` writes.
+fn read_soak(path: &Path) -> SoakReport {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
 
 /// The plots (SVG and PNG, non-trivial) and `soak.html` linking every one.
 fn assert_report_files(out: &Path) {
@@ -49,53 +57,44 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
         assert!(l.contains("master p99") && l.contains("channel error p99"), "{l}");
         assert!(l.ends_with("lost 0"), "{l}");
     }
-    let j = read_json(&out.join("soak.json"));
-    for side in ["master", "slave"] {
-        let s = &j["sides"][side];
-        assert!(s["ended_in_order"].as_bool().expect("bool"), "{side} did not end in order");
-        assert!(s["ticks"].as_u64().expect("ticks") > 25_000, "{side}: {}", s["ticks"]);
-        for h in ["wake_latency", "period", "compute"] {
-            assert!(s[h]["quantiles"]["count"].as_u64().unwrap_or(0) > 25_000, "{side} {h} histogram empty");
-            assert!(s[h]["hdr_v2_deflate_base64"].as_str().is_some_and(|b| b.len() > 10), "{side} {h}");
+    let j = read_soak(&out.join("soak.json"));
+    assert_eq!(j.schema_version, SOAK_SCHEMA_VERSION);
+    for (side, s) in j.sides.iter() {
+        assert!(s.process.end.ended_in_order, "{side:?} did not end in order");
+        assert!(s.ticks > 25_000, "{side:?}: {}", s.ticks);
+        for (name, h) in [("wake_latency", &s.wake_latency), ("period", &s.period), ("compute", &s.compute)] {
+            assert!(h.quantiles.as_ref().map_or(0, |q| q.count) > 25_000, "{side:?} {name} histogram empty");
+            // The histogram read back from its base64 holds the same samples.
+            assert_eq!(h.hdr.len(), h.quantiles.as_ref().map_or(0, |q| q.count), "{side:?} {name}");
         }
-        let growth = s["resources"]["rss_growth_kib"].as_i64().expect("rss growth");
-        assert!(growth < 1024, "{side}: RSS grew by {growth} KiB");
+        let growth = s.process.resources.rss_growth_kib.expect("rss growth");
+        assert!(growth < 1024, "{side:?}: RSS grew by {growth} KiB");
         // Zero allocations per tick over 30 000 ticks, timing telemetry included.
-        assert_eq!(s["loop_allocations"], 0, "{side}");
-        assert_eq!(s["dropped_telemetry"], 0, "{side}");
+        assert_eq!(s.process.end.loop_allocations, Some(0), "{side:?}");
+        assert_eq!(s.process.end.dropped_telemetry, Some(0), "{side:?}");
     }
-    assert_eq!(j["channel"]["loop_allocations"], 0);
-    assert_eq!(j["channel"]["dropped_telemetry"], 0);
-    assert!(j["channel"]["ended_in_order"].as_bool().expect("bool"));
-    let growth = j["channel"]["resources"]["rss_growth_kib"].as_i64().expect("rss growth");
+    assert_eq!(j.channel.process.end.loop_allocations, Some(0));
+    assert_eq!(j.channel.process.end.dropped_telemetry, Some(0));
+    assert!(j.channel.process.end.ended_in_order);
+    let growth = j.channel.process.resources.rss_growth_kib.expect("rss growth");
     assert!(growth < 1024, "channel: RSS grew by {growth} KiB");
-    for d in ["m2s", "s2m"] {
-        let s = &j["directions"][d];
-        assert_eq!(s["lost"], 0, "{d}: {s}");
-        assert_eq!(s["duplicated"], 0, "{d}: {s}");
-        assert_eq!(s["samples_in"], s["samples_out"], "{d}: {s}");
+    for (d, s) in j.directions.iter() {
+        assert_eq!((s.lost, s.duplicated), (0, 0), "{d}");
+        assert_eq!(s.samples_in, s.samples_out, "{d}");
         assert!(
-            s["delay_error"]["quantiles"]["count"].as_u64().unwrap_or(0) > 25_000,
+            s.delay_error.quantiles.as_ref().map_or(0, |q| q.count) > 25_000,
             "{d} delay histogram empty"
         );
-        let per: u64 = s["per_interval"]
-            .as_array()
-            .expect("series")
-            .iter()
-            .map(|i| i["count"].as_u64().expect("count"))
-            .sum();
-        assert_eq!(Some(per), s["samples_out"].as_u64(), "{d}: the interval series misses samples");
+        let per: u64 = s.per_interval.iter().map(|i| i.count).sum();
+        assert_eq!(per, s.samples_out, "{d}: the interval series misses samples");
     }
     // 30 s in intervals of 3 s: every tick in exactly one interval.
-    assert_eq!(j["interval_s"], 3.0);
-    for side in ["master", "slave"] {
-        let s = &j["sides"][side];
-        let per = s["per_interval"].as_array().expect("series");
-        assert!(per.len() >= 10, "{side}: {} intervals", per.len());
-        let ticks: u64 = per.iter().map(|i| i["count"].as_u64().expect("count")).sum();
-        let missed: u64 = per.iter().map(|i| i["missed"].as_u64().expect("missed")).sum();
-        assert_eq!(Some(ticks), s["ticks"].as_u64(), "{side}");
-        assert_eq!(Some(missed), s["missed_ticks"].as_u64(), "{side}");
+    assert_eq!(j.interval_s, 3.0);
+    for (side, s) in j.sides.iter() {
+        assert!(s.per_interval.len() >= 10, "{side:?}: {} intervals", s.per_interval.len());
+        let ticks: u64 = s.per_interval.iter().map(|i| i.count).sum();
+        let missed: u64 = s.per_interval.iter().map(|i| i.missed).sum();
+        assert_eq!((ticks, missed), (s.ticks, s.missed_ticks), "{side:?}");
     }
     assert_report_files(&out);
 
@@ -123,11 +122,10 @@ fn an_interrupted_soak_still_writes_its_report() {
     kill(Pid::from_raw(run.child.id() as i32), Signal::SIGINT).expect("SIGINT");
     let (status, log, _) = run.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(130), "{log}");
-    let j = read_json(&out.join("soak.json"));
-    for side in ["master", "slave"] {
-        let ticks = j["sides"][side]["ticks"].as_u64().expect("ticks");
-        assert!(ticks > 2_000, "{side}: only {ticks} ticks kept");
-        assert!(j["sides"][side]["ended_in_order"].as_bool().expect("bool"), "{side}");
+    let j = read_soak(&out.join("soak.json"));
+    for (side, s) in j.sides.iter() {
+        assert!(s.ticks > 2_000, "{side:?}: only {} ticks kept", s.ticks);
+        assert!(s.process.end.ended_in_order, "{side:?}");
     }
     assert_report_files(&out);
 }
@@ -143,8 +141,8 @@ fn a_baseline_without_cyclictest_says_how_to_install_it_and_goes_on() {
         .arg(&out);
     let o = run_with_watchdog(c, Duration::from_secs(60));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j = read_json(&out.join("soak.json"));
-    let why = j["baseline"]["skipped"].as_str().expect("skipped");
+    let j = read_soak(&out.join("soak.json"));
+    let Some(Baseline::Skipped { skipped: why }) = j.baseline else { panic!("no skipped baseline") };
     assert!(why.contains("apt-get install rt-tests"), "{why}");
     assert!(String::from_utf8_lossy(&o.stderr).contains("cyclictest not found"));
     assert!(

@@ -9,6 +9,7 @@
 use std::collections::VecDeque;
 
 use crate::control::Role;
+use crate::forces::ExternalTorque;
 use crate::network::{LinkModel, Profile, release_tick};
 use crate::plant::Arm;
 use crate::tick::{Sample, Side, TickOutput};
@@ -104,16 +105,16 @@ impl<const N: usize> ProfiledLink<N> {
 
 /// The two sides and the two directions of the network.
 #[derive(Debug, Clone)]
-pub struct Simulation<A, const N: usize> {
-    master: Side<A, N>,
-    slave: Side<A, N>,
+pub struct Simulation<A, LM, LS, const N: usize> {
+    master: Side<A, LM, N>,
+    slave: Side<A, LS, N>,
     master_to_slave: ProfiledLink<N>,
     slave_to_master: ProfiledLink<N>,
 }
 
-impl<A: Arm<N>, const N: usize> Simulation<A, N> {
+impl<A: Arm<N>, LM: ExternalTorque<N>, LS: ExternalTorque<N>, const N: usize> Simulation<A, LM, LS, N> {
     /// A simulation with a delay profile per direction.
-    pub fn with_profiles(master: Side<A, N>, slave: Side<A, N>, m2s: Profile, s2m: Profile) -> Self {
+    pub fn with_profiles(master: Side<A, LM, N>, slave: Side<A, LS, N>, m2s: Profile, s2m: Profile) -> Self {
         assert_eq!(master.role(), Role::Master, "first side must be the master");
         assert_eq!(slave.role(), Role::Slave, "second side must be the slave");
         let rate = master.timing().rate_hz;
@@ -138,12 +139,12 @@ impl<A: Arm<N>, const N: usize> Simulation<A, N> {
     }
 
     /// The master side.
-    pub fn master(&self) -> &Side<A, N> {
+    pub fn master(&self) -> &Side<A, LM, N> {
         &self.master
     }
 
     /// The slave side.
-    pub fn slave(&self) -> &Side<A, N> {
+    pub fn slave(&self) -> &Side<A, LS, N> {
         &self.slave
     }
 

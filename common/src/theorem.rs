@@ -174,12 +174,14 @@ pub struct Prediction {
 ///
 /// The initial errors use MODEL §2's history (remote initial position, zero
 /// velocity), so `e0 = q_remote(0) - q(0)`, `e0' = -q'(0)` and `s0 = e0' + lambda(e0)`.
-pub fn predict<A, const N: usize>(
-    master: &crate::tick::Side<A, N>,
-    slave: &crate::tick::Side<A, N>,
+pub fn predict<A, LM, LS, const N: usize>(
+    master: &crate::tick::Side<A, LM, N>,
+    slave: &crate::tick::Side<A, LS, N>,
 ) -> Option<Prediction>
 where
     A: crate::plant::Arm<N>,
+    LM: crate::forces::ExternalTorque<N>,
+    LS: crate::forces::ExternalTorque<N>,
 {
     use crate::control::Controller;
     let (Controller::Smc(cm), Controller::Smc(cs)) = (master.controller(), slave.controller()) else {
@@ -193,17 +195,22 @@ where
     let mut u0 = 0.0;
     let mut e0 = Vec::with_capacity(2 * N);
     let mut sides = Vec::with_capacity(2);
-    for (side, c) in [(master, cm), (slave, cs)] {
-        let st = side.state();
-        let e = side.remote_history().q - st.q;
-        let ed = side.remote_history().qd - st.qd;
+    // Each side's state, history and arm (the two sides' outside worlds differ
+    // in type; the theorem needs neither).
+    let views = [
+        (master.state(), master.remote_history(), master.arm(), cm),
+        (slave.state(), slave.remote_history(), slave.arm(), cs),
+    ];
+    for (st, history, arm, c) in views {
+        let e = history.q - st.q;
+        let ed = history.qd - st.qd;
         let s = c.surface().sliding_surface(&e, &ed);
-        u0 += 0.5 * s.dot(&(side.arm().inertia(&st.q) * s));
+        u0 += 0.5 * s.dot(&(arm.inertia(&st.q) * s));
         e0.extend(e.iter().copied());
         sides.push(ReachingSide {
             k1_min: c.gains().k1.min(),
             k2_min: c.gains().k2.min(),
-            inertia_max: side.arm().inertia_eigenvalue_bounds().1,
+            inertia_max: arm.inertia_eigenvalue_bounds().1,
         });
     }
     let reaching = reaching_time(u0, cm.gains().rho, sides[0], sides[1]);

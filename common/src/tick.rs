@@ -11,7 +11,7 @@
 use nalgebra::SMatrix;
 
 use crate::control::{ControlInput, Controller, RULES, RemoteState, Role};
-use crate::forces::ExternalLoad;
+use crate::forces::ExternalTorque;
 use crate::plant::{Arm, ArmState, Joints, rk4_zoh};
 
 /// The state sample a side publishes every tick (MODEL §7 step 4): fixed-size and
@@ -109,13 +109,14 @@ impl Timing {
     }
 }
 
-/// One side (master or slave): its arm, controller, external load and state.
+/// One side (master or slave): its arm, controller, external load `L` (the
+/// operator on the master, the environment on the slave) and state.
 #[derive(Debug, Clone)]
-pub struct Side<A, const N: usize> {
+pub struct Side<A, L, const N: usize> {
     role: Role,
     arm: A,
     controller: Controller<N>,
-    load: ExternalLoad<N>,
+    load: L,
     timing: Timing,
     state: ArmState<N>,
     /// `q''` at the end of the previous tick with the previous torque (0 at `k = 0`).
@@ -127,14 +128,14 @@ pub struct Side<A, const N: usize> {
     k: u64,
 }
 
-impl<A: Arm<N>, const N: usize> Side<A, N> {
+impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
     /// A side at tick 0. `remote_initial` is the other arm's configured initial
     /// position, which this side sees until the first remote sample arrives.
     pub fn new(
         role: Role,
         arm: A,
         controller: Controller<N>,
-        load: ExternalLoad<N>,
+        load: L,
         timing: Timing,
         initial: ArmState<N>,
         remote_initial_q: Joints<N>,
@@ -231,22 +232,23 @@ impl<A: Arm<N>, const N: usize> Side<A, N> {
             w_hat,
             theta,
         };
-        // Step 5. A human torque depends on time only: memoise it per stage time
-        // (RK4 repeats stage times; the memo returns the same bits).
+        // Step 5. A torque of time only (the operator's push) is memoised per
+        // stage time (RK4 repeats stage times; the memo returns the same bits).
         let load = &self.load;
+        let time_only = load.time_only();
         let memo = std::cell::Cell::new((f64::NAN, Joints::<N>::zeros()));
-        let external = |ts: f64, qs: &Joints<N>, qds: &Joints<N>| match load {
-            ExternalLoad::Human(_) => {
-                let (t_memo, v_memo) = memo.get();
-                if t_memo == ts {
-                    v_memo
-                } else {
-                    let v = load.external_torque(ts, qs, qds);
-                    memo.set((ts, v));
-                    v
-                }
+        let external = |ts: f64, qs: &Joints<N>, qds: &Joints<N>| {
+            if !time_only {
+                return load.external_torque(ts, qs, qds);
             }
-            ExternalLoad::Environment(_) => load.external_torque(ts, qs, qds),
+            let (t_memo, v_memo) = memo.get();
+            if t_memo == ts {
+                v_memo
+            } else {
+                let v = load.external_torque(ts, qs, qds);
+                memo.set((ts, v));
+                v
+            }
         };
         let next = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &out.tau, external);
         // Step 6.

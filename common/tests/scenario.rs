@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use teleop_common::control::ControllerKind;
-use teleop_common::forces::{Environment, ExternalLoad, HumanTorque};
+use teleop_common::forces::{Environment, HumanTorque};
 use teleop_common::scenario::{PAPER_TOML, Scenario, ScenarioError};
 
 fn parse(text: &str) -> Result<Scenario, ScenarioError> {
@@ -26,8 +26,8 @@ fn paper_file_equals_the_defaults_and_model_section_8() {
     assert_eq!(file.master.controller.kind, ControllerKind::Nftsm);
     assert_eq!(file.master.controller.adaptive.rho, 9.0 / 11.0);
     assert_eq!(file.master.controller.surface.g2, 5.0 / 7.0);
-    assert_eq!(file.master.load, ExternalLoad::Human(HumanTorque::paper()));
-    assert_eq!(file.slave.load, ExternalLoad::Environment(Environment::Free));
+    assert_eq!(file.human, HumanTorque::paper());
+    assert_eq!(file.environment, Environment::Free);
 }
 
 /// `(scenario text, field path, a piece of the allowed range)`.
@@ -137,9 +137,9 @@ fn csv_human_torque_and_wall_are_loaded() {
          [slave.environment]\nkind = \"wall\"\njoint = 2\nposition_rad = 0.5\nstiffness_nm_per_rad = 200\n",
     )
     .expect("valid");
-    let ExternalLoad::Human(HumanTorque::Table(t)) = &sc.master.load else { panic!("not a table") };
+    let HumanTorque::Table(t) = &sc.human else { panic!("not a table") };
     assert_eq!(t.eval(0.5).as_slice(), &[1.0, 0.5]);
-    assert!(matches!(sc.slave.load, ExternalLoad::Environment(Environment::Wall { joint: 1, .. })));
+    assert!(matches!(sc.environment, Environment::Wall { joint: 1, .. }));
 }
 
 #[test]

@@ -232,25 +232,47 @@ pub struct ProcessTiming {
     pub wake_latency_us: Option<Quantiles>,
     /// Wake-up to publish (sides), µs.
     pub compute_us: Option<Quantiles>,
+    /// How the loop ended and what it allocated and dropped.
+    #[serde(flatten)]
+    pub end: LoopEnd,
+    /// Samples the transport refused to publish (sides) or deliver (channel).
+    #[serde(default)]
+    pub publish_failures: u64,
+    /// CPU time of the whole process over the run, as a share of one core (%).
+    pub cpu_percent: Option<f64>,
+    /// The log's last frame was torn.
+    pub log_truncated: bool,
+}
+
+/// How a process's loop ended, from its log: what `summary.json` and
+/// `soak.json` both report of every process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoopEnd {
     /// Heap allocations of the loop thread after warm-up made by Teleop's own code
-    /// (must be 0).
+    /// (telemetry included; must be 0).
     pub loop_allocations: Option<u64>,
     /// Heap allocations inside iceoryx2 0.10's publish calls (one `Rc` per loaned
     /// sample, an upstream property), reported apart.
     pub transport_allocations: Option<u64>,
     /// Telemetry entries dropped because the queue was full.
     pub dropped_telemetry: Option<u64>,
-    /// Samples the transport refused to publish (sides) or deliver (channel).
-    #[serde(default)]
-    pub publish_failures: u64,
-    /// CPU time of the whole process over the run, as a share of one core (%).
-    pub cpu_percent: Option<f64>,
     /// The real-time settings actually in force.
     pub realtime: Option<String>,
     /// The process ended in order (its log has an end entry).
     pub ended_in_order: bool,
-    /// The log's last frame was torn.
-    pub log_truncated: bool,
+}
+
+impl LoopEnd {
+    /// From a log's header and end entry (either may be missing after a crash).
+    pub fn new(header: Option<&LogHeader>, end: Option<&RunEnd>) -> Self {
+        Self {
+            loop_allocations: end.map(|e| e.loop_allocations - e.transport_allocations),
+            transport_allocations: end.map(|e| e.transport_allocations),
+            dropped_telemetry: end.map(|e| e.dropped_entries),
+            realtime: header.map(|h| h.realtime.clone()),
+            ended_in_order: end.is_some(),
+        }
+    }
 }
 
 fn cpu_percent(e: &RunEnd) -> Option<f64> {
@@ -279,13 +301,9 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
         missed_deadlines: log.tick_timings().map(|t| t.missed_before).sum(),
         wake_latency_us: quantiles_us(log.tick_timings().map(|t| t.wake_latency_ns)),
         compute_us: quantiles_us(log.tick_timings().map(|t| t.compute_ns as i64)),
-        loop_allocations: log.end.map(|(e, _)| e.loop_allocations - e.transport_allocations),
-        transport_allocations: log.end.map(|(e, _)| e.transport_allocations),
+        end: LoopEnd::new(log.header.as_ref(), log.end.as_ref().map(|(e, _)| e)),
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
-        realtime: log.header.as_ref().map(|h| h.realtime.clone()),
-        dropped_telemetry: log.end.map(|(e, _)| e.dropped_entries),
         publish_failures: log.publish_failures,
-        ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
     }
 }
@@ -368,13 +386,9 @@ pub fn channel_stats(
             None
         },
         compute_us: None,
-        loop_allocations: log.end.map(|e| e.loop_allocations - e.transport_allocations),
-        transport_allocations: log.end.map(|e| e.transport_allocations),
+        end: LoopEnd::new(log.header.as_ref(), log.end.as_ref()),
         cpu_percent: log.end.as_ref().and_then(cpu_percent),
-        realtime: log.header.as_ref().map(|h| h.realtime.clone()),
-        dropped_telemetry: log.end.map(|e| e.dropped_entries),
         publish_failures: log.delivery_failures.m2s + log.delivery_failures.s2m,
-        ended_in_order: log.end.is_some(),
         log_truncated: log.truncated,
     };
     (stats, timing)

@@ -397,7 +397,7 @@ pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs) -> Result<RunReport> {
     write_side_csv(&out.join("master.csv"), &master.ticks)?;
     write_side_csv(&out.join("slave.csv"), &slave.ticks)?;
     let m = metrics(sc.timing.dt_s(), &master, &slave);
-    let sim = sc.simulation();
+    let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;
     let summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());

@@ -5,12 +5,22 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
-use teleop_common::scenario::Scenario;
+use teleop_common::plant::TwoLinkArm;
+use teleop_common::scenario::{N, Scenario};
+use teleop_common::sim::Simulation;
 use teleop_common::theorem::predict;
+use teleop_master::ScriptedOperator;
+use teleop_slave::ModelledEnvironment;
 
 use crate::cli::SimArgs;
 use crate::output::{RecordWriter, fresh_run_dir};
 use crate::summary::{Summary, comparison_table};
+
+/// Both sides of `sc` joined by its network, at tick 0: the master crate's side
+/// and the slave crate's, in one process in virtual time.
+pub fn simulation(sc: &Scenario) -> Simulation<TwoLinkArm, ScriptedOperator<N>, ModelledEnvironment, N> {
+    sc.simulation_of(teleop_master::side(sc), teleop_slave::side(sc))
+}
 
 /// `--controller`: `scenario` keeps the file's choice, `all` gives the six.
 pub fn controllers(arg: &str, sc: &Scenario) -> Result<Vec<ControllerKind>> {
@@ -35,7 +45,7 @@ pub fn controllers(arg: &str, sc: &Scenario) -> Result<Vec<ControllerKind>> {
 pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<Summary> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let sc = sc.clone().with_controller(kind);
-    let mut sim = sc.simulation();
+    let mut sim = simulation(&sc);
     let prediction = predict(sim.master(), sim.slave());
     let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
     let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;

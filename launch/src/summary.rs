@@ -246,7 +246,7 @@ pub fn runtime_table(r: &RunReport) -> String {
                 q(&p.compute_us, |v| v.p50),
                 q(&p.compute_us, |v| v.p99),
                 p.cpu_percent.map_or_else(|| "-".into(), |c| format!("{c:.1}")),
-                p.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+                p.end.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
             ));
         }
         out.push_str("(µs; channel wake = release minus due time)\n");
@@ -315,13 +315,15 @@ mod tests {
             missed_deadlines: 3,
             wake_latency_us: q(10.0),
             compute_us: q(1.0),
-            loop_allocations: Some(allocs),
-            transport_allocations: Some(ticks),
-            dropped_telemetry: Some(0),
+            end: crate::logs::LoopEnd {
+                loop_allocations: Some(allocs),
+                transport_allocations: Some(ticks),
+                dropped_telemetry: Some(0),
+                realtime: None,
+                ended_in_order: true,
+            },
             publish_failures: 0,
             cpu_percent: Some(cpu),
-            realtime: None,
-            ended_in_order: true,
             log_truncated: false,
         }
     }

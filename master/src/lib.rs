@@ -1,13 +1,29 @@
-//! The master process: the operator's arm and its controller, ticking at the
-//! scenario's rate. It runs `teleop_runtime::side`'s loop with [`Role::Master`];
-//! `teleop run` starts it as `teleop process master …`.
+//! The master process and what is the operator's side: the arm the human
+//! pushes, its controller, and where the push comes from ([`operator`]).
+//! `teleop run` starts it as `teleop process master …`; `teleop sim` builds the
+//! same [`side`].
+
+pub mod operator;
 
 use teleop_common::control::Role;
+use teleop_common::plant::TwoLinkArm;
+use teleop_common::scenario::{N, Scenario};
+use teleop_common::tick::Side;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
 
+pub use operator::ScriptedOperator;
+
+/// The master side: the shipped arm pushed by the scripted operator.
+pub type MasterSide = Side<TwoLinkArm, ScriptedOperator<N>, N>;
+
+/// The master side of `sc` at tick 0.
+pub fn side(sc: &Scenario) -> MasterSide {
+    sc.side_with(Role::Master, ScriptedOperator::new(sc.human.clone()))
+}
+
 /// Runs the master until the scenario ends or a stop arrives.
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
-    teleop_runtime::side::run(Role::Master, config, stop)
+    teleop_runtime::side::run(Role::Master, config, stop, side)
 }

@@ -20,7 +20,9 @@
 //! Nothing in a tick allocates, writes a file or takes a lock.
 
 use teleop_common::control::Role;
+use teleop_common::forces::ExternalTorque;
 use teleop_common::plant::TwoLinkArm;
+use teleop_common::scenario::Scenario;
 use teleop_common::telemetry::{LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
 use teleop_common::tick::{Sample, Side, TickOutput};
 use teleop_common::vocab::{ClockMode, Process};
@@ -45,9 +47,10 @@ pub const WARMUP_TICKS: u64 = 10;
 
 /// One side's loop, from its first tick to its end.
 #[derive(Debug)]
-pub struct SideLoop<P, T> {
-    /// The arm, its controller and the tick (MODEL §7).
-    pub side: Side<TwoLinkArm, N>,
+pub struct SideLoop<P, T, L> {
+    /// The arm, its controller, its outside world (`L`, given by the role's
+    /// crate) and the tick (MODEL §7).
+    pub side: Side<TwoLinkArm, L, N>,
     /// When each tick may run.
     pub pacer: P,
     /// Where samples go and come from.
@@ -71,7 +74,7 @@ pub struct SideLoop<P, T> {
     pub counters: LoopCounters,
 }
 
-impl<P: Pacer, T: SideTransport> SideLoop<P, T> {
+impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
     /// Runs every tick (or until a stop), then writes the end of the log and
     /// announces DONE.
     pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
@@ -177,8 +180,14 @@ fn grant_leaves(role: Role) -> (&'static str, &'static str) {
     }
 }
 
-/// Runs one side process to the end of the scenario (or a stop).
-pub fn run(role: Role, config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
+/// Runs one side process to the end of the scenario (or a stop); `build` makes
+/// the role's side from the scenario (the master and slave crates own it).
+pub fn run<L: ExternalTorque<N>>(
+    role: Role,
+    config: &ProcessConfig,
+    stop: &StopFlag,
+    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, L, N>,
+) -> Result<(), RuntimeError> {
     let sc = config.scenario()?;
     let process = Process::from(role);
     let ipc = Ipc::new(&config.instance, role.name())?;
@@ -207,7 +216,7 @@ pub fn run(role: Role, config: &ProcessConfig, stop: &StopFlag) -> Result<(), Ru
         TELEMETRY_QUEUE,
         Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
     )?;
-    let side = sc.side(role);
+    let side = build(&sc);
     let (ticks, period_ns) = (sc.ticks(), sc.timing.period_ns());
     tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = config.clock.name(), "ready");
 
@@ -229,9 +238,14 @@ pub fn run(role: Role, config: &ProcessConfig, stop: &StopFlag) -> Result<(), Ru
     .map(|_| ())
 }
 
-impl<P: Pacer, T: SideTransport> SideLoop<P, T> {
+impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
     fn assemble(
-        (side, control, sink, epoch_ns): (Side<TwoLinkArm, N>, ControlPorts, TelemetrySink<SideEntry>, u64),
+        (side, control, sink, epoch_ns): (
+            Side<TwoLinkArm, L, N>,
+            ControlPorts,
+            TelemetrySink<SideEntry>,
+            u64,
+        ),
         pacer: P,
         transport: T,
         ticks: u64,

@@ -1,13 +1,28 @@
-//! The slave process: the remote arm and its controller, ticking at the
-//! scenario's rate. It runs `teleop_runtime::side`'s loop with [`Role::Slave`];
-//! `teleop run` starts it as `teleop process slave …`.
+//! The slave process and what is the remote side: the arm that follows, its
+//! controller, and what it touches ([`environment`]). `teleop run` starts it as
+//! `teleop process slave …`; `teleop sim` builds the same [`side`].
+
+pub mod environment;
 
 use teleop_common::control::Role;
+use teleop_common::plant::TwoLinkArm;
+use teleop_common::scenario::{N, Scenario};
+use teleop_common::tick::Side;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
 
+pub use environment::ModelledEnvironment;
+
+/// The slave side: the shipped arm in the scenario's environment.
+pub type SlaveSide = Side<TwoLinkArm, ModelledEnvironment, N>;
+
+/// The slave side of `sc` at tick 0.
+pub fn side(sc: &Scenario) -> SlaveSide {
+    sc.side_with(Role::Slave, ModelledEnvironment::new(sc.environment))
+}
+
 /// Runs the slave until the scenario ends or a stop arrives.
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
-    teleop_runtime::side::run(Role::Slave, config, stop)
+    teleop_runtime::side::run(Role::Slave, config, stop, side)
 }

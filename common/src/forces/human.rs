@@ -1,4 +1,5 @@
-//! The operator's torque `F_h(t)` on the master (MODEL §1, §8).
+//! The operator's scripted torque `F_h(t)` on the master (MODEL §1, §8), as the
+//! scenario describes it; `teleop-master` evaluates it.
 
 use std::io::Read;
 
@@ -56,36 +57,6 @@ impl<const N: usize> HumanTorque<N> {
     /// The paper's profile (MODEL §8).
     pub fn paper() -> Self {
         Self::Paper { amplitude_nm: 10.0, duration_s: 6.0 }
-    }
-
-    /// `F_h(t)` (N m per joint).
-    #[inline]
-    pub fn torque(&self, t: f64) -> Joints<N> {
-        match self {
-            Self::None => Joints::<N>::zeros(),
-            Self::Paper { amplitude_nm, duration_s } => {
-                if (0.0..=*duration_s).contains(&t) {
-                    let f = amplitude_nm * (1.0 - (2.0 * std::f64::consts::PI * t / duration_s).cos());
-                    Joints::<N>::repeat(f)
-                } else {
-                    Joints::<N>::zeros()
-                }
-            }
-            Self::Constant(v) => *v,
-            Self::Step { at_s, before_nm, after_nm } => {
-                if t < *at_s {
-                    *before_nm
-                } else {
-                    *after_nm
-                }
-            }
-            Self::Sinusoid { amplitude_nm, frequency_hz, phase_rad, offset_nm } => {
-                let s = (2.0 * std::f64::consts::PI * frequency_hz * t + phase_rad).sin();
-                offset_nm + amplitude_nm * s
-            }
-            Self::Table(table) => table.eval(t),
-            Self::Periodic { inner, period_s } => inner.torque(t.rem_euclid(*period_s)),
-        }
     }
 }
 
@@ -180,14 +151,6 @@ impl<const N: usize> PiecewiseLinear<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn paper_profile_peaks_at_three_seconds() {
-        let h = HumanTorque::<2>::paper();
-        assert!((h.torque(3.0)[0] - 20.0).abs() < 1e-12);
-        assert_eq!(h.torque(0.0)[1], 0.0);
-        assert_eq!(h.torque(6.5)[0], 0.0);
-    }
 
     #[test]
     fn table_interpolates_and_holds_ends() {

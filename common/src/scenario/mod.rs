@@ -20,7 +20,7 @@ use crate::control::{
     AdaptiveFuzzyGains, AdaptiveFuzzySmc, Controller, ControllerKind, Dff, PPlusD, PdPlusD, Role,
     SlidingSurface, SurfaceParams,
 };
-use crate::forces::ExternalLoad;
+use crate::forces::{Environment, ExternalTorque, HumanTorque};
 use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
 use crate::sim::Simulation;
@@ -255,8 +255,6 @@ pub struct SideSpec {
     pub initial: ArmState<N>,
     /// The controller.
     pub controller: ControllerSpec,
-    /// The human (master) or the environment (slave).
-    pub load: ExternalLoad<N>,
 }
 
 /// A validated scenario.
@@ -278,6 +276,10 @@ pub struct Scenario {
     pub master: SideSpec,
     /// The slave side.
     pub slave: SideSpec,
+    /// The operator's scripted push on the master (`[master.human]`).
+    pub human: HumanTorque<N>,
+    /// What the slave touches (`[slave.environment]`).
+    pub environment: Environment,
 }
 
 impl Scenario {
@@ -336,8 +338,10 @@ impl Scenario {
         }
     }
 
-    /// The side `role` at tick 0, with the controller kind the scenario selects.
-    pub fn side(&self, role: Role) -> Side<TwoLinkArm, N> {
+    /// The side `role` at tick 0, with the controller kind the scenario selects
+    /// and `load` as its outside world (the role crates give the operator to the
+    /// master and the environment to the slave).
+    pub fn side_with<L: ExternalTorque<N>>(&self, role: Role, load: L) -> Side<TwoLinkArm, L, N> {
         let (me, other) = match role {
             Role::Master => (&self.master, &self.slave),
             Role::Slave => (&self.slave, &self.master),
@@ -346,21 +350,21 @@ impl Scenario {
             role,
             TwoLinkArm::new(me.arm),
             me.controller.build(me.controller.kind, role),
-            me.load.clone(),
+            load,
             self.timing,
             me.initial,
             other.initial.q,
         )
     }
 
-    /// Both sides joined by the scenario's network, at tick 0.
-    pub fn simulation(&self) -> Simulation<TwoLinkArm, N> {
-        let mut sim = Simulation::with_profiles(
-            self.side(Role::Master),
-            self.side(Role::Slave),
-            self.network.m2s_profile(),
-            self.network.s2m_profile(),
-        );
+    /// Both sides joined by the scenario's network and its schedule, at tick 0.
+    pub fn simulation_of<LM: ExternalTorque<N>, LS: ExternalTorque<N>>(
+        &self,
+        master: Side<TwoLinkArm, LM, N>,
+        slave: Side<TwoLinkArm, LS, N>,
+    ) -> Simulation<TwoLinkArm, LM, LS, N> {
+        let mut sim =
+            Simulation::with_profiles(master, slave, self.network.m2s_profile(), self.network.s2m_profile());
         sim.schedule(&self.schedule);
         sim
     }
@@ -381,12 +385,7 @@ impl Scenario {
     /// The scenario stretched to `duration_s` for a soak: the human's push repeats
     /// with the scenario's own duration as its period.
     pub fn for_soak(mut self, duration_s: f64) -> Self {
-        if let ExternalLoad::Human(h) = &self.master.load {
-            self.master.load = ExternalLoad::Human(crate::forces::HumanTorque::Periodic {
-                inner: Box::new(h.clone()),
-                period_s: self.duration_s,
-            });
-        }
+        self.human = HumanTorque::Periodic { inner: Box::new(self.human.clone()), period_s: self.duration_s };
         self.duration_s = duration_s;
         self
     }

@@ -9,7 +9,7 @@ use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, R
 use super::{ControllerSpec, FieldError, N, Network, Realtime, Scenario, SideSpec, Switch};
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
-use crate::forces::{Environment, ExternalLoad, HumanTorque, PiecewiseLinear};
+use crate::forces::{Environment, HumanTorque, PiecewiseLinear};
 use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkParams};
 use crate::tick::Timing;
@@ -200,8 +200,8 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             [0.2 * PI, 0.1 * PI],
         ),
         controller: controller(&mut v, "master.controller", &m.controller),
-        load: ExternalLoad::Human(human(&mut v, "master.human", m.human.as_ref(), base_dir)),
     };
+    let human = human(&mut v, "master.human", m.human.as_ref(), base_dir);
     let s = &raw.slave;
     let slave = SideSpec {
         role: Role::Slave,
@@ -214,8 +214,8 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             [0.1 * PI, 0.12 * PI],
         ),
         controller: controller(&mut v, "slave.controller", &s.controller),
-        load: ExternalLoad::Environment(environment(&mut v, "slave.environment", s.environment.as_ref())),
     };
+    let environment = environment(&mut v, "slave.environment", s.environment.as_ref());
 
     if v.errors.is_empty() {
         Ok(Scenario {
@@ -227,6 +227,8 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             realtime,
             master,
             slave,
+            human,
+            environment,
         })
     } else {
         Err(v.errors)

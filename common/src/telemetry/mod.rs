@@ -9,7 +9,7 @@
 //! truncated tail while every complete frame before it stays readable.
 
 //!
-//! [`frames`] holds the codec: the preamble, the framing, the one encoder and
+//! The `frames` module holds the codec: the preamble, the framing, the one encoder and
 //! the one decoder ([`FrameReader`]).
 
 mod frames;

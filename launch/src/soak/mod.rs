@@ -7,7 +7,7 @@
 //! CPU time from `/proc` once a second.
 
 //!
-//! The module is the soak's parts: [`live`] (the progress line from the growing
+//! The module is the soak's parts: `live` (the progress line from the growing
 //! logs), [`resources`] (`/proc` samples), [`analysis`] (logs to report),
 //! [`model`] (the typed `soak.json`), [`render`] (files, plots, page, tables);
 //! this file holds the two commands.

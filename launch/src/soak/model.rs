@@ -10,7 +10,7 @@ use teleop_common::vocab::{PerDirection, PerRole};
 
 use super::resources::Resources;
 use crate::baseline::CyclictestResult;
-use crate::logs::{Quantiles, histogram_quantiles};
+use crate::logs::{LoopEnd, Quantiles, histogram_quantiles};
 
 /// The version of `soak.json`'s layout; bump on any change a reader must know of.
 pub const SOAK_SCHEMA_VERSION: u32 = 1;
@@ -175,36 +175,20 @@ pub struct ChannelSoak {
     pub process: ProcessSoak,
 }
 
-/// What every one of the three processes reports: its allocations, dropped
-/// telemetry, settings, end and resources.
+/// What every one of the three processes reports: how its loop ended (the same
+/// [`LoopEnd`] a run's summary gives) and its resources.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProcessSoak {
-    /// Heap allocations by Teleop's own loop code after warm-up (telemetry
-    /// included).
-    pub loop_allocations: Option<u64>,
-    /// Heap allocations inside iceoryx2's publish after warm-up (one per sample
-    /// in 0.10), counted apart.
-    pub transport_allocations: Option<u64>,
-    /// Telemetry entries dropped because the writer fell behind.
-    pub dropped_telemetry: Option<u64>,
-    /// The real-time settings in force.
-    pub realtime: Option<String>,
-    /// The process ended in order.
-    pub ended_in_order: bool,
+    /// Allocations, dropped telemetry, settings in force, end.
+    #[serde(flatten)]
+    pub end: LoopEnd,
     /// Memory and CPU.
     pub resources: Resources,
 }
 
 impl ProcessSoak {
     pub(crate) fn new(header: Option<&LogHeader>, end: Option<&RunEnd>, resources: Resources) -> Self {
-        Self {
-            loop_allocations: end.map(|e| e.loop_allocations - e.transport_allocations),
-            transport_allocations: end.map(|e| e.transport_allocations),
-            dropped_telemetry: end.map(|e| e.dropped_entries),
-            realtime: header.map(|h| h.realtime.clone()),
-            ended_in_order: end.is_some(),
-            resources,
-        }
+        Self { end: LoopEnd::new(header, end), resources }
     }
 }
 

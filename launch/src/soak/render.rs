@@ -203,8 +203,8 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             fmt_opt(q.map(|q| q.p999), 1),
             fmt_opt(q.map(|q| q.max), 1),
             s.process.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
-            s.process.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
-            s.process.realtime.clone().unwrap_or_default(),
+            s.process.end.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+            s.process.end.realtime.clone().unwrap_or_default(),
         ]);
     }
     let c = &r.channel;
@@ -218,8 +218,8 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
         "-".into(),
         "-".into(),
         c.process.resources.rss_growth_kib.map_or_else(|| "-".into(), |g| g.to_string()),
-        c.process.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
-        c.process.realtime.clone().unwrap_or_default(),
+        c.process.end.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+        c.process.end.realtime.clone().unwrap_or_default(),
     ]);
     let mut dirs = vec![
         ["direction", "in", "out", "lost", "duplicated", "error p50 µs", "p99 µs", "p99.9 µs", "max µs"]

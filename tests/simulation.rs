@@ -6,7 +6,7 @@ use teleop_common::scenario::Scenario;
 use teleop_common::tick::TickRecord;
 
 fn run(sc: &Scenario) -> (Vec<TickRecord<2>>, Vec<TickRecord<2>>, RunMetrics<2>) {
-    let mut sim = sc.simulation();
+    let mut sim = teleop_launch::sim_cmd::simulation(sc);
     let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
     let (mut ms, mut ss) = (Vec::new(), Vec::new());
     sim.run(sc.ticks(), |m, s| {
@@ -42,7 +42,7 @@ fn each_side_sees_the_sample_published_round_t_over_dt_ticks_earlier() {
         assert_eq!(s[k].e, qm_seen - s[k].q, "slave tick {k}");
         let qs_seen = if k >= ds { s[k - ds].q } else { sc.slave.initial.q };
         assert_eq!(m[k].e, qs_seen - m[k].q, "master tick {k}");
-        let qsd_seen = if k >= ds { s[k - ds].qd } else { nalgebra::Vector2::zeros() };
+        let qsd_seen = if k >= ds { s[k - ds].qd } else { teleop_common::plant::Joints::<2>::zeros() };
         assert_eq!(m[k].ed, qsd_seen - m[k].qd, "master tick {k}");
     }
 }

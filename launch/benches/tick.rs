@@ -1,20 +1,20 @@
 //! The math core's speed (issue 2 targets): one tick of one side, and the whole
 //! 6 s paper scenario of both sides without I/O.
 //!
-//! `cargo bench -p teleop-common --bench tick`
+//! `cargo bench -p teleop-launch --bench tick`
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use teleop_common::control::{ControllerKind, Role};
+use teleop_common::control::ControllerKind;
 use teleop_common::scenario::Scenario;
 
 fn one_tick(c: &mut Criterion) {
     let mut g = c.benchmark_group("tick_one_side");
     for kind in ControllerKind::ALL {
         let sc = Scenario::paper().with_controller(kind);
-        let mut side = sc.side(Role::Master);
+        let mut side = teleop_master::side(&sc);
         // A realistic remote sample: the slave's first published one.
-        let remote = sc.side(Role::Slave).tick(None).sample;
+        let remote = teleop_slave::side(&sc).tick(None).sample;
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
             b.iter(|| black_box(side.tick(black_box(Some(&remote)))));
         });
@@ -29,7 +29,7 @@ fn paper_scenario(c: &mut Criterion) {
         let sc = Scenario::paper().with_controller(kind);
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
             b.iter(|| {
-                let mut sim = sc.simulation();
+                let mut sim = teleop_launch::sim_cmd::simulation(&sc);
                 let mut acc = 0.0;
                 sim.run(sc.ticks(), |m, s| acc += m.record.e[0] + s.record.e[0]);
                 black_box(acc)

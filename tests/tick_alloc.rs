@@ -20,7 +20,7 @@ fn the_allocator_counts() {
 fn ten_thousand_ticks_of_every_controller_allocate_nothing() {
     for kind in ControllerKind::ALL {
         let sc = Scenario::paper().with_controller(kind);
-        let mut sim = sc.simulation();
+        let mut sim = teleop_launch::sim_cmd::simulation(&sc);
         // Start-up: the first ticks may touch lazily initialised state.
         for _ in 0..10 {
             sim.step();
