@@ -13,7 +13,7 @@ use nix::unistd::Pid;
 use support::{Background, instance, read_summary, run_with_watchdog, teleop};
 use teleop_common::vocab::{ClockMode, Direction, Process};
 use teleop_launch::logs::Segment;
-use teleop_launch::summary::Summary;
+use teleop_launch::summary::{RunOutcome, Summary};
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -270,8 +270,42 @@ fn a_killed_channel_ends_the_run_with_a_clear_error() {
     let (status, log, _) = run.wait(Duration::from_secs(10));
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(log.contains("channel process ended with signal SIGKILL"), "{log}");
-    // What the sides recorded until then is readable.
+    // What the sides recorded until then is readable, and the summary says the
+    // run faulted, when and why, with no settle time.
     assert!(csv_rows(&out.join("slave.csv")).len() > 200);
+    let j = read_summary(&out.join("summary.json"));
+    assert_eq!(j.outcome, RunOutcome::Faulted);
+    assert_eq!(j.faults.len(), 1, "{:?}", j.faults);
+    assert_eq!(j.faults[0].process, Some(Process::Channel));
+    assert!(j.faults[0].cause.contains("SIGKILL"), "{:?}", j.faults);
+    assert!(j.settle_time_s.is_none());
+}
+
+#[test]
+fn a_side_stopped_by_sigterm_is_a_fault_not_a_finish() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (mut run, _, out) = long_run(tmp.path(), "termsl");
+    let slave = run.pid_of("slave");
+    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    // The slave ends in order (it logs its end and exits 0), but before the
+    // scenario's end: the run must not count that as finished.
+    kill(Pid::from_raw(slave), Signal::SIGTERM).expect("SIGTERM");
+    let (status, log, _) = run.wait(Duration::from_secs(15));
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains("slave process stopped before the end of the run"), "{log}");
+    let j = read_summary(&out.join("summary.json"));
+    assert_eq!(j.outcome, RunOutcome::Faulted);
+    let fault = &j.faults[0];
+    assert_eq!(fault.process, Some(Process::Slave));
+    // The fault came after the start and long before the 30 s end; the tracking
+    // figures stop there.
+    let t = fault.t_s.expect("fault time");
+    assert!(t > 0.5 && t < 25.0, "fault at {t} s");
+    assert_eq!(j.valid_until_s, t);
+    assert!(j.settle_time_s.is_none());
+    assert!(j.timing.expect("timing").slave.end.ended_in_order, "the slave's log is complete to its stop");
 }
 
 #[test]

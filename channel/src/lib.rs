@@ -271,14 +271,13 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
         self.finish(wakes)
     }
 
-    /// A side's DONE closes its direction (status before data: DONE is
+    /// A side's DONE or STOPPED closes its direction (status before data: it is
     /// published after the sender's last sample); a staged swap is applied.
     #[inline]
     fn take_control(&mut self) {
         while let Ok(Some(st)) = self.statuses.receive() {
-            if st.payload().state == Status::DONE
-                && let Some(role) = process_from_code(st.payload().process).and_then(Process::role)
-            {
+            let ended = matches!(st.payload().state, Status::DONE | Status::STOPPED);
+            if ended && let Some(role) = process_from_code(st.payload().process).and_then(Process::role) {
                 self.links[Direction::from_sender(role)].close();
             }
         }
@@ -306,7 +305,7 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
         let released: u64 = self.links.iter().map(|(_, l)| l.released()).sum();
         let end = self.counters.into_end(released, self.sink.dropped());
         self.sink.finish(ChannelEntry::End(end))?;
-        let _ = self.control.announce_done();
+        let _ = self.control.announce_end(!end.stopped_early);
         tracing::info!(
             released,
             wakes,

@@ -167,13 +167,14 @@ pub fn write_side_csv(path: &Path, ticks: &[SideTick]) -> Result<()> {
     w.finish()
 }
 
-/// The run's tracking metrics from both sides' logs.
-pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog) -> RunMetrics<2> {
+/// The run's tracking metrics from both sides' logs, over the ticks before
+/// `until_s` (the first fault; the duration when there was none).
+pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog, until_s: f64) -> RunMetrics<2> {
     let mut m = RunMetrics::<2>::new(dt_s);
-    for t in &master.ticks {
+    for t in master.ticks.iter().filter(|t| t.t_s < until_s) {
         m.observe_side(Role::Master, &t.record());
     }
-    for t in &slave.ticks {
+    for t in slave.ticks.iter().filter(|t| t.t_s < until_s) {
         m.observe_side(Role::Slave, &t.record());
     }
     let last_q =

@@ -32,7 +32,7 @@ use teleop_runtime::wire::{Control, Status, check_instance, process_from_code, s
 use crate::cli::RunArgs;
 use crate::logs::{channel_stats, metrics, read_channel_log, read_side_log, side_timing, write_side_csv};
 use crate::output::fresh_run_dir;
-use crate::summary::{RunReport, Summary, comparison_table, runtime_table};
+use crate::summary::{Fault, RunOutcome, RunReport, Summary, comparison_table, runtime_table};
 
 /// The highest tick rate the runtime accepts (Hz).
 pub const MAX_RUNTIME_RATE_HZ: f64 = 10_000.0;
@@ -125,10 +125,37 @@ fn spawn(process: Process, config: &Path) -> Result<Running> {
 
 /// Why supervision ended.
 #[derive(Debug, Clone, PartialEq)]
-enum Outcome {
+pub enum Outcome {
+    /// Every process ran to the end.
     Completed,
+    /// SIGINT/SIGTERM to the launcher.
     Interrupted,
-    Failed(String),
+    /// A process failed or ended early, or the run could not go on.
+    Failed(Fault),
+}
+
+impl Outcome {
+    /// What `summary.json` says of it.
+    pub fn kind(&self) -> RunOutcome {
+        match self {
+            Self::Completed => RunOutcome::Completed,
+            Self::Interrupted => RunOutcome::Interrupted,
+            Self::Failed(_) => RunOutcome::Faulted,
+        }
+    }
+
+    /// The faults it records.
+    pub fn faults(&self) -> Vec<Fault> {
+        match self {
+            Self::Failed(f) => vec![f.clone()],
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// A fault of the run as a whole, not of one process.
+fn run_fault(cause: String) -> Outcome {
+    Outcome::Failed(Fault { t_s: None, process: None, cause })
 }
 
 fn poll(children: &mut [Running]) {
@@ -161,8 +188,8 @@ fn stop_all(
 
 /// `teleop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
-    execute(args, &mut |_, _| {}, &mut |out, sc, args| {
-        let report = convert(out, sc, args)?;
+    execute(args, &mut |_, _| {}, &mut |out, sc, args, outcome| {
+        let report = convert(out, sc, args, outcome)?;
         println!("{}", comparison_table(std::slice::from_ref(&report.summary)));
         println!("{}", runtime_table(&report));
         Ok(())
@@ -173,7 +200,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 /// the output directory, about every 10 ms.
 pub type Poll<'a> = dyn FnMut(&[(Process, u32)], &Path) + 'a;
 /// What a caller of [`execute`] does with the logs once the processes ended.
-pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs) -> Result<()> + 'a;
+pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs, &Outcome) -> Result<()> + 'a;
 
 /// Refuses real-time flags and rates the runtime cannot honour, before anything
 /// starts.
@@ -255,7 +282,15 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         }
     }
     let pids: Vec<(Process, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
-    let mut supervisor = Supervisor { children, statuses, stop, ready: Vec::new(), done: Vec::new() };
+    let mut supervisor = Supervisor {
+        children,
+        statuses,
+        stop,
+        ready: Vec::new(),
+        done: Vec::new(),
+        stopped: Vec::new(),
+        epoch_ns: None,
+    };
     let outcome = supervisor.run(&control, &sc, args.clock, &mut || poll(&pids, &out));
     let mut children = supervisor.children;
     if outcome != Outcome::Completed {
@@ -266,7 +301,7 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             let _ = f.join();
         }
     }
-    finish(&out, &sc, args)?;
+    finish(&out, &sc, args, &outcome)?;
     println!("results in {}", out.display());
     Ok(report_outcome(outcome, &out))
 }
@@ -279,9 +314,10 @@ fn report_outcome(outcome: Outcome, out: &Path) -> ExitCode {
             eprintln!("teleop: interrupted; every sample recorded so far is in {}", out.display());
             ExitCode::from(130)
         }
-        Outcome::Failed(why) => {
+        Outcome::Failed(fault) => {
             eprintln!(
-                "teleop: error: {why}; the other processes were stopped; results so far in {}",
+                "teleop: error: {}; the other processes were stopped; results so far in {}",
+                fault.cause,
                 out.display()
             );
             ExitCode::from(1)
@@ -294,9 +330,12 @@ struct Supervisor {
     children: Vec<Running>,
     statuses: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
     stop: StopFlag,
-    /// Who reported READY, and who DONE.
+    /// Who reported READY, who DONE, and who STOPPED (ended early).
     ready: Vec<Process>,
     done: Vec<Process>,
+    stopped: Vec<Process>,
+    /// Tick 0's time, once START went out.
+    epoch_ns: Option<u64>,
 }
 
 impl Supervisor {
@@ -316,8 +355,9 @@ impl Supervisor {
             ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
             ClockMode::Virtual => 0,
         };
+        self.epoch_ns = Some(epoch_ns);
         if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
-            return Outcome::Failed("cannot publish the start command".into());
+            return run_fault("cannot publish the start command".into());
         }
         let max_delay = sc.network.tm_s.max(sc.network.ts_s);
         let limit = match clock {
@@ -333,7 +373,7 @@ impl Supervisor {
                 return Outcome::Completed;
             }
             if started.elapsed() > limit {
-                return Outcome::Failed(format!("the run did not end within {limit:?}"));
+                return run_fault(format!("the run did not end within {limit:?}"));
             }
             on_poll();
             std::thread::sleep(SUPERVISE_EVERY);
@@ -346,7 +386,7 @@ impl Supervisor {
         while self.ready.len() < Process::ALL.len() {
             self.check()?;
             if t0.elapsed() > READY_TIMEOUT {
-                return Err(Outcome::Failed(format!(
+                return Err(run_fault(format!(
                     "not every process was ready within {READY_TIMEOUT:?} (ready: {:?})",
                     self.ready
                 )));
@@ -356,8 +396,8 @@ impl Supervisor {
         Ok(())
     }
 
-    /// Takes statuses and exits; a stop request or a child that ended early
-    /// ends the run.
+    /// Takes statuses and exits; a stop request, or a child that failed or
+    /// ended early (whatever its exit status), ends the run.
     fn check(&mut self) -> Result<(), Outcome> {
         if self.stop.is_set() {
             return Err(Outcome::Interrupted);
@@ -367,6 +407,7 @@ impl Supervisor {
             let list = match s.payload().state {
                 Status::READY => &mut self.ready,
                 Status::DONE => &mut self.done,
+                Status::STOPPED => &mut self.stopped,
                 _ => continue,
             };
             if !list.contains(&p) {
@@ -374,33 +415,60 @@ impl Supervisor {
             }
         }
         poll(&mut self.children);
-        match self.children.iter().find_map(|c| match c.exit {
-            Some(st) if !st.success() => {
-                Some(format!("the {} process ended with {}", c.process.name(), describe(st)))
+        let Some((process, cause)) = self.early_end() else { return Ok(()) };
+        // A Ctrl-C reaches every process of the terminal at once: a child may
+        // report its stop before the launcher's own flag is seen.
+        for _ in 0..20 {
+            if self.stop.is_set() {
+                return Err(Outcome::Interrupted);
             }
-            Some(_) if !self.done.contains(&c.process) => {
-                Some(format!("the {} process exited before the run ended", c.process.name()))
-            }
-            _ => None,
-        }) {
-            Some(why) => Err(Outcome::Failed(why)),
-            None => Ok(()),
+            std::thread::sleep(Duration::from_millis(5));
         }
+        let t_s = self.epoch_ns.map(|e| monotonic_ns().saturating_sub(e) as f64 * 1e-9);
+        Err(Outcome::Failed(Fault {
+            t_s,
+            process: Some(process),
+            cause: format!("the {process} process {cause}"),
+        }))
+    }
+
+    /// The first child that failed, exited before its DONE, or stopped before
+    /// the end of the run, and what it did.
+    fn early_end(&self) -> Option<(Process, String)> {
+        self.children
+            .iter()
+            .find_map(|c| match c.exit {
+                Some(st) if !st.success() => Some((c.process, format!("ended with {}", describe(st)))),
+                Some(_) if !self.done.contains(&c.process) && !self.stopped.contains(&c.process) => {
+                    Some((c.process, "exited before the run ended".into()))
+                }
+                _ => None,
+            })
+            .or_else(|| {
+                self.stopped
+                    .first()
+                    .map(|p| (*p, "stopped before the end of the run (it was sent a signal)".into()))
+            })
     }
 }
 
 /// Reads the three logs in `out` and writes the `sim` outputs plus timing.
-pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs) -> Result<RunReport> {
+pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs, outcome: &Outcome) -> Result<RunReport> {
     let master = read_side_log(&out.join("master.tlog"))?;
     let slave = read_side_log(&out.join("slave.tlog"))?;
+    // The tracking figures cover the run up to its first fault (after it the
+    // survivors acted on stale or missing data); the CSVs keep every tick.
+    let faults = outcome.faults();
+    let valid_until_s = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
     let channel = read_channel_log(&out.join("channel.tlog"))?;
     write_side_csv(&out.join("master.csv"), &master.ticks)?;
     write_side_csv(&out.join("slave.csv"), &slave.ticks)?;
-    let m = metrics(sc.timing.dt_s(), &master, &slave);
+    let m = metrics(sc.timing.dt_s(), &master, &slave, valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;
-    let summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
+    let mut summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
+    summary.record_outcome(outcome.kind(), faults, valid_until_s);
     let profiles = PerDirection::from_fn(|d| sc.network.profile(d));
     let (directions, channel_timing) = channel_stats(
         &channel,

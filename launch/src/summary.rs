@@ -7,7 +7,7 @@ use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::Prediction;
-use teleop_common::vocab::{ClockMode, PerDirection, PerProcess};
+use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, Process};
 
 /// The version of `summary.json`'s layout; bump on any change a reader must
 /// know of.
@@ -46,11 +46,41 @@ pub struct Theorem2 {
     pub note: String,
 }
 
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunOutcome {
+    /// Every process ran to the end.
+    Completed,
+    /// A process failed, was killed or stopped before the end.
+    Faulted,
+    /// The launcher was told to stop (Ctrl-C, SIGTERM).
+    Interrupted,
+}
+
+/// One fault of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fault {
+    /// When the launcher saw it (s since tick 0); null before the start.
+    pub t_s: Option<f64>,
+    /// The process it concerns; null for the run as a whole.
+    pub process: Option<Process>,
+    /// What happened, in words.
+    pub cause: String,
+}
+
 /// The contents of `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     /// [`SUMMARY_SCHEMA_VERSION`].
     pub schema_version: u32,
+    /// How the run ended (a simulation always completes).
+    pub outcome: RunOutcome,
+    /// What went wrong, in order; empty for a completed run.
+    pub faults: Vec<Fault>,
+    /// The tracking figures below cover the run up to this time (s): the first
+    /// fault, or the whole duration.
+    pub valid_until_s: f64,
     /// Controller kind on both sides.
     pub controller: String,
     /// Scenario name.
@@ -120,6 +150,9 @@ impl Summary {
         });
         Self {
             schema_version: SUMMARY_SCHEMA_VERSION,
+            outcome: RunOutcome::Completed,
+            faults: Vec::new(),
+            valid_until_s: scenario.duration_s,
             controller: controller.into(),
             scenario: scenario.name.clone(),
             ticks: m.ticks(),
@@ -138,6 +171,19 @@ impl Summary {
             instance: None,
             timing: None,
             channel: None,
+        }
+    }
+}
+
+impl Summary {
+    /// Records how a run ended. A run that did not complete has no settle time:
+    /// its arms were not followed to the end.
+    pub fn record_outcome(&mut self, outcome: RunOutcome, faults: Vec<Fault>, valid_until_s: f64) {
+        self.outcome = outcome;
+        self.faults = faults;
+        self.valid_until_s = valid_until_s;
+        if outcome != RunOutcome::Completed {
+            self.settle_time_s = None;
         }
     }
 }

@@ -1,5 +1,6 @@
 //! A process's end of the launcher's `control` and `status` services: READY,
-//! then START with the epoch (or STOP), STOP once a tick, DONE at the end.
+//! then START with the epoch (or STOP), STOP once a tick, DONE (or STOPPED, if
+//! it ended early) at the end.
 
 use std::time::{Duration, Instant};
 
@@ -83,8 +84,9 @@ impl ControlPorts {
         self.stop.is_set()
     }
 
-    /// Publishes DONE: this process ran to its end and its log is complete.
-    pub fn announce_done(&self) -> Result<(), RuntimeError> {
-        self.announce(Status::DONE)
+    /// Publishes DONE (this process ran to its end) or STOPPED (it ended early);
+    /// either way its log is complete.
+    pub fn announce_end(&self, completed: bool) -> Result<(), RuntimeError> {
+        self.announce(if completed { Status::DONE } else { Status::STOPPED })
     }
 }

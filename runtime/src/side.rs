@@ -156,7 +156,7 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
     fn finish(mut self) -> Result<RunEnd, RuntimeError> {
         let end = self.counters.into_end(self.side.next_tick(), self.sink.dropped());
         self.sink.finish(SideEntry::End { end, final_q: self.side.state().q.into() })?;
-        let _ = self.control.announce_done();
+        let _ = self.control.announce_end(!end.stopped_early);
         self.transport.wake_channel();
         tracing::info!(
             ticks = end.count,

@@ -89,7 +89,8 @@ impl Control {
 pub struct Status {
     /// [`process_code`] of the sender.
     pub process: u32,
-    /// [`Status::READY`] (ports created, waiting for START) or [`Status::DONE`].
+    /// [`Status::READY`] (ports created, waiting for START), [`Status::DONE`]
+    /// or [`Status::STOPPED`].
     pub state: u32,
     /// The sender's pid.
     pub pid: u64,
@@ -98,8 +99,11 @@ pub struct Status {
 impl Status {
     /// Ports are up; waiting for the start command.
     pub const READY: u32 = 1;
-    /// Ran to the end.
+    /// Ran to the end; its log is complete.
     pub const DONE: u32 = 2;
+    /// Ended before its last tick (a stop request or a signal); its log is
+    /// complete up to there.
+    pub const STOPPED: u32 = 3;
 }
 
 /// Longest profile name or path carried by [`ProfileRequest`] (bytes).

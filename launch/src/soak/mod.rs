@@ -89,7 +89,11 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         }
     };
     let done: RefCell<Option<(PathBuf, SoakReport)>> = RefCell::new(None);
-    let mut finish = |out: &Path, sc: &teleop_common::scenario::Scenario, _: &RunArgs| -> Result<()> {
+    let mut finish = |out: &Path,
+                      sc: &teleop_common::scenario::Scenario,
+                      _: &RunArgs,
+                      _: &crate::run_cmd::Outcome|
+     -> Result<()> {
         bar.finish_and_clear();
         let report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
         write_outputs(out, &report)?;
