@@ -99,6 +99,61 @@ fn virtual_clock_is_bit_identical_to_sim() {
 }
 
 #[test]
+fn closed_output_pipes_never_end_the_run_and_launch_log_keeps_what_it_said() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "nopipe", 1.0);
+    let out = tmp.path().join("run");
+    let mut c =
+        run_cmd(&[sc.to_str().expect("utf8"), "--clock", "virtual", "--instance", &instance("nopipe")]);
+    c.arg("--out").arg(&out);
+    // As `teleop run 2>&1 | head -0`: both pipes are closed before the first line.
+    c.stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let mut child = c.spawn().expect("spawn");
+    drop(child.stdout.take());
+    drop(child.stderr.take());
+    let status = wait_timeout::ChildExt::wait_timeout(&mut child, Duration::from_secs(60)).expect("wait");
+    let Some(status) = status else {
+        let _ = child.kill();
+        panic!("watchdog: the run did not end");
+    };
+    assert!(status.success(), "{status:?}");
+    let j = read_summary(&out.join("summary.json"));
+    assert_eq!((j.outcome, j.ticks), (RunOutcome::Completed, 1000));
+    assert_eq!(csv_rows(&out.join("master.csv")).len(), 1000);
+    let log = std::fs::read_to_string(out.join("launch.log")).expect("launch.log");
+    assert!(log.contains("[master]") && log.contains("results in"), "{log}");
+}
+
+#[test]
+fn report_rebuilds_a_run_from_its_logs_exactly() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "rebuild", 1.0);
+    let out = tmp.path().join("run");
+    let o = run_into(
+        &[sc.to_str().expect("utf8"), "--clock", "virtual", "--profile", "wifi-lossy"],
+        &instance("rebuild"),
+        &out,
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files = ["master.csv", "slave.csv", "summary.json"];
+    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(out.join(f)).expect(f)).collect();
+    for f in files {
+        std::fs::remove_file(out.join(f)).expect("rm");
+    }
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (f, b) in files.iter().zip(&before) {
+        assert!(std::fs::read(out.join(f)).expect(f) == *b, "{f} rebuilt differently");
+    }
+    assert!(!out.join("soak.json").exists(), "a run is not reported as a soak");
+}
+
+#[test]
 fn the_controller_and_delays_reach_all_three_processes() {
     let tmp = tempfile::tempdir().expect("tmp");
     let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
@@ -321,6 +376,18 @@ fn a_run_after_sigkill_of_everything_works() {
         let _ = kill(Pid::from_raw(*pid), Signal::SIGKILL);
     }
     let _ = run.wait(Duration::from_secs(10));
+    // The launcher died before converting anything: `teleop report` rebuilds
+    // the run's outputs from the logs and says the run faulted.
+    let out = tmp.path().join("run");
+    assert!(!out.join("summary.json").exists());
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_summary(&out.join("summary.json"));
+    assert_eq!(j.outcome, RunOutcome::Faulted);
+    assert!(j.faults[0].cause.contains("killed"), "{:?}", j.faults);
+    assert!(csv_rows(&out.join("master.csv")).len() > 100);
     std::thread::sleep(Duration::from_millis(200));
     let short = scenario(tmp.path(), "short", 1.0);
     let o = run_into(

@@ -26,7 +26,7 @@ pub enum Command {
     Run(RunArgs),
     /// Run the three processes for a long time and report loop timing.
     Soak(SoakArgs),
-    /// Rebuild a soak directory's soak.json, plots and soak.html from its logs.
+    /// Rebuild a run's or a soak's outputs from its logs (after a crash, or with a newer teleop).
     Report(ReportArgs),
     /// Delay profiles: list, show, convert a ping log.
     #[command(subcommand)]
@@ -136,9 +136,10 @@ pub struct SoakArgs {
 /// `teleop report`.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// A `teleop soak` output directory (with master.tlog, slave.tlog,
-    /// channel.tlog). Resource samples and a baseline already in its soak.json are
-    /// kept; everything else is computed again from the logs.
+    /// A `teleop run` or `teleop soak` output directory (with master.tlog,
+    /// slave.tlog, channel.tlog and process.json). A run's CSVs and summary.json
+    /// are written again; a soak's soak.json, plots and soak.html (keeping the
+    /// resource samples and baseline already in its soak.json).
     pub dir: PathBuf,
 }
 

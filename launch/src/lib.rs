@@ -3,11 +3,13 @@
 
 pub mod baseline;
 pub mod cli;
+pub mod console;
 pub mod logs;
 pub mod output;
 pub mod plots;
 pub mod process_cmd;
 pub mod profile_cmd;
+pub mod report_cmd;
 pub mod run_cmd;
 pub mod sim_cmd;
 pub mod soak;

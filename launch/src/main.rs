@@ -12,14 +12,16 @@ static ALLOC: teleop_common::alloc_count::CountingAllocator = teleop_common::all
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if !matches!(cli.command, Command::Process(_)) {
+    // A run or a soak supervises processes and must outlive a closed pipe (see
+    // `teleop_launch::console`); the other commands end quietly on one.
+    if !matches!(cli.command, Command::Process(_) | Command::Run(_) | Command::Soak(_)) {
         quiet_on_closed_pipe();
     }
     match cli.command {
         Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args).map(|()| ExitCode::SUCCESS)),
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
         Command::Soak(args) => report(teleop_launch::soak::run(&args)),
-        Command::Report(r) => report(teleop_launch::soak::report(&r.dir)),
+        Command::Report(r) => report(teleop_launch::report_cmd::run(&r.dir)),
         Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }
@@ -40,7 +42,7 @@ fn report(result: anyhow::Result<ExitCode>) -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("teleop: error: {e:#}");
+            teleop_launch::console::err(&format!("teleop: error: {e:#}"));
             ExitCode::from(2)
         }
     }

@@ -101,7 +101,7 @@ fn describe(status: ExitStatus) -> String {
 fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(r).lines().map_while(Result::ok) {
-            eprintln!("[{name}] {line}");
+            crate::console::err(&format!("[{name}] {line}"));
         }
     })
 }
@@ -119,7 +119,7 @@ fn spawn(process: Process, config: &Path) -> Result<Running> {
     if let Some(e) = child.stderr.take() {
         forwarders.push(forward(process.name(), e));
     }
-    eprintln!("[launch] {} pid {}", process.name(), child.id());
+    crate::console::err(&format!("[launch] {} pid {}", process.name(), child.id()));
     Ok(Running { process, child, exit: None, forwarders })
 }
 
@@ -180,7 +180,11 @@ fn stop_all(
         std::thread::sleep(Duration::from_millis(5));
     }
     for c in children.iter_mut().filter(|c| c.exit.is_none()) {
-        eprintln!("[launch] {} did not stop within {:?}; killing it", c.process.name(), STOP_GRACE);
+        crate::console::err(&format!(
+            "[launch] {} did not stop within {:?}; killing it",
+            c.process.name(),
+            STOP_GRACE
+        ));
         let _ = c.child.kill();
         c.exit = c.child.wait().ok();
     }
@@ -189,9 +193,9 @@ fn stop_all(
 /// `teleop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     execute(args, &mut |_, _| {}, &mut |out, sc, args, outcome| {
-        let report = convert(out, sc, args, outcome)?;
-        println!("{}", comparison_table(std::slice::from_ref(&report.summary)));
-        println!("{}", runtime_table(&report));
+        let report = convert(out, sc, args.clock, &args.instance, outcome)?;
+        crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
+        crate::console::out(&runtime_table(&report));
         Ok(())
     })
 }
@@ -238,7 +242,9 @@ fn claim_instance(instance: &str) -> Result<InstanceLock> {
     }
     let cleaned = cleanup_dead_nodes(instance)?;
     if cleaned > 0 {
-        eprintln!("[launch] cleaned the resources of {cleaned} dead node(s) of instance {instance:?}");
+        crate::console::err(&format!(
+            "[launch] cleaned the resources of {cleaned} dead node(s) of instance {instance:?}"
+        ));
     }
     Ok(lock)
 }
@@ -258,6 +264,8 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         }
         None => fresh_run_dir(&format!("run-{}", sc.name))?,
     };
+    crate::console::log_to(&out)
+        .with_context(|| format!("creating {}", out.join(crate::console::LAUNCH_LOG).display()))?;
     let stop = StopFlag::install().context("installing signal handlers")?;
     let ipc = Ipc::new(&args.instance, "launch")?;
     let control = ipc.publisher::<Control>(services::CONTROL)?;
@@ -302,7 +310,7 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         }
     }
     finish(&out, &sc, args, &outcome)?;
-    println!("results in {}", out.display());
+    crate::console::out(&format!("results in {}", out.display()));
     Ok(report_outcome(outcome, &out))
 }
 
@@ -311,15 +319,18 @@ fn report_outcome(outcome: Outcome, out: &Path) -> ExitCode {
     match outcome {
         Outcome::Completed => ExitCode::SUCCESS,
         Outcome::Interrupted => {
-            eprintln!("teleop: interrupted; every sample recorded so far is in {}", out.display());
+            crate::console::err(&format!(
+                "teleop: interrupted; every sample recorded so far is in {}",
+                out.display()
+            ));
             ExitCode::from(130)
         }
         Outcome::Failed(fault) => {
-            eprintln!(
+            crate::console::err(&format!(
                 "teleop: error: {}; the other processes were stopped; results so far in {}",
                 fault.cause,
                 out.display()
-            );
+            ));
             ExitCode::from(1)
         }
     }
@@ -453,7 +464,13 @@ impl Supervisor {
 }
 
 /// Reads the three logs in `out` and writes the `sim` outputs plus timing.
-pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs, outcome: &Outcome) -> Result<RunReport> {
+pub fn convert(
+    out: &Path,
+    sc: &Scenario,
+    clock: ClockMode,
+    instance: &str,
+    outcome: &Outcome,
+) -> Result<RunReport> {
     let master = read_side_log(&out.join("master.tlog"))?;
     let slave = read_side_log(&out.join("slave.tlog"))?;
     // The tracking figures cover the run up to its first fault (after it the
@@ -478,7 +495,7 @@ pub fn convert(out: &Path, sc: &Scenario, args: &RunArgs, outcome: &Outcome) -> 
     );
     let timing =
         PerProcess { master: side_timing(&master), slave: side_timing(&slave), channel: channel_timing };
-    let report = RunReport::new(summary, args, timing, directions);
+    let report = RunReport::new(summary, clock, instance, timing, directions);
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";
     std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
     Ok(report)

@@ -2,7 +2,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::cli::RunArgs;
 use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
 use teleop_common::scenario::Scenario;
@@ -245,12 +244,13 @@ impl RunReport {
     /// Adds the runtime sections to a tracking summary.
     pub fn new(
         mut summary: Summary,
-        args: &RunArgs,
+        clock: ClockMode,
+        instance: &str,
         timing: PerProcess<ProcessTiming>,
         directions: PerDirection<DirectionStats>,
     ) -> Self {
-        summary.clock = Some(args.clock);
-        summary.instance = Some(args.instance.clone());
+        summary.clock = Some(clock);
+        summary.instance = Some(instance.to_string());
         summary.timing = Some(timing);
         summary.channel = Some(directions);
         Self { summary }

@@ -85,7 +85,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         bar.set_position(t as u64);
         bar.set_message(msg.clone());
         if plain && (t as u64).is_multiple_of(10) {
-            eprintln!("[soak] {t:.0} s / {duration_s:.0} s: {msg}");
+            crate::console::err(&format!("[soak] {t:.0} s / {duration_s:.0} s: {msg}"));
         }
     };
     let done: RefCell<Option<(PathBuf, SoakReport)>> = RefCell::new(None);
@@ -98,32 +98,32 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         let report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
         write_outputs(out, &report)?;
         print_tables(&report);
-        println!("report: {}", out.join("soak.html").display());
+        crate::console::out(&format!("report: {}", out.join("soak.html").display()));
         *done.borrow_mut() = Some((out.to_path_buf(), report));
         Ok(())
     };
     let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
     if let (true, Some((out, mut report))) = (args.baseline, done.into_inner()) {
         let period_us = (1e6 / report.rate_hz).round() as u64;
-        eprintln!(
+        crate::console::err(&format!(
             "[soak] baseline: {} for {duration_s} s",
             crate::baseline::arguments(duration_s, period_us, &args.rt).join(" ")
-        );
+        ));
         report.baseline = Some(match crate::baseline::run(duration_s, period_us, &args.rt) {
             Ok(c) => {
                 for (side, s) in report.sides.iter() {
                     let p99 = s.wake_latency.quantiles.as_ref().map_or(f64::NAN, |q| q.p99);
-                    println!(
+                    crate::console::out(&format!(
                         "{}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
                         side.name(),
                         p99 / c.p99.max(1.0),
                         c.p99
-                    );
+                    ));
                 }
                 baseline_of(&report, c)
             }
             Err(why) => {
-                eprintln!("[soak] {why}");
+                crate::console::err(&format!("[soak] {why}"));
                 Baseline::Skipped { skipped: why }
             }
         });
@@ -169,6 +169,6 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     });
     write_outputs(dir, &report)?;
     print_tables(&report);
-    println!("report: {}", dir.join("soak.html").display());
+    crate::console::out(&format!("report: {}", dir.join("soak.html").display()));
     Ok(ExitCode::SUCCESS)
 }

@@ -302,9 +302,9 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
 }
 
 pub(crate) fn print_tables(r: &SoakReport) {
-    println!("soak of {} s at {} Hz", r.duration_s, r.rate_hz);
+    crate::console::out(&format!("soak of {} s at {} Hz", r.duration_s, r.rate_hz));
     for (caption, rows) in tables(r) {
-        println!("{caption}");
+        crate::console::out(&caption);
         let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
         // The settings column (last of the loops table) is left-aligned and unpadded.
         let widths: Vec<usize> = (0..columns)
@@ -319,7 +319,7 @@ pub(crate) fn print_tables(r: &SoakReport) {
                     line.push_str(&format!("{cell:>w$}  ", w = widths[c]));
                 }
             }
-            println!("  {}", line.trim_end());
+            crate::console::out(&format!("  {}", line.trim_end()));
         }
     }
 }

@@ -1,0 +1,45 @@
+//! What the launcher says, said so that it can never end a run: a closed or
+//! broken stdout or stderr (`teleop run 2>&1 | head -3`) makes a write fail,
+//! and the failure is ignored, and every line also goes to `DIR/launch.log` once
+//! the run directory exists. (`println!` would panic on the first such write;
+//! `teleop run` and `teleop soak` also leave SIGPIPE ignored, so a closed pipe
+//! is an error to ignore, not a signal that kills the launcher and, through
+//! PDEATHSIG, its children before their logs are converted.)
+
+use std::fs::File;
+use std::io::Write;
+use std::path::Path;
+use std::sync::{Mutex, OnceLock};
+
+/// The run directory's `launch.log`, once opened.
+static LOG: OnceLock<Mutex<File>> = OnceLock::new();
+
+/// The log file's name in a run directory.
+pub const LAUNCH_LOG: &str = "launch.log";
+
+/// Starts copying every line to `dir/launch.log` (once per process).
+pub fn log_to(dir: &Path) -> std::io::Result<()> {
+    let file = File::options().create(true).append(true).open(dir.join(LAUNCH_LOG))?;
+    let _ = LOG.set(Mutex::new(file));
+    Ok(())
+}
+
+fn to_log(text: &str) {
+    if let Some(log) = LOG.get()
+        && let Ok(mut f) = log.lock()
+    {
+        let _ = writeln!(f, "{text}");
+    }
+}
+
+/// A line to stdout (results, tables), and to the log.
+pub fn out(text: &str) {
+    let _ = writeln!(std::io::stdout().lock(), "{text}");
+    to_log(text);
+}
+
+/// A line to stderr (progress, the processes' logs, errors), and to the log.
+pub fn err(text: &str) {
+    let _ = writeln!(std::io::stderr().lock(), "{text}");
+    to_log(text);
+}
