@@ -154,6 +154,30 @@ fn report_rebuilds_a_run_from_its_logs_exactly() {
 }
 
 #[test]
+fn the_torque_limit_clamps_alike_in_sim_and_runtime() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let sc = tmp.path().join("limited.toml");
+    std::fs::write(&sc, "name = \"limited\"\nduration_s = 1.0\n[safety]\nmax_torque_nm = 5.0\n")
+        .expect("write");
+    let sc = sc.to_str().expect("utf8");
+    sim(&s, &[sc]);
+    let o = run_into(&[sc, "--clock", "virtual"], &instance("limit"), &r, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv"] {
+        assert!(std::fs::read(s.join(f)).expect(f) == std::fs::read(r.join(f)).expect(f), "{f} differs");
+        // Columns 7 and 8 are tau1, tau2: never beyond the limit.
+        let worst = csv_rows(&r.join(f)).iter().map(|row| row[7].abs().max(row[8].abs())).fold(0.0, f64::max);
+        assert!(worst <= 5.0, "{f}: |tau| reached {worst}");
+    }
+    let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
+    assert_eq!(js.safety, jr.safety);
+    assert_eq!(jr.safety.max_torque_nm, 5.0);
+    assert!(jr.safety.master.torque_limited_ticks > 0, "{:?}", jr.safety);
+    assert!(jr.max_abs_tau.iter().all(|t| *t <= 5.0), "{:?}", jr.max_abs_tau);
+}
+
+#[test]
 fn the_controller_and_delays_reach_all_three_processes() {
     let tmp = tempfile::tempdir().expect("tmp");
     let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));

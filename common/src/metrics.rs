@@ -38,6 +38,9 @@ pub struct RunMetrics<const N: usize> {
     last_unsettled: Option<u64>,
     surface_reached: [[Option<SurfaceReached>; N]; 2],
     final_q: [[f64; N]; 2],
+    /// The torque limit (N m); ticks with a joint at it are counted.
+    torque_limit_nm: f64,
+    torque_limited_ticks: [u64; 2],
 }
 
 impl<const N: usize> RunMetrics<N> {
@@ -53,7 +56,22 @@ impl<const N: usize> RunMetrics<N> {
             last_unsettled: None,
             surface_reached: [[None; N]; 2],
             final_q: [[f64::NAN; N]; 2],
+            torque_limit_nm: f64::INFINITY,
+            torque_limited_ticks: [0; 2],
         }
+    }
+
+    /// The same metrics counting the ticks at which a joint's torque is at
+    /// `±limit_nm` (`[safety] max_torque_nm`: the tick clamps to it).
+    pub fn with_torque_limit(mut self, limit_nm: f64) -> Self {
+        self.torque_limit_nm = limit_nm;
+        self
+    }
+
+    /// Ticks per side, `[master, slave]`, at which some joint's torque was at the
+    /// limit (clamped).
+    pub fn torque_limited_ticks(&self) -> [u64; 2] {
+        self.torque_limited_ticks
     }
 
     /// Adds one tick of both sides. `iae` is the left Riemann sum `sum |e_k| dt`.
@@ -80,6 +98,9 @@ impl<const N: usize> RunMetrics<N> {
             if self.surface_reached[side][j].is_none() && r.s[j].abs() < SURFACE_THRESHOLD {
                 self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
             }
+        }
+        if r.tau.iter().any(|t| t.abs() >= self.torque_limit_nm) {
+            self.torque_limited_ticks[side] += 1;
         }
         if unsettled {
             self.last_unsettled = Some(self.last_unsettled.map_or(r.k, |k| k.max(r.k)));

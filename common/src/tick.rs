@@ -125,6 +125,8 @@ pub struct Side<A, L, const N: usize> {
     remote_history: RemoteState<N>,
     /// The torque of the last tick, held by [`Side::hold`].
     tau_prev: Joints<N>,
+    /// The applied torque is clamped to `±max_torque_nm` per joint (N m).
+    max_torque_nm: f64,
     k: u64,
 }
 
@@ -155,8 +157,21 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
                 tau: Joints::<N>::zeros(),
             },
             tau_prev: Joints::<N>::zeros(),
+            max_torque_nm: f64::INFINITY,
             k: 0,
         }
+    }
+
+    /// The same side with its applied torque clamped to `±max_torque_nm` per
+    /// joint (N m; `[safety] max_torque_nm`).
+    pub fn with_torque_limit(mut self, max_torque_nm: f64) -> Self {
+        self.max_torque_nm = max_torque_nm;
+        self
+    }
+
+    /// The torque limit per joint (N m).
+    pub fn max_torque_nm(&self) -> f64 {
+        self.max_torque_nm
     }
 
     /// Master or slave.
@@ -211,8 +226,11 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
             gravity: self.arm.gravity(&q),
             remote: remote.map_or(self.remote_history, Sample::remote_state),
         };
-        // Step 3.
-        let out = self.controller.compute(&input);
+        // Step 3, then the torque limit: what is applied, published and recorded
+        // is the clamped torque (the adaptive laws use the surface, not tau).
+        let mut out = self.controller.compute(&input);
+        let limit = self.max_torque_nm;
+        out.tau = out.tau.map(|t| t.clamp(-limit, limit));
         let (w_hat, theta) = match self.controller.adaptive_state() {
             Some((w, th)) => (w, *th),
             None => (f64::NAN, SMatrix::<f64, RULES, N>::repeat(f64::NAN)),

@@ -28,10 +28,13 @@ fn paper_file_equals_the_defaults_and_model_section_8() {
     assert_eq!(file.master.controller.surface.g2, 5.0 / 7.0);
     assert_eq!(file.human, HumanTorque::paper());
     assert_eq!(file.environment, Environment::Free);
+    assert_eq!(file.safety.max_torque_nm, 100.0);
 }
 
 /// `(scenario text, field path, a piece of the allowed range)`.
 const INVALID: &[(&str, &str, &str)] = &[
+    ("[safety]\nmax_torque_nm = 0.0", "safety.max_torque_nm", "> 0 and <= 10000"),
+    ("[safety]\nmax_torque_nm = 1e5", "safety.max_torque_nm", "<= 10000"),
     ("[master.controller.surface]\ng1 = 1.0", "master.controller.surface.g1", "> 1"),
     ("[slave.controller.surface]\ng1 = 0.5", "slave.controller.surface.g1", "> 1"),
     ("[master.controller.surface]\ng2 = 1.0", "master.controller.surface.g2", "(0, 1)"),
@@ -110,6 +113,7 @@ fn unknown_keys_and_wrong_types_are_refused_with_their_path() {
     for (text, path, what) in [
         ("[master.controller.surface]\ng3 = 1.0", "master.controller.surface.g3", "unknown field"),
         ("bogus = 1", "bogus", "unknown field"),
+        ("[safety]\nmax_torque = 5.0", "safety.max_torque", "unknown field"),
         ("[slave]\nhuman = { kind = \"paper\" }", "slave.human", "unknown field"),
         ("[master.controller.surface]\ng1 = \"four\"", "master.controller.surface.g1", "string"),
         ("[master.human]\nkind = \"paper\"\namplitude = 3", "master.human", "amplitude"),

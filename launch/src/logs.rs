@@ -169,8 +169,8 @@ pub fn write_side_csv(path: &Path, ticks: &[SideTick]) -> Result<()> {
 
 /// The run's tracking metrics from both sides' logs, over the ticks before
 /// `until_s` (the first fault; the duration when there was none).
-pub fn metrics(dt_s: f64, master: &SideLog, slave: &SideLog, until_s: f64) -> RunMetrics<2> {
-    let mut m = RunMetrics::<2>::new(dt_s);
+pub fn metrics(dt_s: f64, limit_nm: f64, master: &SideLog, slave: &SideLog, until_s: f64) -> RunMetrics<2> {
+    let mut m = RunMetrics::<2>::new(dt_s).with_torque_limit(limit_nm);
     for t in master.ticks.iter().filter(|t| t.t_s < until_s) {
         m.observe_side(Role::Master, &t.record());
     }

@@ -480,7 +480,7 @@ pub fn convert(
     let channel = read_channel_log(&out.join("channel.tlog"))?;
     write_side_csv(&out.join("master.csv"), &master.ticks)?;
     write_side_csv(&out.join("slave.csv"), &slave.ticks)?;
-    let m = metrics(sc.timing.dt_s(), &master, &slave, valid_until_s);
+    let m = metrics(sc.timing.dt_s(), sc.safety.max_torque_nm, &master, &slave, valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;

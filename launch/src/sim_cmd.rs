@@ -47,7 +47,7 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     let sc = sc.clone().with_controller(kind);
     let mut sim = simulation(&sc);
     let prediction = predict(sim.master(), sim.slave());
-    let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
+    let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s()).with_torque_limit(sc.safety.max_torque_nm);
     let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;
     let mut ws = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
     let mut io_error = None;

@@ -68,6 +68,24 @@ pub struct Fault {
     pub cause: String,
 }
 
+/// One side's guards over the run (`safety.master`, `safety.slave`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SideSafety {
+    /// Ticks at which some joint's torque was clamped to the limit.
+    pub torque_limited_ticks: u64,
+}
+
+/// `summary.json`'s `safety`: the limits in force and what they did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SafetySummary {
+    /// `[safety] max_torque_nm` (N m per joint).
+    pub max_torque_nm: f64,
+    /// The master's guards.
+    pub master: SideSafety,
+    /// The slave's guards.
+    pub slave: SideSafety,
+}
+
 /// The contents of `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
@@ -108,6 +126,8 @@ pub struct Summary {
     pub settle_time_s: Option<f64>,
     /// Theorem 2 (null for the baselines, to which it does not apply).
     pub theorem2: Option<Theorem2>,
+    /// The limits in force and what they did.
+    pub safety: SafetySummary,
     /// `teleop run` only: how the ticks were paced.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clock: Option<ClockMode>,
@@ -166,6 +186,14 @@ impl Summary {
             final_q: m.final_q(),
             settle_time_s: m.settle_time_s(),
             theorem2,
+            safety: {
+                let [master, slave] = m.torque_limited_ticks();
+                SafetySummary {
+                    max_torque_nm: scenario.safety.max_torque_nm,
+                    master: SideSafety { torque_limited_ticks: master },
+                    slave: SideSafety { torque_limited_ticks: slave },
+                }
+            },
             clock: None,
             instance: None,
             timing: None,

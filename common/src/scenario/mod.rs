@@ -280,6 +280,28 @@ pub struct Scenario {
     pub human: HumanTorque<N>,
     /// What the slave touches (`[slave.environment]`).
     pub environment: Environment,
+    /// Limits and guards (`[safety]`).
+    pub safety: Safety,
+}
+
+/// The largest `max_torque_nm` a scenario may set (N m): far above what the
+/// shipped 1.5 kg arm can use, low enough to catch a unit error.
+pub const MAX_TORQUE_LIMIT_NM: f64 = 1e4;
+
+/// Limits and guards of both sides (`[safety]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Safety {
+    /// The largest torque a controller may apply to a joint (N m); the applied
+    /// torque is clamped to `±max_torque_nm` and the ticks at the limit are
+    /// counted. Default 100: every controller of the paper's scenario stays
+    /// below it (FTSM highest, about 65 N m), so the paper's results stand.
+    pub max_torque_nm: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Self { max_torque_nm: 100.0 }
+    }
 }
 
 impl Scenario {
@@ -355,6 +377,7 @@ impl Scenario {
             me.initial,
             other.initial.q,
         )
+        .with_torque_limit(self.safety.max_torque_nm)
     }
 
     /// Both sides joined by the scenario's network and its schedule, at tick 0.

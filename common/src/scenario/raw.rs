@@ -34,6 +34,15 @@ pub struct RawScenario {
     pub channel: RawChannel,
     #[serde(default)]
     pub realtime: RawRealtime,
+    #[serde(default)]
+    pub safety: RawSafety,
+}
+
+/// `[safety]`: limits and guards.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSafety {
+    pub max_torque_nm: Option<f64>,
 }
 
 /// `[realtime]`: the runtime's real-time setup (the same as the command-line flags).

@@ -6,7 +6,9 @@ use std::path::Path;
 use nalgebra::{SMatrix, SVector};
 
 use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawHuman, RawScenario};
-use super::{ControllerSpec, FieldError, N, Network, Realtime, Scenario, SideSpec, Switch};
+use super::{
+    ControllerSpec, FieldError, MAX_TORQUE_LIMIT_NM, N, Network, Realtime, Safety, Scenario, SideSpec, Switch,
+};
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
 use crate::forces::{Environment, HumanTorque, PiecewiseLinear};
@@ -22,6 +24,8 @@ enum Rule {
     NonNegative,
     Above(f64),
     Open(f64, f64),
+    /// `lo < x <= hi`.
+    UpTo(f64, f64),
 }
 
 impl Rule {
@@ -33,6 +37,7 @@ impl Rule {
                 Rule::NonNegative => x >= 0.0,
                 Rule::Above(lo) => x > lo,
                 Rule::Open(lo, hi) => x > lo && x < hi,
+                Rule::UpTo(lo, hi) => x > lo && x <= hi,
             }
     }
 
@@ -41,6 +46,7 @@ impl Rule {
             Rule::Finite => "a finite number".into(),
             Rule::Positive => "a finite number > 0".into(),
             Rule::NonNegative => "a finite number >= 0".into(),
+            Rule::UpTo(lo, hi) => format!("a finite number > {lo} and <= {hi}"),
             Rule::Above(lo) => format!("a finite number > {lo}"),
             Rule::Open(lo, hi) => format!("a finite number in the open interval ({lo}, {hi})"),
         }
@@ -137,6 +143,14 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             v.fail(&at, "{}", "a switch naming m2s, s2m or both");
         }
     }
+    let safety = Safety {
+        max_torque_nm: v.num(
+            "safety.max_torque_nm",
+            raw.safety.max_torque_nm,
+            Safety::default().max_torque_nm,
+            Rule::UpTo(0.0, MAX_TORQUE_LIMIT_NM),
+        ),
+    };
     let rt = &raw.realtime;
     let mut realtime = Realtime { mlock: rt.mlock.unwrap_or(false), ..Realtime::default() };
     if let Some(p) = rt.rt_priority {
@@ -229,6 +243,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             slave,
             human,
             environment,
+            safety,
         })
     } else {
         Err(v.errors)
