@@ -39,6 +39,25 @@ fn long_run(dir: &Path, tag: &str) -> (Background, String, std::path::PathBuf) {
     (run, inst, out)
 }
 
+/// A fault drill: a 30 s realtime run whose `process` gets `signal` `after_ms`
+/// after the master is ready; the launcher's exit status, its stderr and the run
+/// directory.
+fn drill(
+    dir: &Path,
+    tag: &str,
+    process: Process,
+    signal: Signal,
+    after_ms: u64,
+) -> (std::process::ExitStatus, String, std::path::PathBuf) {
+    let (mut run, _, out) = long_run(dir, tag);
+    let pid = run.pid_of(process.name());
+    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(after_ms));
+    kill(Pid::from_raw(pid), signal).expect("signal");
+    let (status, log, _) = run.wait(Duration::from_secs(10));
+    (status, log, out)
+}
+
 /// `teleop run ARGS --instance INST --out OUT` under a watchdog.
 fn run_into(args: &[&str], inst: &str, out: &Path, limit: Duration) -> std::process::Output {
     let mut c = run_cmd(args);
@@ -208,7 +227,7 @@ fn no_loop_allocates_over_ten_thousand_ticks() {
         run_into(&[sc.to_str().expect("utf8"), "--clock", "virtual"], &inst, &out, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j = read_summary(&out.join("summary.json"));
-    let timing = j.timing.expect("timing");
+    let timing = j.timing.clone().expect("timing");
     for (p, t) in timing.iter() {
         assert!(t.ticks >= 10_000, "{p}: {t:?}");
         assert_eq!(t.end.loop_allocations, Some(0), "{p}: Teleop's own loop code allocated: {t:?}");
@@ -220,6 +239,10 @@ fn no_loop_allocates_over_ten_thousand_ticks() {
             _ => t.ticks,
         };
         assert!(t.end.transport_allocations.expect("n") <= published, "{p}: {t:?}");
+        assert_eq!(t.publish_failures, 0, "{p}: the transport refused samples");
+    }
+    for (d, c) in j.channel.as_ref().expect("channel").iter() {
+        assert_eq!(c.delivery_failures, 0, "{d}: the channel could not deliver");
     }
 }
 
@@ -341,12 +364,7 @@ fn sigint_stops_all_three_within_a_second_and_keeps_the_data() {
 fn a_killed_channel_ends_the_run_with_a_clear_error() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let (mut run, _, out) = long_run(tmp.path(), "killch");
-    let channel = run.pid_of("channel");
-    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
-    std::thread::sleep(Duration::from_millis(1000));
-    kill(Pid::from_raw(channel), Signal::SIGKILL).expect("SIGKILL");
-    let (status, log, _) = run.wait(Duration::from_secs(10));
+    let (status, log, out) = drill(tmp.path(), "killch", Process::Channel, Signal::SIGKILL, 1000);
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(log.contains("channel process ended with signal SIGKILL"), "{log}");
     // What the sides recorded until then is readable, and the summary says the
@@ -364,14 +382,9 @@ fn a_killed_channel_ends_the_run_with_a_clear_error() {
 fn a_side_stopped_by_sigterm_is_a_fault_not_a_finish() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().expect("tmp");
-    let (mut run, _, out) = long_run(tmp.path(), "termsl");
-    let slave = run.pid_of("slave");
-    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
-    std::thread::sleep(Duration::from_millis(1500));
     // The slave ends in order (it logs its end and exits 0), but before the
     // scenario's end: the run must not count that as finished.
-    kill(Pid::from_raw(slave), Signal::SIGTERM).expect("SIGTERM");
-    let (status, log, _) = run.wait(Duration::from_secs(15));
+    let (status, log, out) = drill(tmp.path(), "termsl", Process::Slave, Signal::SIGTERM, 1500);
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(log.contains("slave process stopped before the end of the run"), "{log}");
     let j = read_summary(&out.join("summary.json"));

@@ -169,11 +169,6 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
         self
     }
 
-    /// The torque limit per joint (N m).
-    pub fn max_torque_nm(&self) -> f64 {
-        self.max_torque_nm
-    }
-
     /// Master or slave.
     pub fn role(&self) -> Role {
         self.role

@@ -212,15 +212,6 @@ impl<T> PerProcess<T> {
         [(Process::Master, &self.master), (Process::Slave, &self.slave), (Process::Channel, &self.channel)]
             .into_iter()
     }
-
-    /// The values mapped by `f`.
-    pub fn map<U>(self, mut f: impl FnMut(Process, T) -> U) -> PerProcess<U> {
-        PerProcess {
-            master: f(Process::Master, self.master),
-            slave: f(Process::Slave, self.slave),
-            channel: f(Process::Channel, self.channel),
-        }
-    }
 }
 
 impl<T> Index<Process> for PerProcess<T> {
@@ -307,14 +298,6 @@ impl<T> PerDirection<T> {
     /// Each direction with its value, mutably.
     pub fn iter_mut(&mut self) -> impl Iterator<Item = (Direction, &mut T)> {
         [(Direction::MasterToSlave, &mut self.m2s), (Direction::SlaveToMaster, &mut self.s2m)].into_iter()
-    }
-
-    /// The values mapped by `f`.
-    pub fn map<U>(self, mut f: impl FnMut(Direction, T) -> U) -> PerDirection<U> {
-        PerDirection {
-            m2s: f(Direction::MasterToSlave, self.m2s),
-            s2m: f(Direction::SlaveToMaster, self.s2m),
-        }
     }
 }
 

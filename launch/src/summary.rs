@@ -6,7 +6,7 @@ use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::Prediction;
-use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, Process};
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, Process};
 
 /// The version of `summary.json`'s layout; bump on any change a reader must
 /// know of.
@@ -178,8 +178,8 @@ impl Summary {
             rate_hz: scenario.timing.rate_hz,
             tm_s: scenario.network.tm_s,
             ts_s: scenario.network.ts_s,
-            m2s_profile: scenario.network.m2s_profile().name,
-            s2m_profile: scenario.network.s2m_profile().name,
+            m2s_profile: scenario.network.profile(Direction::MasterToSlave).name,
+            s2m_profile: scenario.network.profile(Direction::SlaveToMaster).name,
             max_abs_err: m.max_abs_err(),
             iae: m.iae(),
             max_abs_tau: m.max_abs_tau(),

@@ -110,16 +110,6 @@ impl Network {
         }
     }
 
-    /// The profile in force master → slave.
-    pub fn m2s_profile(&self) -> Profile {
-        self.profile(Direction::MasterToSlave)
-    }
-
-    /// The profile in force slave → master.
-    pub fn s2m_profile(&self) -> Profile {
-        self.profile(Direction::SlaveToMaster)
-    }
-
     /// The scheduled switches of `direction`: `(at_s, profile)`.
     pub fn direction_schedule(schedule: &[Switch], direction: Direction) -> Vec<(f64, Profile)> {
         schedule
@@ -386,8 +376,12 @@ impl Scenario {
         master: Side<TwoLinkArm, LM, N>,
         slave: Side<TwoLinkArm, LS, N>,
     ) -> Simulation<TwoLinkArm, LM, LS, N> {
-        let mut sim =
-            Simulation::with_profiles(master, slave, self.network.m2s_profile(), self.network.s2m_profile());
+        let mut sim = Simulation::with_profiles(
+            master,
+            slave,
+            self.network.profile(Direction::MasterToSlave),
+            self.network.profile(Direction::SlaveToMaster),
+        );
         sim.schedule(&self.schedule);
         sim
     }
