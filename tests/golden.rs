@@ -11,6 +11,9 @@
 //!   `schema_version` added since.
 //!
 //! `scripts/update-goldens.sh` writes them again after a deliberate change.
+//! Changes so far: issue 10 appended the `state` column to the CSVs (their
+//! SHA-256 were rewritten; every other byte was checked identical to the
+//! pre-change binary's output, and every golden summary value still holds).
 
 mod support;
 

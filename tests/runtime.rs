@@ -24,13 +24,16 @@ fn scenario(dir: &Path, name: &str, duration_s: f64) -> std::path::PathBuf {
     p
 }
 
-/// A realtime run of 30 s in the background, for the supervision tests.
+/// A realtime run of 30 s in the background, for the supervision tests; a fault
+/// stops it (`--on-fault stop`).
 fn long_run(dir: &Path, tag: &str) -> (Background, String, std::path::PathBuf) {
     let sc = scenario(dir, "long", 30.0);
     let inst = instance(tag);
     let out = dir.join("run");
     let run = Background::start(run_cmd(&[
         sc.to_str().expect("utf8"),
+        "--on-fault",
+        "stop",
         "--instance",
         &inst,
         "--out",
@@ -78,9 +81,9 @@ fn sim(out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// The numeric columns of a CSV's rows (all but the last, `state`).
 fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse::<f64>().expect("number")).collect()).collect()
+    support::csv_table(path).0
 }
 
 fn assert_same_summary(sim: &Summary, run: &Summary) {

@@ -37,11 +37,11 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::control::Role;
 use teleop_common::network::Profile;
-use teleop_common::scenario::Network;
+use teleop_common::scenario::{FaultPlan, Network};
 use teleop_common::telemetry::{ChannelEntry, LogHeader, RunEnd};
 use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerRole, Process};
 use teleop_runtime::RuntimeError;
-use teleop_runtime::args::ProcessConfig;
+use teleop_runtime::args::{ProcessConfig, log_name};
 use teleop_runtime::clock::{monotonic_ns, process_cpu_ns};
 use teleop_runtime::control::ControlPorts;
 use teleop_runtime::counters::LoopCounters;
@@ -57,6 +57,8 @@ pub use link::{Link, Released};
 
 /// Longest wait on the event with nothing queued.
 const IDLE_WAIT: Duration = Duration::from_millis(20);
+/// How often a frozen channel (a `freeze` drill) looks at the time.
+const FROZEN_WAIT: Duration = Duration::from_millis(1);
 /// Wake-ups after which the loop counts allocations (start-up may allocate).
 const WARMUP_WAKES: u64 = 100;
 
@@ -111,10 +113,23 @@ pub trait ChannelClock {
 }
 
 /// Real time: release at the due time, sleep until the next one or an arrival.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct RealtimeRelease {
     /// Spin this long before a due release instead of sleeping through it (ns).
     pub spin_ns: u64,
+    /// Tick 0 (ns, CLOCK_MONOTONIC).
+    pub epoch_ns: u64,
+    /// `[safety] link_timeout_ms` (ns): a sender silent this long is reported.
+    pub link_timeout_ns: u64,
+    /// The drills (a `freeze` of the channel releases nothing for a while).
+    pub faults: FaultPlan,
+}
+
+impl RealtimeRelease {
+    #[inline]
+    fn frozen(&self, now_ns: u64) -> bool {
+        self.faults.frozen(Process::Channel, now_ns.saturating_sub(self.epoch_ns) as f64 * 1e-9)
+    }
 }
 
 impl ChannelClock for RealtimeRelease {
@@ -124,14 +139,26 @@ impl ChannelClock for RealtimeRelease {
         links: &mut PerDirection<Link>,
         out: &mut Outlet<'_, T>,
     ) -> Result<bool, RuntimeError> {
+        let now = monotonic_ns();
         for (_, link) in links.iter_mut() {
-            out.drain(link, |l, send| l.release_due(monotonic_ns(), send));
+            if let Some(e) = link.watch(now, self.epoch_ns, self.link_timeout_ns) {
+                out.sink.push(e);
+            }
+        }
+        if !self.frozen(now) {
+            for (_, link) in links.iter_mut() {
+                out.drain(link, |l, send| l.release_due(monotonic_ns(), send));
+            }
         }
         Ok(links.iter().all(|(_, l)| l.finished()))
     }
 
     #[inline]
     fn wait(&mut self, links: &PerDirection<Link>, wake: &EventWaiter) {
+        if self.frozen(monotonic_ns()) {
+            wake.wait_for(FROZEN_WAIT);
+            return;
+        }
         match links.iter().filter_map(|(_, l)| l.next_due_ns()).min() {
             None => {
                 wake.wait_for(IDLE_WAIT);
@@ -162,19 +189,24 @@ pub struct GrantPort {
 #[derive(Debug)]
 pub struct VirtualRelease {
     ticks: u64,
+    rate_hz: f64,
     ports: PerRole<GrantPort>,
     /// The last tick granted to each side.
     granted: PerRole<Option<u64>>,
+    faults: FaultPlan,
 }
 
 impl VirtualRelease {
-    /// Opens both sides' grant ports for a run of `ticks`.
-    pub fn open(ipc: &Ipc, ticks: u64) -> Result<Self, RuntimeError> {
+    /// Opens both sides' grant ports for a run of `ticks` at `rate_hz` with the
+    /// drills of `faults` (a frozen channel grants ticks but releases nothing).
+    pub fn open(ipc: &Ipc, ticks: u64, rate_hz: f64, faults: FaultPlan) -> Result<Self, RuntimeError> {
         let port = |grants, wake| -> Result<GrantPort, RuntimeError> {
             Ok(GrantPort { grants: ipc.publisher::<Grant>(grants)?, wake: ipc.notifier(wake)? })
         };
         Ok(Self {
             ticks,
+            rate_hz,
+            faults,
             ports: PerRole {
                 master: port(services::GRANT_TO_MASTER, services::MASTER_WAKE)?,
                 slave: port(services::GRANT_TO_SLAVE, services::SLAVE_WAKE)?,
@@ -204,7 +236,11 @@ impl ChannelClock for VirtualRelease {
                 if !own_done || !links[incoming].complete_through_tick(next, self.ticks) {
                     break;
                 }
-                out.drain(&mut links[incoming], |l, send| l.release_through_tick(next, monotonic_ns(), send));
+                if !self.faults.frozen(Process::Channel, next as f64 / self.rate_hz) {
+                    out.drain(&mut links[incoming], |l, send| {
+                        l.release_through_tick(next, monotonic_ns(), send)
+                    });
+                }
                 self.granted[receiver] = Some(next);
                 let port = &self.ports[receiver];
                 out.counters
@@ -243,6 +279,10 @@ pub struct ChannelLoop<T, C> {
     pub sink: TelemetrySink<ChannelEntry>,
     /// What the loop counts.
     pub counters: LoopCounters,
+    /// The drills (`blackout`s drop what is sent during them).
+    pub faults: FaultPlan,
+    /// The tick rate (Hz): a sample's send time is `seq / rate`.
+    pub rate_hz: f64,
 }
 
 impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
@@ -271,12 +311,13 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
         self.finish(wakes)
     }
 
-    /// A side's DONE or STOPPED closes its direction (status before data: it is
-    /// published after the sender's last sample); a staged swap is applied.
+    /// A side's DONE closes its direction (status before data: it is published
+    /// after the sender's last sample); a staged swap is applied. A side that
+    /// STOPPED early leaves its direction open: the launcher may restart it.
     #[inline]
     fn take_control(&mut self) {
         while let Ok(Some(st)) = self.statuses.receive() {
-            let ended = matches!(st.payload().state, Status::DONE | Status::STOPPED);
+            let ended = st.payload().state == Status::DONE;
             if ended && let Some(role) = process_from_code(st.payload().process).and_then(Process::role) {
                 self.links[Direction::from_sender(role)].close();
             }
@@ -291,7 +332,8 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
     fn take_arrivals(&mut self) {
         for (direction, link) in self.links.iter_mut() {
             while let Some(s) = self.transport.receive(direction) {
-                for entry in link.arrive(s, monotonic_ns()).into_iter().flatten() {
+                let blackout = self.faults.blackout(direction, s.seq as f64 / self.rate_hz);
+                for entry in link.arrive(s, monotonic_ns(), blackout).into_iter().flatten() {
                     self.sink.push(entry);
                 }
             }
@@ -329,13 +371,14 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     let wake = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE)?);
     let control = ControlPorts::open(&ipc, Process::Channel, stop)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
+    let rate = sc.timing.rate_hz;
     let virtual_release = match config.clock {
-        ClockMode::Virtual => Some(VirtualRelease::open(&ipc, sc.ticks())?),
+        ClockMode::Virtual => Some(VirtualRelease::open(&ipc, sc.ticks(), rate, sc.faults.clone())?),
         ClockMode::Realtime => None,
     };
-    let rate = sc.timing.rate_hz;
-    let links = PerDirection::from_fn(|d| {
-        let mut link = Link::new(d, sc.network.profile(d), rate);
+    let freeze_s = sc.faults.longest_channel_freeze_s();
+    let mut links = PerDirection::from_fn(|d| {
+        let mut link = Link::new(d, sc.network.profile(d), rate, freeze_s);
         link.schedule(Network::direction_schedule(&sc.schedule, d));
         link
     });
@@ -355,8 +398,9 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         controller: sc.master.controller.kind.name().into(),
         scenario: sc.name.clone(),
     };
-    let sink = TelemetrySink::<ChannelEntry>::spawn(
-        &config.out.join("channel.tlog"),
+    let restart = config.rejoin.map_or(0, |r| r.count);
+    let mut sink = TelemetrySink::<ChannelEntry>::spawn(
+        &config.out.join(log_name(Process::Channel, restart)),
         header,
         TELEMETRY_QUEUE,
         Some(ChannelEntry::End(RunEnd::not_started(0))),
@@ -369,13 +413,37 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         clock = config.clock.name(),
         "ready"
     );
-    let result = match control.ready_then_wait_for_start()? {
+    let start = match config.rejoin {
+        // A restart starts with empty queues (what the dead channel held is
+        // gone) and takes the senders where they are now.
+        Some(rejoin) => {
+            let seq = monotonic_ns().saturating_sub(rejoin.epoch_ns) / sc.timing.period_ns();
+            for (_, link) in links.iter_mut() {
+                link.skip_to(seq);
+            }
+            sink.push(ChannelEntry::Restarted { count: rejoin.count, at_ns: monotonic_ns() });
+            tracing::warn!(seq, "restarted: rejoining the run with empty queues");
+            control.announce_ready()?;
+            Some(rejoin.epoch_ns)
+        }
+        None => control.ready_then_wait_for_start()?,
+    };
+    let result = match start {
         None => sink.finish(ChannelEntry::End(RunEnd::not_started(process_cpu_ns()))).map(|_| ()),
-        Some(_epoch) => {
+        Some(epoch_ns) => {
             let parts = (links, control, statuses, swaps, wake, sink);
+            let faults = sc.faults.clone();
             match virtual_release {
-                Some(clock) => assemble(parts, transport, clock).run(),
-                None => assemble(parts, transport, RealtimeRelease { spin_ns: rt.spin_us * 1000 }).run(),
+                Some(clock) => assemble(parts, transport, clock, faults, rate).run(),
+                None => {
+                    let clock = RealtimeRelease {
+                        spin_ns: rt.spin_us * 1000,
+                        epoch_ns,
+                        link_timeout_ns: sc.safety.limits(&sc.timing).link_timeout_ns,
+                        faults: faults.clone(),
+                    };
+                    assemble(parts, transport, clock, faults, rate).run()
+                }
             }
             .map(|_| ())
         }
@@ -398,6 +466,8 @@ fn assemble<T, C>(
     (links, control, statuses, swaps, wake, sink): Parts,
     transport: T,
     clock: C,
+    faults: FaultPlan,
+    rate_hz: f64,
 ) -> ChannelLoop<T, C> {
     ChannelLoop {
         links,
@@ -409,5 +479,7 @@ fn assemble<T, C>(
         wake,
         sink,
         counters: LoopCounters::start(),
+        faults,
+        rate_hz,
     }
 }

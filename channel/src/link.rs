@@ -4,7 +4,7 @@
 use std::collections::VecDeque;
 
 use teleop_common::network::{LinkModel, Profile, release_tick};
-use teleop_common::telemetry::{ChannelEntry, ChannelSample};
+use teleop_common::telemetry::{ChannelEntry, ChannelSample, DropCause};
 use teleop_common::vocab::Direction;
 use teleop_runtime::wire::WireSample;
 
@@ -52,12 +52,21 @@ pub struct Link {
     pending: VecDeque<(f64, Profile)>,
     /// A live swap waiting for the next sample.
     staged: Option<Profile>,
+    /// Samples a `[[faults]]` drill dropped.
+    dropped: u64,
+    /// When the last sample came in (ns).
+    last_arrival_ns: Option<u64>,
+    /// True while the sender is silent past the link timeout.
+    silent: bool,
+    /// The tick period (ns), for the virtual clock's due times.
+    period_ns: u64,
 }
 
 impl Link {
-    /// A link following `profile` at `rate_hz`.
-    pub fn new(direction: Direction, profile: Profile, rate_hz: f64) -> Self {
-        let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
+    /// A link following `profile` at `rate_hz`, with room for `extra_s` more of
+    /// samples (a channel `freeze` drill holds everything that long).
+    pub fn new(direction: Direction, profile: Profile, rate_hz: f64, extra_s: f64) -> Self {
+        let capacity = ((profile.max_delay_s() + 1.0 + extra_s) * rate_hz).ceil() as usize + 64;
         let model = LinkModel::with_salt(profile, LinkModel::direction_salt(direction));
         let min_delay_ticks = model.min_delay_ticks(rate_hz);
         Self {
@@ -78,7 +87,40 @@ impl Link {
             overflowed: 0,
             pending: VecDeque::new(),
             staged: None,
+            dropped: 0,
+            last_arrival_ns: None,
+            silent: false,
+            period_ns: (1e9 / rate_hz).round() as u64,
         }
+    }
+
+    /// A restarted channel: the sender is at sequence number `seq` already. The
+    /// profile's random stream is advanced over the samples this process never
+    /// saw (before the loop, so that no tick pays for it).
+    pub fn skip_to(&mut self, seq: u64) {
+        self.model.skip_to(seq);
+        // What was sent before is not a gap of this process: it went with the
+        // dead channel (or into no channel at all) and is counted from the logs.
+        self.last_seq = seq.checked_sub(1);
+    }
+
+    /// The channel's watch of the sender (realtime): an entry when it has sent
+    /// nothing for `timeout_ns` (counting from `epoch_ns` before its first
+    /// sample). A closed direction is not watched.
+    #[inline]
+    pub fn watch(&mut self, now_ns: u64, epoch_ns: u64, timeout_ns: u64) -> Option<ChannelEntry> {
+        if self.closed || self.silent {
+            return None;
+        }
+        let since = self.last_arrival_ns.unwrap_or(epoch_ns);
+        (now_ns.saturating_sub(since) > timeout_ns).then(|| {
+            self.silent = true;
+            ChannelEntry::SenderSilent {
+                direction: self.direction,
+                last_seq: self.last_seq.unwrap_or(u64::MAX),
+                at_ns: now_ns,
+            }
+        })
     }
 
     /// Adds scheduled switches (`[[channel.schedule]]`). The virtual clock's
@@ -115,11 +157,35 @@ impl Link {
     }
 
     /// Takes a sample in and schedules it by the profile; returns the log entries
-    /// this makes: a gap if sequence numbers were skipped on the way in, a loss if
-    /// the profile drops it. A full queue (which sizing rules out) drops its
-    /// oldest sample, counted, rather than growing.
+    /// this makes: a silent sender back, a gap if sequence numbers were skipped
+    /// on the way in, a switch, a loss if the profile drops it or a drop if a
+    /// drill does (`blackout`: the sample was sent during a blackout of this
+    /// direction; a withheld sample is a frozen sender's). A full queue (which
+    /// sizing rules out) drops its oldest sample, counted, rather than growing.
     #[inline]
-    pub fn arrive(&mut self, sample: WireSample, arrival_ns: u64) -> [Option<ChannelEntry>; 3] {
+    pub fn arrive(
+        &mut self,
+        sample: WireSample,
+        arrival_ns: u64,
+        blackout: bool,
+    ) -> [Option<ChannelEntry>; 4] {
+        self.last_arrival_ns = Some(arrival_ns);
+        let back = self.silent.then(|| {
+            self.silent = false;
+            ChannelEntry::SenderBack { direction: self.direction, seq: sample.seq, at_ns: arrival_ns }
+        });
+        if sample.flags & WireSample::WITHHELD != 0 {
+            // As if never sent: the simulator does not push it either.
+            self.last_seq = Some(self.last_seq.map_or(sample.seq, |l| l.max(sample.seq)));
+            self.dropped += 1;
+            let cause = DropCause::SenderFrozen;
+            return [
+                back,
+                None,
+                None,
+                Some(ChannelEntry::Dropped { direction: self.direction, seq: sample.seq, cause }),
+            ];
+        }
         let gap = match self.last_seq {
             Some(last) if sample.seq > last + 1 => Some(ChannelEntry::Gap {
                 direction: self.direction,
@@ -152,7 +218,22 @@ impl Link {
         let fate = self.model.fate(sample.seq, t_s);
         if fate.lost {
             self.lost += 1;
-            return [gap, switch, Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq })];
+            return [
+                back,
+                gap,
+                switch,
+                Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq }),
+            ];
+        }
+        if blackout {
+            self.dropped += 1;
+            let cause = DropCause::Blackout;
+            return [
+                back,
+                gap,
+                switch,
+                Some(ChannelEntry::Dropped { direction: self.direction, seq: sample.seq, cause }),
+            ];
         }
         let delay_ns = ((fate.release_s - t_s) * 1e9).round().max(0.0) as u64;
         let held = Held {
@@ -171,7 +252,7 @@ impl Link {
             let at = self.queue.partition_point(|h| h.due_ns <= held.due_ns);
             self.queue.insert(at, held);
         }
-        [gap, switch, None]
+        [back, gap, switch, None]
     }
 
     /// The sender said it is done.
@@ -211,6 +292,11 @@ impl Link {
         }
     }
 
+    /// Samples a drill dropped.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
     /// Samples dropped because the queue was full.
     pub fn overflowed(&self) -> u64 {
         self.overflowed
@@ -221,9 +307,15 @@ impl Link {
         self.queue.front().map(|h| h.due_ns)
     }
 
-    fn release_front(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
+    fn release_front(
+        &mut self,
+        now_ns: u64,
+        virtual_clock: bool,
+        send: impl FnOnce(&WireSample) -> bool,
+    ) -> Option<Released> {
         let mut h = self.queue.pop_front()?;
         h.sample.release_ns = now_ns;
+        h.sample.due_ns = if virtual_clock { h.due_tick * self.period_ns } else { h.due_ns };
         let delivered = send(&h.sample);
         self.released += 1;
         if self.last_released_seq.is_some_and(|s| h.sample.seq < s) {
@@ -247,7 +339,7 @@ impl Link {
     #[inline]
     pub fn release_due(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_ns <= now_ns) {
-            self.release_front(now_ns, send)
+            self.release_front(now_ns, false, send)
         } else {
             None
         }
@@ -262,7 +354,7 @@ impl Link {
         send: impl FnOnce(&WireSample) -> bool,
     ) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_tick <= tick) {
-            self.release_front(now_ns, send)
+            self.release_front(now_ns, true, send)
         } else {
             None
         }
@@ -292,9 +384,9 @@ mod tests {
 
     #[test]
     fn releases_in_order_exactly_once_at_the_due_time() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0, 0.0);
         for s in 0..5 {
-            assert_eq!(l.arrive(sample(s), s * 1_000_000), [None, None, None]);
+            assert_eq!(l.arrive(sample(s), s * 1_000_000, false), [None, None, None, None]);
         }
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert!(l.release_due(2_999_999, |_| true).is_none());
@@ -310,8 +402,8 @@ mod tests {
 
     #[test]
     fn a_refused_delivery_is_reported_and_the_sample_still_leaves_the_queue() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0);
-        l.arrive(sample(0), 0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0, 0.0);
+        l.arrive(sample(0), 0, false);
         let r = l.release_due(1_000_000, |_| false).expect("due");
         assert!(!r.delivered);
         assert!(l.next_due_ns().is_none());
@@ -319,31 +411,31 @@ mod tests {
 
     #[test]
     fn gaps_are_reported() {
-        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0);
-        assert_eq!(l.arrive(sample(0), 0), [None, None, None]);
+        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 0.0);
+        assert_eq!(l.arrive(sample(0), 0, false), [None, None, None, None]);
         assert!(matches!(
-            l.arrive(sample(4), 0),
-            [Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None, None]
+            l.arrive(sample(4), 0, false),
+            [None, Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None, None]
         ));
     }
 
     #[test]
     fn virtual_completeness_follows_the_delay() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 0.0);
         // Nothing in yet: ticks 0 and 1 see only the initial history.
         assert!(l.complete_through_tick(1, 100));
         assert!(!l.complete_through_tick(2, 100));
-        l.arrive(sample(0), 0);
+        l.arrive(sample(0), 0, false);
         assert!(l.complete_through_tick(2, 100));
         assert!(!l.complete_through_tick(3, 100));
     }
 
     #[test]
     fn a_staged_swap_applies_from_the_next_sample_and_keeps_queued_releases() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0);
-        l.arrive(sample(0), 0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0, 0.0);
+        l.arrive(sample(0), 0, false);
         l.stage(constant(0.002));
-        let [_, switch, _] = l.arrive(sample(1), 1_000_000);
+        let [_, _, switch, _] = l.arrive(sample(1), 1_000_000, false);
         assert!(matches!(switch, Some(ChannelEntry::Switch { from_seq: 1, .. })));
         // Sample 1 (new profile, 2 ms) is due at 3 ms; sample 0 keeps 10 ms.
         assert_eq!(l.next_due_ns(), Some(3_000_000));
@@ -351,10 +443,59 @@ mod tests {
     }
 
     #[test]
+    fn a_blackout_drops_after_drawing_the_fate_and_the_release_carries_the_due_time() {
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 0.0);
+        assert!(matches!(
+            l.arrive(sample(0), 0, true),
+            [None, None, None, Some(ChannelEntry::Dropped { seq: 0, cause: DropCause::Blackout, .. })]
+        ));
+        l.arrive(sample(1), 1_000_000, false);
+        let mut due = None;
+        l.release_due(3_000_000, |w| {
+            due = Some(w.due_ns);
+            true
+        });
+        assert_eq!(due, Some(3_000_000));
+        assert_eq!(l.dropped(), 1);
+    }
+
+    #[test]
+    fn a_silent_sender_is_reported_once_and_its_return_too() {
+        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 0.0);
+        let ms = 1_000_000;
+        assert_eq!(l.watch(40 * ms, 0, 50 * ms), None);
+        assert!(matches!(
+            l.watch(51 * ms, 0, 50 * ms),
+            Some(ChannelEntry::SenderSilent { last_seq: u64::MAX, .. })
+        ));
+        assert_eq!(l.watch(80 * ms, 0, 50 * ms), None);
+        assert!(matches!(
+            l.arrive(sample(90), 90 * ms, false),
+            [Some(ChannelEntry::SenderBack { seq: 90, .. }), ..]
+        ));
+        assert_eq!(l.watch(120 * ms, 0, 50 * ms), None);
+    }
+
+    #[test]
+    fn a_withheld_sample_counts_as_sent_and_is_dropped() {
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.001), 1000.0, 0.0);
+        let w = WireSample { flags: WireSample::WITHHELD, ..sample(0) };
+        assert!(matches!(
+            l.arrive(w, 0, false),
+            [None, None, None, Some(ChannelEntry::Dropped { cause: DropCause::SenderFrozen, .. })]
+        ));
+        assert_eq!(l.last_seq(), Some(0));
+        assert!(l.next_due_ns().is_none());
+    }
+
+    #[test]
     fn a_lossy_profile_drops_and_counts() {
         let p = Profile { loss: teleop_common::network::Loss::Bernoulli { p: 1.0 }, ..constant(0.001) };
-        let mut l = Link::new(Direction::MasterToSlave, p, 1000.0);
-        assert!(matches!(l.arrive(sample(0), 0), [None, None, Some(ChannelEntry::Lost { seq: 0, .. })]));
+        let mut l = Link::new(Direction::MasterToSlave, p, 1000.0, 0.0);
+        assert!(matches!(
+            l.arrive(sample(0), 0, false),
+            [None, None, None, Some(ChannelEntry::Lost { seq: 0, .. })]
+        ));
         assert!(l.next_due_ns().is_none());
         assert!(matches!(l.counts(), ChannelEntry::Counts { lost: 1, received: 1, .. }));
     }

@@ -13,6 +13,7 @@
 //! | [`control`] | §3–§6 | surfaces, fuzzy approximator, the six controllers |
 //! | [`theorem`] | §9 | Theorem 2's reaching, sliding and total time |
 //! | [`special`] | §9 | the Gauss hypergeometric function `2F1` |
+//! | [`safety`] | §7a | the watchdog, side states, the torque rate limit, safety events |
 //! | [`tick`] | §2, §7 | one tick of one side, shared by `teleop sim` and the runtime |
 //! | [`sim`] | §2, §7 | both sides in one process, in virtual time |
 //! | [`metrics`] | — | the figures of `summary.json`, accumulated tick by tick |
@@ -27,6 +28,7 @@ pub mod forces;
 pub mod metrics;
 pub mod network;
 pub mod plant;
+pub mod safety;
 pub mod scenario;
 pub mod sig;
 pub mod sim;

@@ -5,6 +5,8 @@
 //! `[em1, …, emN, es1, …, esN]`.
 
 use crate::control::Role;
+use crate::safety::{EventKind, LossCause, Mode, SafetyEvent};
+
 use crate::tick::TickRecord;
 
 /// The error below which a run counts as settled (rad), for `settle_time_s`.
@@ -38,9 +40,6 @@ pub struct RunMetrics<const N: usize> {
     last_unsettled: Option<u64>,
     surface_reached: [[Option<SurfaceReached>; N]; 2],
     final_q: [[f64; N]; 2],
-    /// The torque limit (N m); ticks with a joint at it are counted.
-    torque_limit_nm: f64,
-    torque_limited_ticks: [u64; 2],
 }
 
 impl<const N: usize> RunMetrics<N> {
@@ -56,22 +55,7 @@ impl<const N: usize> RunMetrics<N> {
             last_unsettled: None,
             surface_reached: [[None; N]; 2],
             final_q: [[f64::NAN; N]; 2],
-            torque_limit_nm: f64::INFINITY,
-            torque_limited_ticks: [0; 2],
         }
-    }
-
-    /// The same metrics counting the ticks at which a joint's torque is at
-    /// `±limit_nm` (`[safety] max_torque_nm`: the tick clamps to it).
-    pub fn with_torque_limit(mut self, limit_nm: f64) -> Self {
-        self.torque_limit_nm = limit_nm;
-        self
-    }
-
-    /// Ticks per side, `[master, slave]`, at which some joint's torque was at the
-    /// limit (clamped).
-    pub fn torque_limited_ticks(&self) -> [u64; 2] {
-        self.torque_limited_ticks
     }
 
     /// Adds one tick of both sides. `iae` is the left Riemann sum `sum |e_k| dt`.
@@ -98,9 +82,6 @@ impl<const N: usize> RunMetrics<N> {
             if self.surface_reached[side][j].is_none() && r.s[j].abs() < SURFACE_THRESHOLD {
                 self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
             }
-        }
-        if r.tau.iter().any(|t| t.abs() >= self.torque_limit_nm) {
-            self.torque_limited_ticks[side] += 1;
         }
         if unsettled {
             self.last_unsettled = Some(self.last_unsettled.map_or(r.k, |k| k.max(r.k)));
@@ -157,5 +138,57 @@ impl<const N: usize> RunMetrics<N> {
     /// Where each joint first reached its surface, `[m…, s…]`.
     pub fn surface_reached(&self) -> Vec<Option<SurfaceReached>> {
         self.surface_reached.iter().flatten().copied().collect()
+    }
+}
+
+/// What the safety layer of one side did over a whole run (MODEL §7a): every
+/// tick counts, also those after a fault (unlike the tracking figures).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SafetyTally {
+    /// Every safety event, in order.
+    pub events: Vec<SafetyEvent>,
+    /// Each change of mode `(first tick, mode)`, from tick 0's.
+    pub modes: Vec<(u64, Mode)>,
+    /// Ticks in the safe state (link lost or faulted).
+    pub safe_ticks: u64,
+    /// Ticks at which some joint's applied torque was at the limit (clamped).
+    pub torque_limited_ticks: u64,
+    /// The largest detection latency of a timeout (ns): from the freshest
+    /// sample's due time to the declaration.
+    pub max_detection_latency_ns: Option<u64>,
+}
+
+impl SafetyTally {
+    /// Adds one tick of the side.
+    pub fn observe<const N: usize>(&mut self, r: &TickRecord<N>, torque_limit_nm: f64) {
+        if self.modes.last().is_none_or(|(_, m)| *m != r.mode) {
+            self.modes.push((r.k, r.mode));
+        }
+        self.safe_ticks += u64::from(r.mode.is_safe());
+        if r.tau.iter().any(|t| t.abs() >= torque_limit_nm) {
+            self.torque_limited_ticks += 1;
+        }
+        for e in r.events.iter() {
+            if let EventKind::LinkLost { cause: LossCause::Timeout, latency_ns } = e.kind {
+                self.max_detection_latency_ns =
+                    Some(self.max_detection_latency_ns.map_or(latency_ns, |m| m.max(latency_ns)));
+            }
+            self.events.push(*e);
+        }
+    }
+
+    /// True if the side ever entered `faulted`.
+    pub fn faulted(&self) -> bool {
+        self.events.iter().any(|e| e.kind == EventKind::Faulted)
+    }
+
+    /// True if the side ever lost its link.
+    pub fn lost_link(&self) -> bool {
+        self.events.iter().any(|e| matches!(e.kind, EventKind::LinkLost { .. }))
+    }
+
+    /// The first tick of a fault, if any.
+    pub fn first_fault_tick(&self) -> Option<u64> {
+        self.events.iter().find(|e| e.kind == EventKind::Faulted).map(|e| e.k)
     }
 }

@@ -12,8 +12,10 @@ use crate::control::Role;
 use crate::forces::ExternalTorque;
 use crate::network::{LinkModel, Profile, release_tick};
 use crate::plant::Arm;
-use crate::tick::{Sample, Side, TickOutput};
-use crate::vocab::Direction;
+use crate::safety::SafeState;
+use crate::scenario::FaultPlan;
+use crate::tick::{Remote, Sample, Side, TickOutput};
+use crate::vocab::{Direction, Process};
 
 /// One direction of the network in virtual time: samples scheduled by a
 /// [`LinkModel`] at the receiver tick [`release_tick`] gives them, lost ones
@@ -26,7 +28,10 @@ pub struct ProfiledLink<const N: usize> {
     rate_hz: f64,
     /// Scheduled samples, sorted by release tick (ties keep send order).
     queue: VecDeque<(u64, Sample<N>)>,
-    freshest: Option<Sample<N>>,
+    /// The freshest sample released so far and the tick it was due.
+    freshest: Option<(u64, Sample<N>)>,
+    /// The tick period (ns): a sample due at tick `d` is due at `d · period`.
+    period_ns: u64,
     /// Scheduled switches `(at_s, profile)` not yet applied, in time order.
     pending: VecDeque<(f64, Profile)>,
     /// Counters: lost, duplicated, stale (ignored as older than one used).
@@ -44,6 +49,8 @@ pub struct LinkCounts {
     pub duplicated: u64,
     /// Samples released after a newer one and ignored by the receiver.
     pub stale: u64,
+    /// Samples dropped by a `[[faults]]` blackout.
+    pub blacked_out: u64,
 }
 
 impl<const N: usize> ProfiledLink<N> {
@@ -56,6 +63,7 @@ impl<const N: usize> ProfiledLink<N> {
             rate_hz,
             queue: VecDeque::with_capacity(capacity),
             freshest: None,
+            period_ns: (1e9 / rate_hz).round() as u64,
             pending: VecDeque::new(),
             counts: LinkCounts::default(),
         }
@@ -67,8 +75,9 @@ impl<const N: usize> ProfiledLink<N> {
         self.pending.extend(switches);
     }
 
-    /// Sends `s` (published at `t_s`) into the link.
-    pub fn push(&mut self, s: Sample<N>, t_s: f64) {
+    /// Sends `s` (published at `t_s`) into the link; a blacked-out sample
+    /// (`[[faults]]`) draws its fate like any other and is then dropped.
+    pub fn push(&mut self, s: Sample<N>, t_s: f64, blackout: bool) {
         while self.pending.front().is_some_and(|(at, _)| *at <= t_s) {
             if let Some((_, p)) = self.pending.pop_front() {
                 self.model.swap(p);
@@ -80,6 +89,10 @@ impl<const N: usize> ProfiledLink<N> {
             self.counts.lost += 1;
             return;
         }
+        if blackout {
+            self.counts.blacked_out += 1;
+            return;
+        }
         let tick = release_tick(s.seq, t_s, &fate, self.rate_hz);
         let copies = if fate.duplicate { 2 } else { 1 };
         self.counts.duplicated += copies - 1;
@@ -89,32 +102,49 @@ impl<const N: usize> ProfiledLink<N> {
         }
     }
 
-    /// Releases everything due by receiver tick `tick` and returns the freshest
-    /// sample seen so far (`None`: MODEL §2's initial history).
-    pub fn visible(&mut self, tick: u64) -> Option<&Sample<N>> {
-        while self.queue.front().is_some_and(|(r, _)| *r <= tick) {
-            let Some((_, s)) = self.queue.pop_front() else { break };
+    /// Releases everything due by receiver tick `tick` (nothing while the
+    /// channel is `frozen`: it is then released late, in a burst) and returns
+    /// the freshest sample seen so far with its due time (`None`: MODEL §2's
+    /// initial history).
+    pub fn visible(&mut self, tick: u64, frozen: bool) -> Option<Remote<'_, N>> {
+        while !frozen && self.queue.front().is_some_and(|(r, _)| *r <= tick) {
+            let Some((due, s)) = self.queue.pop_front() else { break };
             match &self.freshest {
-                Some(f) if s.seq <= f.seq => self.counts.stale += u64::from(s.seq < f.seq),
-                _ => self.freshest = Some(s),
+                Some((_, f)) if s.seq <= f.seq => self.counts.stale += u64::from(s.seq < f.seq),
+                _ => self.freshest = Some((due, s)),
             }
         }
-        self.freshest.as_ref()
+        let period_ns = self.period_ns;
+        self.freshest.as_ref().map(|(due, s)| Remote { sample: s, due_ns: due * period_ns })
     }
 }
 
-/// The two sides and the two directions of the network.
+/// The two sides and the two directions of the network, and the drills of
+/// `[[faults]]`, all in virtual time.
 #[derive(Debug, Clone)]
-pub struct Simulation<A, LM, LS, const N: usize> {
-    master: Side<A, LM, N>,
-    slave: Side<A, LS, N>,
+pub struct Simulation<A, LM, RM, LS, RS, const N: usize> {
+    master: Side<A, LM, RM, N>,
+    slave: Side<A, LS, RS, N>,
     master_to_slave: ProfiledLink<N>,
     slave_to_master: ProfiledLink<N>,
+    faults: FaultPlan,
 }
 
-impl<A: Arm<N>, LM: ExternalTorque<N>, LS: ExternalTorque<N>, const N: usize> Simulation<A, LM, LS, N> {
+impl<A, LM, RM, LS, RS, const N: usize> Simulation<A, LM, RM, LS, RS, N>
+where
+    A: Arm<N>,
+    LM: ExternalTorque<N>,
+    RM: SafeState<N>,
+    LS: ExternalTorque<N>,
+    RS: SafeState<N>,
+{
     /// A simulation with a delay profile per direction.
-    pub fn with_profiles(master: Side<A, LM, N>, slave: Side<A, LS, N>, m2s: Profile, s2m: Profile) -> Self {
+    pub fn with_profiles(
+        master: Side<A, LM, RM, N>,
+        slave: Side<A, LS, RS, N>,
+        m2s: Profile,
+        s2m: Profile,
+    ) -> Self {
         assert_eq!(master.role(), Role::Master, "first side must be the master");
         assert_eq!(slave.role(), Role::Slave, "second side must be the slave");
         let rate = master.timing().rate_hz;
@@ -123,7 +153,13 @@ impl<A: Arm<N>, LM: ExternalTorque<N>, LS: ExternalTorque<N>, const N: usize> Si
             slave,
             master_to_slave: ProfiledLink::new(m2s, rate, Direction::MasterToSlave),
             slave_to_master: ProfiledLink::new(s2m, rate, Direction::SlaveToMaster),
+            faults: FaultPlan::default(),
         }
+    }
+
+    /// Injects a scenario's `[[faults]]`.
+    pub fn inject(&mut self, faults: FaultPlan) {
+        self.faults = faults;
     }
 
     /// Applies a scenario's `[[channel.schedule]]`.
@@ -139,24 +175,40 @@ impl<A: Arm<N>, LM: ExternalTorque<N>, LS: ExternalTorque<N>, const N: usize> Si
     }
 
     /// The master side.
-    pub fn master(&self) -> &Side<A, LM, N> {
+    pub fn master(&self) -> &Side<A, LM, RM, N> {
         &self.master
     }
 
     /// The slave side.
-    pub fn slave(&self) -> &Side<A, LS, N> {
+    pub fn slave(&self) -> &Side<A, LS, RS, N> {
         &self.slave
     }
 
-    /// Runs one tick of both sides and returns `(master, slave)` outputs.
+    /// Runs one tick of both sides and returns `(master, slave)` outputs. The
+    /// drills act where the runtime's do: a non-finite value enters a side's
+    /// state before its tick, a frozen side publishes nothing, a frozen channel
+    /// releases nothing, a blackout drops what is sent.
     #[inline]
     pub fn step(&mut self) -> (TickOutput<N>, TickOutput<N>) {
         let k = self.master.next_tick();
+        let rate = self.master.timing().rate_hz;
         let t = self.master.timing().tick_time_s(k);
-        let m = self.master.tick(self.slave_to_master.visible(k));
-        let s = self.slave.tick(self.master_to_slave.visible(k));
-        self.master_to_slave.push(m.sample, t);
-        self.slave_to_master.push(s.sample, t);
+        let f = &self.faults;
+        if f.non_finite(Role::Master, k, rate) {
+            self.master.inject_non_finite();
+        }
+        if f.non_finite(Role::Slave, k, rate) {
+            self.slave.inject_non_finite();
+        }
+        let channel_frozen = f.frozen(Process::Channel, t);
+        let m = self.master.tick(self.slave_to_master.visible(k, channel_frozen));
+        let s = self.slave.tick(self.master_to_slave.visible(k, channel_frozen));
+        if !f.frozen(Process::Master, t) {
+            self.master_to_slave.push(m.sample, t, f.blackout(Direction::MasterToSlave, t));
+        }
+        if !f.frozen(Process::Slave, t) {
+            self.slave_to_master.push(s.sample, t, f.blackout(Direction::SlaveToMaster, t));
+        }
         (m, s)
     }
 

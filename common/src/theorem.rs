@@ -174,14 +174,16 @@ pub struct Prediction {
 ///
 /// The initial errors use MODEL §2's history (remote initial position, zero
 /// velocity), so `e0 = q_remote(0) - q(0)`, `e0' = -q'(0)` and `s0 = e0' + lambda(e0)`.
-pub fn predict<A, LM, LS, const N: usize>(
-    master: &crate::tick::Side<A, LM, N>,
-    slave: &crate::tick::Side<A, LS, N>,
+pub fn predict<A, LM, RM, LS, RS, const N: usize>(
+    master: &crate::tick::Side<A, LM, RM, N>,
+    slave: &crate::tick::Side<A, LS, RS, N>,
 ) -> Option<Prediction>
 where
     A: crate::plant::Arm<N>,
     LM: crate::forces::ExternalTorque<N>,
+    RM: crate::safety::SafeState<N>,
     LS: crate::forces::ExternalTorque<N>,
+    RS: crate::safety::SafeState<N>,
 {
     use crate::control::Controller;
     let (Controller::Smc(cm), Controller::Smc(cs)) = (master.controller(), slave.controller()) else {

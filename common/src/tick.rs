@@ -13,6 +13,10 @@ use nalgebra::SMatrix;
 use crate::control::{ControlInput, Controller, RULES, RemoteState, Role};
 use crate::forces::ExternalTorque;
 use crate::plant::{Arm, ArmState, Joints, rk4_zoh};
+use crate::safety::{
+    EventKind, Events, LinkChange, LossCause, Mode, Quantity, SafeState, SafetyEvent, SafetyLimits,
+    SideState, Watchdog, rate_limited,
+};
 
 /// The state sample a side publishes every tick (MODEL §7 step 4): fixed-size and
 /// `#[repr(C)]` so that it can cross shared memory as it is.
@@ -29,9 +33,17 @@ pub struct Sample<const N: usize> {
     pub qdd: [f64; N],
     /// `tau_k` (N m).
     pub tau: [f64; N],
+    /// The sender's state (MODEL §7a).
+    pub state: SideState,
 }
 
 impl<const N: usize> Sample<N> {
+    /// True if every number in it is finite.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        [&self.q, &self.qd, &self.qdd, &self.tau].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
     /// The sample as the receiver's controller sees it.
     #[inline]
     pub fn remote_state(&self) -> RemoteState<N> {
@@ -69,6 +81,20 @@ pub struct TickRecord<const N: usize> {
     pub w_hat: f64,
     /// `theta` used at this tick (NaN for the baselines).
     pub theta: SMatrix<f64, RULES, N>,
+    /// What the side did this tick (MODEL §7a).
+    pub mode: Mode,
+    /// The safety events of this tick.
+    pub events: Events,
+}
+
+/// The freshest remote sample as a tick receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Remote<'a, const N: usize> {
+    /// The sample.
+    pub sample: &'a Sample<N>,
+    /// When it was due (ns in the receiver's timebase, tick `k` at `k · period`):
+    /// its send time plus the delay the channel gave it.
+    pub due_ns: u64,
 }
 
 /// What one tick produced.
@@ -110,14 +136,17 @@ impl Timing {
 }
 
 /// One side (master or slave): its arm, controller, external load `L` (the
-/// operator on the master, the environment on the slave) and state.
+/// operator on the master, the environment on the slave), safe state `R` (what
+/// the role does when it must not track, MODEL §7a) and state.
 #[derive(Debug, Clone)]
-pub struct Side<A, L, const N: usize> {
+pub struct Side<A, L, R, const N: usize> {
     role: Role,
     arm: A,
     controller: Controller<N>,
     load: L,
+    safe: R,
     timing: Timing,
+    period_ns: u64,
     state: ArmState<N>,
     /// `q''` at the end of the previous tick with the previous torque (0 at `k = 0`).
     qdd: Joints<N>,
@@ -125,29 +154,47 @@ pub struct Side<A, L, const N: usize> {
     remote_history: RemoteState<N>,
     /// The torque of the last tick, held by [`Side::hold`].
     tau_prev: Joints<N>,
-    /// The applied torque is clamped to `±max_torque_nm` per joint (N m).
-    max_torque_nm: f64,
+    /// `[safety]` in tick units.
+    limits: SafetyLimits,
+    watchdog: Watchdog,
+    mode: Mode,
+    /// Where the side was when it entered its safe state.
+    hold_q: Joints<N>,
+    /// The tick it entered it.
+    safe_since_k: u64,
+    /// The last finite state (a non-finite one is replaced by it, at rest).
+    last_finite: ArmState<N>,
+    /// True while some joint's torque is at the limit.
+    torque_limited: bool,
+    /// Events of held ticks, reported with the next tick.
+    pending: Events,
     k: u64,
 }
 
-impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
+impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L, R, N> {
     /// A side at tick 0. `remote_initial` is the other arm's configured initial
     /// position, which this side sees until the first remote sample arrives.
+    /// It has no limits and no watchdog until [`Side::with_safety`].
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         role: Role,
         arm: A,
         controller: Controller<N>,
         load: L,
+        safe: R,
         timing: Timing,
         initial: ArmState<N>,
         remote_initial_q: Joints<N>,
     ) -> Self {
+        let limits = SafetyLimits::NONE;
         Self {
             role,
             arm,
             controller,
             load,
+            safe,
             timing,
+            period_ns: timing.period_ns(),
             state: initial,
             qdd: Joints::<N>::zeros(),
             remote_history: RemoteState {
@@ -157,15 +204,23 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
                 tau: Joints::<N>::zeros(),
             },
             tau_prev: Joints::<N>::zeros(),
-            max_torque_nm: f64::INFINITY,
+            limits,
+            watchdog: Watchdog::new(&limits, 0),
+            mode: Mode::Tracking,
+            hold_q: initial.q,
+            safe_since_k: 0,
+            last_finite: initial,
+            torque_limited: false,
+            pending: Events::default(),
             k: 0,
         }
     }
 
-    /// The same side with its applied torque clamped to `±max_torque_nm` per
-    /// joint (N m; `[safety] max_torque_nm`).
-    pub fn with_torque_limit(mut self, max_torque_nm: f64) -> Self {
-        self.max_torque_nm = max_torque_nm;
+    /// The same side with `[safety]`'s limits and a watchdog whose first remote
+    /// sample is due by `first_due_ns` (the initial delay, ns after tick 0).
+    pub fn with_safety(mut self, limits: SafetyLimits, first_due_ns: u64) -> Self {
+        self.limits = limits;
+        self.watchdog = Watchdog::new(&limits, first_due_ns);
         self
     }
 
@@ -199,39 +254,173 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
         &self.timing
     }
 
+    /// The limits in force.
+    pub fn limits(&self) -> &SafetyLimits {
+        &self.limits
+    }
+
+    /// What the side does now.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
     /// MODEL §2's initial history of the remote side.
     pub fn remote_history(&self) -> &RemoteState<N> {
         &self.remote_history
     }
 
-    /// Runs MODEL §7 steps 1-6 for tick `k` with the freshest delivered remote
-    /// sample (`None` before the first one arrives).
+    /// Drills: makes the state non-finite, as a diverging plant or a corrupted
+    /// sensor would; the next tick's guard must catch it.
+    pub fn inject_non_finite(&mut self) {
+        self.state.q[0] = f64::NAN;
+    }
+
+    /// A restarted process: the side rejoins at tick `k` with the arm where its
+    /// last published sample left it (the physical arm did not vanish with the
+    /// process), in its safe state until fresh samples stand for
+    /// `resume_after_ms`.
+    pub fn rejoin(&mut self, k: u64, last: &Sample<N>, count: u32) {
+        self.k = k;
+        self.state = ArmState { q: Joints::<N>::from(last.q), qd: Joints::<N>::from(last.qd) };
+        self.qdd = Joints::<N>::from(last.qdd);
+        self.tau_prev = Joints::<N>::from(last.tau);
+        self.last_finite = self.state;
+        self.enter_safe(k);
+        self.pending.push(SafetyEvent { k, kind: EventKind::Restarted { count } });
+        self.pending.push(SafetyEvent {
+            k,
+            kind: EventKind::LinkLost { cause: LossCause::Restarted, latency_ns: 0 },
+        });
+    }
+
+    fn enter_safe(&mut self, k: u64) {
+        if self.mode != Mode::Faulted {
+            self.mode = Mode::LinkLost;
+        }
+        self.hold_q = self.state.q;
+        self.safe_since_k = k;
+        self.watchdog.force_lost();
+    }
+
+    fn fault(&mut self, k: u64, quantity: Quantity, events: &mut Events) {
+        if self.mode == Mode::Faulted {
+            return;
+        }
+        events.push(SafetyEvent { k, kind: EventKind::NonFinite { quantity } });
+        events.push(SafetyEvent { k, kind: EventKind::Faulted });
+        if !self.mode.is_safe() {
+            self.hold_q = self.last_finite.q;
+            self.safe_since_k = k;
+        }
+        self.mode = Mode::Faulted;
+    }
+
+    /// The role's safe torque at the current state, clamped and rate-limited
+    /// from the last torque.
     #[inline]
-    pub fn tick(&mut self, remote: Option<&Sample<N>>) -> TickOutput<N> {
+    fn safe_torque(&self, gravity: &Joints<N>) -> Joints<N> {
+        let limit = self.limits.max_torque_nm;
+        let target = self.safe.safe_torque(&self.hold_q, &self.state.q, &self.state.qd, gravity);
+        let target = if target.iter().all(|t| t.is_finite()) { target } else { Joints::<N>::zeros() };
+        rate_limited(&self.tau_prev, &target.map(|t| t.clamp(-limit, limit)), self.limits.max_torque_step_nm)
+    }
+
+    /// Runs MODEL §7 steps 1-6 for tick `k` with the freshest delivered remote
+    /// sample (`None` before the first one arrives), under MODEL §7a's guards:
+    /// a non-finite state or sample faults the side, the watchdog decides
+    /// between tracking and the safe state, and outside plain tracking the
+    /// torque moves at most `max_torque_rate_nm_per_s`.
+    #[inline]
+    pub fn tick(&mut self, remote: Option<Remote<'_, N>>) -> TickOutput<N> {
         let k = self.k;
         let dt = self.timing.dt_s();
         let t = self.timing.tick_time_s(k);
+        let mut events = core::mem::take(&mut self.pending);
+
+        // Guards: nothing non-finite is applied or published.
+        let finite = |v: &Joints<N>| v.iter().all(|x| x.is_finite());
+        if !(finite(&self.state.q) && finite(&self.state.qd) && finite(&self.qdd)) {
+            self.fault(k, Quantity::State, &mut events);
+            self.state = ArmState { q: self.last_finite.q, qd: Joints::<N>::zeros() };
+            self.qdd = Joints::<N>::zeros();
+        }
+        let remote = match remote {
+            Some(r) if !r.sample.is_finite() => {
+                self.fault(k, Quantity::RemoteSample, &mut events);
+                None
+            }
+            r => r,
+        };
+        // The watchdog (MODEL §7a).
+        if self.mode != Mode::Faulted {
+            let peer = remote.map_or(SideState::Tracking, |r| r.sample.state);
+            match self.watchdog.observe(k * self.period_ns, remote.map(|r| r.due_ns), peer) {
+                Some(LinkChange::Lost { cause, latency_ns }) => {
+                    self.enter_safe(k);
+                    events.push(SafetyEvent { k, kind: EventKind::LinkLost { cause, latency_ns } });
+                }
+                Some(LinkChange::Resumed) => {
+                    self.mode = Mode::Resuming;
+                    let safe_for_ns = (k - self.safe_since_k) * self.period_ns;
+                    events.push(SafetyEvent { k, kind: EventKind::Resumed { safe_for_ns } });
+                }
+                None => {}
+            }
+        }
         let ArmState { q, qd } = self.state;
 
         // Steps 1-2.
+        let gravity = self.arm.gravity(&q);
         let input = ControlInput {
             q,
             qd,
             qdd: self.qdd,
-            gravity: self.arm.gravity(&q),
-            remote: remote.map_or(self.remote_history, Sample::remote_state),
+            gravity,
+            remote: remote.map_or(self.remote_history, |r| r.sample.remote_state()),
         };
-        // Step 3, then the torque limit: what is applied, published and recorded
-        // is the clamped torque (the adaptive laws use the surface, not tau).
+        // Step 3, then the limits: what is applied, published and recorded is
+        // the clamped (and outside tracking, rate-limited) torque; the adaptive
+        // laws use the surface, not tau.
         let mut out = self.controller.compute(&input);
-        let limit = self.max_torque_nm;
-        out.tau = out.tau.map(|t| t.clamp(-limit, limit));
+        let limit = self.limits.max_torque_nm;
+        let demanded = out.tau;
+        let target = demanded.map(|t| t.clamp(-limit, limit));
+        let mut tau = match self.mode {
+            Mode::Tracking => target,
+            Mode::Resuming => rate_limited(&self.tau_prev, &target, self.limits.max_torque_step_nm),
+            Mode::LinkLost | Mode::Faulted => self.safe_torque(&gravity),
+        };
+        if !finite(&tau) {
+            self.fault(k, Quantity::Torque, &mut events);
+            tau = self.safe_torque(&gravity);
+        }
+        if self.mode == Mode::Resuming && tau == target {
+            self.mode = Mode::Tracking;
+        }
+        let limited = self.mode != Mode::Faulted && demanded.iter().any(|d| d.abs() > limit);
+        if limited && !self.torque_limited {
+            let (joint, demanded_nm) = demanded
+                .iter()
+                .enumerate()
+                .find(|(_, d)| d.abs() > limit)
+                .map_or((0, f64::NAN), |(j, d)| (j as u8, *d));
+            events.push(SafetyEvent { k, kind: EventKind::TorqueLimited { joint, demanded_nm } });
+        }
+        self.torque_limited = limited;
+        out.tau = tau;
         let (w_hat, theta) = match self.controller.adaptive_state() {
             Some((w, th)) => (w, *th),
             None => (f64::NAN, SMatrix::<f64, RULES, N>::repeat(f64::NAN)),
         };
         // Step 4.
-        let sample = Sample { seq: k, q: q.into(), qd: qd.into(), qdd: self.qdd.into(), tau: out.tau.into() };
+        let sample = Sample {
+            seq: k,
+            q: q.into(),
+            qd: qd.into(),
+            qdd: self.qdd.into(),
+            tau: out.tau.into(),
+            state: self.mode.wire_state(),
+        };
         let record = TickRecord {
             k,
             t_s: t,
@@ -244,6 +433,8 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
             s: out.s,
             w_hat,
             theta,
+            mode: self.mode,
+            events,
         };
         // Step 5. A torque of time only (the operator's push) is memoised per
         // stage time (RK4 repeats stage times; the memo returns the same bits).
@@ -264,29 +455,48 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
             }
         };
         let next = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &out.tau, external);
-        // Step 6.
-        self.controller.adapt(&out, dt);
+        // Step 6: the adaptive laws learn only while the side follows.
+        if !self.mode.is_safe() {
+            self.controller.adapt(&out, dt);
+        }
         // Step 1 of the next tick: q'' at t_{k+1} with tau_k.
         let t_next = self.timing.tick_time_s(k + 1);
         let applied = out.tau + external(t_next, &next.q, &next.qd);
         self.qdd = self.arm.acceleration(t_next, &next.q, &next.qd, &applied);
+        if finite(&next.q) && finite(&next.qd) {
+            self.last_finite = next;
+        }
         self.state = next;
         self.tau_prev = out.tau;
         self.k = k + 1;
         TickOutput { sample, record }
     }
 
-    /// Lets `ticks` ticks pass without the controller: the plant keeps integrating
-    /// with the last torque held (what a real actuator does when its controller
-    /// misses deadlines), the adaptive laws stand still, and nothing is published.
+    /// Lets `ticks` ticks pass without the controller (the side's process was
+    /// late or frozen): the plant keeps integrating, the adaptive laws stand
+    /// still, and nothing is published. For the first `link_timeout_ms` the
+    /// drive holds the last torque (what a real actuator does when its
+    /// controller misses deadlines); past it the drive falls back to the role's
+    /// safe state, rate-limited, and the side reports the stall as a lost link.
     /// This is the runtime's overrun policy: a late loop skips to the next future
     /// tick instead of running a burst of catch-up control ticks.
     pub fn hold(&mut self, ticks: u64) {
         let dt = self.timing.dt_s();
-        let load = &self.load;
-        let tau = self.tau_prev;
-        for _ in 0..ticks {
+        for i in 0..ticks {
+            let held_ns = (i + 1).saturating_mul(self.period_ns);
+            if held_ns > self.limits.link_timeout_ns && !self.mode.is_safe() {
+                self.enter_safe(self.k);
+                let kind = EventKind::LinkLost { cause: LossCause::OwnStall, latency_ns: held_ns };
+                self.pending.push(SafetyEvent { k: self.k, kind });
+            }
+            let tau = if self.mode.is_safe() && held_ns > self.limits.link_timeout_ns {
+                let gravity = self.arm.gravity(&self.state.q);
+                self.safe_torque(&gravity)
+            } else {
+                self.tau_prev
+            };
             let t = self.timing.tick_time_s(self.k);
+            let load = &self.load;
             self.state = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &tau, |ts, qs, qds| {
                 load.external_torque(ts, qs, qds)
             });
@@ -294,6 +504,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, const N: usize> Side<A, L, N> {
             let t_next = self.timing.tick_time_s(self.k);
             let applied = tau + load.external_torque(t_next, &self.state.q, &self.state.qd);
             self.qdd = self.arm.acceleration(t_next, &self.state.q, &self.state.qd, &applied);
+            self.tau_prev = tau;
         }
     }
 }

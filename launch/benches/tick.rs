@@ -7,16 +7,23 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use teleop_common::control::ControllerKind;
 use teleop_common::scenario::Scenario;
+use teleop_common::tick::Remote;
 
 fn one_tick(c: &mut Criterion) {
     let mut g = c.benchmark_group("tick_one_side");
     for kind in ControllerKind::ALL {
         let sc = Scenario::paper().with_controller(kind);
         let mut side = teleop_master::side(&sc);
-        // A realistic remote sample: the slave's first published one.
+        // A realistic remote sample: the slave's first published one, always
+        // fresh (due at the tick that takes it), so the watchdog and the
+        // guards run and the side stays tracking.
         let remote = teleop_slave::side(&sc).tick(None).sample;
+        let period_ns = sc.timing.period_ns();
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
-            b.iter(|| black_box(side.tick(black_box(Some(&remote)))));
+            b.iter(|| {
+                let due_ns = side.next_tick() * period_ns;
+                black_box(side.tick(black_box(Some(Remote { sample: &remote, due_ns }))))
+            });
         });
     }
     g.finish();

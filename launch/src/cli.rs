@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use teleop_common::scenario::Overrides;
+use teleop_common::scenario::{OnFault, Overrides};
 use teleop_common::vocab::{ClockMode, Process};
 pub use teleop_runtime::args::RtArgs;
 
@@ -66,6 +66,11 @@ pub struct RunArgs {
     /// Set by `teleop soak`: tick rate override.
     #[arg(skip)]
     pub rate: Option<f64>,
+    /// When a process dies or ends early: hold (keep the survivors in their
+    /// safe states and restart it, at most `[safety] max_restarts` times) or
+    /// stop (stop all, exit 1). Overrides `[safety] on_fault`.
+    #[arg(long)]
+    pub on_fault: Option<OnFault>,
 }
 
 impl RunArgs {
@@ -75,6 +80,7 @@ impl RunArgs {
             controller: self.controller.clone(),
             rate_hz: self.rate,
             soak_s: self.soak_s,
+            on_fault: self.on_fault,
             ..self.scenario.overrides()
         }
     }
@@ -96,12 +102,23 @@ pub struct ScenarioArgs {
     /// scenario's network.
     #[arg(long)]
     pub profile: Option<String>,
+    /// The watchdog's link timeout (ms): a side whose freshest remote sample is
+    /// this far past its due time enters its safe state. Overrides `[safety]
+    /// link_timeout_ms` (default 50).
+    #[arg(long)]
+    pub link_timeout_ms: Option<f64>,
 }
 
 impl ScenarioArgs {
-    /// The network overrides these flags give.
+    /// The network and watchdog overrides these flags give.
     pub fn overrides(&self) -> Overrides {
-        Overrides { tm_s: self.tm, ts_s: self.ts, profile: self.profile.clone(), ..Overrides::default() }
+        Overrides {
+            tm_s: self.tm,
+            ts_s: self.ts,
+            profile: self.profile.clone(),
+            link_timeout_ms: self.link_timeout_ms,
+            ..Overrides::default()
+        }
     }
 }
 
@@ -166,6 +183,12 @@ pub struct ProcessCmd {
     /// The configuration the launcher wrote into the run directory.
     #[arg(long)]
     pub config: PathBuf,
+    /// A restart by the launcher (`on_fault = "hold"`): which one (1, 2, …).
+    #[arg(long, requires = "epoch_ns")]
+    pub restart: Option<u32>,
+    /// With `--restart`: the running run's tick 0 (ns, CLOCK_MONOTONIC).
+    #[arg(long, requires = "restart")]
+    pub epoch_ns: Option<u64>,
 }
 
 /// `teleop sim`.

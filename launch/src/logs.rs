@@ -10,12 +10,15 @@ use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use teleop_common::control::Role;
-use teleop_common::metrics::RunMetrics;
+use teleop_common::metrics::{RunMetrics, SafetyTally};
 use teleop_common::network::Profile;
+use teleop_common::safety::{Mode, SafetyEvent};
 use teleop_common::telemetry::{
-    ChannelEntry, ChannelSample, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
+    ChannelEntry, ChannelSample, DropCause, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
 };
-use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerRole};
+use teleop_common::tick::TickRecord;
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerRole, Process};
+use teleop_runtime::args::log_name;
 
 use crate::output::RecordWriter;
 
@@ -34,6 +37,14 @@ pub struct SideLog {
     pub publish_failures: u64,
     /// True if the last frame was torn (the process was killed mid-write).
     pub truncated: bool,
+    /// Each change of mode `(first tick, mode)` (MODEL §7a).
+    pub modes: Vec<(u64, Mode)>,
+    /// Every safety event.
+    pub events: Vec<SafetyEvent>,
+    /// Ticks a `freeze` drill kept in.
+    pub withheld: Vec<u64>,
+    /// Restarts `(rejoin tick, count)`.
+    pub rejoins: Vec<(u64, u32)>,
 }
 
 /// The channel's log.
@@ -57,6 +68,16 @@ pub struct ChannelLog {
     pub end: Option<RunEnd>,
     /// True if the last frame was torn.
     pub truncated: bool,
+    /// Per direction: samples a drill dropped, by cause.
+    pub dropped: PerDirection<Vec<(u64, DropCause)>>,
+    /// The watch of the senders: `(direction, silent, seq or last seq, at_ns)`.
+    pub watch: Vec<(Direction, bool, u64, u64)>,
+    /// Restarts of the channel `(count, at_ns)`.
+    pub restarts: Vec<(u32, u64)>,
+    /// Per direction, per restart: the first sequence number each restarted
+    /// channel took in, and what the channel before it had released, lost or
+    /// dropped below it (`u64::MAX` first: no sample came).
+    pub restart_first_seq: PerDirection<Vec<u64>>,
 }
 
 /// One direction's totals from the channel's end entry.
@@ -107,19 +128,82 @@ pub struct Segment {
 /// Reads a side's log (a missing file is an empty log).
 pub fn read_side_log(path: &Path) -> Result<SideLog> {
     let mut log = SideLog::default();
-    let Ok(file) = File::open(path) else { return Ok(log) };
+    read_side_log_into(path, &mut log)?;
+    Ok(log)
+}
+
+/// Reads every log of a side in `dir`, its own and its restarts'
+/// (`<side>.tlog`, `<side>.r1.tlog`, …), as one log: ticks in order, the end
+/// entry of the last process.
+pub fn read_side_logs(dir: &Path, process: Process) -> Result<SideLog> {
+    let mut log = SideLog::default();
+    read_side_log_into(&dir.join(log_name(process, 0)), &mut log)?;
+    for n in 1.. {
+        let path = dir.join(log_name(process, n));
+        if !path.exists() {
+            break;
+        }
+        log.end = None;
+        read_side_log_into(&path, &mut log)?;
+    }
+    Ok(log)
+}
+
+fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
+    let Ok(file) = File::open(path) else { return Ok(()) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
-    log.header = r.header().with_context(|| path.display().to_string())?;
+    let header = r.header().with_context(|| path.display().to_string())?;
+    if log.header.is_none() {
+        log.header = header;
+    }
     while let Some(e) = r.next_entry::<SideEntry>().with_context(|| path.display().to_string())? {
         match e {
             SideEntry::Tick(t) => log.ticks.push(t),
             SideEntry::Timing(t) => log.timings.push(t),
             SideEntry::End { end, final_q } => log.end = Some((end, final_q)),
             SideEntry::PublishFailed { .. } => log.publish_failures += 1,
+            SideEntry::Mode { k, mode } => log.modes.push((k, mode)),
+            SideEntry::Safety(e) => log.events.push(e),
+            SideEntry::Withheld { k } => log.withheld.push(k),
+            SideEntry::Rejoined { k, count } => log.rejoins.push((k, count)),
         }
     }
-    log.truncated = r.truncated();
-    Ok(log)
+    log.truncated |= r.truncated();
+    Ok(())
+}
+
+impl SideLog {
+    /// The tick records, each in the mode the log says it ran in and carrying
+    /// the safety events logged for it (an event of a held tick goes with the
+    /// next tick that ran, as in the loop).
+    pub fn records(&self) -> Vec<TickRecord<2>> {
+        let (mut mi, mut ei) = (0, 0);
+        let mut mode = Mode::Tracking;
+        self.ticks
+            .iter()
+            .map(|t| {
+                while mi < self.modes.len() && self.modes[mi].0 <= t.k {
+                    mode = self.modes[mi].1;
+                    mi += 1;
+                }
+                let mut r = t.record(mode);
+                while ei < self.events.len() && self.events[ei].k <= t.k {
+                    r.events.push(self.events[ei]);
+                    ei += 1;
+                }
+                r
+            })
+            .collect()
+    }
+
+    /// The side's safety over the run, from its records.
+    pub fn safety(&self, records: &[TickRecord<2>], torque_limit_nm: f64) -> SafetyTally {
+        let mut t = SafetyTally::default();
+        for r in records {
+            t.observe(r, torque_limit_nm);
+        }
+        t
+    }
 }
 
 /// Reads the channel's log (a missing file is an empty log).
@@ -130,53 +214,159 @@ pub fn read_channel_log(path: &Path) -> Result<ChannelLog> {
     Ok(log)
 }
 
+/// Reads every log of the channel in `dir`, its own and its restarts', as one.
+pub fn read_channel_logs(dir: &Path) -> Result<ChannelLog> {
+    let mut samples = Vec::new();
+    let mut log = ChannelLog::default();
+    scan_channel_log_into(&dir.join(log_name(Process::Channel, 0)), &mut log, &mut |s| samples.push(s))?;
+    for n in 1.. {
+        let path = dir.join(log_name(Process::Channel, n));
+        if !path.exists() {
+            break;
+        }
+        log.end = None;
+        for (d, _) in Direction::ALL.iter().map(|d| (*d, ())) {
+            log.restart_first_seq[d].push(u64::MAX);
+        }
+        scan_channel_log_into(&path, &mut log, &mut |s| samples.push(s))?;
+    }
+    log.samples = samples;
+    Ok(log)
+}
+
 /// Reads the channel's log, handing each sample to `on_sample` instead of
 /// keeping it (`samples` stays empty): a soak's log of hours in constant memory.
 pub fn scan_channel_log(path: &Path, mut on_sample: impl FnMut(ChannelSample)) -> Result<ChannelLog> {
     let mut log = ChannelLog::default();
-    let Ok(file) = File::open(path) else { return Ok(log) };
+    scan_channel_log_into(path, &mut log, &mut on_sample)?;
+    Ok(log)
+}
+
+fn scan_channel_log_into(
+    path: &Path,
+    log: &mut ChannelLog,
+    on_sample: &mut dyn FnMut(ChannelSample),
+) -> Result<()> {
+    let Ok(file) = File::open(path) else { return Ok(()) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
-    log.header = r.header().with_context(|| path.display().to_string())?;
+    let header = r.header().with_context(|| path.display().to_string())?;
+    if log.header.is_none() {
+        log.header = header;
+    }
+    let first = |log: &mut ChannelLog, d: Direction, seq: u64| {
+        if let Some(f) = log.restart_first_seq[d].last_mut() {
+            *f = (*f).min(seq);
+        }
+    };
     while let Some(e) = r.next_entry::<ChannelEntry>().with_context(|| path.display().to_string())? {
         match e {
-            ChannelEntry::Sample(s) => on_sample(s),
+            ChannelEntry::Dropped { direction, seq, cause } => {
+                first(log, direction, seq);
+                log.dropped[direction].push((seq, cause));
+            }
+            ChannelEntry::SenderSilent { direction, last_seq, at_ns } => {
+                log.watch.push((direction, true, last_seq, at_ns));
+            }
+            ChannelEntry::SenderBack { direction, seq, at_ns } => {
+                log.watch.push((direction, false, seq, at_ns))
+            }
+            ChannelEntry::Restarted { count, at_ns } => log.restarts.push((count, at_ns)),
+            ChannelEntry::Sample(s) => {
+                first(log, s.direction, s.seq);
+                on_sample(s);
+            }
+            ChannelEntry::Lost { direction, seq } => {
+                first(log, direction, seq);
+                log.lost[direction].push(seq);
+            }
+            e => scan_entry(log, e),
+        }
+    }
+    log.truncated |= r.truncated();
+    Ok(())
+}
+
+fn scan_entry(log: &mut ChannelLog, e: ChannelEntry) {
+    {
+        match e {
             ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
             ChannelEntry::Counts { direction, received, undelivered, lost, duplicated, reordered } => {
                 log.counts[direction] =
                     Some(LinkTotals { received, undelivered, lost, duplicated, reordered });
             }
-            ChannelEntry::Lost { direction, seq } => log.lost[direction].push(seq),
             ChannelEntry::Switch { direction, from_seq, at_ns, len, name } => {
                 let name = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
                 log.switches[direction].push((from_seq, at_ns, name));
             }
             ChannelEntry::End(end) => log.end = Some(end),
             ChannelEntry::DeliveryFailed { direction, .. } => log.delivery_failures[direction] += 1,
+            // Taken by the caller.
+            ChannelEntry::Sample(_)
+            | ChannelEntry::Lost { .. }
+            | ChannelEntry::Dropped { .. }
+            | ChannelEntry::SenderSilent { .. }
+            | ChannelEntry::SenderBack { .. }
+            | ChannelEntry::Restarted { .. } => {}
         }
     }
-    log.truncated = r.truncated();
-    Ok(log)
 }
 
-/// Writes `path` as CSV from a side's ticks.
-pub fn write_side_csv(path: &Path, ticks: &[SideTick]) -> Result<()> {
+/// The channel's watch of the senders as `summary.json` events (`t_s` from tick
+/// 0, found from the released samples' tick stamps).
+pub fn channel_watch(log: &ChannelLog, period_ns: u64) -> Vec<crate::summary::EventRecord> {
+    let epoch_ns = log.samples.first().map_or(0, |s| s.tick_mono_ns.saturating_sub(s.seq * period_ns));
+    let t = |at_ns: u64| at_ns.saturating_sub(epoch_ns) as f64 * 1e-9;
+    let mut events: Vec<crate::summary::EventRecord> = log
+        .watch
+        .iter()
+        .map(|(d, silent, seq, at_ns)| crate::summary::EventRecord {
+            t_s: t(*at_ns),
+            kind: if *silent { "sender_silent" } else { "sender_back" }.into(),
+            detail: if *silent {
+                format!(
+                    "the {} sender sent nothing for link_timeout_ms (last sequence {})",
+                    d.name(),
+                    if *seq == u64::MAX { "none".into() } else { seq.to_string() }
+                )
+            } else {
+                format!("the {} sender is back (sequence {seq})", d.name())
+            },
+        })
+        .collect();
+    events.extend(log.restarts.iter().map(|(count, at_ns)| crate::summary::EventRecord {
+        t_s: t(*at_ns),
+        kind: "restarted".into(),
+        detail: format!("channel restarted (restart {count}) with empty queues"),
+    }));
+    events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    events
+}
+
+/// Writes `path` as CSV from a side's tick records.
+pub fn write_side_csv(path: &Path, records: &[TickRecord<2>]) -> Result<()> {
     let mut w = RecordWriter::create::<2>(path)?;
-    for t in ticks {
-        w.write(&t.record())?;
+    for r in records {
+        w.write(r)?;
     }
     w.finish()
 }
 
-/// The run's tracking metrics from both sides' logs, over the ticks before
+/// The run's tracking metrics from both sides' records, over the ticks before
 /// `until_s` (the first fault; the duration when there was none).
-pub fn metrics(dt_s: f64, limit_nm: f64, master: &SideLog, slave: &SideLog, until_s: f64) -> RunMetrics<2> {
-    let mut m = RunMetrics::<2>::new(dt_s).with_torque_limit(limit_nm);
-    for t in master.ticks.iter().filter(|t| t.t_s < until_s) {
-        m.observe_side(Role::Master, &t.record());
+pub fn metrics(
+    dt_s: f64,
+    master: (&SideLog, &[TickRecord<2>]),
+    slave: (&SideLog, &[TickRecord<2>]),
+    until_s: f64,
+) -> RunMetrics<2> {
+    let mut m = RunMetrics::<2>::new(dt_s);
+    for r in master.1.iter().filter(|r| r.t_s < until_s) {
+        m.observe_side(Role::Master, r);
     }
-    for t in slave.ticks.iter().filter(|t| t.t_s < until_s) {
-        m.observe_side(Role::Slave, &t.record());
+    for r in slave.1.iter().filter(|r| r.t_s < until_s) {
+        m.observe_side(Role::Slave, r);
     }
+    let (master, slave) = (master.0, slave.0);
     let last_q =
         |l: &SideLog| l.end.map(|(_, q)| q).or_else(|| l.ticks.last().map(|t| t.q)).unwrap_or([f64::NAN; 2]);
     m.finish(last_q(master), last_q(slave));

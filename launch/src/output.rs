@@ -10,7 +10,8 @@ use teleop_common::control::RULES;
 use teleop_common::tick::TickRecord;
 
 /// The CSV header for `N` joints: `t_s, q1.., qd1.., qdd1.., tau1.., e1.., ed1..,
-/// s1.., w_hat, theta_r<rule>_j<joint>..`.
+/// s1.., w_hat, theta_r<rule>_j<joint>.., state` (`state`: the side's mode,
+/// MODEL §7a: `tracking`, `resuming`, `link_lost` or `faulted`).
 pub fn header<const N: usize>() -> Vec<String> {
     let mut h = vec!["t_s".to_string()];
     for name in ["q", "qd", "qdd", "tau", "e", "ed", "s"] {
@@ -20,6 +21,7 @@ pub fn header<const N: usize>() -> Vec<String> {
     for r in 1..=RULES {
         h.extend((1..=N).map(|j| format!("theta_r{r}_j{j}")));
     }
+    h.push("state".into());
     h
 }
 
@@ -63,10 +65,8 @@ impl RecordWriter {
         for rule in 0..RULES {
             (0..N).for_each(|j| field(r.theta[(rule, j)]));
         }
-        // The last comma becomes the newline.
-        if let Some(last) = line.last_mut() {
-            *last = b'\n';
-        }
+        line.extend_from_slice(r.mode.name().as_bytes());
+        line.push(b'\n');
         out.write_all(line).with_context(|| format!("writing {}", path.display()))
     }
 

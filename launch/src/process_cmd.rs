@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use teleop_common::vocab::Process;
-use teleop_runtime::args::ProcessConfig;
+use teleop_runtime::args::{ProcessConfig, Rejoin};
 use teleop_runtime::chain;
 use teleop_runtime::signals::{StopFlag, die_with_parent};
 
@@ -21,11 +21,15 @@ pub fn run(cmd: &ProcessCmd) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let result = ProcessConfig::read(&cmd.config).and_then(|config| match cmd.process {
-        Process::Master => teleop_master::run(&config, &stop),
-        Process::Slave => teleop_slave::run(&config, &stop),
-        Process::Channel => teleop_channel::run(&config, &stop),
-    });
+    let rejoin = cmd.restart.zip(cmd.epoch_ns).map(|(count, epoch_ns)| Rejoin { count, epoch_ns });
+    let result =
+        ProcessConfig::read(&cmd.config).map(|c| ProcessConfig { rejoin, ..c }).and_then(|config| match cmd
+            .process
+        {
+            Process::Master => teleop_master::run(&config, &stop),
+            Process::Slave => teleop_slave::run(&config, &stop),
+            Process::Channel => teleop_channel::run(&config, &stop),
+        });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -20,7 +20,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use teleop_common::scenario::Scenario;
+use teleop_common::scenario::{OnFault, Scenario};
 use teleop_common::theorem::predict;
 use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, PerRole, Process};
 use teleop_runtime::args::ProcessConfig;
@@ -30,9 +30,11 @@ use teleop_runtime::signals::StopFlag;
 use teleop_runtime::wire::{Control, Status, check_instance, process_from_code, services};
 
 use crate::cli::RunArgs;
-use crate::logs::{channel_stats, metrics, read_channel_log, read_side_log, side_timing, write_side_csv};
+use crate::logs::{
+    channel_stats, channel_watch, metrics, read_channel_logs, read_side_logs, side_timing, write_side_csv,
+};
 use crate::output::fresh_run_dir;
-use crate::summary::{Fault, RunOutcome, RunReport, Summary, comparison_table, runtime_table};
+use crate::summary::{Fault, RunOutcome, RunReport, Summary, comparison_table, runtime_table, side_faults};
 
 /// The highest tick rate the runtime accepts (Hz).
 pub const MAX_RUNTIME_RATE_HZ: f64 = 10_000.0;
@@ -106,10 +108,13 @@ fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::
     })
 }
 
-fn spawn(process: Process, config: &Path) -> Result<Running> {
+fn spawn(process: Process, config: &Path, restart: Option<(u32, u64)>) -> Result<Running> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let mut cmd = Command::new(exe);
     cmd.arg("process").arg(process.name()).arg("--config").arg(config);
+    if let Some((count, epoch_ns)) = restart {
+        cmd.arg("--restart").arg(count.to_string()).arg("--epoch-ns").arg(epoch_ns.to_string());
+    }
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
@@ -123,39 +128,70 @@ fn spawn(process: Process, config: &Path) -> Result<Running> {
     Ok(Running { process, child, exit: None, forwarders })
 }
 
-/// Why supervision ended.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Outcome {
-    /// Every process ran to the end.
-    Completed,
+/// How supervision ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// Every process reached its end (some perhaps after a restart).
+    RanToEnd,
     /// SIGINT/SIGTERM to the launcher.
     Interrupted,
-    /// A process failed or ended early, or the run could not go on.
-    Failed(Fault),
+    /// A fault ended the run (`on_fault = "stop"`, restarts used up, or the run
+    /// could not go on).
+    Stopped,
+}
+
+/// How supervision ended and the faults on the way, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// How it ended.
+    pub ending: Ending,
+    /// What went wrong (a process that died or ended early, restarted or not).
+    pub faults: Vec<Fault>,
 }
 
 impl Outcome {
-    /// What `summary.json` says of it.
+    /// Every process ran to the end without a fault.
+    pub const COMPLETED: Self = Self { ending: Ending::RanToEnd, faults: Vec::new() };
+
+    /// What `summary.json` says of it: interrupted, faulted (any fault, even one
+    /// a restart recovered from), or completed.
     pub fn kind(&self) -> RunOutcome {
-        match self {
-            Self::Completed => RunOutcome::Completed,
-            Self::Interrupted => RunOutcome::Interrupted,
-            Self::Failed(_) => RunOutcome::Faulted,
+        match self.ending {
+            Ending::Interrupted => RunOutcome::Interrupted,
+            Ending::Stopped => RunOutcome::Faulted,
+            Ending::RanToEnd if !self.faults.is_empty() => RunOutcome::Faulted,
+            Ending::RanToEnd => RunOutcome::Completed,
         }
     }
+}
 
-    /// The faults it records.
-    pub fn faults(&self) -> Vec<Fault> {
-        match self {
-            Self::Failed(f) => vec![f.clone()],
-            _ => Vec::new(),
-        }
+/// What a finished run says of itself, for the exit code: its outcome, its
+/// faults, and how many link losses its sides recovered from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    /// The outcome `summary.json` records.
+    pub kind: RunOutcome,
+    /// Its faults.
+    pub faults: Vec<Fault>,
+    /// Link losses (each side's `link_lost` events).
+    pub link_losses: usize,
+}
+
+impl Verdict {
+    /// The verdict of a supervision outcome alone (no logs read).
+    pub fn of(outcome: &Outcome) -> Self {
+        Self { kind: outcome.kind(), faults: outcome.faults.clone(), link_losses: 0 }
+    }
+
+    /// The verdict of a run's summary.
+    pub fn of_summary(s: &Summary) -> Self {
+        Self { kind: s.outcome, faults: s.faults.clone(), link_losses: s.safety.link_losses() }
     }
 }
 
 /// A fault of the run as a whole, not of one process.
 fn run_fault(cause: String) -> Outcome {
-    Outcome::Failed(Fault { t_s: None, process: None, cause })
+    Outcome { ending: Ending::Stopped, faults: vec![Fault { t_s: None, process: None, cause }] }
 }
 
 fn poll(children: &mut [Running]) {
@@ -196,15 +232,16 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         let report = convert(out, sc, args.clock, &args.instance, outcome)?;
         crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
         crate::console::out(&runtime_table(&report));
-        Ok(())
+        Ok(Verdict::of_summary(&report.summary))
     })
 }
 
 /// What a caller of [`execute`] sees while the run goes: the children's pids and
 /// the output directory, about every 10 ms.
 pub type Poll<'a> = dyn FnMut(&[(Process, u32)], &Path) + 'a;
-/// What a caller of [`execute`] does with the logs once the processes ended.
-pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs, &Outcome) -> Result<()> + 'a;
+/// What a caller of [`execute`] does with the logs once the processes ended,
+/// and what the run then says of itself.
+pub type Finish<'a> = dyn FnMut(&Path, &Scenario, &RunArgs, &Outcome) -> Result<Verdict> + 'a;
 
 /// Refuses real-time flags and rates the runtime cannot honour, before anything
 /// starts.
@@ -277,11 +314,12 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         overrides,
         clock: args.clock,
         rt: args.rt.clone(),
+        rejoin: None,
     }
     .write(&out)?;
     let mut children = Vec::new();
     for p in Process::ALL {
-        match spawn(p, &config) {
+        match spawn(p, &config, None) {
             Ok(r) => children.push(r),
             Err(e) => {
                 stop_all(&mut children, &control);
@@ -289,56 +327,80 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
             }
         }
     }
-    let pids: Vec<(Process, u32)> = children.iter().map(|c| (c.process, c.child.id())).collect();
     let mut supervisor = Supervisor {
         children,
+        retired: Vec::new(),
         statuses,
         stop,
         ready: Vec::new(),
         done: Vec::new(),
         stopped: Vec::new(),
         epoch_ns: None,
+        config,
+        on_fault: sc.safety.on_fault,
+        max_restarts: sc.safety.max_restarts,
+        clock: args.clock,
+        duration_s: sc.duration_s,
+        restarts: PerProcess::default(),
+        faults: Vec::new(),
     };
-    let outcome = supervisor.run(&control, &sc, args.clock, &mut || poll(&pids, &out));
+    let outcome = supervisor.run(&control, &sc, &mut |pids| poll(pids, &out));
     let mut children = supervisor.children;
-    if outcome != Outcome::Completed {
+    if outcome.ending != Ending::RanToEnd {
         stop_all(&mut children, &control);
     }
-    for c in &mut children {
+    for c in children.iter_mut().chain(supervisor.retired.iter_mut()) {
         for f in c.forwarders.drain(..) {
             let _ = f.join();
         }
     }
-    finish(&out, &sc, args, &outcome)?;
+    let verdict = finish(&out, &sc, args, &outcome)?;
     crate::console::out(&format!("results in {}", out.display()));
-    Ok(report_outcome(outcome, &out))
+    Ok(report_outcome(&outcome, &verdict, &out))
 }
 
-/// The exit code of a run, with the line that says why.
-fn report_outcome(outcome: Outcome, out: &Path) -> ExitCode {
-    match outcome {
-        Outcome::Completed => ExitCode::SUCCESS,
-        Outcome::Interrupted => {
+/// The exit code of a run, with the line that says why: 0 completed (with a
+/// warning line after link losses that all resumed), 1 faulted, 130
+/// interrupted.
+pub fn report_outcome(outcome: &Outcome, verdict: &Verdict, out: &Path) -> ExitCode {
+    let causes = || verdict.faults.iter().map(|f| f.cause.clone()).collect::<Vec<_>>().join("; ");
+    match verdict.kind {
+        RunOutcome::Completed if verdict.link_losses > 0 => {
+            crate::console::err(&format!(
+                "teleop: warning: the run completed after {} link loss(es), all resumed; see safety in {}",
+                verdict.link_losses,
+                out.join("summary.json").display()
+            ));
+            ExitCode::SUCCESS
+        }
+        RunOutcome::Completed => ExitCode::SUCCESS,
+        RunOutcome::Interrupted => {
             crate::console::err(&format!(
                 "teleop: interrupted; every sample recorded so far is in {}",
                 out.display()
             ));
             ExitCode::from(130)
         }
-        Outcome::Failed(fault) => {
-            crate::console::err(&format!(
-                "teleop: error: {}; the other processes were stopped; results so far in {}",
-                fault.cause,
-                out.display()
-            ));
+        RunOutcome::Faulted => {
+            let how = if outcome.ending == Ending::Stopped {
+                "the other processes were stopped"
+            } else {
+                "the run went on to its end"
+            };
+            crate::console::err(&format!("teleop: error: {}; {how}; results in {}", causes(), out.display()));
             ExitCode::from(1)
         }
     }
 }
 
+/// What the supervisor calls about every 10 ms with the children's pids.
+type OnPoll<'a> = dyn FnMut(&[(Process, u32)]) + 'a;
+
 /// The launcher's view of its three children while a run goes.
 struct Supervisor {
     children: Vec<Running>,
+    /// Processes that died and were replaced (their output forwarders).
+    retired: Vec<Running>,
     statuses: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
     stop: StopFlag,
     /// Who reported READY, who DONE, and who STOPPED (ended early).
@@ -347,6 +409,14 @@ struct Supervisor {
     stopped: Vec<Process>,
     /// Tick 0's time, once START went out.
     epoch_ns: Option<u64>,
+    /// `process.json`, for restarts.
+    config: std::path::PathBuf,
+    on_fault: OnFault,
+    max_restarts: u32,
+    clock: ClockMode,
+    duration_s: f64,
+    restarts: PerProcess<u32>,
+    faults: Vec<Fault>,
 }
 
 impl Supervisor {
@@ -356,13 +426,12 @@ impl Supervisor {
         &mut self,
         control: &iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, Control, ()>,
         sc: &Scenario,
-        clock: ClockMode,
-        on_poll: &mut dyn FnMut(),
+        on_poll: &mut OnPoll<'_>,
     ) -> Outcome {
         if let Err(outcome) = self.wait_for_ready() {
             return outcome;
         }
-        let epoch_ns = match clock {
+        let epoch_ns = match self.clock {
             ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
             ClockMode::Virtual => 0,
         };
@@ -371,7 +440,7 @@ impl Supervisor {
             return run_fault("cannot publish the start command".into());
         }
         let max_delay = sc.network.tm_s.max(sc.network.ts_s);
-        let limit = match clock {
+        let limit = match self.clock {
             ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
             ClockMode::Virtual => Duration::from_secs_f64(60.0 + sc.duration_s * 20.0),
         };
@@ -381,12 +450,15 @@ impl Supervisor {
                 return outcome;
             }
             if self.children.iter().all(|c| c.exit.is_some()) {
-                return Outcome::Completed;
+                return Outcome { ending: Ending::RanToEnd, faults: std::mem::take(&mut self.faults) };
             }
             if started.elapsed() > limit {
-                return run_fault(format!("the run did not end within {limit:?}"));
+                let mut o = run_fault(format!("the run did not end within {limit:?}"));
+                o.faults.splice(0..0, std::mem::take(&mut self.faults));
+                return o;
             }
-            on_poll();
+            let pids: Vec<(Process, u32)> = self.children.iter().map(|c| (c.process, c.child.id())).collect();
+            on_poll(&pids);
             std::thread::sleep(SUPERVISE_EVERY);
         }
     }
@@ -407,11 +479,13 @@ impl Supervisor {
         Ok(())
     }
 
-    /// Takes statuses and exits; a stop request, or a child that failed or
-    /// ended early (whatever its exit status), ends the run.
+    /// Takes statuses and exits. A child that failed or ended early (whatever
+    /// its exit status) is a fault: under `on_fault = "hold"` it is restarted
+    /// (at most `max_restarts` times, realtime clock only) and the run goes on;
+    /// otherwise the run ends. A stop request ends the run.
     fn check(&mut self) -> Result<(), Outcome> {
         if self.stop.is_set() {
-            return Err(Outcome::Interrupted);
+            return Err(self.ended(Ending::Interrupted, None));
         }
         while let Ok(Some(s)) = self.statuses.receive() {
             let Some(p) = process_from_code(s.payload().process) else { continue };
@@ -431,39 +505,87 @@ impl Supervisor {
         // report its stop before the launcher's own flag is seen.
         for _ in 0..20 {
             if self.stop.is_set() {
-                return Err(Outcome::Interrupted);
+                return Err(self.ended(Ending::Interrupted, None));
             }
             std::thread::sleep(Duration::from_millis(5));
         }
         let t_s = self.epoch_ns.map(|e| monotonic_ns().saturating_sub(e) as f64 * 1e-9);
-        Err(Outcome::Failed(Fault {
-            t_s,
-            process: Some(process),
-            cause: format!("the {process} process {cause}"),
-        }))
+        let cause = format!("the {process} process {cause}");
+        let restart = self.restart_refused(process, t_s);
+        let Some(epoch_ns) = self.epoch_ns.filter(|_| restart.is_none()) else {
+            let why = restart.unwrap_or_else(|| "not restarted: the run had not started".into());
+            let fault = Fault { t_s, process: Some(process), cause: format!("{cause} ({why})") };
+            return Err(self.ended(Ending::Stopped, Some(fault)));
+        };
+        let n = self.restarts[process] + 1;
+        match spawn(process, &self.config, Some((n, epoch_ns))) {
+            Ok(new) => {
+                self.restarts[process] = n;
+                let of = self.max_restarts;
+                self.faults.push(Fault {
+                    t_s,
+                    process: Some(process),
+                    cause: format!("{cause}; restarted ({n} of {of})"),
+                });
+                crate::console::err(&format!("[launch] {cause}: restarting it ({n} of {of})"));
+                self.stopped.retain(|p| *p != process);
+                self.done.retain(|p| *p != process);
+                if let Some(i) = self.children.iter().position(|c| c.process == process) {
+                    let old = std::mem::replace(&mut self.children[i], new);
+                    self.retired.push(old);
+                }
+                Ok(())
+            }
+            Err(e) => {
+                let fault =
+                    Fault { t_s, process: Some(process), cause: format!("{cause} (restart failed: {e:#})") };
+                Err(self.ended(Ending::Stopped, Some(fault)))
+            }
+        }
     }
 
-    /// The first child that failed, exited before its DONE, or stopped before
-    /// the end of the run, and what it did.
+    /// Why a dead process may not be restarted now, or `None` if it may.
+    fn restart_refused(&self, process: Process, t_s: Option<f64>) -> Option<String> {
+        if self.on_fault == OnFault::Stop {
+            return Some("on_fault = stop".into());
+        }
+        if self.clock == ClockMode::Virtual {
+            return Some("not restarted: the virtual clock cannot hold a run".into());
+        }
+        if t_s.is_some_and(|t| t >= self.duration_s) {
+            return Some("not restarted: the run was over".into());
+        }
+        if self.restarts[process] >= self.max_restarts {
+            return Some(format!("not restarted: max_restarts = {} used up", self.max_restarts));
+        }
+        None
+    }
+
+    fn ended(&mut self, ending: Ending, last: Option<Fault>) -> Outcome {
+        let mut faults = std::mem::take(&mut self.faults);
+        faults.extend(last);
+        Outcome { ending, faults }
+    }
+
+    /// The first child that failed, or exited before its DONE, and what it
+    /// did. A child that reported STOPPED counts once it has exited (its log
+    /// is then complete, and a restart reads it whole).
     fn early_end(&self) -> Option<(Process, String)> {
-        self.children
-            .iter()
-            .find_map(|c| match c.exit {
-                Some(st) if !st.success() => Some((c.process, format!("ended with {}", describe(st)))),
-                Some(_) if !self.done.contains(&c.process) && !self.stopped.contains(&c.process) => {
-                    Some((c.process, "exited before the run ended".into()))
-                }
-                _ => None,
-            })
-            .or_else(|| {
-                self.stopped
-                    .first()
-                    .map(|p| (*p, "stopped before the end of the run (it was sent a signal)".into()))
-            })
+        self.children.iter().find_map(|c| match c.exit {
+            Some(st) if !st.success() => Some((c.process, format!("ended with {}", describe(st)))),
+            Some(_) if self.stopped.contains(&c.process) => {
+                Some((c.process, "stopped before the end of the run (it was sent a signal)".into()))
+            }
+            Some(_) if !self.done.contains(&c.process) => {
+                Some((c.process, "exited before the run ended".into()))
+            }
+            _ => None,
+        })
     }
 }
 
-/// Reads the three logs in `out` and writes the `sim` outputs plus timing.
+/// Reads the logs in `out` (each process's, and its restarts') and writes the
+/// `sim` outputs plus timing and safety.
 pub fn convert(
     out: &Path,
     sc: &Scenario,
@@ -471,21 +593,34 @@ pub fn convert(
     instance: &str,
     outcome: &Outcome,
 ) -> Result<RunReport> {
-    let master = read_side_log(&out.join("master.tlog"))?;
-    let slave = read_side_log(&out.join("slave.tlog"))?;
+    let master = read_side_logs(out, Process::Master)?;
+    let slave = read_side_logs(out, Process::Slave)?;
+    let channel = read_channel_logs(out)?;
+    let (mr, sr) = (master.records(), slave.records());
+    let limit = sc.safety.max_torque_nm;
+    let safety = PerRole { master: master.safety(&mr, limit), slave: slave.safety(&sr, limit) };
+    // The faults: the supervisor's, then the sides' own (a non-finite value).
+    let mut faults = outcome.faults.clone();
+    faults.extend(side_faults(&safety, sc.timing.rate_hz));
+    faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
     // The tracking figures cover the run up to its first fault (after it the
     // survivors acted on stale or missing data); the CSVs keep every tick.
-    let faults = outcome.faults();
     let valid_until_s = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
-    let channel = read_channel_log(&out.join("channel.tlog"))?;
-    write_side_csv(&out.join("master.csv"), &master.ticks)?;
-    write_side_csv(&out.join("slave.csv"), &slave.ticks)?;
-    let m = metrics(sc.timing.dt_s(), sc.safety.max_torque_nm, &master, &slave, valid_until_s);
+    write_side_csv(&out.join("master.csv"), &mr)?;
+    write_side_csv(&out.join("slave.csv"), &sr)?;
+    let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
     let kind = sc.master.controller.kind;
-    let mut summary = Summary::new(sc, kind.name(), &m, prediction.as_ref());
-    summary.record_outcome(outcome.kind(), faults, valid_until_s);
+    let mut summary = Summary::new(sc, kind.name(), &m, &safety, prediction.as_ref());
+    let outcome_kind = match outcome.kind() {
+        RunOutcome::Completed if !faults.is_empty() => RunOutcome::Faulted,
+        k => k,
+    };
+    summary.record_outcome(outcome_kind, faults, valid_until_s);
+    if clock == ClockMode::Realtime {
+        summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
+    }
     let profiles = PerDirection::from_fn(|d| sc.network.profile(d));
     let (directions, channel_timing) = channel_stats(
         &channel,

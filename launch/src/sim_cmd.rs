@@ -5,20 +5,24 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
+use teleop_common::metrics::SafetyTally;
 use teleop_common::plant::TwoLinkArm;
 use teleop_common::scenario::{N, Scenario};
 use teleop_common::sim::Simulation;
 use teleop_common::theorem::predict;
-use teleop_master::ScriptedOperator;
-use teleop_slave::ModelledEnvironment;
+use teleop_common::vocab::PerRole;
+use teleop_master::{ReleaseHand, ScriptedOperator};
+use teleop_slave::{DampedBrake, ModelledEnvironment};
 
 use crate::cli::SimArgs;
 use crate::output::{RecordWriter, fresh_run_dir};
-use crate::summary::{Summary, comparison_table};
+use crate::summary::{RunOutcome, Summary, comparison_table, side_faults};
 
 /// Both sides of `sc` joined by its network, at tick 0: the master crate's side
 /// and the slave crate's, in one process in virtual time.
-pub fn simulation(sc: &Scenario) -> Simulation<TwoLinkArm, ScriptedOperator<N>, ModelledEnvironment, N> {
+pub fn simulation(
+    sc: &Scenario,
+) -> Simulation<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, ModelledEnvironment, DampedBrake, N> {
     sc.simulation_of(teleop_master::side(sc), teleop_slave::side(sc))
 }
 
@@ -47,12 +51,24 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     let sc = sc.clone().with_controller(kind);
     let mut sim = simulation(&sc);
     let prediction = predict(sim.master(), sim.slave());
-    let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s()).with_torque_limit(sc.safety.max_torque_nm);
+    let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
+    let mut safety = PerRole::<SafetyTally>::default();
+    let limit = sc.safety.max_torque_nm;
+    // The tracking figures stop at the first fault (a side that went
+    // non-finite); the safety tally and the CSVs keep every tick.
+    let mut valid_until_k = u64::MAX;
     let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;
     let mut ws = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
     let mut io_error = None;
     sim.run(sc.ticks(), |m, s| {
-        metrics.observe(&m.record, &s.record);
+        safety.master.observe(&m.record, limit);
+        safety.slave.observe(&s.record, limit);
+        if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
+            valid_until_k = valid_until_k.min(m.record.k);
+        }
+        if m.record.k < valid_until_k {
+            metrics.observe(&m.record, &s.record);
+        }
         if io_error.is_none()
             && let Err(e) = wm.write(&m.record).and_then(|()| ws.write(&s.record))
         {
@@ -65,7 +81,12 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     wm.finish()?;
     ws.finish()?;
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
-    let summary = Summary::new(&sc, kind.name(), &metrics, prediction.as_ref());
+    let mut summary = Summary::new(&sc, kind.name(), &metrics, &safety, prediction.as_ref());
+    let faults = side_faults(&safety, sc.timing.rate_hz);
+    if !faults.is_empty() {
+        let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
+        summary.record_outcome(RunOutcome::Faulted, faults, until);
+    }
     let json = serde_json::to_string_pretty(&summary)? + "\n";
     let path = dir.join("summary.json");
     std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;

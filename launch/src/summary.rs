@@ -3,10 +3,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::logs::{DirectionStats, ProcessTiming};
-use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD};
-use teleop_common::scenario::Scenario;
+use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD, SafetyTally};
+use teleop_common::safety::Mode;
+use teleop_common::scenario::{OnFault, Scenario};
 use teleop_common::theorem::Prediction;
-use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, Process};
+use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, PerRole, Process};
 
 /// The version of `summary.json`'s layout; bump on any change a reader must
 /// know of.
@@ -68,22 +69,107 @@ pub struct Fault {
     pub cause: String,
 }
 
-/// One side's guards over the run (`safety.master`, `safety.slave`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One safety event as `summary.json` lists it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventRecord {
+    /// When (s, the tick's time).
+    pub t_s: f64,
+    /// `link_lost`, `resumed`, `non_finite`, `torque_limited`, `faulted` or
+    /// `restarted`; the channel's `sender_silent` and `sender_back`.
+    pub kind: String,
+    /// What happened, in words.
+    pub detail: String,
+}
+
+/// One change of a side's mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeSpan {
+    /// From (s).
+    pub from_s: f64,
+    /// `tracking`, `resuming`, `link_lost` or `faulted`.
+    pub mode: Mode,
+}
+
+/// One side's safety over the whole run (`safety.master`, `safety.slave`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SideSafety {
+    /// Every event, in order.
+    pub events: Vec<EventRecord>,
+    /// The side's modes over the run, each from when it began.
+    pub timeline: Vec<ModeSpan>,
+    /// Time in the safe state (link lost or faulted) (s).
+    pub time_in_safe_state_s: f64,
+    /// The longest time from the freshest sample's due time to the side
+    /// declaring its link lost, over its timeouts (ms); null if none.
+    pub max_detection_latency_ms: Option<f64>,
     /// Ticks at which some joint's torque was clamped to the limit.
     pub torque_limited_ticks: u64,
 }
 
+impl SideSafety {
+    /// The figures of a side's tally at `rate_hz`.
+    pub fn new(t: &SafetyTally, rate_hz: f64) -> Self {
+        Self {
+            events: t
+                .events
+                .iter()
+                .map(|e| EventRecord {
+                    t_s: e.k as f64 / rate_hz,
+                    kind: e.kind.name().into(),
+                    detail: e.kind.detail(),
+                })
+                .collect(),
+            timeline: t
+                .modes
+                .iter()
+                .map(|(k, mode)| ModeSpan { from_s: *k as f64 / rate_hz, mode: *mode })
+                .collect(),
+            time_in_safe_state_s: t.safe_ticks as f64 / rate_hz,
+            max_detection_latency_ms: t.max_detection_latency_ns.map(|ns| ns as f64 / 1e6),
+            torque_limited_ticks: t.torque_limited_ticks,
+        }
+    }
+
+    /// The timeline in one line: `tracking 0.000 · link_lost 2.651 · …`.
+    pub fn timeline_line(&self) -> String {
+        self.timeline
+            .iter()
+            .map(|s| format!("{} {:.3}", s.mode.name(), s.from_s))
+            .collect::<Vec<_>>()
+            .join(" · ")
+    }
+}
+
 /// `summary.json`'s `safety`: the limits in force and what they did.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SafetySummary {
     /// `[safety] max_torque_nm` (N m per joint).
     pub max_torque_nm: f64,
-    /// The master's guards.
+    /// `[safety] link_timeout_ms`.
+    pub link_timeout_ms: f64,
+    /// `[safety] resume_after_ms`.
+    pub resume_after_ms: f64,
+    /// `[safety] max_torque_rate_nm_per_s`.
+    pub max_torque_rate_nm_per_s: f64,
+    /// `[safety] on_fault`.
+    pub on_fault: OnFault,
+    /// The master's safety.
     pub master: SideSafety,
-    /// The slave's guards.
+    /// The slave's safety.
     pub slave: SideSafety,
+    /// `teleop run` only: the channel's watch of the senders.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<Vec<EventRecord>>,
+}
+
+impl SafetySummary {
+    /// True if a side ever lost its link.
+    pub fn link_losses(&self) -> usize {
+        [&self.master, &self.slave]
+            .iter()
+            .map(|s| s.events.iter().filter(|e| e.kind == "link_lost").count())
+            .sum()
+    }
 }
 
 /// The contents of `summary.json`.
@@ -148,6 +234,7 @@ impl Summary {
         scenario: &Scenario,
         controller: &str,
         m: &RunMetrics<2>,
+        safety: &PerRole<SafetyTally>,
         prediction: Option<&Prediction>,
     ) -> Self {
         let theorem2 = prediction.map(|p| {
@@ -186,13 +273,15 @@ impl Summary {
             final_q: m.final_q(),
             settle_time_s: m.settle_time_s(),
             theorem2,
-            safety: {
-                let [master, slave] = m.torque_limited_ticks();
-                SafetySummary {
-                    max_torque_nm: scenario.safety.max_torque_nm,
-                    master: SideSafety { torque_limited_ticks: master },
-                    slave: SideSafety { torque_limited_ticks: slave },
-                }
+            safety: SafetySummary {
+                max_torque_nm: scenario.safety.max_torque_nm,
+                link_timeout_ms: scenario.safety.link_timeout_ms,
+                resume_after_ms: scenario.safety.resume_after_ms,
+                max_torque_rate_nm_per_s: scenario.safety.max_torque_rate_nm_per_s,
+                on_fault: scenario.safety.on_fault,
+                master: SideSafety::new(&safety.master, scenario.timing.rate_hz),
+                slave: SideSafety::new(&safety.slave, scenario.timing.rate_hz),
+                channel: None,
             },
             clock: None,
             instance: None,
@@ -213,6 +302,33 @@ impl Summary {
             self.settle_time_s = None;
         }
     }
+}
+
+/// The faults of the sides themselves: a side that caught a non-finite value
+/// and entered `faulted` (MODEL §7a).
+pub fn side_faults(safety: &PerRole<SafetyTally>, rate_hz: f64) -> Vec<Fault> {
+    safety
+        .iter()
+        .filter_map(|(role, t)| {
+            let k = t.first_fault_tick()?;
+            let what = t
+                .events
+                .iter()
+                .find_map(|e| match e.kind {
+                    teleop_common::safety::EventKind::NonFinite { quantity } => Some(quantity.name()),
+                    _ => None,
+                })
+                .unwrap_or("value");
+            Some(Fault {
+                t_s: Some(k as f64 / rate_hz),
+                process: Some(Process::from(role)),
+                cause: format!(
+                    "the {} side caught a non-finite {what} and entered its safe state for good",
+                    role.name()
+                ),
+            })
+        })
+        .collect()
 }
 
 fn opt(x: Option<f64>, prec: usize) -> String {
@@ -374,6 +490,37 @@ pub fn runtime_table(r: &RunReport) -> String {
         }
         out.push_str("(gaps: sequence numbers the sender never published (held ticks); lost: gaps not explained by that; loss%: dropped by the profile; err: release minus due, µs)\n");
     }
+    out.push_str(&safety_lines(&r.summary));
+    out
+}
+
+/// Each side's state time line in one line, then the run's outcome.
+pub fn safety_lines(s: &Summary) -> String {
+    let mut out = String::new();
+    for (name, side) in [("master", &s.safety.master), ("slave", &s.safety.slave)] {
+        out.push_str(&format!(
+            "{name:<7} state  {}  (safe {:.3} s, detection max {})\n",
+            side.timeline_line(),
+            side.time_in_safe_state_s,
+            side.max_detection_latency_ms.map_or_else(|| "-".into(), |ms| format!("{ms:.1} ms")),
+        ));
+    }
+    if let Some(ch) = &s.safety.channel
+        && !ch.is_empty()
+    {
+        let words: Vec<String> = ch.iter().map(|e| format!("{} {:.3}", e.kind, e.t_s)).collect();
+        out.push_str(&format!("channel watch  {}\n", words.join(" · ")));
+    }
+    let faults: Vec<String> = s.faults.iter().map(|f| f.cause.clone()).collect();
+    out.push_str(&format!(
+        "outcome {}{}\n",
+        match s.outcome {
+            RunOutcome::Completed => "completed",
+            RunOutcome::Faulted => "faulted",
+            RunOutcome::Interrupted => "interrupted",
+        },
+        if faults.is_empty() { String::new() } else { format!(": {}", faults.join("; ")) }
+    ));
     out
 }
 
@@ -406,7 +553,7 @@ mod tests {
     fn every_value_of_the_run_table_sits_under_its_label() {
         let sc = Scenario::paper();
         let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let mut summary = Summary::new(&sc, "nftsm", &m, None);
+        let mut summary = Summary::new(&sc, "nftsm", &m, &PerRole::default(), None);
         summary.timing = Some(PerProcess {
             master: timing(6000, 2.5, 0),
             slave: timing(5999, 3.5, 0),

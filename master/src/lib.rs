@@ -4,6 +4,7 @@
 //! same [`side`].
 
 pub mod operator;
+pub mod safe_state;
 
 use teleop_common::control::Role;
 use teleop_common::plant::TwoLinkArm;
@@ -14,13 +15,15 @@ use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
 
 pub use operator::ScriptedOperator;
+pub use safe_state::ReleaseHand;
 
-/// The master side: the shipped arm pushed by the scripted operator.
-pub type MasterSide = Side<TwoLinkArm, ScriptedOperator<N>, N>;
+/// The master side: the shipped arm pushed by the scripted operator, letting go
+/// of the operator's hand when it must not track.
+pub type MasterSide = Side<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, N>;
 
 /// The master side of `sc` at tick 0.
 pub fn side(sc: &Scenario) -> MasterSide {
-    sc.side_with(Role::Master, ScriptedOperator::new(sc.human.clone()))
+    sc.side_with(Role::Master, ScriptedOperator::new(sc.human.clone()), ReleaseHand)
 }
 
 /// Runs the master until the scenario ends or a stop arrives.

@@ -75,6 +75,29 @@ pub struct ProcessConfig {
     pub clock: ClockMode,
     /// Real-time flags.
     pub rt: RtArgs,
+    /// Set only for a process the launcher restarted (`on_fault = "hold"`): it
+    /// joins the running run instead of waiting for START.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejoin: Option<Rejoin>,
+}
+
+/// How a restarted process joins a run that is going on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Rejoin {
+    /// Restarts of this process so far (1 for the first); its log is
+    /// `<process>.r<count>.tlog`.
+    pub count: u32,
+    /// The run's tick 0 (ns, CLOCK_MONOTONIC).
+    pub epoch_ns: u64,
+}
+
+/// The log file of `process` in a run directory: `<process>.tlog`, and
+/// `<process>.r<n>.tlog` for its `n`-th restart.
+pub fn log_name(process: Process, restart: u32) -> String {
+    match restart {
+        0 => format!("{}.tlog", process.name()),
+        n => format!("{}.r{n}.tlog", process.name()),
+    }
 }
 
 impl ProcessConfig {
@@ -116,6 +139,7 @@ mod tests {
             overrides: Overrides { tm_s: Some(0.25), profile: Some("lan".into()), ..Overrides::default() },
             clock: ClockMode::Virtual,
             rt: RtArgs { cpu: vec![0, 1, 1], cpu_dma_latency: Some(DmaLatency::Off), ..RtArgs::default() },
+            rejoin: Some(Rejoin { count: 2, epoch_ns: 123 }),
         };
         let path = c.write(dir.path()).unwrap();
         assert_eq!(ProcessConfig::read(&path).unwrap(), c);

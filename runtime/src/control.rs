@@ -48,6 +48,11 @@ impl ControlPorts {
             .map_err(|e| RuntimeError::ipc("publishing a status", e))
     }
 
+    /// Publishes READY without waiting (a restarted process joining a run).
+    pub fn announce_ready(&self) -> Result<(), RuntimeError> {
+        self.announce(Status::READY)
+    }
+
     /// Publishes READY and waits for START (or STOP / a signal). Returns the
     /// epoch, or `None` if told to stop first.
     pub fn ready_then_wait_for_start(&self) -> Result<Option<u64>, RuntimeError> {

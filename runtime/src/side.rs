@@ -19,16 +19,19 @@
 //!
 //! Nothing in a tick allocates, writes a file or takes a lock.
 
+use std::path::Path;
+
 use teleop_common::control::Role;
 use teleop_common::forces::ExternalTorque;
 use teleop_common::plant::TwoLinkArm;
-use teleop_common::scenario::Scenario;
-use teleop_common::telemetry::{LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
-use teleop_common::tick::{Sample, Side, TickOutput};
+use teleop_common::safety::{Mode, SafeState, SideState};
+use teleop_common::scenario::{FaultPlan, Scenario};
+use teleop_common::telemetry::{FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
+use teleop_common::tick::{Remote, Sample, Side, TickOutput};
 use teleop_common::vocab::{ClockMode, Process};
 
 use crate::RuntimeError;
-use crate::args::ProcessConfig;
+use crate::args::{ProcessConfig, log_name};
 use crate::clock::{monotonic_ns, process_cpu_ns};
 use crate::control::ControlPorts;
 use crate::counters::LoopCounters;
@@ -47,10 +50,10 @@ pub const WARMUP_TICKS: u64 = 10;
 
 /// One side's loop, from its first tick to its end.
 #[derive(Debug)]
-pub struct SideLoop<P, T, L> {
-    /// The arm, its controller, its outside world (`L`, given by the role's
-    /// crate) and the tick (MODEL §7).
-    pub side: Side<TwoLinkArm, L, N>,
+pub struct SideLoop<P, T, L, R> {
+    /// The arm, its controller, its outside world (`L`) and safe state (`R`),
+    /// given by the role's crate, and the tick (MODEL §7, §7a).
+    pub side: Side<TwoLinkArm, L, R, N>,
     /// When each tick may run.
     pub pacer: P,
     /// Where samples go and come from.
@@ -69,31 +72,57 @@ pub struct SideLoop<P, T, L> {
     /// Soak: log timing only.
     pub timing_only: bool,
     /// The freshest remote sample so far (`None`: MODEL §2's history).
-    pub latest: Option<Sample<N>>,
+    pub latest: Option<WireSample>,
     /// What the loop counts.
     pub counters: LoopCounters,
+    /// The scenario's `[[faults]]` drills.
+    pub faults: FaultPlan,
+    /// Virtual clock: a frozen side still hands its samples over, marked
+    /// withheld, so that the channel's clock can go on.
+    pub mark_withheld: bool,
+    /// The mode logged last.
+    pub logged_mode: Option<Mode>,
+    /// The last sample published.
+    pub last_sample: Option<Sample<N>>,
 }
 
-impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
-    /// Runs every tick (or until a stop), then writes the end of the log and
-    /// announces DONE.
+impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop<P, T, L, R> {
+    /// Runs every tick from the side's next one (0, or the tick a restarted
+    /// process rejoins at) to the end (or a stop), then writes the end of the
+    /// log and announces DONE.
     pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
-        let mut k = 0;
+        let mut k = self.side.next_tick();
+        let mut run = 0u64;
+        let rate_hz = self.side.timing().rate_hz;
+        let role = self.side.role();
         while k < self.ticks {
-            if k == WARMUP_TICKS {
+            if run == WARMUP_TICKS {
                 self.counters.end_warm_up();
             }
+            run += 1;
             let Some(paced) = self.pace(k)? else { break };
             k += paced.missed;
             if self.control.stop_requested() {
                 self.counters.stopped_early = true;
                 break;
             }
+            if self.faults.non_finite(role, k, rate_hz) {
+                self.side.inject_non_finite();
+            }
             self.drain_inbox();
-            let out = self.side.tick(self.latest.as_ref());
-            self.publish(&out, k);
+            let out = match self.latest.map(|w| (w.sample(), w.due_ns.saturating_sub(self.epoch_ns))) {
+                Some((sample, due_ns)) => self.side.tick(Some(Remote { sample: &sample, due_ns })),
+                None => self.side.tick(None),
+            };
+            self.publish(&out.sample, k);
             self.record(&out, &paced);
             k += 1;
+        }
+        if self.counters.stopped_early
+            && let Some(last) = self.last_sample
+        {
+            // The peer, the channel and any tap learn that this side is gone.
+            self.publish(&Sample { state: SideState::Stopped, ..last }, last.seq);
         }
         self.finish()
     }
@@ -119,10 +148,23 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
         self.counters.stale_dropped += self.transport.drain_freshest(&mut self.latest);
     }
 
-    /// Publishes tick `k`'s sample stamped with its tick time.
+    /// Publishes tick `k`'s sample stamped with its tick time (a `freeze` drill
+    /// keeps it in, or in virtual time marks it withheld).
     #[inline]
-    fn publish(&mut self, out: &TickOutput<N>, k: u64) {
-        let wire = WireSample::from_sample(&out.sample, self.epoch_ns + k * self.period_ns, monotonic_ns());
+    fn publish(&mut self, sample: &Sample<N>, k: u64) {
+        self.last_sample = Some(*sample);
+        let t_s = self.side.timing().tick_time_s(k);
+        let frozen = self.faults.frozen(Process::from(self.side.role()), t_s);
+        if frozen {
+            self.sink.push(SideEntry::Withheld { k });
+            if !self.mark_withheld {
+                return;
+            }
+        }
+        let mut wire = WireSample::from_sample(sample, self.epoch_ns + k * self.period_ns, monotonic_ns());
+        if frozen {
+            wire.flags |= WireSample::WITHHELD;
+        }
         let transport = &mut self.transport;
         if !self.counters.transport(|| transport.publish(&wire)) {
             self.counters.publish_failures += 1;
@@ -130,10 +172,18 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
         }
     }
 
-    /// Queues the tick's telemetry entry.
+    /// Queues the tick's telemetry entries: its mode when it changed, its
+    /// safety events, the tick.
     #[inline]
     fn record(&mut self, out: &TickOutput<N>, paced: &Paced) {
         let compute_ns = monotonic_ns() - paced.woke_ns;
+        if self.logged_mode != Some(out.record.mode) {
+            self.logged_mode = Some(out.record.mode);
+            self.sink.push(SideEntry::Mode { k: out.record.k, mode: out.record.mode });
+        }
+        for e in out.record.events.iter() {
+            self.sink.push(SideEntry::Safety(*e));
+        }
         self.sink.push(if self.timing_only {
             SideEntry::Timing(TickTiming {
                 k: out.record.k,
@@ -144,7 +194,7 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
         } else {
             SideEntry::Tick(SideTick::new(
                 &out.record,
-                self.latest.map(|s| s.seq),
+                self.latest.map(|w| w.seq),
                 paced.wake_latency_ns,
                 compute_ns,
                 paced.missed,
@@ -182,11 +232,11 @@ fn grant_leaves(role: Role) -> (&'static str, &'static str) {
 
 /// Runs one side process to the end of the scenario (or a stop); `build` makes
 /// the role's side from the scenario (the master and slave crates own it).
-pub fn run<L: ExternalTorque<N>>(
+pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
     role: Role,
     config: &ProcessConfig,
     stop: &StopFlag,
-    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, L, N>,
+    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, L, R, N>,
 ) -> Result<(), RuntimeError> {
     let sc = config.scenario()?;
     let process = Process::from(role);
@@ -210,38 +260,94 @@ pub fn run<L: ExternalTorque<N>>(
         controller: sc.side_spec(role).controller.kind.name().into(),
         scenario: sc.name.clone(),
     };
-    let sink = TelemetrySink::<SideEntry>::spawn(
-        &config.out.join(format!("{}.tlog", role.name())),
+    let restart = config.rejoin.map_or(0, |r| r.count);
+    let mut sink = TelemetrySink::<SideEntry>::spawn(
+        &config.out.join(log_name(process, restart)),
         header,
         TELEMETRY_QUEUE,
         Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
     )?;
-    let side = build(&sc);
+    let mut side = build(&sc);
     let (ticks, period_ns) = (sc.ticks(), sc.timing.period_ns());
     tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = config.clock.name(), "ready");
 
-    let Some(epoch_ns) = control.ready_then_wait_for_start()? else {
-        let end = RunEnd::not_started(process_cpu_ns());
-        sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
-        return Ok(());
+    let epoch_ns = match config.rejoin {
+        // A restart joins the run that is going on: at the next tick, with the
+        // arm where the last published sample left it.
+        Some(rejoin) => {
+            let last = last_published(&config.out, process, rejoin.count);
+            let now_tick = monotonic_ns().saturating_sub(rejoin.epoch_ns) / period_ns + 2;
+            let fallback = Sample {
+                seq: 0,
+                q: side.state().q.into(),
+                qd: side.state().qd.into(),
+                qdd: [0.0; N],
+                tau: [0.0; N],
+                state: SideState::LinkLost,
+            };
+            side.rejoin(now_tick.min(ticks), &last.unwrap_or(fallback), rejoin.count);
+            sink.push(SideEntry::Rejoined { k: now_tick, count: rejoin.count });
+            tracing::warn!(tick = now_tick, from_log = last.is_some(), "restarted: rejoining the run");
+            control.announce_ready()?;
+            rejoin.epoch_ns
+        }
+        None => match control.ready_then_wait_for_start()? {
+            Some(epoch_ns) => epoch_ns,
+            None => {
+                let end = RunEnd::not_started(process_cpu_ns());
+                sink.finish(SideEntry::End { end, final_q: side.state().q.into() })?;
+                return Ok(());
+            }
+        },
     };
     let parts = |epoch_ns| (side, control, sink, epoch_ns);
+    let faults = sc.faults.clone();
     match virtual_pacer {
-        Some(pacer) => SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config).run(),
+        Some(pacer) => {
+            let mut l = SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config);
+            l.faults = faults;
+            l.run()
+        }
         None => {
             let epoch_ns =
                 if rt.stagger && role == Role::Slave { epoch_ns + period_ns / 2 } else { epoch_ns };
             let pacer = RealtimePacer { epoch_ns, period_ns, spin_ns: rt.spin_us * 1000 };
-            SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config).run()
+            let mut l = SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config);
+            l.faults = faults;
+            l.run()
         }
     }
     .map(|_| ())
 }
 
-impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
+/// The sample of the last tick `process` logged before its `restart`-th
+/// restart: the newest tick of the newest earlier log that has one.
+pub fn last_published(dir: &Path, process: Process, restart: u32) -> Option<Sample<N>> {
+    (0..restart).rev().find_map(|n| {
+        let file = std::fs::File::open(dir.join(log_name(process, n))).ok()?;
+        let mut r = FrameReader::new(std::io::BufReader::new(file)).ok()?;
+        r.header().ok()?;
+        let mut last = None;
+        while let Ok(Some(e)) = r.next_entry::<SideEntry>() {
+            if let SideEntry::Tick(t) = e {
+                last = Some(t);
+            }
+        }
+        last.map(|t| Sample {
+            seq: t.k,
+            q: t.q,
+            qd: t.qd,
+            qdd: t.qdd,
+            tau: t.tau,
+            state: SideState::LinkLost,
+        })
+    })
+}
+
+impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop<P, T, L, R> {
     fn assemble(
         (side, control, sink, epoch_ns): (
-            Side<TwoLinkArm, L, N>,
+            Side<TwoLinkArm, L, R, N>,
             ControlPorts,
             TelemetrySink<SideEntry>,
             u64,
@@ -264,6 +370,10 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>> SideLoop<P, T, L> {
             timing_only: config.overrides.soak_s.is_some(),
             latest: None,
             counters: LoopCounters::start(),
+            faults: FaultPlan::default(),
+            mark_withheld: config.clock == ClockMode::Virtual,
+            logged_mode: None,
+            last_sample: None,
         }
     }
 }

@@ -9,12 +9,11 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::control::Role;
-use teleop_common::tick::Sample;
 use teleop_common::vocab::{Direction, PerDirection};
 
 use crate::RuntimeError;
 use crate::ipc::Ipc;
-use crate::wire::{N, WireSample, services};
+use crate::wire::{WireSample, services};
 
 /// A side's end of the transport.
 pub trait SideTransport {
@@ -24,7 +23,7 @@ pub trait SideTransport {
     /// Takes every remote sample delivered since the last call, keeping the
     /// freshest (highest sequence number) in `latest`; returns how many arrived
     /// older than the one already held (possible only if the channel reorders).
-    fn drain_freshest(&mut self, latest: &mut Option<Sample<N>>) -> u64;
+    fn drain_freshest(&mut self, latest: &mut Option<WireSample>) -> u64;
     /// Wakes the channel once more (after the side's DONE).
     fn wake_channel(&mut self);
 }
@@ -75,13 +74,13 @@ impl SideTransport for ShmSideTransport {
     }
 
     #[inline]
-    fn drain_freshest(&mut self, latest: &mut Option<Sample<N>>) -> u64 {
+    fn drain_freshest(&mut self, latest: &mut Option<WireSample>) -> u64 {
         let mut stale = 0;
         while let Ok(Some(s)) = self.inbox.receive() {
             let w = *s.payload();
             match latest {
                 Some(l) if w.seq <= l.seq => stale += 1,
-                _ => *latest = Some(w.sample()),
+                _ => *latest = Some(w),
             }
         }
         stale

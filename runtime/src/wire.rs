@@ -8,6 +8,7 @@
 
 use iceoryx2::prelude::*;
 
+use teleop_common::safety::SideState;
 use teleop_common::tick::Sample;
 use teleop_common::vocab::{Direction, Process};
 
@@ -30,6 +31,15 @@ pub struct WireSample {
     pub publish_ns: u64,
     /// When the channel released it (ns, CLOCK_MONOTONIC); 0 on the way in.
     pub release_ns: u64,
+    /// When it was due out of the channel (ns): `tick_mono_ns` plus the delay
+    /// its direction gave it (virtual clock: the due tick times the period);
+    /// 0 on the way in. The receiver's watchdog measures its age from this.
+    pub due_ns: u64,
+    /// The sender's state, a `SideState` code: 0 tracking, 1 link_lost,
+    /// 2 faulted, 3 stopped.
+    pub state: u32,
+    /// [`WireSample::WITHHELD`] or 0.
+    pub flags: u32,
     /// `q` (rad).
     pub q: [f64; N],
     /// `q'` (rad/s).
@@ -41,14 +51,37 @@ pub struct WireSample {
 }
 
 impl WireSample {
+    /// Virtual clock only: a `freeze` drill of the sender; the channel drops
+    /// the sample (the sender hands it over only so that the clock goes on).
+    pub const WITHHELD: u32 = 1;
+
     /// The tick sample with its absolute tick time and publish time.
     pub fn from_sample(s: &Sample<N>, tick_mono_ns: u64, publish_ns: u64) -> Self {
-        Self { seq: s.seq, tick_mono_ns, publish_ns, release_ns: 0, q: s.q, qd: s.qd, qdd: s.qdd, tau: s.tau }
+        Self {
+            seq: s.seq,
+            tick_mono_ns,
+            publish_ns,
+            release_ns: 0,
+            due_ns: 0,
+            state: s.state.code(),
+            flags: 0,
+            q: s.q,
+            qd: s.qd,
+            qdd: s.qdd,
+            tau: s.tau,
+        }
     }
 
     /// The tick sample (its stamp is its sequence number).
     pub fn sample(&self) -> Sample<N> {
-        Sample { seq: self.seq, q: self.q, qd: self.qd, qdd: self.qdd, tau: self.tau }
+        Sample {
+            seq: self.seq,
+            q: self.q,
+            qd: self.qd,
+            qdd: self.qdd,
+            tau: self.tau,
+            state: SideState::from_code(self.state),
+        }
     }
 }
 
@@ -261,7 +294,14 @@ mod tests {
 
     #[test]
     fn wire_sample_roundtrips_the_tick_sample() {
-        let s = Sample::<N> { seq: 7, q: [1.0, 2.0], qd: [3.0, 4.0], qdd: [5.0, 6.0], tau: [7.0, 8.0] };
+        let s = Sample::<N> {
+            seq: 7,
+            q: [1.0, 2.0],
+            qd: [3.0, 4.0],
+            qdd: [5.0, 6.0],
+            tau: [7.0, 8.0],
+            state: SideState::LinkLost,
+        };
         let w = WireSample::from_sample(&s, 123, 456);
         assert_eq!(w.sample(), s);
         assert_eq!(w.tick_mono_ns, 123);

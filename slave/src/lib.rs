@@ -3,6 +3,7 @@
 //! `teleop process slave …`; `teleop sim` builds the same [`side`].
 
 pub mod environment;
+pub mod safe_state;
 
 use teleop_common::control::Role;
 use teleop_common::plant::TwoLinkArm;
@@ -13,13 +14,15 @@ use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
 
 pub use environment::ModelledEnvironment;
+pub use safe_state::DampedBrake;
 
-/// The slave side: the shipped arm in the scenario's environment.
-pub type SlaveSide = Side<TwoLinkArm, ModelledEnvironment, N>;
+/// The slave side: the shipped arm in the scenario's environment, braking where
+/// it is when it must not track.
+pub type SlaveSide = Side<TwoLinkArm, ModelledEnvironment, DampedBrake, N>;
 
 /// The slave side of `sc` at tick 0.
 pub fn side(sc: &Scenario) -> SlaveSide {
-    sc.side_with(Role::Slave, ModelledEnvironment::new(sc.environment))
+    sc.side_with(Role::Slave, ModelledEnvironment::new(sc.environment), DampedBrake::from(&sc.safety))
 }
 
 /// Runs the slave until the scenario ends or a stop arrives.

@@ -155,3 +155,22 @@ impl Drop for Background {
 pub fn instance(test: &str) -> String {
     format!("t{}-{test}", std::process::id())
 }
+
+/// A `master.csv`/`slave.csv`: its numeric columns row by row and its `state`
+/// column (the last).
+pub fn csv_table(path: &Path) -> (Vec<Vec<f64>>, Vec<String>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    assert!(header.ends_with(",state"), "{}: header {header:?}", path.display());
+    let mut rows = Vec::new();
+    let mut states = Vec::new();
+    for l in lines {
+        let (nums, state) = l.rsplit_once(',').unwrap_or_else(|| panic!("{}: row {l:?}", path.display()));
+        rows.push(
+            nums.split(',').map(|x| x.parse::<f64>().unwrap_or_else(|e| panic!("{x:?}: {e}"))).collect(),
+        );
+        states.push(state.to_string());
+    }
+    (rows, states)
+}

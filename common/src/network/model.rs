@@ -151,6 +151,16 @@ impl LinkModel {
         Fate { lost, delay_s, release_s: t_s + delay_s, duplicate }
     }
 
+    /// Advances the random state over samples `next..seq` that were never seen
+    /// (a restarted channel joining a run), as [`LinkModel::fate`] would.
+    pub fn skip_to(&mut self, seq: u64) {
+        while self.next_seq < seq {
+            let s = self.next_seq;
+            let _ = self.draw(s, 0.0);
+            self.next_seq += 1;
+        }
+    }
+
     /// The fate of sample `seq` sent at `t_s`. Sequence numbers must not go back;
     /// skipped ones advance the model as if they had been sent (at `t_s`).
     pub fn fate(&mut self, seq: u64, t_s: f64) -> Fate {

@@ -23,6 +23,7 @@ use crate::control::{
 use crate::forces::{Environment, ExternalTorque, HumanTorque};
 use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
+use crate::safety::{SafeState, SafetyLimits};
 use crate::sim::Simulation;
 use crate::tick::{Side, Timing};
 use crate::vocab::{Direction, Process};
@@ -270,15 +271,52 @@ pub struct Scenario {
     pub human: HumanTorque<N>,
     /// What the slave touches (`[slave.environment]`).
     pub environment: Environment,
-    /// Limits and guards (`[safety]`).
+    /// Limits, guards, the watchdog and the fault policy (`[safety]`).
     pub safety: Safety,
+    /// Drills injected from inside (`[[faults]]`).
+    pub faults: FaultPlan,
 }
 
 /// The largest `max_torque_nm` a scenario may set (N m): far above what the
 /// shipped 1.5 kg arm can use, low enough to catch a unit error.
 pub const MAX_TORQUE_LIMIT_NM: f64 = 1e4;
 
-/// Limits and guards of both sides (`[safety]`).
+/// What the launcher does when a process dies or ends early (`[safety]
+/// on_fault`, `--on-fault`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnFault {
+    /// Keep the survivors in their safe states and restart the dead process (at
+    /// most `max_restarts` times); the run goes on to its end.
+    #[default]
+    Hold,
+    /// Stop all three and exit 1.
+    Stop,
+}
+
+impl OnFault {
+    /// `"hold"` or `"stop"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hold => "hold",
+            Self::Stop => "stop",
+        }
+    }
+}
+
+impl std::str::FromStr for OnFault {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "hold" => Ok(Self::Hold),
+            "stop" => Ok(Self::Stop),
+            other => Err(format!("{other:?}: allowed: hold, stop")),
+        }
+    }
+}
+
+/// Limits, guards, the watchdog and the fault policy of a run (`[safety]`,
+/// MODEL §7a).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Safety {
     /// The largest torque a controller may apply to a joint (N m); the applied
@@ -286,11 +324,118 @@ pub struct Safety {
     /// counted. Default 100: every controller of the paper's scenario stays
     /// below it (FTSM highest, about 65 N m), so the paper's results stand.
     pub max_torque_nm: f64,
+    /// A side whose freshest remote sample is this far past its due time has
+    /// lost its link (ms). Default 50.
+    pub link_timeout_ms: f64,
+    /// Fresh samples for this long bring a side back to tracking (ms). Default 100.
+    pub resume_after_ms: f64,
+    /// Outside plain tracking (safe state, resuming) the torque changes at most
+    /// this fast per joint (N m/s). Default 1000 (1 N m a tick at 1 kHz).
+    pub max_torque_rate_nm_per_s: f64,
+    /// The slave's brake stiffness about the held position (N m/rad). Default 100.
+    pub brake_kp_nm_per_rad: f64,
+    /// The slave's brake damping (N m s/rad). Default 20.
+    pub brake_kd_nm_s_per_rad: f64,
+    /// What the launcher does when a process dies. Default hold.
+    pub on_fault: OnFault,
+    /// Restarts per process under `hold` (then the run stops). Default 3.
+    pub max_restarts: u32,
 }
 
 impl Default for Safety {
     fn default() -> Self {
-        Self { max_torque_nm: 100.0 }
+        Self {
+            max_torque_nm: 100.0,
+            link_timeout_ms: 50.0,
+            resume_after_ms: 100.0,
+            max_torque_rate_nm_per_s: 1000.0,
+            brake_kp_nm_per_rad: 100.0,
+            brake_kd_nm_s_per_rad: 20.0,
+            on_fault: OnFault::Hold,
+            max_restarts: 3,
+        }
+    }
+}
+
+impl Safety {
+    /// The limits in a tick's units at `timing`'s rate.
+    pub fn limits(&self, timing: &Timing) -> SafetyLimits {
+        SafetyLimits {
+            max_torque_nm: self.max_torque_nm,
+            link_timeout_ns: (self.link_timeout_ms * 1e6).round() as u64,
+            resume_after_ns: (self.resume_after_ms * 1e6).round() as u64,
+            max_torque_step_nm: self.max_torque_rate_nm_per_s * timing.dt_s(),
+        }
+    }
+}
+
+/// What a `[[faults]]` entry injects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    /// Samples sent in one or both directions during the window are dropped.
+    Blackout(Option<Direction>),
+    /// The process stops publishing (a side) or releasing (the channel) during
+    /// the window.
+    Freeze(Process),
+    /// A non-finite value in the side's state at `at_s`.
+    NonFinite(Role),
+}
+
+/// One `[[faults]]` entry: a drill injected from inside the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultSpec {
+    /// When it starts (s).
+    pub at_s: f64,
+    /// How long it lasts (s; 0 for a non-finite value).
+    pub duration_s: f64,
+    /// What it does.
+    pub kind: FaultKind,
+}
+
+impl FaultSpec {
+    fn covers(&self, t_s: f64) -> bool {
+        t_s >= self.at_s && t_s < self.at_s + self.duration_s
+    }
+}
+
+/// The drills of a run, asked tick by tick (a few comparisons; no allocation).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FaultPlan {
+    /// The entries, in file order.
+    pub faults: Vec<FaultSpec>,
+}
+
+impl FaultPlan {
+    /// True if a sample sent at `t_s` in `direction` is blacked out.
+    #[inline]
+    pub fn blackout(&self, direction: Direction, t_s: f64) -> bool {
+        self.faults.iter().any(|f| {
+            matches!(f.kind, FaultKind::Blackout(d) if d.is_none_or(|d| d == direction)) && f.covers(t_s)
+        })
+    }
+
+    /// True if `process` is frozen at `t_s`.
+    #[inline]
+    pub fn frozen(&self, process: Process, t_s: f64) -> bool {
+        self.faults.iter().any(|f| f.kind == FaultKind::Freeze(process) && f.covers(t_s))
+    }
+
+    /// True if a non-finite value is injected into `role`'s state before tick
+    /// `k` at `rate_hz` (at tick `round(at_s · rate)`).
+    #[inline]
+    pub fn non_finite(&self, role: Role, k: u64, rate_hz: f64) -> bool {
+        self.faults
+            .iter()
+            .any(|f| f.kind == FaultKind::NonFinite(role) && (f.at_s * rate_hz).round() as u64 == k)
+    }
+
+    /// The longest freeze of the channel (s): its queues need room for it.
+    pub fn longest_channel_freeze_s(&self) -> f64 {
+        self.faults
+            .iter()
+            .filter(|f| f.kind == FaultKind::Freeze(Process::Channel))
+            .map(|f| f.duration_s)
+            .fold(0.0, f64::max)
     }
 }
 
@@ -353,7 +498,12 @@ impl Scenario {
     /// The side `role` at tick 0, with the controller kind the scenario selects
     /// and `load` as its outside world (the role crates give the operator to the
     /// master and the environment to the slave).
-    pub fn side_with<L: ExternalTorque<N>>(&self, role: Role, load: L) -> Side<TwoLinkArm, L, N> {
+    pub fn side_with<L: ExternalTorque<N>, R: SafeState<N>>(
+        &self,
+        role: Role,
+        load: L,
+        safe: R,
+    ) -> Side<TwoLinkArm, L, R, N> {
         let (me, other) = match role {
             Role::Master => (&self.master, &self.slave),
             Role::Slave => (&self.slave, &self.master),
@@ -363,19 +513,33 @@ impl Scenario {
             TwoLinkArm::new(me.arm),
             me.controller.build(me.controller.kind, role),
             load,
+            safe,
             self.timing,
             me.initial,
             other.initial.q,
         )
-        .with_torque_limit(self.safety.max_torque_nm)
+        .with_safety(self.safety.limits(&self.timing), self.first_due_ns(Direction::to_receiver(role)))
+    }
+
+    /// When the first sample of `direction` is due at the latest (ns after tick
+    /// 0): the longest delay of the profile in force at `t = 0`. Before it, MODEL
+    /// §2's initial history stands in and the watchdog waits.
+    pub fn first_due_ns(&self, direction: Direction) -> u64 {
+        let at_start = Network::direction_schedule(&self.schedule, direction)
+            .into_iter()
+            .rev()
+            .find(|(at, _)| *at <= 0.0)
+            .map(|(_, p)| p)
+            .unwrap_or_else(|| self.network.profile(direction));
+        (at_start.max_delay_s() * 1e9).ceil() as u64
     }
 
     /// Both sides joined by the scenario's network and its schedule, at tick 0.
-    pub fn simulation_of<LM: ExternalTorque<N>, LS: ExternalTorque<N>>(
+    pub fn simulation_of<LM: ExternalTorque<N>, RM: SafeState<N>, LS: ExternalTorque<N>, RS: SafeState<N>>(
         &self,
-        master: Side<TwoLinkArm, LM, N>,
-        slave: Side<TwoLinkArm, LS, N>,
-    ) -> Simulation<TwoLinkArm, LM, LS, N> {
+        master: Side<TwoLinkArm, LM, RM, N>,
+        slave: Side<TwoLinkArm, LS, RS, N>,
+    ) -> Simulation<TwoLinkArm, LM, RM, LS, RS, N> {
         let mut sim = Simulation::with_profiles(
             master,
             slave,
@@ -383,6 +547,7 @@ impl Scenario {
             self.network.profile(Direction::SlaveToMaster),
         );
         sim.schedule(&self.schedule);
+        sim.inject(self.faults.clone());
         sim
     }
 }
@@ -420,6 +585,26 @@ impl Scenario {
         self.network.m2s = Some(p.clone());
         self.network.s2m = Some(p);
         Ok(self)
+    }
+}
+
+/// The longest `link_timeout_ms` (ms).
+pub const MAX_LINK_TIMEOUT_MS: f64 = 60_000.0;
+
+/// Checks a link timeout: at least two tick periods at `rate_hz` (a single late
+/// tick is not a lost link) and at most [`MAX_LINK_TIMEOUT_MS`].
+pub fn check_link_timeout(path: &str, ms: f64, rate_hz: f64) -> Result<f64, FieldError> {
+    let min_ms = 2e3 / rate_hz;
+    if ms.is_finite() && ms >= min_ms && ms <= MAX_LINK_TIMEOUT_MS {
+        Ok(ms)
+    } else {
+        Err(FieldError {
+            path: path.into(),
+            value: ms.to_string(),
+            allowed: format!(
+                "a timeout from two tick periods ({min_ms} ms at {rate_hz} Hz) to {MAX_LINK_TIMEOUT_MS} ms"
+            ),
+        })
     }
 }
 

@@ -25,6 +25,10 @@ pub struct Overrides {
     pub rate_hz: Option<f64>,
     /// `teleop soak`: run this long (s), the human's push repeating.
     pub soak_s: Option<f64>,
+    /// `--link-timeout-ms`: `[safety] link_timeout_ms`.
+    pub link_timeout_ms: Option<f64>,
+    /// `--on-fault`: `[safety] on_fault`.
+    pub on_fault: Option<super::OnFault>,
 }
 
 impl Overrides {
@@ -72,6 +76,15 @@ impl Overrides {
         if let Some(d) = self.soak_s {
             sc = sc.for_soak(d);
         }
+        if let Some(ms) = self.link_timeout_ms {
+            sc.safety.link_timeout_ms = ms;
+        }
+        if let Some(p) = self.on_fault {
+            sc.safety.on_fault = p;
+        }
+        let path =
+            if self.link_timeout_ms.is_some() { "--link-timeout-ms" } else { "safety.link_timeout_ms" };
+        super::check_link_timeout(path, sc.safety.link_timeout_ms, sc.timing.rate_hz)?;
         Ok(sc)
     }
 }

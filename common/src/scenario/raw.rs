@@ -36,13 +36,32 @@ pub struct RawScenario {
     pub realtime: RawRealtime,
     #[serde(default)]
     pub safety: RawSafety,
+    #[serde(default)]
+    pub faults: Vec<RawFault>,
 }
 
-/// `[safety]`: limits and guards.
+/// `[safety]`: limits, guards, the watchdog and the fault policy.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSafety {
     pub max_torque_nm: Option<f64>,
+    pub link_timeout_ms: Option<f64>,
+    pub resume_after_ms: Option<f64>,
+    pub max_torque_rate_nm_per_s: Option<f64>,
+    pub brake_kp_nm_per_rad: Option<f64>,
+    pub brake_kd_nm_s_per_rad: Option<f64>,
+    pub on_fault: Option<String>,
+    pub max_restarts: Option<i64>,
+}
+
+/// `[[faults]]`: a drill.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFault {
+    pub at_s: f64,
+    pub kind: String,
+    pub duration_s: Option<f64>,
+    pub target: String,
 }
 
 /// `[realtime]`: the runtime's real-time setup (the same as the command-line flags).

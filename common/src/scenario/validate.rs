@@ -5,9 +5,12 @@ use std::path::Path;
 
 use nalgebra::{SMatrix, SVector};
 
-use super::raw::{PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawHuman, RawScenario};
+use super::raw::{
+    PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawFault, RawHuman, RawSafety, RawScenario,
+};
 use super::{
-    ControllerSpec, FieldError, MAX_TORQUE_LIMIT_NM, N, Network, Realtime, Safety, Scenario, SideSpec, Switch,
+    ControllerSpec, FaultKind, FaultPlan, FaultSpec, FieldError, MAX_TORQUE_LIMIT_NM, N, Network, OnFault,
+    Realtime, Safety, Scenario, SideSpec, Switch,
 };
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
@@ -15,6 +18,7 @@ use crate::forces::{Environment, HumanTorque, PiecewiseLinear};
 use crate::network::Profile;
 use crate::plant::{ArmState, Joints, TwoLinkParams};
 use crate::tick::Timing;
+use crate::vocab::{Direction, Process};
 
 /// What a number may be.
 #[derive(Debug, Clone, Copy)]
@@ -143,14 +147,16 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             v.fail(&at, "{}", "a switch naming m2s, s2m or both");
         }
     }
-    let safety = Safety {
-        max_torque_nm: v.num(
-            "safety.max_torque_nm",
-            raw.safety.max_torque_nm,
-            Safety::default().max_torque_nm,
-            Rule::UpTo(0.0, MAX_TORQUE_LIMIT_NM),
-        ),
-    };
+    let safety = safety(&mut v, &raw.safety);
+    if rate_hz.is_finite()
+        && rate_hz > 0.0
+        && safety.link_timeout_ms.is_finite()
+        && safety.link_timeout_ms > 0.0
+        && let Err(e) = super::check_link_timeout("safety.link_timeout_ms", safety.link_timeout_ms, rate_hz)
+    {
+        v.errors.push(e);
+    }
+    let faults = faults(&mut v, &raw.faults, duration_s);
     let rt = &raw.realtime;
     let mut realtime = Realtime { mlock: rt.mlock.unwrap_or(false), ..Realtime::default() };
     if let Some(p) = rt.rt_priority {
@@ -244,10 +250,151 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             human,
             environment,
             safety,
+            faults,
         })
     } else {
         Err(v.errors)
     }
+}
+
+fn safety(v: &mut Validator, raw: &RawSafety) -> Safety {
+    let d = Safety::default();
+    let on_fault = match raw.on_fault.as_deref() {
+        None => d.on_fault,
+        Some(w) => w.parse::<OnFault>().unwrap_or_else(|allowed| {
+            v.fail("safety.on_fault", format!("{w:?}"), allowed);
+            d.on_fault
+        }),
+    };
+    let max_restarts = match raw.max_restarts {
+        None => d.max_restarts,
+        Some(n) if (0..=100).contains(&n) => n as u32,
+        Some(n) => {
+            v.fail("safety.max_restarts", n, "a whole number from 0 to 100");
+            d.max_restarts
+        }
+    };
+    Safety {
+        max_torque_nm: v.num(
+            "safety.max_torque_nm",
+            raw.max_torque_nm,
+            d.max_torque_nm,
+            Rule::UpTo(0.0, MAX_TORQUE_LIMIT_NM),
+        ),
+        // Its lower bound depends on the rate: checked once the rate is known.
+        link_timeout_ms: v.num(
+            "safety.link_timeout_ms",
+            raw.link_timeout_ms,
+            d.link_timeout_ms,
+            Rule::Positive,
+        ),
+        resume_after_ms: v.num(
+            "safety.resume_after_ms",
+            raw.resume_after_ms,
+            d.resume_after_ms,
+            Rule::NonNegative,
+        ),
+        max_torque_rate_nm_per_s: v.num(
+            "safety.max_torque_rate_nm_per_s",
+            raw.max_torque_rate_nm_per_s,
+            d.max_torque_rate_nm_per_s,
+            Rule::Positive,
+        ),
+        brake_kp_nm_per_rad: v.num(
+            "safety.brake_kp_nm_per_rad",
+            raw.brake_kp_nm_per_rad,
+            d.brake_kp_nm_per_rad,
+            Rule::NonNegative,
+        ),
+        brake_kd_nm_s_per_rad: v.num(
+            "safety.brake_kd_nm_s_per_rad",
+            raw.brake_kd_nm_s_per_rad,
+            d.brake_kd_nm_s_per_rad,
+            Rule::NonNegative,
+        ),
+        on_fault,
+        max_restarts,
+    }
+}
+
+fn faults(v: &mut Validator, raw: &[RawFault], duration_s: f64) -> FaultPlan {
+    let mut faults = Vec::new();
+    for (i, f) in raw.iter().enumerate() {
+        let at = format!("faults[{i}]");
+        if !(f.at_s.is_finite() && f.at_s >= 0.0 && f.at_s < duration_s) {
+            v.fail(
+                &format!("{at}.at_s"),
+                f.at_s,
+                format!("a time from 0 s to before the run's end ({duration_s} s)"),
+            );
+        }
+        let window = |v: &mut Validator| match f.duration_s {
+            Some(d) if d.is_finite() && d > 0.0 => d,
+            other => {
+                v.fail(
+                    &format!("{at}.duration_s"),
+                    other.map_or("(missing)".into(), |d| d.to_string()),
+                    "a duration > 0 s",
+                );
+                0.0
+            }
+        };
+        let bad_target = |v: &mut Validator, allowed: &str| {
+            v.fail(
+                &format!("{at}.target"),
+                format!("{:?}", f.target),
+                format!("for kind {:?}: {allowed}", f.kind),
+            );
+        };
+        let kind = match f.kind.as_str() {
+            "blackout" => match f.target.as_str() {
+                "m2s" => Some(FaultKind::Blackout(Some(Direction::MasterToSlave))),
+                "s2m" => Some(FaultKind::Blackout(Some(Direction::SlaveToMaster))),
+                "both" => Some(FaultKind::Blackout(None)),
+                _ => {
+                    bad_target(v, "m2s, s2m or both");
+                    None
+                }
+            },
+            "freeze" => match f.target.parse::<Process>() {
+                Ok(p) => Some(FaultKind::Freeze(p)),
+                Err(_) => {
+                    bad_target(v, "master, slave or channel");
+                    None
+                }
+            },
+            "nan" => match f.target.as_str() {
+                "master" => Some(FaultKind::NonFinite(Role::Master)),
+                "slave" => Some(FaultKind::NonFinite(Role::Slave)),
+                _ => {
+                    bad_target(v, "master or slave");
+                    None
+                }
+            },
+            other => {
+                v.fail(&format!("{at}.kind"), format!("{other:?}"), "blackout, freeze or nan");
+                None
+            }
+        };
+        let duration_s = match kind {
+            Some(FaultKind::NonFinite(_)) => {
+                if f.duration_s.is_some_and(|d| d != 0.0) {
+                    v.fail(
+                        &format!("{at}.duration_s"),
+                        f.duration_s.unwrap_or(0.0),
+                        "nothing (a nan is one tick)",
+                    );
+                }
+                0.0
+            }
+            Some(_) => window(v),
+            None => 0.0,
+        };
+        if let Some(kind) = kind {
+            faults.push(FaultSpec { at_s: f.at_s, duration_s, kind });
+        }
+    }
+    FaultPlan { faults }
 }
 
 fn initial(

@@ -18,6 +18,7 @@ use bincode::{Decode, Encode};
 
 pub use frames::{FrameReader, LogError, encode_frame, write_preamble};
 
+use crate::safety::{Events, Mode, SafetyEvent};
 use crate::tick::TickRecord;
 pub use crate::vocab::Direction;
 use crate::vocab::{ClockMode, Process};
@@ -26,8 +27,10 @@ use crate::vocab::{ClockMode, Process};
 pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// The log format version; bump on any change to the entries below.
 /// Version 4 typed the header's process and clock; version 3 logs (the same
-/// entries, a header of strings) are still read.
-pub const FORMAT_VERSION: u32 = 4;
+/// entries, a header of strings) are still read. Version 5 appended the safety
+/// entries (side modes and events, channel sender watch), so 3 and 4 read as
+/// they are.
+pub const FORMAT_VERSION: u32 = 5;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -124,8 +127,10 @@ impl SideTick {
         }
     }
 
-    /// The tick record back (for the CSV writer and the metrics).
-    pub fn record(&self) -> TickRecord<N> {
+    /// The tick record back (for the CSV writer and the metrics), in `mode`
+    /// (the log keeps a side's modes as [`SideEntry::Mode`] changes; its events
+    /// as [`SideEntry::Safety`] entries, not in the record).
+    pub fn record(&self, mode: Mode) -> TickRecord<N> {
         let theta = nalgebra::SMatrix::<f64, { crate::control::RULES }, N>::from_fn(|i, j| self.theta[i][j]);
         TickRecord {
             k: self.k,
@@ -139,6 +144,8 @@ impl SideTick {
             s: self.s.into(),
             w_hat: self.w_hat,
             theta,
+            mode,
+            events: Events::default(),
         }
     }
 }
@@ -174,6 +181,29 @@ pub enum SideEntry {
     PublishFailed {
         /// The tick.
         k: u64,
+    },
+    /// From tick `k` on the side is in `mode` (format 5; logged on every change,
+    /// so a side's mode at any tick is the last change at or before it).
+    Mode {
+        /// The first tick in the mode.
+        k: u64,
+        /// The mode.
+        mode: Mode,
+    },
+    /// A safety event (format 5).
+    Safety(SafetyEvent),
+    /// A `freeze` drill kept tick `k`'s sample in (format 5).
+    Withheld {
+        /// The tick.
+        k: u64,
+    },
+    /// The process was restarted: the ticks after this entry come from a new
+    /// process that rejoined at tick `k` (format 5).
+    Rejoined {
+        /// The tick it rejoined at.
+        k: u64,
+        /// Restarts so far.
+        count: u32,
     },
 }
 
@@ -299,6 +329,52 @@ pub enum ChannelEntry {
         /// Its sequence number.
         seq: u64,
     },
+    /// A `[[faults]]` drill dropped this sample (format 5).
+    Dropped {
+        /// Direction.
+        direction: Direction,
+        /// Its sequence number.
+        seq: u64,
+        /// Which drill.
+        cause: DropCause,
+    },
+    /// The sender of `direction` has sent nothing for `link_timeout_ms`
+    /// (format 5).
+    SenderSilent {
+        /// Direction.
+        direction: Direction,
+        /// The last sequence number it sent (`u64::MAX`: none yet).
+        last_seq: u64,
+        /// When the channel noticed (ns, CLOCK_MONOTONIC).
+        at_ns: u64,
+    },
+    /// A silent sender is sending again (format 5).
+    SenderBack {
+        /// Direction.
+        direction: Direction,
+        /// The sequence number that came.
+        seq: u64,
+        /// When it came (ns, CLOCK_MONOTONIC).
+        at_ns: u64,
+    },
+    /// This channel process is a restart: it began with empty queues at
+    /// `at_ns` (format 5).
+    Restarted {
+        /// Restarts of the channel so far.
+        count: u32,
+        /// When it took over (ns, CLOCK_MONOTONIC).
+        at_ns: u64,
+    },
+}
+
+/// Why a drill dropped a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
+pub enum DropCause {
+    /// A `blackout` of its direction.
+    Blackout,
+    /// A `freeze` of its sender (virtual clock: the sender still hands the
+    /// sample over, so that the clock can go on, and the channel drops it).
+    SenderFrozen,
 }
 
 impl ChannelEntry {

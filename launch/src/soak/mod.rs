@@ -53,6 +53,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         rt: args.rt.clone(),
         soak_s: Some(duration_s),
         rate: args.rate,
+        // A soak measures loop timing: a dead process ends it (a restart would
+        // splice two processes' timing into one).
+        on_fault: Some(teleop_common::scenario::OnFault::Stop),
     };
     let bar = indicatif::ProgressBar::new(duration_s.ceil() as u64);
     bar.set_style(
@@ -92,15 +95,15 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let mut finish = |out: &Path,
                       sc: &teleop_common::scenario::Scenario,
                       _: &RunArgs,
-                      _: &crate::run_cmd::Outcome|
-     -> Result<()> {
+                      outcome: &crate::run_cmd::Outcome|
+     -> Result<crate::run_cmd::Verdict> {
         bar.finish_and_clear();
         let report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
         write_outputs(out, &report)?;
         print_tables(&report);
         crate::console::out(&format!("report: {}", out.join("soak.html").display()));
         *done.borrow_mut() = Some((out.to_path_buf(), report));
-        Ok(())
+        Ok(crate::run_cmd::Verdict::of(outcome))
     };
     let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
     if let (true, Some((out, mut report))) = (args.baseline, done.into_inner()) {
