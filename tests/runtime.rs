@@ -121,6 +121,63 @@ fn virtual_clock_is_bit_identical_to_sim() {
 }
 
 #[test]
+fn virtual_clock_drills_are_bit_identical_to_sim() {
+    // The watchdog, the safe states, the resume and the guards in the three
+    // processes on virtual time do exactly what the simulator does: a blackout
+    // each way, a frozen channel (a backlog), a frozen side, a NaN.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("drills.toml");
+    std::fs::write(
+        &sc,
+        "name = \"drills\"\nduration_s = 8.0\n\
+         [[faults]]\nat_s = 1.0\nkind = \"blackout\"\nduration_s = 0.4\ntarget = \"m2s\"\n\
+         [[faults]]\nat_s = 2.5\nkind = \"blackout\"\nduration_s = 0.4\ntarget = \"s2m\"\n\
+         [[faults]]\nat_s = 4.0\nkind = \"freeze\"\nduration_s = 0.5\ntarget = \"channel\"\n\
+         [[faults]]\nat_s = 5.5\nkind = \"freeze\"\nduration_s = 0.3\ntarget = \"master\"\n\
+         [[faults]]\nat_s = 7.0\nkind = \"nan\"\ntarget = \"slave\"\n",
+    )
+    .expect("write");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let mut c = teleop();
+    c.arg("sim").arg(&sc).arg("--out").arg(&s);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "sim of a faulted run exits 1: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let inst = instance("virtdrill");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc.to_str().expect("utf8"),
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            r.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(120),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv"] {
+        let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
+        assert!(a == b, "{f}: the virtual-clock drill run differs from teleop sim");
+    }
+    let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
+    assert_same_summary(&js, &jr);
+    assert_eq!(js.safety.master, jr.safety.master);
+    assert_eq!(js.safety.slave, jr.safety.slave);
+    assert_eq!((js.outcome, jr.outcome), (RunOutcome::Faulted, RunOutcome::Faulted));
+    assert!(js.safety.slave.events.iter().any(|e| e.kind == "non_finite"), "{:?}", js.safety.slave.events);
+    let (_, states) = support::csv_table(&r.join("slave.csv"));
+    for want in ["tracking", "link_lost", "resuming", "faulted"] {
+        assert!(states.iter().any(|s| s == want), "no {want} row in slave.csv");
+    }
+}
+
+#[test]
 fn closed_output_pipes_never_end_the_run_and_launch_log_keeps_what_it_said() {
     let tmp = tempfile::tempdir().expect("tmp");
     let sc = scenario(tmp.path(), "nopipe", 1.0);

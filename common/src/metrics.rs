@@ -145,6 +145,8 @@ impl<const N: usize> RunMetrics<N> {
 /// tick counts, also those after a fault (unlike the tracking figures).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SafetyTally {
+    /// Ticks the side ran.
+    pub ticks: u64,
     /// Every safety event, in order.
     pub events: Vec<SafetyEvent>,
     /// Each change of mode `(first tick, mode)`, from tick 0's.
@@ -161,6 +163,7 @@ pub struct SafetyTally {
 impl SafetyTally {
     /// Adds one tick of the side.
     pub fn observe<const N: usize>(&mut self, r: &TickRecord<N>, torque_limit_nm: f64) {
+        self.ticks += 1;
         if self.modes.last().is_none_or(|(_, m)| *m != r.mode) {
             self.modes.push((r.k, r.mode));
         }

@@ -157,8 +157,12 @@ where
         }
     }
 
-    /// Injects a scenario's `[[faults]]`.
+    /// Injects a scenario's `[[faults]]` (the queues get room for the longest
+    /// channel freeze now, so that no tick allocates).
     pub fn inject(&mut self, faults: FaultPlan) {
+        let extra = (faults.longest_channel_freeze_s() * self.master.timing().rate_hz).ceil() as usize;
+        self.master_to_slave.queue.reserve(extra);
+        self.slave_to_master.queue.reserve(extra);
         self.faults = faults;
     }
 

@@ -35,6 +35,41 @@ fn paper_file_equals_the_defaults_and_model_section_8() {
 const INVALID: &[(&str, &str, &str)] = &[
     ("[safety]\nmax_torque_nm = 0.0", "safety.max_torque_nm", "> 0 and <= 10000"),
     ("[safety]\nmax_torque_nm = 1e5", "safety.max_torque_nm", "<= 10000"),
+    ("[safety]\nlink_timeout_ms = 1.5", "safety.link_timeout_ms", "two tick periods (2 ms at 1000 Hz)"),
+    ("[safety]\nlink_timeout_ms = -3", "safety.link_timeout_ms", "> 0"),
+    ("[safety]\nresume_after_ms = -1", "safety.resume_after_ms", ">= 0"),
+    ("[safety]\nmax_torque_rate_nm_per_s = 0", "safety.max_torque_rate_nm_per_s", "> 0"),
+    ("[safety]\nbrake_kp_nm_per_rad = -1", "safety.brake_kp_nm_per_rad", ">= 0"),
+    ("[safety]\nbrake_kd_nm_s_per_rad = inf", "safety.brake_kd_nm_s_per_rad", "finite"),
+    ("[safety]\non_fault = \"retry\"", "safety.on_fault", "hold, stop"),
+    ("[safety]\nmax_restarts = 500", "safety.max_restarts", "0 to 100"),
+    (
+        "[[faults]]\nat_s = 7\nkind = \"nan\"\ntarget = \"slave\"",
+        "faults[0].at_s",
+        "before the run's end (6 s)",
+    ),
+    (
+        "[[faults]]\nat_s = 1\nkind = \"melt\"\ntarget = \"slave\"",
+        "faults[0].kind",
+        "blackout, freeze or nan",
+    ),
+    (
+        "[[faults]]\nat_s = 1\nkind = \"blackout\"\nduration_s = 1\ntarget = \"slave\"",
+        "faults[0].target",
+        "m2s, s2m or both",
+    ),
+    (
+        "[[faults]]\nat_s = 1\nkind = \"freeze\"\nduration_s = 1\ntarget = \"m2s\"",
+        "faults[0].target",
+        "master, slave or channel",
+    ),
+    ("[[faults]]\nat_s = 1\nkind = \"nan\"\ntarget = \"channel\"", "faults[0].target", "master or slave"),
+    ("[[faults]]\nat_s = 1\nkind = \"freeze\"\ntarget = \"channel\"", "faults[0].duration_s", "> 0 s"),
+    (
+        "[[faults]]\nat_s = 1\nkind = \"nan\"\nduration_s = 2\ntarget = \"master\"",
+        "faults[0].duration_s",
+        "a nan is one tick",
+    ),
     ("[master.controller.surface]\ng1 = 1.0", "master.controller.surface.g1", "> 1"),
     ("[slave.controller.surface]\ng1 = 0.5", "slave.controller.surface.g1", "> 1"),
     ("[master.controller.surface]\ng2 = 1.0", "master.controller.surface.g2", "(0, 1)"),
@@ -98,6 +133,37 @@ fn every_invalid_value_is_refused_with_its_field_named() {
         assert!(msg.contains(&format!("{path} = ")), "{text}: message does not name {path}: {msg}");
         assert!(msg.contains(allowed), "{text}: message does not say what is allowed ({allowed}): {msg}");
     }
+}
+
+#[test]
+fn the_safety_table_and_drills_are_read_whole() {
+    let sc = parse(
+        "[safety]\nlink_timeout_ms = 30\nresume_after_ms = 250\nmax_torque_rate_nm_per_s = 400\n\
+         brake_kp_nm_per_rad = 50\nbrake_kd_nm_s_per_rad = 5\non_fault = \"stop\"\nmax_restarts = 1\n\
+         [[faults]]\nat_s = 1.5\nkind = \"blackout\"\nduration_s = 0.25\ntarget = \"both\"\n\
+         [[faults]]\nat_s = 2\nkind = \"nan\"\ntarget = \"master\"\n",
+    )
+    .expect("valid");
+    let s = sc.safety;
+    assert_eq!(
+        (
+            s.link_timeout_ms,
+            s.resume_after_ms,
+            s.max_torque_rate_nm_per_s,
+            s.brake_kp_nm_per_rad,
+            s.brake_kd_nm_s_per_rad
+        ),
+        (30.0, 250.0, 400.0, 50.0, 5.0)
+    );
+    assert_eq!((s.on_fault, s.max_restarts), (teleop_common::scenario::OnFault::Stop, 1));
+    let f = &sc.faults;
+    assert!(f.blackout(teleop_common::vocab::Direction::MasterToSlave, 1.5));
+    assert!(f.blackout(teleop_common::vocab::Direction::SlaveToMaster, 1.7499));
+    assert!(!f.blackout(teleop_common::vocab::Direction::SlaveToMaster, 1.75));
+    assert!(f.non_finite(teleop_common::control::Role::Master, 2000, 1000.0));
+    assert!(!f.non_finite(teleop_common::control::Role::Slave, 2000, 1000.0));
+    let d = Scenario::paper().safety;
+    assert_eq!((d.link_timeout_ms, d.resume_after_ms, d.max_restarts), (50.0, 100.0, 3));
 }
 
 #[test]

@@ -196,6 +196,22 @@ impl SideLog {
             .collect()
     }
 
+    /// Ticks the side's process was down, as the channel saw it: from the
+    /// tick after the last sample of it the channel released (`released`,
+    /// its direction's) before each restart, to the tick the restart rejoined
+    /// at. (Its own log may end a flush earlier than its last sample.)
+    pub fn down_ticks(&self, released: &[&ChannelSample]) -> u64 {
+        self.rejoins
+            .iter()
+            .map(|(k, _)| {
+                let logged = self.tick_timings().map(|t| t.k).filter(|t| t < k).max();
+                let sent = released.iter().map(|s| s.seq).filter(|s| s < k).max();
+                let before = logged.max(sent);
+                k.saturating_sub(before.map_or(0, |b| b + 1))
+            })
+            .sum()
+    }
+
     /// The side's safety over the run, from its records.
     pub fn safety(&self, records: &[TickRecord<2>], torque_limit_nm: f64) -> SafetyTally {
         let mut t = SafetyTally::default();
@@ -291,8 +307,15 @@ fn scan_entry(log: &mut ChannelLog, e: ChannelEntry) {
         match e {
             ChannelEntry::Gap { direction, missing, .. } => log.gaps.push((direction, missing)),
             ChannelEntry::Counts { direction, received, undelivered, lost, duplicated, reordered } => {
-                log.counts[direction] =
-                    Some(LinkTotals { received, undelivered, lost, duplicated, reordered });
+                // Summed over a channel and its restarts (a killed one wrote none).
+                let before = log.counts[direction].unwrap_or_default();
+                log.counts[direction] = Some(LinkTotals {
+                    received: before.received + received,
+                    undelivered,
+                    lost: before.lost + lost,
+                    duplicated: before.duplicated + duplicated,
+                    reordered: before.reordered + reordered,
+                });
             }
             ChannelEntry::Switch { direction, from_seq, at_ns, len, name } => {
                 let name = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
@@ -542,6 +565,22 @@ pub struct DirectionStats {
     pub held_by_sender: u64,
     /// Skipped numbers not explained by the sender: lost in transport.
     pub lost: u64,
+    /// Samples a `[[faults]]` drill dropped (a blackout; in virtual time also
+    /// a frozen sender's, handed over marked withheld).
+    #[serde(default)]
+    pub dropped_by_drill: u64,
+    /// Ticks a `freeze` drill of the sender kept in.
+    #[serde(default)]
+    pub withheld_by_sender: u64,
+    /// Ticks the sender's process was down (between its death and its restart's
+    /// first tick): never published.
+    #[serde(default)]
+    pub unpublished_while_down: u64,
+    /// Samples the sender published that no channel released, lost or dropped
+    /// because the channel died with them in flight (or they were sent while
+    /// it was down) and was restarted with empty queues.
+    #[serde(default)]
+    pub lost_to_channel_restart: u64,
     /// Achieved delay minus the target delay (release minus due time), µs.
     pub delay_error_us: Option<Quantiles>,
     /// Sender's publish to the channel's release, µs (at zero delay: forwarding latency).
@@ -631,13 +670,47 @@ fn direction_stats(
     let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
     let gaps: u64 = log.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
     let held: u64 = sender.tick_timings().map(|t| t.missed_before).sum();
+    // In real time a frozen sender's samples never reach the channel: gaps.
+    let withheld = sender.withheld.len() as u64;
+    let withheld_gaps = if realtime { withheld } else { 0 };
+    let down = sender.down_ticks(&samples);
+    let lost_to_restart = match log.restart_first_seq[dir].iter().copied().filter(|s| *s != u64::MAX).max() {
+        None => 0,
+        Some(first) => {
+            let mut accounted: Vec<u64> = samples.iter().map(|s| s.seq).collect();
+            accounted.extend(log.lost[dir].iter().copied());
+            accounted.extend(log.dropped[dir].iter().map(|(s, _)| *s));
+            accounted.sort_unstable();
+            let mut withheld_sorted = sender.withheld.clone();
+            withheld_sorted.sort_unstable();
+            sender
+                .tick_timings()
+                .map(|t| t.k)
+                .filter(|k| {
+                    *k < first
+                        && accounted.binary_search(k).is_err()
+                        && withheld_sorted.binary_search(k).is_err()
+                })
+                .count() as u64
+        }
+    };
     let counts = log.counts[dir];
     let q = |f: &dyn Fn(&ChannelSample) -> i64| {
         // In virtual time due times are virtual: no delay error to speak of.
         if realtime { quantiles_us(samples.iter().map(|s| f(s))) } else { None }
     };
     DirectionStats {
-        samples_in: counts.map_or(samples.len() as u64, |c| c.received),
+        // A channel that died wrote no totals: with restarts, what the channel
+        // processes accounted for (released, dropped, still held, less copies).
+        samples_in: if log.restarts.is_empty() {
+            counts.map_or(samples.len() as u64, |c| c.received)
+        } else {
+            (samples.len() as u64
+                + log.lost[dir].len() as u64
+                + log.dropped[dir].len() as u64
+                + counts.map_or(0, |c| c.undelivered))
+            .saturating_sub(counts.map_or(0, |c| c.duplicated))
+        },
         undelivered_at_end: counts.map_or(0, |c| c.undelivered),
         dropped_by_profile: counts.map_or(0, |c| c.lost),
         loss_rate: counts.filter(|c| c.received > 0).map(|c| c.lost as f64 / c.received as f64),
@@ -655,7 +728,11 @@ fn direction_stats(
         samples_out: samples.len() as u64,
         sequence_gaps: gaps,
         held_by_sender: held.min(gaps),
-        lost: gaps.saturating_sub(held),
+        lost: gaps.saturating_sub(held + withheld_gaps + down),
+        unpublished_while_down: down,
+        dropped_by_drill: log.dropped[dir].len() as u64,
+        withheld_by_sender: withheld,
+        lost_to_channel_restart: lost_to_restart,
         delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
         publish_to_release_us: q(&|s| s.release_ns as i64 - s.publish_ns as i64),
     }

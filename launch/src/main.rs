@@ -18,7 +18,7 @@ fn main() -> ExitCode {
         quiet_on_closed_pipe();
     }
     match cli.command {
-        Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args).map(|()| ExitCode::SUCCESS)),
+        Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args)),
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
         Command::Soak(args) => report(teleop_launch::soak::run(&args)),
         Command::Report(r) => report(teleop_launch::report_cmd::run(&r.dir)),

@@ -500,10 +500,11 @@ impl Supervisor {
             }
         }
         poll(&mut self.children);
-        let Some((process, cause)) = self.early_end() else { return Ok(()) };
+        let Some((process, cause, signalled)) = self.early_end() else { return Ok(()) };
         // A Ctrl-C reaches every process of the terminal at once: a child may
-        // report its stop before the launcher's own flag is seen.
-        for _ in 0..20 {
+        // report its stop before the launcher's own flag is seen. (A child a
+        // signal killed was not stopped by a Ctrl-C: no need to wait.)
+        for _ in 0..if signalled { 0 } else { 20 } {
             if self.stop.is_set() {
                 return Err(self.ended(Ending::Interrupted, None));
             }
@@ -570,14 +571,17 @@ impl Supervisor {
     /// The first child that failed, or exited before its DONE, and what it
     /// did. A child that reported STOPPED counts once it has exited (its log
     /// is then complete, and a restart reads it whole).
-    fn early_end(&self) -> Option<(Process, String)> {
+    /// The third value is true if a signal killed it.
+    fn early_end(&self) -> Option<(Process, String, bool)> {
         self.children.iter().find_map(|c| match c.exit {
-            Some(st) if !st.success() => Some((c.process, format!("ended with {}", describe(st)))),
+            Some(st) if !st.success() => {
+                Some((c.process, format!("ended with {}", describe(st)), st.signal().is_some()))
+            }
             Some(_) if self.stopped.contains(&c.process) => {
-                Some((c.process, "stopped before the end of the run (it was sent a signal)".into()))
+                Some((c.process, "stopped before the end of the run (it was sent a signal)".into(), false))
             }
             Some(_) if !self.done.contains(&c.process) => {
-                Some((c.process, "exited before the run ended".into()))
+                Some((c.process, "exited before the run ended".into(), false))
             }
             _ => None,
         })

@@ -1,6 +1,7 @@
 //! `teleop sim`: both sides in one process in virtual time (MODEL §2, §7).
 
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
@@ -16,7 +17,7 @@ use teleop_slave::{DampedBrake, ModelledEnvironment};
 
 use crate::cli::SimArgs;
 use crate::output::{RecordWriter, fresh_run_dir};
-use crate::summary::{RunOutcome, Summary, comparison_table, side_faults};
+use crate::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
 
 /// Both sides of `sc` joined by its network, at tick 0: the master crate's side
 /// and the slave crate's, in one process in virtual time.
@@ -93,8 +94,11 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     Ok(summary)
 }
 
-/// `teleop sim`: runs, then prints the comparison table and where the results are.
-pub fn run(args: &SimArgs) -> Result<()> {
+/// `teleop sim`: runs, then prints the comparison table, each side's state time
+/// line where it left tracking, and where the results are. Exit code 1 if a run
+/// faulted (a side caught a non-finite value), 0 with a warning line after link
+/// losses that all resumed.
+pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let (sc, summaries, out) = run_quiet(args)?;
     let net = |p: Option<&teleop_common::network::Profile>, t: f64| {
         p.map_or_else(|| format!("{t} s"), |p| format!("profile {}", p.name))
@@ -108,8 +112,35 @@ pub fn run(args: &SimArgs) -> Result<()> {
         sc.timing.rate_hz
     );
     print!("{}", comparison_table(&summaries));
+    for s in &summaries {
+        let sides = [&s.safety.master, &s.safety.slave];
+        if sides.iter().any(|side| side.timeline.len() > 1) || s.outcome != RunOutcome::Completed {
+            for line in safety_lines(s).lines() {
+                println!("{:<7} {line}", s.controller);
+            }
+        }
+    }
     println!("results in {}", out.display());
-    Ok(())
+    let faulted: Vec<String> = summaries
+        .iter()
+        .filter(|s| s.outcome == RunOutcome::Faulted)
+        .map(|s| {
+            format!(
+                "{}: {}",
+                s.controller,
+                s.faults.iter().map(|f| f.cause.as_str()).collect::<Vec<_>>().join("; ")
+            )
+        })
+        .collect();
+    if !faulted.is_empty() {
+        eprintln!("teleop: error: {}", faulted.join("; "));
+        return Ok(ExitCode::from(1));
+    }
+    let losses: usize = summaries.iter().map(|s| s.safety.link_losses()).sum();
+    if losses > 0 {
+        eprintln!("teleop: warning: {losses} link loss(es), all resumed; see safety in each summary.json");
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `teleop sim` without printing: the scenario, one summary per controller, and the

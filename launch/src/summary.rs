@@ -188,7 +188,7 @@ pub struct Summary {
     pub controller: String,
     /// Scenario name.
     pub scenario: String,
-    /// Ticks run per side.
+    /// Ticks run per side (the larger count; all of them, also after a fault).
     pub ticks: u64,
     /// Tick rate (Hz).
     pub rate_hz: f64,
@@ -261,7 +261,7 @@ impl Summary {
             valid_until_s: scenario.duration_s,
             controller: controller.into(),
             scenario: scenario.name.clone(),
-            ticks: m.ticks(),
+            ticks: safety.master.ticks.max(safety.slave.ticks).max(m.ticks()),
             rate_hz: scenario.timing.rate_hz,
             tm_s: scenario.network.tm_s,
             ts_s: scenario.network.ts_s,

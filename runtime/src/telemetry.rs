@@ -2,8 +2,9 @@
 //! a writer thread that encodes each entry with `teleop_common::telemetry`.
 //!
 //! The loop's [`TelemetrySink::push`] never blocks and never allocates: when the
-//! queue is full the entry is dropped and counted. The writer flushes every 50 ms,
-//! so a killed process loses at most the last 50 ms, and a stopped one nothing.
+//! queue is full the entry is dropped and counted. The writer flushes every 10 ms,
+//! so a killed process loses at most about the last 10 ms (and a restarted side
+//! rejoins from a sample at most that old), and a stopped one nothing.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -23,7 +24,7 @@ use crate::RuntimeError;
 /// enough that 65 536 entries never fill (65 ms at 1 MHz of entries).
 pub const WRITER_IDLE: Duration = Duration::from_millis(10);
 /// How often the writer flushes to the file.
-pub const FLUSH_EVERY: Duration = Duration::from_millis(50);
+pub const FLUSH_EVERY: Duration = Duration::from_millis(10);
 
 /// The loop's end of the telemetry queue.
 #[derive(Debug)]

@@ -1,0 +1,319 @@
+//! Fault drills on the real binaries in real time (issue 10): SIGKILL, SIGTERM
+//! and SIGSTOP of each of the three processes, a 1 s blackout of each
+//! direction, a NaN injected into each side. Each asserts what the safety model
+//! promises (README "Safety"): the survivors enter their safe state within
+//! `link_timeout_ms` plus two periods of the last good sample's due time; no
+//! applied torque above `max_torque_nm`; no non-finite value in any recorded
+//! (= published) sample; outside plain tracking the torque never changes faster
+//! than the rate limit; after a blackout or a restart the run resumes
+//! tracking; `summary.json` lists the events and the right outcome; the exit
+//! code matches. The drills run one at a time (two cores).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use support::{Background, csv_table, instance, read_summary, teleop};
+use teleop_common::vocab::Process;
+use teleop_launch::summary::{RunOutcome, SideSafety, Summary};
+
+static REALTIME: Mutex<()> = Mutex::new(());
+
+/// The drills' scenario: 5 s, 100 ms delays each way (defaults otherwise:
+/// link_timeout_ms 50, resume_after_ms 100, 1000 N m/s, max_torque_nm 100).
+const BASE: &str = "name = \"drill\"\nduration_s = 5.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n";
+const TIMEOUT_MS: f64 = 50.0;
+const PERIOD_MS: f64 = 1.0;
+const STEP_NM: f64 = 1.0;
+
+struct Drill {
+    code: Option<i32>,
+    stderr: String,
+    out: PathBuf,
+    summary: Summary,
+}
+
+/// Runs the drill scenario (plus `extra` TOML) in real time; `act` gets the
+/// run about 1.5 s after its start.
+fn drill(tag: &str, extra: &str, act: impl FnOnce(&mut Background)) -> Drill {
+    let tmp = tempfile::tempdir().expect("tmp").keep();
+    let sc = tmp.join("drill.toml");
+    std::fs::write(&sc, format!("{BASE}{extra}")).expect("write scenario");
+    let out = tmp.join("run");
+    let mut cmd = teleop();
+    cmd.arg("run").arg(&sc).arg("--instance").arg(instance(tag)).arg("--out").arg(&out);
+    let mut run = Background::start(cmd);
+    run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
+    run.wait_for_all(&["[master]", "ready ticks="], Duration::from_secs(20));
+    // START goes out once all three are ready, tick 0 100 ms later.
+    std::thread::sleep(Duration::from_millis(1600));
+    act(&mut run);
+    let (status, stderr, _) = run.wait(Duration::from_secs(30));
+    let summary = read_summary(&out.join("summary.json"));
+    Drill { code: status.code(), stderr, out, summary }
+}
+
+fn signal(run: &mut Background, process: Process, sig: Signal) {
+    let pid = run.pid_of(process.name());
+    kill(Pid::from_raw(pid), sig).expect("signal");
+}
+
+/// The per-row guarantees of one side's CSV.
+fn assert_rows(path: &Path) {
+    let (rows, states) = csv_table(path);
+    assert!(rows.len() > 1000, "{}: {} rows", path.display(), rows.len());
+    for (i, r) in rows.iter().enumerate() {
+        assert!(r.iter().all(|x| x.is_finite()), "{}: row {i} not finite: {r:?}", path.display());
+        // tau1, tau2 are columns 7 and 8 (t_s, q1, q2, qd1, qd2, qdd1, qdd2, tau1, tau2).
+        assert!(r[7].abs() <= 100.0 && r[8].abs() <= 100.0, "{}: row {i} over the limit", path.display());
+    }
+    for i in 1..rows.len() {
+        let consecutive = ((rows[i][0] - rows[i - 1][0]) * 1e3 - PERIOD_MS).abs() < 1e-6;
+        let limited = states[i] != "tracking" || states[i - 1] == "resuming";
+        if consecutive && limited {
+            for c in [7, 8] {
+                let d = (rows[i][c] - rows[i - 1][c]).abs();
+                assert!(
+                    d <= STEP_NM + 1e-9,
+                    "{}: t {}: torque jumped {d} N m ({})",
+                    path.display(),
+                    rows[i][0],
+                    states[i]
+                );
+            }
+        }
+    }
+    assert_eq!(
+        states.last().map(String::as_str),
+        Some("tracking"),
+        "{}: does not end tracking",
+        path.display()
+    );
+}
+
+fn kinds(s: &SideSafety) -> Vec<&str> {
+    s.events.iter().map(|e| e.kind.as_str()).collect()
+}
+
+/// A survivor's link loss was declared within the timeout plus two periods of
+/// the last good sample's due time (or at once, when the peer's last sample
+/// said it was stopping), and the survivor resumed.
+fn assert_detected(side: &SideSafety, name: &str) {
+    assert_eq!(kinds(side).first(), Some(&"link_lost"), "{name}: {:?}", side.events);
+    let told = side.events[0].detail.contains("faulted or stopped");
+    match side.max_detection_latency_ms {
+        Some(ms) => assert!(
+            ms > TIMEOUT_MS && ms <= TIMEOUT_MS + 2.0 * PERIOD_MS,
+            "{name}: detection latency {ms} ms"
+        ),
+        None => assert!(told, "{name}: no timeout detected: {:?}", side.events),
+    }
+    assert!(kinds(side).contains(&"resumed"), "{name}: never resumed: {:?}", side.events);
+}
+
+fn sides(s: &Summary) -> [(&str, &SideSafety); 2] {
+    [("master", &s.safety.master), ("slave", &s.safety.slave)]
+}
+
+#[test]
+fn sigkill_and_sigterm_of_each_process_are_survived_by_a_restart() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    for sig in [Signal::SIGKILL, Signal::SIGTERM] {
+        for p in Process::ALL {
+            let d = drill(&format!("k{}{}", sig as i32, p.name()), "", |run| signal(run, p, sig));
+            let what = format!("{sig} of the {p}");
+            assert_eq!(d.code, Some(1), "{what}: a restarted fault is still a fault:\n{}", d.stderr);
+            assert!(d.stderr.contains(&format!("the {p} process")), "{what}:\n{}", d.stderr);
+            assert!(d.stderr.contains("restarted (1 of 3)"), "{what}:\n{}", d.stderr);
+            let s = &d.summary;
+            assert_eq!(s.outcome, RunOutcome::Faulted, "{what}");
+            assert_eq!(s.faults.len(), 1, "{what}: {:?}", s.faults);
+            assert_eq!(s.faults[0].process, Some(p), "{what}");
+            assert!(s.faults[0].cause.contains("restarted"), "{what}: {:?}", s.faults);
+            let t = s.faults[0].t_s.expect("fault time");
+            assert!((1.0..3.5).contains(&t), "{what}: fault at {t} s");
+            assert!(s.valid_until_s <= t && s.settle_time_s.is_none(), "{what}");
+            // The run went on to its end: each side's last tick is the last.
+            for csv in ["master.csv", "slave.csv"] {
+                let (rows, _) = csv_table(&d.out.join(csv));
+                assert_eq!(rows.last().map(|r| r[0]), Some(4.999), "{what}: {csv} ends early");
+            }
+            for (name, side) in sides(s) {
+                if Some(name) == p.role().map(|r| r.name()) {
+                    // The restarted side rejoined in its safe state and resumed.
+                    assert_eq!(
+                        &kinds(side)[..2],
+                        ["restarted", "link_lost"],
+                        "{what}: {name}: {:?}",
+                        side.events
+                    );
+                    assert!(kinds(side).contains(&"resumed"), "{what}: {name}: {:?}", side.events);
+                } else if let Some(role) = p.role() {
+                    // The survivor of a dead side: its peer's samples stopped for
+                    // as long as the process was down. A restart quicker than the
+                    // timeout is no lost link (and must not be one).
+                    let ch = s.channel.as_ref().expect("channel");
+                    let down_ms =
+                        ch[teleop_common::vocab::Direction::from_sender(role)].unpublished_while_down as f64;
+                    if down_ms > TIMEOUT_MS + 2.0 * PERIOD_MS || sig == Signal::SIGTERM {
+                        assert_detected(side, &format!("{what}: {name} (peer down {down_ms} ms)"));
+                    } else if down_ms < TIMEOUT_MS - 2.0 * PERIOD_MS {
+                        assert!(
+                            side.events.is_empty(),
+                            "{what}: {name}: peer down {down_ms} ms: {:?}",
+                            side.events
+                        );
+                    }
+                } else {
+                    assert_detected(side, &format!("{what}: {name}"));
+                }
+            }
+            for csv in ["master.csv", "slave.csv"] {
+                assert_rows(&d.out.join(csv));
+            }
+            if let Some(role) = p.role() {
+                // It rejoined with its arm where its last recorded sample left it.
+                let (rows, _) = csv_table(&d.out.join(format!("{}.csv", role.name())));
+                let gap = (1..rows.len())
+                    .find(|i| rows[*i][0] - rows[*i - 1][0] > 0.01)
+                    .unwrap_or_else(|| panic!("{what}: no gap in {}.csv", role.name()));
+                assert_eq!(rows[gap][1..3], rows[gap - 1][1..3], "{what}: q after the restart");
+                assert!(d.out.join(format!("{}.r1.tlog", role.name())).exists());
+            } else {
+                let ch = s.channel.as_ref().expect("channel");
+                assert!(d.out.join("channel.r1.tlog").exists());
+                // What the dead channel held (100 ms of each direction) is gone, and counted.
+                for (dir, c) in ch.iter() {
+                    assert!(c.lost_to_channel_restart >= 50, "{what}: {dir}: {}", c.lost_to_channel_restart);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn sigstop_of_each_process_for_a_second_is_a_resumed_link_loss() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    for p in Process::ALL {
+        let d = drill(&format!("stop{}", p.name()), "", |run| {
+            signal(run, p, Signal::SIGSTOP);
+            std::thread::sleep(Duration::from_secs(1));
+            signal(run, p, Signal::SIGCONT);
+        });
+        let what = format!("SIGSTOP of the {p}");
+        assert_eq!(d.code, Some(0), "{what}:\n{}", d.stderr);
+        assert!(d.stderr.contains("warning") && d.stderr.contains("all resumed"), "{what}:\n{}", d.stderr);
+        let s = &d.summary;
+        assert_eq!(s.outcome, RunOutcome::Completed, "{what}: {:?}", s.faults);
+        for (name, side) in sides(s) {
+            if Some(name) == p.role().map(|r| r.name()) {
+                // The frozen side itself: its drive fell back to the safe state
+                // after the timeout, then it resumed.
+                assert!(
+                    side.events.iter().any(|e| e.detail.contains("stalled")),
+                    "{what}: {:?}",
+                    side.events
+                );
+                assert!(kinds(side).contains(&"resumed"), "{what}: {:?}", side.events);
+            } else {
+                assert_detected(side, &format!("{what}: {name}"));
+                assert!(side.time_in_safe_state_s > 0.9, "{what}: {name}: {}", side.time_in_safe_state_s);
+            }
+        }
+        for csv in ["master.csv", "slave.csv"] {
+            assert_rows(&d.out.join(csv));
+        }
+    }
+}
+
+#[test]
+fn a_blackout_of_each_direction_is_detected_in_time_and_resumed() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    for (dir, receiver) in [("m2s", "slave"), ("s2m", "master")] {
+        let fault =
+            format!("[[faults]]\nat_s = 1.5\nkind = \"blackout\"\nduration_s = 1.0\ntarget = \"{dir}\"\n");
+        let d = drill(&format!("bo{dir}"), &fault, |_| {});
+        assert_eq!(d.code, Some(0), "{dir}:\n{}", d.stderr);
+        assert!(d.stderr.contains("warning"), "{dir}:\n{}", d.stderr);
+        let s = &d.summary;
+        assert_eq!(s.outcome, RunOutcome::Completed);
+        for (name, side) in sides(s) {
+            if name == receiver {
+                assert_detected(side, &format!("{dir}: {name}"));
+                assert_eq!(kinds(side), ["link_lost", "resumed"], "{dir}: {name}");
+                let lost = side.events[0].t_s;
+                // The last good sample was sent at tick 1499, due 100 ms later.
+                let due = 1.599;
+                assert!(
+                    lost > due + TIMEOUT_MS / 1e3
+                        && lost <= due + (TIMEOUT_MS + 2.0 * PERIOD_MS) / 1e3 + 1e-9,
+                    "{dir}: lost at {lost}"
+                );
+            } else {
+                assert!(side.events.is_empty(), "{dir}: {name}: {:?}", side.events);
+            }
+        }
+        let c = &s.channel.as_ref().expect("channel")[if dir == "m2s" {
+            teleop_common::vocab::Direction::MasterToSlave
+        } else {
+            teleop_common::vocab::Direction::SlaveToMaster
+        }];
+        assert!((990..=1010).contains(&c.dropped_by_drill), "{dir}: {}", c.dropped_by_drill);
+        assert_eq!(c.lost, 0, "{dir}: the blackout is not transport loss");
+        for csv in ["master.csv", "slave.csv"] {
+            assert_rows(&d.out.join(csv));
+        }
+    }
+}
+
+#[test]
+fn a_nan_in_each_side_faults_it_and_nothing_non_finite_leaves_it() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    for target in ["master", "slave"] {
+        let fault = format!("[[faults]]\nat_s = 1.5\nkind = \"nan\"\ntarget = \"{target}\"\n");
+        let started = Instant::now();
+        let d = drill(&format!("nan{target}"), &fault, |_| {});
+        assert!(started.elapsed() < Duration::from_secs(30));
+        assert_eq!(d.code, Some(1), "{target}:\n{}", d.stderr);
+        assert!(d.stderr.contains("non-finite"), "{target}:\n{}", d.stderr);
+        let s = &d.summary;
+        assert_eq!(s.outcome, RunOutcome::Faulted);
+        assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+        assert_eq!(s.faults[0].t_s, Some(1.5));
+        assert_eq!(s.valid_until_s, 1.5);
+        for (name, side) in sides(s) {
+            if name == target {
+                assert_eq!(&kinds(side)[..2], ["non_finite", "faulted"], "{target}: {:?}", side.events);
+                assert_eq!(side.timeline.last().map(|m| m.mode), Some(teleop_common::safety::Mode::Faulted));
+            } else {
+                // The peer sees faulted samples 100 ms later and stops following.
+                assert!(
+                    side.events.iter().any(|e| e.kind == "link_lost" && e.detail.contains("faulted")),
+                    "{target}'s peer: {:?}",
+                    side.events
+                );
+            }
+        }
+        // No non-finite value in any recorded sample; the faulted side's torque
+        // is rate-limited to its safe state.
+        for csv in ["master.csv", "slave.csv"] {
+            let (rows, states) = csv_table(&d.out.join(csv));
+            assert!(rows.iter().all(|r| r.iter().all(|x| x.is_finite())), "{csv}");
+            for i in 1..rows.len() {
+                if states[i] == "faulted" && (rows[i][0] - rows[i - 1][0] - 1e-3).abs() < 1e-9 {
+                    for c in [7, 8] {
+                        assert!(
+                            (rows[i][c] - rows[i - 1][c]).abs() <= STEP_NM + 1e-9,
+                            "{csv}: t {}",
+                            rows[i][0]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
