@@ -293,6 +293,8 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         });
     }
 
+    #[cold]
+    #[inline(never)]
     fn enter_safe(&mut self, k: u64) {
         if self.mode != Mode::Faulted {
             self.mode = Mode::LinkLost;
@@ -302,6 +304,8 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         self.watchdog.force_lost();
     }
 
+    #[cold]
+    #[inline(never)]
     fn fault(&mut self, k: u64, quantity: Quantity, events: &mut Events) {
         if self.mode == Mode::Faulted {
             return;
@@ -317,7 +321,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
 
     /// The role's safe torque at the current state, clamped and rate-limited
     /// from the last torque.
-    #[inline]
+    #[inline(never)]
     fn safe_torque(&self, gravity: &Joints<N>) -> Joints<N> {
         let limit = self.limits.max_torque_nm;
         let target = self.safe.safe_torque(&self.hold_q, &self.state.q, &self.state.qd, gravity);
@@ -325,28 +329,26 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         rate_limited(&self.tau_prev, &target.map(|t| t.clamp(-limit, limit)), self.limits.max_torque_step_nm)
     }
 
-    /// Runs MODEL §7 steps 1-6 for tick `k` with the freshest delivered remote
-    /// sample (`None` before the first one arrives), under MODEL §7a's guards:
-    /// a non-finite state or sample faults the side, the watchdog decides
-    /// between tracking and the safe state, and outside plain tracking the
-    /// torque moves at most `max_torque_rate_nm_per_s`.
+    /// MODEL §7a before the control law: the guards on the side's own state
+    /// and on the remote sample (a non-finite one faults the side and is not
+    /// used), then the watchdog. Returns the sample the law may use.
     #[inline]
-    pub fn tick(&mut self, remote: Option<Remote<'_, N>>) -> TickOutput<N> {
-        let k = self.k;
-        let dt = self.timing.dt_s();
-        let t = self.timing.tick_time_s(k);
-        let mut events = core::mem::take(&mut self.pending);
-
+    fn guard_and_watch<'a>(
+        &mut self,
+        k: u64,
+        remote: Option<Remote<'a, N>>,
+        events: &mut Events,
+    ) -> Option<Remote<'a, N>> {
         // Guards: nothing non-finite is applied or published.
         let finite = |v: &Joints<N>| v.iter().all(|x| x.is_finite());
         if !(finite(&self.state.q) && finite(&self.state.qd) && finite(&self.qdd)) {
-            self.fault(k, Quantity::State, &mut events);
+            self.fault(k, Quantity::State, events);
             self.state = ArmState { q: self.last_finite.q, qd: Joints::<N>::zeros() };
             self.qdd = Joints::<N>::zeros();
         }
         let remote = match remote {
             Some(r) if !r.sample.is_finite() => {
-                self.fault(k, Quantity::RemoteSample, &mut events);
+                self.fault(k, Quantity::RemoteSample, events);
                 None
             }
             r => r,
@@ -367,6 +369,62 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
                 None => {}
             }
         }
+        remote
+    }
+
+    /// MODEL §7a after the control law: the torque the side applies. The
+    /// demand clamped to `±max_torque_nm`; while resuming, rate-limited
+    /// towards it; in the safe state, the role's safe torque, rate-limited. A
+    /// non-finite torque faults the side.
+    #[inline]
+    fn limit_torque(
+        &mut self,
+        k: u64,
+        demanded: &Joints<N>,
+        gravity: &Joints<N>,
+        events: &mut Events,
+    ) -> Joints<N> {
+        let finite = |v: &Joints<N>| v.iter().all(|x| x.is_finite());
+        let limit = self.limits.max_torque_nm;
+        let target = demanded.map(|t| t.clamp(-limit, limit));
+        let mut tau = match self.mode {
+            Mode::Tracking => target,
+            Mode::Resuming => rate_limited(&self.tau_prev, &target, self.limits.max_torque_step_nm),
+            Mode::LinkLost | Mode::Faulted => self.safe_torque(gravity),
+        };
+        if !finite(&tau) {
+            self.fault(k, Quantity::Torque, events);
+            tau = self.safe_torque(gravity);
+        }
+        if self.mode == Mode::Resuming && tau == target {
+            self.mode = Mode::Tracking;
+        }
+        let limited = self.mode != Mode::Faulted && demanded.iter().any(|d| d.abs() > limit);
+        if limited && !self.torque_limited {
+            let (joint, demanded_nm) = demanded
+                .iter()
+                .enumerate()
+                .find(|(_, d)| d.abs() > limit)
+                .map_or((0, f64::NAN), |(j, d)| (j as u8, *d));
+            events.push(SafetyEvent { k, kind: EventKind::TorqueLimited { joint, demanded_nm } });
+        }
+        self.torque_limited = limited;
+        tau
+    }
+
+    /// Runs MODEL §7 steps 1-6 for tick `k` with the freshest delivered remote
+    /// sample (`None` before the first one arrives), under MODEL §7a's guards:
+    /// a non-finite state or sample faults the side, the watchdog decides
+    /// between tracking and the safe state, and outside plain tracking the
+    /// torque moves at most `max_torque_rate_nm_per_s`.
+    #[inline]
+    pub fn tick(&mut self, remote: Option<Remote<'_, N>>) -> TickOutput<N> {
+        let k = self.k;
+        let dt = self.timing.dt_s();
+        let t = self.timing.tick_time_s(k);
+        let mut events = core::mem::take(&mut self.pending);
+
+        let remote = self.guard_and_watch(k, remote, &mut events);
         let ArmState { q, qd } = self.state;
 
         // Steps 1-2.
@@ -382,31 +440,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         // the clamped (and outside tracking, rate-limited) torque; the adaptive
         // laws use the surface, not tau.
         let mut out = self.controller.compute(&input);
-        let limit = self.limits.max_torque_nm;
-        let demanded = out.tau;
-        let target = demanded.map(|t| t.clamp(-limit, limit));
-        let mut tau = match self.mode {
-            Mode::Tracking => target,
-            Mode::Resuming => rate_limited(&self.tau_prev, &target, self.limits.max_torque_step_nm),
-            Mode::LinkLost | Mode::Faulted => self.safe_torque(&gravity),
-        };
-        if !finite(&tau) {
-            self.fault(k, Quantity::Torque, &mut events);
-            tau = self.safe_torque(&gravity);
-        }
-        if self.mode == Mode::Resuming && tau == target {
-            self.mode = Mode::Tracking;
-        }
-        let limited = self.mode != Mode::Faulted && demanded.iter().any(|d| d.abs() > limit);
-        if limited && !self.torque_limited {
-            let (joint, demanded_nm) = demanded
-                .iter()
-                .enumerate()
-                .find(|(_, d)| d.abs() > limit)
-                .map_or((0, f64::NAN), |(j, d)| (j as u8, *d));
-            events.push(SafetyEvent { k, kind: EventKind::TorqueLimited { joint, demanded_nm } });
-        }
-        self.torque_limited = limited;
+        let tau = self.limit_torque(k, &out.tau, &gravity, &mut events);
         out.tau = tau;
         let (w_hat, theta) = match self.controller.adaptive_state() {
             Some((w, th)) => (w, *th),
@@ -463,7 +497,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         let t_next = self.timing.tick_time_s(k + 1);
         let applied = out.tau + external(t_next, &next.q, &next.qd);
         self.qdd = self.arm.acceleration(t_next, &next.q, &next.qd, &applied);
-        if finite(&next.q) && finite(&next.qd) {
+        if next.q.iter().chain(next.qd.iter()).all(|x| x.is_finite()) {
             self.last_finite = next;
         }
         self.state = next;

@@ -196,6 +196,25 @@ impl SideLog {
             .collect()
     }
 
+    /// Real time: each timeout's detection latency on the wall clock (ms), in
+    /// event order: the nominal latency plus the declaring tick's wake-up
+    /// latency and compute time.
+    pub fn wall_detection_ms(&self, tally: &SafetyTally) -> Vec<Option<f64>> {
+        tally
+            .events
+            .iter()
+            .map(|e| match e.kind {
+                teleop_common::safety::EventKind::LinkLost {
+                    cause: teleop_common::safety::LossCause::Timeout,
+                    latency_ns,
+                } => self.ticks.iter().find(|t| t.k == e.k).map(|t| {
+                    (latency_ns as f64 + t.wake_latency_ns.max(0) as f64 + t.compute_ns as f64) / 1e6
+                }),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// Ticks the side's process was down, as the channel saw it: from the
     /// tick after the last sample of it the channel released (`released`,
     /// its direction's) before each restart, to the tick the restart rejoined
@@ -343,6 +362,7 @@ pub fn channel_watch(log: &ChannelLog, period_ns: u64) -> Vec<crate::summary::Ev
         .watch
         .iter()
         .map(|(d, silent, seq, at_ns)| crate::summary::EventRecord {
+            wall_latency_ms: None,
             t_s: t(*at_ns),
             kind: if *silent { "sender_silent" } else { "sender_back" }.into(),
             detail: if *silent {
@@ -357,6 +377,7 @@ pub fn channel_watch(log: &ChannelLog, period_ns: u64) -> Vec<crate::summary::Ev
         })
         .collect();
     events.extend(log.restarts.iter().map(|(count, at_ns)| crate::summary::EventRecord {
+        wall_latency_ms: None,
         t_s: t(*at_ns),
         kind: "restarted".into(),
         detail: format!("channel restarted (restart {count}) with empty queues"),

@@ -439,6 +439,7 @@ impl Supervisor {
         if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
             return run_fault("cannot publish the start command".into());
         }
+        crate::console::err(&format!("[launch] start: tick 0 at CLOCK_MONOTONIC {epoch_ns} ns"));
         let max_delay = sc.network.tm_s.max(sc.network.ts_s);
         let limit = match self.clock {
             ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
@@ -624,6 +625,14 @@ pub fn convert(
     summary.record_outcome(outcome_kind, faults, valid_until_s);
     if clock == ClockMode::Realtime {
         summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
+        for (side, log, tally) in [
+            (&mut summary.safety.master, &master, &safety.master),
+            (&mut summary.safety.slave, &slave, &safety.slave),
+        ] {
+            for (e, wall) in side.events.iter_mut().zip(log.wall_detection_ms(tally)) {
+                e.wall_latency_ms = wall;
+            }
+        }
     }
     let profiles = PerDirection::from_fn(|d| sc.network.profile(d));
     let (directions, channel_timing) = channel_stats(

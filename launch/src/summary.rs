@@ -79,6 +79,11 @@ pub struct EventRecord {
     pub kind: String,
     /// What happened, in words.
     pub detail: String,
+    /// Real time, a timeout's `link_lost` only: from the freshest sample's due
+    /// time to the declaring tick having run (its nominal latency plus that
+    /// tick's wake-up latency and compute time), ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_latency_ms: Option<f64>,
 }
 
 /// One change of a side's mode.
@@ -117,6 +122,7 @@ impl SideSafety {
                     t_s: e.k as f64 / rate_hz,
                     kind: e.kind.name().into(),
                     detail: e.kind.detail(),
+                    wall_latency_ms: None,
                 })
                 .collect(),
             timeline: t
