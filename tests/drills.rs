@@ -175,6 +175,22 @@ fn sigkill_and_sigterm_of_each_process_are_survived_by_a_restart() {
             for csv in ["master.csv", "slave.csv"] {
                 assert_rows(&d.out.join(csv));
             }
+            if sig == Signal::SIGKILL && p == Process::Master {
+                // After the launcher is gone, `teleop report` reads the same
+                // story from the logs: a killed master, restarted.
+                let mut c = teleop();
+                c.arg("report").arg(&d.out);
+                let o = support::run_with_watchdog(c, Duration::from_secs(60));
+                assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+                let r = read_summary(&d.out.join("summary.json"));
+                assert_eq!(r.outcome, RunOutcome::Faulted);
+                assert_eq!(r.faults.len(), 1, "{:?}", r.faults);
+                assert!(
+                    r.faults[0].cause.contains("killed") && r.faults[0].cause.contains("restarted (1 of 3)")
+                );
+                assert_eq!(r.safety.master.events, s.safety.master.events);
+                assert_eq!(r.safety.slave.events, s.safety.slave.events);
+            }
             if let Some(role) = p.role() {
                 // It rejoined with its arm where its last recorded sample left it.
                 let (rows, _) = csv_table(&d.out.join(format!("{}.csv", role.name())));

@@ -89,6 +89,8 @@ fn bad_input_fails_with_the_field_named() {
         (vec!["--tm", "-0.2"], "--tm = -0.2"),
         (vec!["--controller", "lqr"], "'lqr' is not a controller"),
         (vec!["missing.toml"], "missing.toml"),
+        (vec!["--link-timeout-ms", "0.5"], "--link-timeout-ms = 0.5"),
+        (vec!["--link-timeout-ms", "0.5"], "two tick periods (2 ms at 1000 Hz)"),
     ] {
         let out = sim(&args, tmp.path());
         assert!(!out.status.success(), "{args:?} should fail");
