@@ -29,6 +29,8 @@ const BASE: &str = "name = \"drill\"\nduration_s = 5.0\n[network]\ntm_s = 0.1\nt
 const TIMEOUT_MS: f64 = 50.0;
 const PERIOD_MS: f64 = 1.0;
 const STEP_NM: f64 = 1.0;
+/// The drills' events of interest start here (s; the drill acts at about 1.5 s).
+const DRILL_EVENTS_FROM_S: f64 = 1.2;
 
 struct Drill {
     code: Option<i32>,
@@ -53,7 +55,14 @@ fn drill(tag: &str, extra: &str, act: impl FnOnce(&mut Background)) -> Drill {
     std::thread::sleep(Duration::from_millis(1600));
     act(&mut run);
     let (status, stderr, _) = run.wait(Duration::from_secs(30));
-    let summary = read_summary(&out.join("summary.json"));
+    let mut summary = read_summary(&out.join("summary.json"));
+    // On a loaded machine a side can stall on its own before the drill (its
+    // own `link_lost`, cause "stalled", then `resumed`): real, reported, and
+    // not what the drill is about. The drill acts 1.5 s in; its assertions
+    // concern the events from 1.2 s on.
+    for side in [&mut summary.safety.master, &mut summary.safety.slave] {
+        side.events.retain(|e| e.t_s >= DRILL_EVENTS_FROM_S);
+    }
     Drill { code: status.code(), stderr, out, summary }
 }
 

@@ -180,16 +180,6 @@ impl SafetyTally {
         }
     }
 
-    /// True if the side ever entered `faulted`.
-    pub fn faulted(&self) -> bool {
-        self.events.iter().any(|e| e.kind == EventKind::Faulted)
-    }
-
-    /// True if the side ever lost its link.
-    pub fn lost_link(&self) -> bool {
-        self.events.iter().any(|e| matches!(e.kind, EventKind::LinkLost { .. }))
-    }
-
     /// The first tick of a fault, if any.
     pub fn first_fault_tick(&self) -> Option<u64> {
         self.events.iter().find(|e| e.kind == EventKind::Faulted).map(|e| e.k)

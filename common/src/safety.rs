@@ -85,9 +85,6 @@ pub enum Mode {
 }
 
 impl Mode {
-    /// All four.
-    pub const ALL: [Self; 4] = [Self::Tracking, Self::Resuming, Self::LinkLost, Self::Faulted];
-
     /// `"tracking"`, `"resuming"`, `"link_lost"` or `"faulted"` (the `state`
     /// column of `master.csv`/`slave.csv`).
     pub fn name(self) -> &'static str {
@@ -324,16 +321,6 @@ pub trait SafeState<const N: usize> {
         qd: &Joints<N>,
         gravity: &Joints<N>,
     ) -> Joints<N>;
-}
-
-/// No safe state of its own: zero torque (tests and benches).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ZeroTorque;
-
-impl<const N: usize> SafeState<N> for ZeroTorque {
-    fn safe_torque(&self, _: &Joints<N>, _: &Joints<N>, _: &Joints<N>, _: &Joints<N>) -> Joints<N> {
-        Joints::<N>::zeros()
-    }
 }
 
 /// A change of the link's verdict.

@@ -355,6 +355,9 @@ struct RawTrace {
     looped: Option<bool>,
 }
 
+/// The longest delay a profile may give (ms): `scenario::limits::MAX_DELAY_S`.
+const MAX_DELAY_MS: f64 = crate::scenario::limits::MAX_DELAY_S * 1e3;
+
 fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec<FieldError>> {
     let mut errors = Vec::new();
     fn check(errors: &mut Vec<FieldError>, path: &str, v: f64, ok: bool, allowed: &str) {
@@ -365,11 +368,23 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     let delay = match raw.delay {
         None => BaseDelay::Constant(0.0),
         Some(RawDelay::Constant { ms }) => {
-            check(&mut errors, "delay.ms", ms, ms >= 0.0, "a finite delay >= 0 ms");
+            check(
+                &mut errors,
+                "delay.ms",
+                ms,
+                (0.0..=MAX_DELAY_MS).contains(&ms),
+                "a delay from 0 to 60000 ms",
+            );
             BaseDelay::Constant(ms * 1e-3)
         }
         Some(RawDelay::Sinusoid { mean_ms, amplitude_ms, period_s, phase_rad }) => {
-            check(&mut errors, "delay.mean_ms", mean_ms, mean_ms >= 0.0, "a finite delay >= 0 ms");
+            check(
+                &mut errors,
+                "delay.mean_ms",
+                mean_ms,
+                (0.0..=MAX_DELAY_MS).contains(&mean_ms),
+                "a delay from 0 to 60000 ms",
+            );
             check(
                 &mut errors,
                 "delay.amplitude_ms",
@@ -397,11 +412,11 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
             }
             for (i, (t, d)) in points.iter().enumerate() {
                 let ok_t = t.is_finite() && (i == 0 || *t > points[i - 1].0);
-                if !(ok_t && d.is_finite() && *d >= 0.0) {
+                if !(ok_t && d.is_finite() && (0.0..=MAX_DELAY_MS).contains(d)) {
                     errors.push(FieldError {
                         path: format!("delay.points[{i}]"),
                         value: format!("[{t}, {d}]"),
-                        allowed: "[t_s, delay_ms] with t_s increasing and delay_ms >= 0".into(),
+                        allowed: "[t_s, delay_ms] with t_s increasing and delay_ms from 0 to 60000".into(),
                     });
                 }
             }
@@ -410,7 +425,13 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     };
     let jitter = raw.jitter.map(|j| {
         let rho = j.correlation.unwrap_or(0.0);
-        check(&mut errors, "jitter.jitter_ms", j.jitter_ms, j.jitter_ms >= 0.0, "a finite jitter >= 0 ms");
+        check(
+            &mut errors,
+            "jitter.jitter_ms",
+            j.jitter_ms,
+            (0.0..=MAX_DELAY_MS).contains(&j.jitter_ms),
+            "a jitter from 0 to 60000 ms",
+        );
         check(&mut errors, "jitter.correlation", rho, (0.0..1.0).contains(&rho), "a correlation in [0, 1)");
         Jitter { distribution: j.distribution, jitter_s: j.jitter_ms * 1e-3, correlation: rho }
     });
@@ -483,8 +504,8 @@ fn read_trace(path: &Path) -> Result<Vec<TraceRow>, String> {
             })
         };
         let (t_s, delay_ms) = (num(0)?, num(1)?);
-        if delay_ms < 0.0 {
-            return Err(format!("delays >= 0; row {row} has {delay_ms} ms"));
+        if !(0.0..=MAX_DELAY_MS).contains(&delay_ms) {
+            return Err(format!("delays from 0 to 60000 ms; row {row} has {delay_ms} ms"));
         }
         let lost = match rec.get(2) {
             None | Some("" | "0" | "false") => false,

@@ -7,6 +7,7 @@
 //!
 //! The shipped default is `scenarios/paper.toml`, compiled in as [`PAPER_TOML`].
 
+pub mod limits;
 mod overrides;
 mod raw;
 mod validate;
@@ -608,15 +609,16 @@ pub fn check_link_timeout(path: &str, ms: f64, rate_hz: f64) -> Result<f64, Fiel
     }
 }
 
-/// Checks a delay given outside a file (`--tm`, `--ts`): finite and `>= 0` seconds.
+/// Checks a delay given outside a file (`--tm`, `--ts`): finite, from 0 to
+/// [`limits::MAX_DELAY_S`] seconds.
 pub fn check_delay(name: &str, value_s: f64) -> Result<f64, FieldError> {
-    if value_s.is_finite() && value_s >= 0.0 {
+    if value_s.is_finite() && (0.0..=limits::MAX_DELAY_S).contains(&value_s) {
         Ok(value_s)
     } else {
         Err(FieldError {
             path: name.into(),
             value: value_s.to_string(),
-            allowed: "a finite delay >= 0 s".into(),
+            allowed: format!("a delay from 0 to {} s", limits::MAX_DELAY_S),
         })
     }
 }

@@ -63,17 +63,29 @@ impl Overrides {
             sc = sc.with_controller(kind);
         }
         if let Some(r) = self.rate_hz {
-            if !(r.is_finite() && r > 0.0) {
+            if !(r.is_finite() && (super::limits::MIN_RATE_HZ..=super::limits::MAX_RATE_HZ).contains(&r)) {
                 return Err(FieldError {
                     path: "--rate".into(),
                     value: r.to_string(),
-                    allowed: "a rate > 0 Hz".into(),
+                    allowed: format!(
+                        "a rate from {} to {} Hz",
+                        super::limits::MIN_RATE_HZ,
+                        super::limits::MAX_RATE_HZ
+                    ),
                 }
                 .into());
             }
             sc.timing.rate_hz = r;
         }
         if let Some(d) = self.soak_s {
+            if !(d.is_finite() && d > 0.0 && d <= super::limits::MAX_DURATION_S) {
+                return Err(FieldError {
+                    path: "--duration".into(),
+                    value: format!("{d} s"),
+                    allowed: format!("a duration > 0 and up to {} s (24 h)", super::limits::MAX_DURATION_S),
+                }
+                .into());
+            }
             sc = sc.for_soak(d);
         }
         if let Some(ms) = self.link_timeout_ms {

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use nalgebra::{SMatrix, SVector};
 
+use super::limits as L;
 use super::raw::{
     PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawFault, RawHuman, RawSafety, RawScenario,
 };
@@ -23,35 +24,27 @@ use crate::vocab::{Direction, Process};
 /// What a number may be.
 #[derive(Debug, Clone, Copy)]
 enum Rule {
-    Finite,
-    Positive,
-    NonNegative,
-    Above(f64),
     Open(f64, f64),
     /// `lo < x <= hi`.
     UpTo(f64, f64),
+    /// `lo <= x <= hi`.
+    Within(f64, f64),
 }
 
 impl Rule {
     fn holds(self, x: f64) -> bool {
         x.is_finite()
             && match self {
-                Rule::Finite => true,
-                Rule::Positive => x > 0.0,
-                Rule::NonNegative => x >= 0.0,
-                Rule::Above(lo) => x > lo,
                 Rule::Open(lo, hi) => x > lo && x < hi,
                 Rule::UpTo(lo, hi) => x > lo && x <= hi,
+                Rule::Within(lo, hi) => x >= lo && x <= hi,
             }
     }
 
     fn describe(self) -> String {
         match self {
-            Rule::Finite => "a finite number".into(),
-            Rule::Positive => "a finite number > 0".into(),
-            Rule::NonNegative => "a finite number >= 0".into(),
             Rule::UpTo(lo, hi) => format!("a finite number > {lo} and <= {hi}"),
-            Rule::Above(lo) => format!("a finite number > {lo}"),
+            Rule::Within(lo, hi) => format!("a finite number from {lo} to {hi}"),
             Rule::Open(lo, hi) => format!("a finite number in the open interval ({lo}, {hi})"),
         }
     }
@@ -103,11 +96,11 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     if name.is_empty() || name.chars().any(|c| !(c.is_ascii_alphanumeric() || c == '-' || c == '_')) {
         v.fail("name", format!("{name:?}"), "a non-empty name of ASCII letters, digits, '-' and '_'");
     }
-    let duration_s = v.num("duration_s", raw.duration_s, 6.0, Rule::Positive);
-    let rate_hz = v.num("rate_hz", raw.rate_hz, 1000.0, Rule::Positive);
+    let duration_s = v.num("duration_s", raw.duration_s, 6.0, Rule::UpTo(0.0, L::MAX_DURATION_S));
+    let rate_hz = v.num("rate_hz", raw.rate_hz, 1000.0, Rule::Within(L::MIN_RATE_HZ, L::MAX_RATE_HZ));
     let substeps = raw.substeps.unwrap_or(10);
-    if substeps == 0 {
-        v.fail("substeps", substeps, "an integer >= 1");
+    if !(1..=L::MAX_SUBSTEPS).contains(&substeps) {
+        v.fail("substeps", substeps, format!("an integer from 1 to {}", L::MAX_SUBSTEPS));
     }
     if rate_hz.is_finite() && rate_hz > 0.0 && duration_s.is_finite() && duration_s * rate_hz < 1.0 {
         v.fail("duration_s", duration_s, format!("at least one tick at rate_hz = {rate_hz}"));
@@ -202,8 +195,8 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
         }
     }
     let network = Network {
-        tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::NonNegative),
-        ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::NonNegative),
+        tm_s: v.num("network.tm_s", raw.network.tm_s, 0.6, Rule::Within(0.0, L::MAX_DELAY_S)),
+        ts_s: v.num("network.ts_s", raw.network.ts_s, 0.6, Rule::Within(0.0, L::MAX_DELAY_S)),
         m2s,
         s2m,
     };
@@ -286,31 +279,31 @@ fn safety(v: &mut Validator, raw: &RawSafety) -> Safety {
             "safety.link_timeout_ms",
             raw.link_timeout_ms,
             d.link_timeout_ms,
-            Rule::Positive,
+            Rule::UpTo(0.0, super::MAX_LINK_TIMEOUT_MS),
         ),
         resume_after_ms: v.num(
             "safety.resume_after_ms",
             raw.resume_after_ms,
             d.resume_after_ms,
-            Rule::NonNegative,
+            Rule::Within(0.0, L::MAX_DURATION_S * 1e3),
         ),
         max_torque_rate_nm_per_s: v.num(
             "safety.max_torque_rate_nm_per_s",
             raw.max_torque_rate_nm_per_s,
             d.max_torque_rate_nm_per_s,
-            Rule::Positive,
+            Rule::UpTo(0.0, 1e9),
         ),
         brake_kp_nm_per_rad: v.num(
             "safety.brake_kp_nm_per_rad",
             raw.brake_kp_nm_per_rad,
             d.brake_kp_nm_per_rad,
-            Rule::NonNegative,
+            Rule::Within(0.0, L::MAX_STIFFNESS_NM_PER_RAD),
         ),
         brake_kd_nm_s_per_rad: v.num(
             "safety.brake_kd_nm_s_per_rad",
             raw.brake_kd_nm_s_per_rad,
             d.brake_kd_nm_s_per_rad,
-            Rule::NonNegative,
+            Rule::Within(0.0, L::MAX_DAMPING_NMS_PER_RAD),
         ),
         on_fault,
         max_restarts,
@@ -405,8 +398,18 @@ fn initial(
     q0: [f64; N],
 ) -> ArmState<N> {
     ArmState {
-        q: v.joints(&format!("{side}.initial_q_rad"), q, q0, Rule::Finite),
-        qd: v.joints(&format!("{side}.initial_qd_rad_s"), qd, [0.0; N], Rule::Finite),
+        q: v.joints(
+            &format!("{side}.initial_q_rad"),
+            q,
+            q0,
+            Rule::Within(-L::MAX_ANGLE_RAD, L::MAX_ANGLE_RAD),
+        ),
+        qd: v.joints(
+            &format!("{side}.initial_qd_rad_s"),
+            qd,
+            [0.0; N],
+            Rule::Within(-L::MAX_SPEED_RAD_S, L::MAX_SPEED_RAD_S),
+        ),
     }
 }
 
@@ -417,18 +420,24 @@ fn arm(v: &mut Validator, at: &str, a: &RawArm) -> TwoLinkParams {
         &p("viscous_nms_per_rad"),
         a.viscous_nms_per_rad.as_ref(),
         d.viscous_nms_per_rad,
-        Rule::NonNegative,
+        Rule::Within(0.0, L::MAX_DAMPING_NMS_PER_RAD),
     );
-    let coulomb = v.joints(&p("coulomb_nm"), a.coulomb_nm.as_ref(), d.coulomb_nm, Rule::NonNegative);
+    let coulomb =
+        v.joints(&p("coulomb_nm"), a.coulomb_nm.as_ref(), d.coulomb_nm, Rule::Within(0.0, L::MAX_TORQUE_NM));
     TwoLinkParams {
-        m1_kg: v.num(&p("m1_kg"), a.m1_kg, d.m1_kg, Rule::Positive),
-        m2_kg: v.num(&p("m2_kg"), a.m2_kg, d.m2_kg, Rule::Positive),
-        l1_m: v.num(&p("l1_m"), a.l1_m, d.l1_m, Rule::Positive),
-        l2_m: v.num(&p("l2_m"), a.l2_m, d.l2_m, Rule::Positive),
-        g0_m_s2: v.num(&p("g0_m_s2"), a.g0_m_s2, d.g0_m_s2, Rule::NonNegative),
+        m1_kg: v.num(&p("m1_kg"), a.m1_kg, d.m1_kg, Rule::UpTo(0.0, L::MAX_MASS_KG)),
+        m2_kg: v.num(&p("m2_kg"), a.m2_kg, d.m2_kg, Rule::UpTo(0.0, L::MAX_MASS_KG)),
+        l1_m: v.num(&p("l1_m"), a.l1_m, d.l1_m, Rule::UpTo(0.0, L::MAX_LENGTH_M)),
+        l2_m: v.num(&p("l2_m"), a.l2_m, d.l2_m, Rule::UpTo(0.0, L::MAX_LENGTH_M)),
+        g0_m_s2: v.num(&p("g0_m_s2"), a.g0_m_s2, d.g0_m_s2, Rule::Within(0.0, L::MAX_GRAVITY_M_S2)),
         viscous_nms_per_rad: [viscous[0], viscous[1]],
         coulomb_nm: [coulomb[0], coulomb[1]],
-        disturbance_gain: v.num(&p("disturbance_gain"), a.disturbance_gain, d.disturbance_gain, Rule::Finite),
+        disturbance_gain: v.num(
+            &p("disturbance_gain"),
+            a.disturbance_gain,
+            d.disturbance_gain,
+            Rule::Within(-L::MAX_DISTURBANCE_GAIN, L::MAX_DISTURBANCE_GAIN),
+        ),
     }
 }
 
@@ -444,11 +453,11 @@ fn controller(v: &mut Validator, at: &str, c: &RawController) -> ControllerSpec 
     let sd = SurfaceParams::default();
     let s = &c.surface;
     let surface = SurfaceParams {
-        a1: v.num(&p("surface.a1"), s.a1, sd.a1, Rule::Positive),
-        a2: v.num(&p("surface.a2"), s.a2, sd.a2, Rule::Positive),
-        g1: v.num(&p("surface.g1"), s.g1, sd.g1, Rule::Above(1.0)),
+        a1: v.num(&p("surface.a1"), s.a1, sd.a1, Rule::UpTo(0.0, L::MAX_GAIN)),
+        a2: v.num(&p("surface.a2"), s.a2, sd.a2, Rule::UpTo(0.0, L::MAX_GAIN)),
+        g1: v.num(&p("surface.g1"), s.g1, sd.g1, Rule::Open(1.0, 100.0)),
         g2: v.num(&p("surface.g2"), s.g2, sd.g2, Rule::Open(0.0, 1.0)),
-        mu: v.num(&p("surface.mu"), s.mu, sd.mu, Rule::Positive),
+        mu: v.num(&p("surface.mu"), s.mu, sd.mu, Rule::UpTo(0.0, L::MAX_GAIN)),
     };
     let thirty = [30.0; N];
     ControllerSpec {
@@ -456,18 +465,18 @@ fn controller(v: &mut Validator, at: &str, c: &RawController) -> ControllerSpec 
         surface,
         adaptive: adaptive(v, &p("adaptive"), &c.adaptive),
         pd: PPlusD {
-            l: v.joints(&p("pd.l"), c.pd.l.as_ref(), thirty, Rule::NonNegative),
-            n: v.joints(&p("pd.n"), c.pd.n.as_ref(), thirty, Rule::NonNegative),
+            l: v.joints(&p("pd.l"), c.pd.l.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
+            n: v.joints(&p("pd.n"), c.pd.n.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
         },
         pdd: PdPlusD {
-            z: v.joints(&p("pdd.z"), c.pdd.z.as_ref(), thirty, Rule::NonNegative),
-            v: v.joints(&p("pdd.v"), c.pdd.v.as_ref(), thirty, Rule::NonNegative),
-            i: v.joints(&p("pdd.i"), c.pdd.i.as_ref(), thirty, Rule::NonNegative),
+            z: v.joints(&p("pdd.z"), c.pdd.z.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
+            v: v.joints(&p("pdd.v"), c.pdd.v.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
+            i: v.joints(&p("pdd.i"), c.pdd.i.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
         },
         dff: [
-            v.joints(&p("dff.b"), c.dff.b.as_ref(), thirty, Rule::NonNegative),
-            v.joints(&p("dff.d"), c.dff.d.as_ref(), thirty, Rule::NonNegative),
-            v.joints(&p("dff.f"), c.dff.f.as_ref(), thirty, Rule::NonNegative),
+            v.joints(&p("dff.b"), c.dff.b.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
+            v.joints(&p("dff.d"), c.dff.d.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
+            v.joints(&p("dff.f"), c.dff.f.as_ref(), thirty, Rule::Within(0.0, L::MAX_GAIN)),
         ],
     }
 }
@@ -496,11 +505,11 @@ fn adaptive(v: &mut Validator, at: &str, a: &RawAdaptive) -> AdaptiveFuzzyGains<
         }
     };
     AdaptiveFuzzyGains {
-        k1: v.joints(&p("k1"), a.k1.as_ref(), [1.0, 0.8], Rule::Positive),
-        k2: v.joints(&p("k2"), a.k2.as_ref(), [0.4, 0.6], Rule::Positive),
+        k1: v.joints(&p("k1"), a.k1.as_ref(), [1.0, 0.8], Rule::UpTo(0.0, L::MAX_GAIN)),
+        k2: v.joints(&p("k2"), a.k2.as_ref(), [0.4, 0.6], Rule::UpTo(0.0, L::MAX_GAIN)),
         rho: v.num(&p("rho"), a.rho, 9.0 / 11.0, Rule::Open(0.0, 1.0)),
-        xi: v.num(&p("xi"), a.xi, 0.5, Rule::NonNegative),
-        lambda: v.joints(&p("lambda"), a.lambda.as_ref(), [1.0; N], Rule::Positive),
+        xi: v.num(&p("xi"), a.xi, 0.5, Rule::Within(0.0, L::MAX_GAIN)),
+        lambda: v.joints(&p("lambda"), a.lambda.as_ref(), [1.0; N], Rule::UpTo(0.0, L::MAX_GAIN)),
         theta0,
     }
 }
@@ -511,22 +520,60 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
     match h {
         RawHuman::None => HumanTorque::None,
         RawHuman::Paper { amplitude_nm, duration_s } => HumanTorque::Paper {
-            amplitude_nm: v.num(&p("amplitude_nm"), *amplitude_nm, 10.0, Rule::Finite),
-            duration_s: v.num(&p("duration_s"), *duration_s, 6.0, Rule::Positive),
+            amplitude_nm: v.num(
+                &p("amplitude_nm"),
+                *amplitude_nm,
+                10.0,
+                Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+            ),
+            duration_s: v.num(&p("duration_s"), *duration_s, 6.0, Rule::UpTo(0.0, L::MAX_TIME_S)),
         },
-        RawHuman::Constant { torque_nm } => {
-            HumanTorque::Constant(v.joints(&p("torque_nm"), Some(torque_nm), [0.0; N], Rule::Finite))
-        }
+        RawHuman::Constant { torque_nm } => HumanTorque::Constant(v.joints(
+            &p("torque_nm"),
+            Some(torque_nm),
+            [0.0; N],
+            Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+        )),
         RawHuman::Step { at_s, before_nm, after_nm } => HumanTorque::Step {
-            at_s: v.num(&p("at_s"), Some(*at_s), 0.0, Rule::Finite),
-            before_nm: v.joints(&p("before_nm"), Some(before_nm), [0.0; N], Rule::Finite),
-            after_nm: v.joints(&p("after_nm"), Some(after_nm), [0.0; N], Rule::Finite),
+            at_s: v.num(&p("at_s"), Some(*at_s), 0.0, Rule::Within(0.0, L::MAX_TIME_S)),
+            before_nm: v.joints(
+                &p("before_nm"),
+                Some(before_nm),
+                [0.0; N],
+                Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+            ),
+            after_nm: v.joints(
+                &p("after_nm"),
+                Some(after_nm),
+                [0.0; N],
+                Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+            ),
         },
         RawHuman::Sinusoid { amplitude_nm, frequency_hz, phase_rad, offset_nm } => HumanTorque::Sinusoid {
-            amplitude_nm: v.joints(&p("amplitude_nm"), Some(amplitude_nm), [0.0; N], Rule::Finite),
-            frequency_hz: v.num(&p("frequency_hz"), Some(*frequency_hz), 0.0, Rule::NonNegative),
-            phase_rad: v.num(&p("phase_rad"), *phase_rad, 0.0, Rule::Finite),
-            offset_nm: v.joints(&p("offset_nm"), offset_nm.as_ref(), [0.0; N], Rule::Finite),
+            amplitude_nm: v.joints(
+                &p("amplitude_nm"),
+                Some(amplitude_nm),
+                [0.0; N],
+                Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+            ),
+            frequency_hz: v.num(
+                &p("frequency_hz"),
+                Some(*frequency_hz),
+                0.0,
+                Rule::Within(0.0, L::MAX_FREQUENCY_HZ),
+            ),
+            phase_rad: v.num(
+                &p("phase_rad"),
+                *phase_rad,
+                0.0,
+                Rule::Within(-L::MAX_ANGLE_RAD, L::MAX_ANGLE_RAD),
+            ),
+            offset_nm: v.joints(
+                &p("offset_nm"),
+                offset_nm.as_ref(),
+                [0.0; N],
+                Rule::Within(-L::MAX_TORQUE_NM, L::MAX_TORQUE_NM),
+            ),
         },
         RawHuman::Csv { path } => {
             let full = base_dir.join(path);
@@ -565,18 +612,23 @@ fn environment(v: &mut Validator, at: &str, e: Option<&RawEnvironment>) -> Envir
             }
             Environment::Wall {
                 joint: (*joint).clamp(1, N as i64) as usize - 1,
-                position_rad: v.num(&p("position_rad"), Some(*position_rad), 0.0, Rule::Finite),
+                position_rad: v.num(
+                    &p("position_rad"),
+                    Some(*position_rad),
+                    0.0,
+                    Rule::Within(-L::MAX_ANGLE_RAD, L::MAX_ANGLE_RAD),
+                ),
                 stiffness_nm_per_rad: v.num(
                     &p("stiffness_nm_per_rad"),
                     Some(*stiffness_nm_per_rad),
                     0.0,
-                    Rule::NonNegative,
+                    Rule::Within(0.0, L::MAX_STIFFNESS_NM_PER_RAD),
                 ),
                 damping_nms_per_rad: v.num(
                     &p("damping_nms_per_rad"),
                     *damping_nms_per_rad,
                     0.0,
-                    Rule::NonNegative,
+                    Rule::Within(0.0, L::MAX_DAMPING_NMS_PER_RAD),
                 ),
             }
         }

@@ -33,8 +33,11 @@ impl LogHeaderV3 {
     }
 }
 
+/// The one bincode configuration. The limit bounds what decoding may allocate
+/// to one frame's worth: a corrupt length inside a frame (a string's, say)
+/// is an error, not a multi-gigabyte allocation.
 fn config() -> impl bincode::config::Config {
-    bincode::config::standard().with_little_endian().with_fixed_int_encoding()
+    bincode::config::standard().with_little_endian().with_fixed_int_encoding().with_limit::<MAX_FRAME>()
 }
 
 /// Errors reading a log.
@@ -327,6 +330,44 @@ mod tests {
             prop_assert_eq!(roundtrip(&s), s);
             let g = ChannelEntry::Gap { direction, seq, missing: a };
             prop_assert_eq!(roundtrip(&g), g);
+        }
+    }
+
+    proptest! {
+        /// A decoder never panics nor allocates beyond a frame, whatever the
+        /// bytes: flipped bytes of a real log, or noise after a valid preamble.
+        #[test]
+        fn corrupt_logs_are_errors_not_panics(flips in prop::collection::vec((any::<usize>(), any::<u8>()), 1..16),
+                                              noise in prop::collection::vec(any::<u8>(), 0..4096)) {
+            let mut log = Vec::new();
+            write_preamble(&mut log).unwrap();
+            encode_frame(&header(), &mut log).unwrap();
+            for k in 0..20u64 {
+                let t = SideTick::new(&crate::tick::TickRecord {
+                    k, t_s: k as f64, q: [0.1, 0.2].into(), qd: [0.0; 2].into(), qdd: [0.0; 2].into(),
+                    tau: [1.0, 2.0].into(), e: [0.0; 2].into(), ed: [0.0; 2].into(), s: [0.0; 2].into(),
+                    w_hat: 0.0, theta: nalgebra::SMatrix::repeat(0.0), mode: crate::safety::Mode::Tracking,
+                    events: crate::safety::Events::default(),
+                }, None, 0, 0, 0);
+                encode_frame(&SideEntry::Tick(t), &mut log).unwrap();
+            }
+            let mut flipped = log.clone();
+            for (at, b) in &flips {
+                let i = 12 + at % (flipped.len() - 12);
+                flipped[i] ^= b | 1;
+            }
+            let mut noisy = log[..12].to_vec();
+            noisy.extend_from_slice(&noise);
+            for bytes in [flipped, noisy] {
+                let mut r = FrameReader::new(bytes.as_slice()).unwrap();
+                let _ = r.header();
+                for _ in 0..64 {
+                    match r.next_entry::<SideEntry>() {
+                        Ok(Some(_)) => {}
+                        Ok(None) | Err(_) => break,
+                    }
+                }
+            }
         }
     }
 
