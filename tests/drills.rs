@@ -287,7 +287,14 @@ fn a_blackout_of_each_direction_is_detected_in_time_and_resumed() {
         } else {
             teleop_common::vocab::Direction::SlaveToMaster
         }];
-        assert!((990..=1010).contains(&c.dropped_by_drill), "{dir}: {}", c.dropped_by_drill);
+        // 1 s of samples at 1 kHz, less any tick the sender held (a loaded
+        // machine: a held tick publishes nothing).
+        assert!(
+            c.dropped_by_drill <= 1001 && c.dropped_by_drill + c.held_by_sender >= 999,
+            "{dir}: dropped {}, held {}",
+            c.dropped_by_drill,
+            c.held_by_sender
+        );
         assert_eq!(c.lost, 0, "{dir}: the blackout is not transport loss");
         for csv in ["master.csv", "slave.csv"] {
             assert_rows(&d.out.join(csv));

@@ -17,6 +17,8 @@ fn sim_with_output(c: &mut Criterion) {
                 scenario: Default::default(),
                 controller: controller.into(),
                 out: Some(tmp.path().join(controller)),
+                // Every iteration rewrites the same outputs.
+                force: true,
             };
             b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
         });

@@ -50,9 +50,14 @@ pub struct RunArgs {
     /// with different names never see each other.
     #[arg(long, default_value = "default")]
     pub instance: String,
-    /// Output directory; a fresh one under runs/ when left out.
+    /// Output directory; a fresh one under runs/ when left out. A directory
+    /// that is not empty is refused unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into a non-empty --out directory (files of the same name are
+    /// replaced; others stay).
+    #[arg(long)]
+    pub force: bool,
     /// realtime: wall-clock ticks; virtual: lockstep, as fast as possible,
     /// bit-identical to `teleop sim`.
     #[arg(long, default_value = "realtime")]
@@ -92,11 +97,13 @@ impl RunArgs {
 pub struct ScenarioArgs {
     /// Scenario file (TOML); the paper's experiment when left out.
     pub scenario: Option<PathBuf>,
-    /// Delay master -> slave T_m (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
+    /// Delay master -> slave T_m (s, or with a unit: 600ms), overriding the
+    /// scenario's master -> slave network.
+    #[arg(long, allow_negative_numbers = true, value_parser = delay_arg)]
     pub tm: Option<f64>,
-    /// Delay slave -> master T_s (s), overriding the scenario.
-    #[arg(long, allow_negative_numbers = true)]
+    /// Delay slave -> master T_s (s, or with a unit: 600ms), overriding the
+    /// scenario's slave -> master network.
+    #[arg(long, allow_negative_numbers = true, value_parser = delay_arg)]
     pub ts: Option<f64>,
     /// Delay profile (library name or file) on both directions, replacing the
     /// scenario's network.
@@ -138,9 +145,14 @@ pub struct SoakArgs {
     /// Instance name.
     #[arg(long, default_value = "soak")]
     pub instance: String,
-    /// Output directory; a fresh one under runs/ when left out.
+    /// Output directory; a fresh one under runs/ when left out. A directory
+    /// that is not empty is refused unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into a non-empty --out directory (files of the same name are
+    /// replaced; others stay).
+    #[arg(long)]
+    pub force: bool,
     /// Real-time setup.
     #[command(flatten)]
     pub rt: RtArgs,
@@ -162,17 +174,37 @@ pub struct ReportArgs {
 
 /// Parses `30s`, `10m`, `1.5h` or a bare number of seconds.
 pub fn parse_duration_s(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let (num, scale) = match t.chars().last() {
-        Some('s') => (&t[..t.len() - 1], 1.0),
-        Some('m') => (&t[..t.len() - 1], 60.0),
-        Some('h') => (&t[..t.len() - 1], 3600.0),
-        _ => (t, 1.0),
-    };
-    match num.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
-        _ => Err(format!("--duration = {text:?}: allowed: a positive number with s, m or h (30s, 10m, 1h)")),
+    match seconds(text) {
+        Some(v) if v > 0.0 => Ok(v),
+        _ => {
+            Err(format!("--duration = {text:?}: allowed: a positive time with ms, s, m or h (30s, 10m, 1h)"))
+        }
     }
+}
+
+/// A time on the command line: a number of seconds, or one with a unit (`600ms`,
+/// `0.6s`, `1m`, `1h`); `None` if it is not one.
+pub fn seconds(text: &str) -> Option<f64> {
+    let t = text.trim();
+    let (num, scale) = if let Some(n) = t.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = t.strip_suffix('s') {
+        (n, 1.0)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 60.0)
+    } else if let Some(n) = t.strip_suffix('h') {
+        (n, 3600.0)
+    } else {
+        (t, 1.0)
+    };
+    num.trim().parse::<f64>().ok().filter(|v| v.is_finite()).map(|v| v * scale)
+}
+
+/// `--tm`/`--ts`: a delay in seconds or with a unit (`0.6`, `600ms`, `0.6s`);
+/// its range is checked with the scenario's (`check_delay`).
+fn delay_arg(text: &str) -> Result<f64, String> {
+    seconds(text)
+        .ok_or_else(|| format!("{text:?}: allowed: a delay in seconds or with a unit (0.6, 600ms, 0.6s)"))
 }
 
 /// `teleop process <master|slave|channel> --config DIR/process.json` (hidden).
@@ -201,9 +233,14 @@ pub struct SimArgs {
     /// the six into its own sub-directory, with a comparison table).
     #[arg(long, default_value = "scenario")]
     pub controller: String,
-    /// Output directory; a fresh one under runs/ when left out.
+    /// Output directory; a fresh one under runs/ when left out. A directory
+    /// that is not empty is refused unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into a non-empty --out directory (files of the same name are
+    /// replaced; others stay).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Which direction `teleop profile set` changes.

@@ -90,3 +90,75 @@ pub fn fresh_run_dir(label: &str) -> Result<PathBuf> {
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(dir)
 }
+
+/// Refuses `--out DIR` if `DIR` holds anything, unless `force`: outputs never
+/// land beside an earlier run's by surprise.
+pub fn check_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if force {
+        return Ok(());
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    let names: Vec<String> =
+        entries.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+    if let Some(first) = names.iter().min() {
+        anyhow::bail!(
+            "--out {}: the directory is not empty ({} entr{}, e.g. {first:?}); pass --force to write into it, or name another",
+            dir.display(),
+            names.len(),
+            if names.len() == 1 { "y" } else { "ies" }
+        );
+    }
+    Ok(())
+}
+
+/// Bytes of one CSV row, an upper estimate (the paper's NFTSM rows average 507).
+pub const CSV_ROW_BYTES: u64 = 560;
+/// Bytes of one side's full tick entry in its log, an upper estimate (about 256).
+pub const TICK_LOG_BYTES: u64 = 280;
+/// Bytes of one side's timing-only tick entry (soaks), an upper estimate.
+pub const TIMING_LOG_BYTES: u64 = 48;
+/// Bytes of one channel sample entry, an upper estimate (about 60).
+pub const CHANNEL_LOG_BYTES: u64 = 72;
+
+/// What a run will write, per file kind, for a disk check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiskNeed {
+    /// What it is for (`master.csv and slave.csv`, …).
+    pub what: String,
+    /// Bytes.
+    pub bytes: u64,
+}
+
+/// Refuses a run whose outputs would not fit in the free space of `dir`'s file
+/// system (with a 10% margin), naming the numbers.
+pub fn check_disk(dir: &Path, needs: &[DiskNeed]) -> Result<()> {
+    let total: u64 = needs.iter().map(|n| n.bytes).sum();
+    let mut at = dir;
+    let free = loop {
+        match nix::sys::statvfs::statvfs(at) {
+            Ok(v) => break Some(v.blocks_available() * v.fragment_size()),
+            Err(_) => match at.parent() {
+                Some(p) if !p.as_os_str().is_empty() => at = p,
+                _ => {
+                    break nix::sys::statvfs::statvfs(".")
+                        .ok()
+                        .map(|v| v.blocks_available() * v.fragment_size());
+                }
+            },
+        }
+    };
+    let Some(free) = free else { return Ok(()) };
+    if total.saturating_add(total / 10) > free {
+        let gb = |b: u64| b as f64 / 1e9;
+        let parts: Vec<String> =
+            needs.iter().map(|n| format!("{:.2} GB for {}", gb(n.bytes), n.what)).collect();
+        anyhow::bail!(
+            "needs {:.2} GB of disk ({}), {:.2} GB free in {}; shorten duration_s, lower rate_hz, or free space",
+            gb(total),
+            parts.join(", "),
+            gb(free),
+            dir.display()
+        );
+    }
+    Ok(())
+}

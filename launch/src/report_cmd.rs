@@ -18,6 +18,15 @@ use crate::summary::{Fault, comparison_table, runtime_table};
 
 /// `teleop report DIR`.
 pub fn run(dir: &Path) -> Result<ExitCode> {
+    if !dir.is_dir() {
+        anyhow::bail!("{}: no such directory", dir.display());
+    }
+    if !dir.join(CONFIG_FILE).exists() && !dir.join("master.tlog").exists() {
+        anyhow::bail!(
+            "{}: not a Teleop run or soak directory (it has neither {CONFIG_FILE} nor master.tlog)",
+            dir.display()
+        );
+    }
     let config_path = dir.join(CONFIG_FILE);
     if !config_path.exists() {
         // Soaks written before process.json existed.

@@ -268,6 +268,22 @@ fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
     Ok(())
 }
 
+/// What a run writes: the sides' logs and CSVs (a soak: timing-only logs and
+/// no CSVs) and the channel's log.
+fn disk_needs(sc: &Scenario, soak: bool) -> Vec<crate::output::DiskNeed> {
+    use crate::output::{CHANNEL_LOG_BYTES, CSV_ROW_BYTES, DiskNeed, TICK_LOG_BYTES, TIMING_LOG_BYTES};
+    let ticks = sc.ticks() + 1;
+    let mut needs = vec![DiskNeed {
+        what: "master.tlog and slave.tlog".into(),
+        bytes: 2 * ticks * if soak { TIMING_LOG_BYTES } else { TICK_LOG_BYTES },
+    }];
+    needs.push(DiskNeed { what: "channel.tlog".into(), bytes: 2 * ticks * CHANNEL_LOG_BYTES });
+    if !soak {
+        needs.push(DiskNeed { what: "master.csv and slave.csv".into(), bytes: 2 * ticks * CSV_ROW_BYTES });
+    }
+    needs
+}
+
 /// Takes the instance for this run: its lock, no live node of another run, and
 /// the leftovers of dead ones (a SIGKILLed run) cleaned.
 fn claim_instance(instance: &str) -> Result<InstanceLock> {
@@ -293,9 +309,14 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let overrides = args.overrides();
     let sc = overrides.load(args.scenario.scenario.as_deref())?;
     check_runtime_args(args, &sc)?;
+    crate::output::check_disk(
+        args.out.as_deref().unwrap_or(Path::new("runs")),
+        &disk_needs(&sc, args.soak_s.is_some()),
+    )?;
     let _lock = claim_instance(&args.instance)?;
     let out = match &args.out {
         Some(d) => {
+            crate::output::check_out_dir(d, args.force)?;
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             d.clone()
         }
@@ -360,8 +381,8 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
 }
 
 /// The exit code of a run, with the line that says why: 0 completed (with a
-/// warning line after link losses that all resumed), 1 faulted, 130
-/// interrupted.
+/// warning line after link losses that all resumed), 1 faulted, 3 diverged,
+/// 130 interrupted.
 pub fn report_outcome(outcome: &Outcome, verdict: &Verdict, out: &Path) -> ExitCode {
     let causes = || verdict.faults.iter().map(|f| f.cause.clone()).collect::<Vec<_>>().join("; ");
     match verdict.kind {
@@ -380,6 +401,10 @@ pub fn report_outcome(outcome: &Outcome, verdict: &Verdict, out: &Path) -> ExitC
                 out.display()
             ));
             ExitCode::from(130)
+        }
+        RunOutcome::Diverged => {
+            crate::console::err(&format!("teleop: error: {}; results in {}", causes(), out.display()));
+            ExitCode::from(3)
         }
         RunOutcome::Faulted => {
             let how = if outcome.ending == Ending::Stopped {
@@ -606,7 +631,8 @@ pub fn convert(
     let safety = PerRole { master: master.safety(&mr, limit), slave: slave.safety(&sr, limit) };
     // The faults: the supervisor's, then the sides' own (a non-finite value).
     let mut faults = outcome.faults.clone();
-    faults.extend(side_faults(&safety, sc.timing.rate_hz));
+    let (own, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
+    faults.extend(own);
     faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
     // The tracking figures cover the run up to its first fault (after it the
     // survivors acted on stale or missing data); the CSVs keep every tick.
@@ -619,6 +645,8 @@ pub fn convert(
     let kind = sc.master.controller.kind;
     let mut summary = Summary::new(sc, kind.name(), &m, &safety, prediction.as_ref());
     let outcome_kind = match outcome.kind() {
+        RunOutcome::Interrupted => RunOutcome::Interrupted,
+        _ if diverged => RunOutcome::Diverged,
         RunOutcome::Completed if !faults.is_empty() => RunOutcome::Faulted,
         k => k,
     };

@@ -83,10 +83,11 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     ws.finish()?;
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
     let mut summary = Summary::new(&sc, kind.name(), &metrics, &safety, prediction.as_ref());
-    let faults = side_faults(&safety, sc.timing.rate_hz);
+    let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
     if !faults.is_empty() {
         let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
-        summary.record_outcome(RunOutcome::Faulted, faults, until);
+        let kind = if diverged { RunOutcome::Diverged } else { RunOutcome::Faulted };
+        summary.record_outcome(kind, faults, until);
     }
     let json = serde_json::to_string_pretty(&summary)? + "\n";
     let path = dir.join("summary.json");
@@ -123,7 +124,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     println!("results in {}", out.display());
     let faulted: Vec<String> = summaries
         .iter()
-        .filter(|s| s.outcome == RunOutcome::Faulted)
+        .filter(|s| matches!(s.outcome, RunOutcome::Faulted | RunOutcome::Diverged))
         .map(|s| {
             format!(
                 "{}: {}",
@@ -134,7 +135,8 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         .collect();
     if !faulted.is_empty() {
         eprintln!("teleop: error: {}", faulted.join("; "));
-        return Ok(ExitCode::from(1));
+        let diverged = summaries.iter().any(|s| s.outcome == RunOutcome::Diverged);
+        return Ok(ExitCode::from(if diverged { 3 } else { 1 }));
     }
     let losses: usize = summaries.iter().map(|s| s.safety.link_losses()).sum();
     if losses > 0 {
@@ -150,8 +152,19 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
     let sc = args.scenario.overrides().load(args.scenario.scenario.as_deref())?;
     let kinds = controllers(&args.controller, &sc)?;
     let all = args.controller == "all";
+    let files = 2 * kinds.len() as u64;
+    crate::output::check_disk(
+        args.out.as_deref().unwrap_or(Path::new("runs")),
+        &[crate::output::DiskNeed {
+            what: format!("{files} CSVs of {} rows", sc.ticks() + 1),
+            bytes: files * (sc.ticks() + 1) * crate::output::CSV_ROW_BYTES,
+        }],
+    )?;
     let out: PathBuf = match &args.out {
-        Some(d) => d.clone(),
+        Some(d) => {
+            crate::output::check_out_dir(d, args.force)?;
+            d.clone()
+        }
         None => fresh_run_dir(&format!("sim-{}", sc.name))?,
     };
     let summaries = if all {

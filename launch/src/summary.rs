@@ -56,6 +56,10 @@ pub enum RunOutcome {
     Faulted,
     /// The launcher was told to stop (Ctrl-C, SIGTERM).
     Interrupted,
+    /// A side's own state went non-finite (not an injected `nan` drill): the
+    /// model diverged; that side stopped in its safe state at the first
+    /// non-finite tick.
+    Diverged,
 }
 
 /// One fault of a run.
@@ -311,30 +315,41 @@ impl Summary {
 }
 
 /// The faults of the sides themselves: a side that caught a non-finite value
-/// and entered `faulted` (MODEL §7a).
-pub fn side_faults(safety: &PerRole<SafetyTally>, rate_hz: f64) -> Vec<Fault> {
-    safety
+/// and entered `faulted` (MODEL §7a), and whether one of them is a divergence
+/// (its own state went non-finite at a tick no `nan` drill of `faults` names).
+pub fn side_faults(
+    safety: &PerRole<SafetyTally>,
+    faults: &teleop_common::scenario::FaultPlan,
+    rate_hz: f64,
+) -> (Vec<Fault>, bool) {
+    let mut diverged = false;
+    let list = safety
         .iter()
         .filter_map(|(role, t)| {
             let k = t.first_fault_tick()?;
-            let what = t
-                .events
-                .iter()
-                .find_map(|e| match e.kind {
-                    teleop_common::safety::EventKind::NonFinite { quantity } => Some(quantity.name()),
-                    _ => None,
-                })
-                .unwrap_or("value");
+            let quantity = t.events.iter().find_map(|e| match e.kind {
+                teleop_common::safety::EventKind::NonFinite { quantity } => Some(quantity),
+                _ => None,
+            });
+            let what = quantity.map_or("value", |q| q.name());
+            let own = quantity == Some(teleop_common::safety::Quantity::State) && !faults.non_finite(role, k, rate_hz);
+            diverged |= own;
+            let t_s = k as f64 / rate_hz;
             Some(Fault {
-                t_s: Some(k as f64 / rate_hz),
+                t_s: Some(t_s),
                 process: Some(Process::from(role)),
-                cause: format!(
-                    "the {} side caught a non-finite {what} and entered its safe state for good",
-                    role.name()
-                ),
+                cause: if own {
+                    format!(
+                        "the {} side diverged: its {what} went non-finite at tick {k} (t = {t_s} s); it stopped there in its safe state",
+                        role.name()
+                    )
+                } else {
+                    format!("the {} side caught a non-finite {what} and entered its safe state for good", role.name())
+                },
             })
         })
-        .collect()
+        .collect();
+    (list, diverged)
 }
 
 fn opt(x: Option<f64>, prec: usize) -> String {
@@ -524,6 +539,7 @@ pub fn safety_lines(s: &Summary) -> String {
             RunOutcome::Completed => "completed",
             RunOutcome::Faulted => "faulted",
             RunOutcome::Interrupted => "interrupted",
+            RunOutcome::Diverged => "diverged",
         },
         if faults.is_empty() { String::new() } else { format!(": {}", faults.join("; ")) }
     ));

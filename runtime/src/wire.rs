@@ -238,14 +238,16 @@ pub fn process_from_code(code: u32) -> Option<Process> {
 /// The longest instance name (the iceoryx2 prefix and file names stay short).
 pub const MAX_INSTANCE_LEN: usize = 32;
 
-/// Checks an instance name: 1 to 32 ASCII letters, digits, `-` or `_`.
+/// Checks an instance name: 1 to 32 ASCII letters, digits, `-` or `_`,
+/// beginning with a letter or digit (a leading `-` would read as a flag).
 pub fn check_instance(name: &str) -> Result<(), String> {
     if name.is_empty()
         || name.len() > MAX_INSTANCE_LEN
+        || !name.starts_with(|c: char| c.is_ascii_alphanumeric())
         || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
     {
         return Err(format!(
-            "--instance {name:?}: allowed: 1 to {MAX_INSTANCE_LEN} ASCII letters, digits, '-' or '_'"
+            "--instance {name:?}: allowed: 1 to {MAX_INSTANCE_LEN} ASCII letters, digits, '-' or '_', beginning with a letter or digit"
         ));
     }
     Ok(())
@@ -311,7 +313,7 @@ mod tests {
     #[test]
     fn instance_names_are_checked() {
         assert!(check_instance("run-1_a").is_ok());
-        for bad in ["", "a/b", "sp ace", &"x".repeat(33)] {
+        for bad in ["", "a/b", "sp ace", &"x".repeat(33), "-x", "_y"] {
             let e = check_instance(bad).expect_err(bad);
             assert!(e.contains("--instance"), "{e}");
         }

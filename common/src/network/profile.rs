@@ -362,7 +362,11 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     let mut errors = Vec::new();
     fn check(errors: &mut Vec<FieldError>, path: &str, v: f64, ok: bool, allowed: &str) {
         if !ok || !v.is_finite() {
-            errors.push(FieldError { path: path.into(), value: v.to_string(), allowed: allowed.into() });
+            errors.push(FieldError {
+                path: path.into(),
+                value: crate::scenario::short_number(v),
+                allowed: allowed.into(),
+            });
         }
     }
     let delay = match raw.delay {

@@ -589,6 +589,16 @@ impl Scenario {
     }
 }
 
+/// A number as a refusal quotes it: as written for everyday magnitudes,
+/// in exponent form beyond them (`1e308`, not 309 digits).
+pub fn short_number(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
+}
+
 /// The longest `link_timeout_ms` (ms).
 pub const MAX_LINK_TIMEOUT_MS: f64 = 60_000.0;
 
@@ -601,7 +611,7 @@ pub fn check_link_timeout(path: &str, ms: f64, rate_hz: f64) -> Result<f64, Fiel
     } else {
         Err(FieldError {
             path: path.into(),
-            value: ms.to_string(),
+            value: short_number(ms),
             allowed: format!(
                 "a timeout from two tick periods ({min_ms} ms at {rate_hz} Hz) to {MAX_LINK_TIMEOUT_MS} ms"
             ),
@@ -617,7 +627,7 @@ pub fn check_delay(name: &str, value_s: f64) -> Result<f64, FieldError> {
     } else {
         Err(FieldError {
             path: name.into(),
-            value: value_s.to_string(),
+            value: short_number(value_s),
             allowed: format!("a delay from 0 to {} s", limits::MAX_DELAY_S),
         })
     }

@@ -43,6 +43,22 @@ impl Overrides {
 
     /// `sc` with these overrides, in the order the module doc gives.
     pub fn apply(&self, mut sc: Scenario) -> Result<Scenario, LoadError> {
+        // Two flags that set the same direction's network contradict each other.
+        if self.profile.is_some() {
+            for (flag, set) in [("--tm", self.tm_s.is_some()), ("--ts", self.ts_s.is_some())] {
+                if set {
+                    return Err(FieldError {
+                        path: flag.into(),
+                        value: format!("{} s", if flag == "--tm" { self.tm_s } else { self.ts_s }.unwrap_or(0.0)),
+                        allowed: format!(
+                            "{flag} or --profile, not both: --profile {:?} already sets that direction's delay",
+                            self.profile.as_deref().unwrap_or("")
+                        ),
+                    }
+                    .into());
+                }
+            }
+        }
         if let Some(tm) = self.tm_s {
             sc.network.tm_s = check_delay("--tm", tm)?;
             sc.network.m2s = None;
@@ -66,7 +82,7 @@ impl Overrides {
             if !(r.is_finite() && (super::limits::MIN_RATE_HZ..=super::limits::MAX_RATE_HZ).contains(&r)) {
                 return Err(FieldError {
                     path: "--rate".into(),
-                    value: r.to_string(),
+                    value: super::short_number(r),
                     allowed: format!(
                         "a rate from {} to {} Hz",
                         super::limits::MIN_RATE_HZ,

@@ -63,7 +63,7 @@ impl Validator {
     fn num(&mut self, path: &str, v: Option<f64>, default: f64, rule: Rule) -> f64 {
         let x = v.unwrap_or(default);
         if !rule.holds(x) {
-            self.fail(path, x, rule.describe());
+            self.fail(path, super::short_number(x), rule.describe());
         }
         x
     }
@@ -104,6 +104,15 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     }
     if rate_hz.is_finite() && rate_hz > 0.0 && duration_s.is_finite() && duration_s * rate_hz < 1.0 {
         v.fail("duration_s", duration_s, format!("at least one tick at rate_hz = {rate_hz}"));
+    }
+    // A direction's network is a constant delay or a profile, not both.
+    for (delay, key, given, named) in [
+        ("network.tm_s", "m2s", raw.network.tm_s, &raw.network.m2s),
+        ("network.ts_s", "s2m", raw.network.ts_s, &raw.network.s2m),
+    ] {
+        if let (Some(d), Some(p)) = (given, named) {
+            v.fail(delay, d, format!("{delay} or network.{key}, not both: network.{key} = {p:?} already sets that direction's delay"));
+        }
     }
     let mut profile = |path: &str, name: &Option<String>| -> Option<Profile> {
         let name = name.as_ref()?;

@@ -56,6 +56,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         // A soak measures loop timing: a dead process ends it (a restart would
         // splice two processes' timing into one).
         on_fault: Some(teleop_common::scenario::OnFault::Stop),
+        force: args.force,
     };
     let bar = indicatif::ProgressBar::new(duration_s.ceil() as u64);
     bar.set_style(
