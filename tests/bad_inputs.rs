@@ -176,6 +176,11 @@ fn refused(command: &[&str], case: &Case, code: i32) {
     assert_eq!(o.status.code(), Some(code), "{command:?} {what}: exit code; stderr:\n{err}");
     assert!(err.contains(needle), "{command:?} {what}: stderr lacks {needle:?}:\n{err}");
     assert!(!err.contains("panicked") && !err.contains("memory allocation"), "{command:?} {what}: {err}");
+    // One cause per line, never the same cause twice in a row.
+    for line in err.lines() {
+        let parts: Vec<&str> = line.split(": ").collect();
+        assert!(parts.windows(2).all(|w| w[0] != w[1]), "{command:?} {what}: a cause repeated: {line}");
+    }
     assert!(!out_dir.exists(), "{command:?} {what}: --out was created");
     assert!(!dir.path().join("runs").exists(), "{command:?} {what}: runs/ was created");
     assert!(!err.contains("[launch] channel pid"), "{command:?} {what}: a process was started");

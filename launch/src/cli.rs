@@ -28,7 +28,7 @@ pub enum Command {
     Soak(SoakArgs),
     /// Rebuild a run's or a soak's outputs from its logs (after a crash, or with a newer teleop).
     Report(ReportArgs),
-    /// Delay profiles: list, show, convert a ping log.
+    /// Delay profiles: list, show, set (a live swap), convert a ping log.
     #[command(subcommand)]
     Profile(ProfileCmd),
     /// One runtime process (started by `teleop run`, not by hand).

@@ -44,7 +44,7 @@ fn config() -> impl bincode::config::Config {
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
     /// The file could not be read.
-    #[error("reading the log: {0}")]
+    #[error("reading the log")]
     Io(#[from] io::Error),
     /// Not a Teleop log, or another format version.
     #[error("not a Teleop log of format version {FORMAT_VERSION} (found {0})")]
