@@ -13,7 +13,9 @@
 //! `scripts/update-goldens.sh` writes them again after a deliberate change.
 //! Changes so far: issue 10 appended the `state` column to the CSVs (their
 //! SHA-256 were rewritten; every other byte was checked identical to the
-//! pre-change binary's output, and every golden summary value still holds).
+//! pre-change binary's output, and every golden summary value still holds);
+//! issue 11 made `controller` per side (summary schema 2: `"nftsm"` became
+//! `{"master": "nftsm", "slave": "nftsm"}` in the goldens, nothing else).
 
 mod support;
 

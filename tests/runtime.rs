@@ -121,6 +121,45 @@ fn virtual_clock_is_bit_identical_to_sim() {
 }
 
 #[test]
+fn a_mixed_pair_of_controllers_runs_alike_in_sim_and_virtual_time() {
+    // The paper compares laws per side: master DFF, slave NFTSM.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("mixed.toml");
+    std::fs::write(&sc, "name = \"mixed\"\nduration_s = 2.0\n[master.controller]\nkind = \"dff\"\n[slave.controller]\nkind = \"nftsm\"\n")
+        .expect("write");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let mut c = teleop();
+    c.arg("sim").arg(&sc).arg("--out").arg(&s);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    assert!(o.status.success(), "sim of a mixed pair: {}", String::from_utf8_lossy(&o.stderr));
+    let inst = instance("mixed");
+    let o = run_with_watchdog(
+        run_cmd(&[
+            sc.to_str().expect("utf8"),
+            "--clock",
+            "virtual",
+            "--instance",
+            &inst,
+            "--out",
+            r.to_str().expect("utf8"),
+        ]),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv"] {
+        let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
+        assert!(a == b, "{f}: the virtual-clock mixed run differs from teleop sim");
+    }
+    let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
+    assert_same_summary(&js, &jr);
+    assert_eq!((js.controller.master.as_str(), js.controller.slave.as_str()), ("dff", "nftsm"));
+    // The slave's law has a sliding variable; the master's DFF has none.
+    let (m, _) = support::csv_table(&s.join("master.csv"));
+    let (sl, _) = support::csv_table(&s.join("slave.csv"));
+    assert!(m.iter().all(|r| r[13].is_nan()) && sl.iter().all(|r| r[13].is_finite()), "s1 columns");
+}
+
+#[test]
 fn virtual_clock_drills_are_bit_identical_to_sim() {
     // The watchdog, the safe states, the resume and the guards in the three
     // processes on virtual time do exactly what the simulator does: a blackout
@@ -274,7 +313,7 @@ fn the_controller_and_delays_reach_all_three_processes() {
     assert!(
         std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
     );
-    assert_eq!(read_summary(&r.join("summary.json")).controller, "dff");
+    assert_eq!(read_summary(&r.join("summary.json")).controller.master, "dff");
 }
 
 #[test]

@@ -34,7 +34,10 @@ fn sim_writes_csv_and_summary_and_is_byte_identical() {
     );
     assert_eq!(lines.count(), 6000, "one row a tick");
     let s = read_summary(&a.join("summary.json"));
-    assert_eq!((s.controller.as_str(), s.ticks), ("nftsm", 6000));
+    assert_eq!(
+        (s.controller.master.as_str(), s.controller.slave.as_str(), s.ticks),
+        ("nftsm", "nftsm", 6000)
+    );
     for (key, v) in [("max_abs_err", &s.max_abs_err), ("iae", &s.iae), ("max_abs_tau", &s.max_abs_tau)] {
         assert_eq!(v.len(), 4, "{key}");
     }
@@ -53,7 +56,7 @@ fn all_controllers_are_compared_in_one_table() {
     for k in ["nftsm", "ntsm", "ftsm", "pd", "pdd", "dff"] {
         assert!(table.lines().any(|l| l.starts_with(k)), "no row for {k} in\n{table}");
         let s = read_summary(&tmp.path().join("cmp").join(k).join("summary.json"));
-        assert_eq!(s.controller, k);
+        assert_eq!((s.controller.master.as_str(), s.controller.slave.as_str()), (k, k));
         if ["pd", "pdd", "dff"].contains(&k) {
             assert!(s.theorem2.is_none(), "{k}: Theorem 2 does not apply to a baseline");
         }

@@ -642,8 +642,7 @@ pub fn convert(
     let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
-    let kind = sc.master.controller.kind;
-    let mut summary = Summary::new(sc, kind.name(), &m, &safety, prediction.as_ref());
+    let mut summary = Summary::new(sc, &m, &safety, prediction.as_ref());
     let outcome_kind = match outcome.kind() {
         RunOutcome::Interrupted => RunOutcome::Interrupted,
         _ if diverged => RunOutcome::Diverged,

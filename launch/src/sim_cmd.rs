@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::metrics::SafetyTally;
@@ -27,29 +27,27 @@ pub fn simulation(
     sc.simulation_of(teleop_master::side(sc), teleop_slave::side(sc))
 }
 
-/// `--controller`: `scenario` keeps the file's choice, `all` gives the six.
-pub fn controllers(arg: &str, sc: &Scenario) -> Result<Vec<ControllerKind>> {
+/// `--controller`: `scenario` keeps the file's choice per side (`None`: the
+/// master and the slave may use different laws), `all` gives the six, a kind
+/// puts it on both sides.
+pub fn controllers(arg: &str) -> Result<Vec<Option<ControllerKind>>> {
     match arg {
-        "scenario" => {
-            if sc.master.controller.kind != sc.slave.controller.kind {
-                bail!(
-                    "the scenario's sides use different controllers ({} and {}); pass --controller",
-                    sc.master.controller.kind,
-                    sc.slave.controller.kind
-                );
-            }
-            Ok(vec![sc.master.controller.kind])
-        }
-        "all" => Ok(ControllerKind::ALL.to_vec()),
-        k => Ok(vec![k.parse::<ControllerKind>().map_err(|e| anyhow::anyhow!("--controller: {e}, or all"))?]),
+        "scenario" => Ok(vec![None]),
+        "all" => Ok(ControllerKind::ALL.iter().copied().map(Some).collect()),
+        k => Ok(vec![Some(
+            k.parse::<ControllerKind>().map_err(|e| anyhow::anyhow!("--controller: {e}, scenario or all"))?,
+        )]),
     }
 }
 
 /// Runs one simulation, streaming `master.csv`/`slave.csv` into `dir`, and returns
 /// its summary (also written as `summary.json`).
-pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<Summary> {
+pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) -> Result<Summary> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let sc = sc.clone().with_controller(kind);
+    let sc = match kind {
+        Some(k) => sc.clone().with_controller(k),
+        None => sc.clone(),
+    };
     let mut sim = simulation(&sc);
     let prediction = predict(sim.master(), sim.slave());
     let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
@@ -82,7 +80,7 @@ pub fn simulate_into(sc: &Scenario, kind: ControllerKind, dir: &Path) -> Result<
     wm.finish()?;
     ws.finish()?;
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
-    let mut summary = Summary::new(&sc, kind.name(), &metrics, &safety, prediction.as_ref());
+    let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref());
     let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
     if !faults.is_empty() {
         let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
@@ -117,7 +115,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         let sides = [&s.safety.master, &s.safety.slave];
         if sides.iter().any(|side| side.timeline.len() > 1) || s.outcome != RunOutcome::Completed {
             for line in safety_lines(s).lines() {
-                println!("{:<7} {line}", s.controller);
+                println!("{:<7} {line}", s.controller_label());
             }
         }
     }
@@ -128,7 +126,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         .map(|s| {
             format!(
                 "{}: {}",
-                s.controller,
+                s.controller_label(),
                 s.faults.iter().map(|f| f.cause.as_str()).collect::<Vec<_>>().join("; ")
             )
         })
@@ -150,7 +148,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
     // `--controller` is not an override here: `all` and `scenario` are sim's own.
     let sc = args.scenario.overrides().load(args.scenario.scenario.as_deref())?;
-    let kinds = controllers(&args.controller, &sc)?;
+    let kinds = controllers(&args.controller)?;
     let all = args.controller == "all";
     let files = 2 * kinds.len() as u64;
     crate::output::check_disk(
@@ -173,7 +171,7 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
             let handles: Vec<_> = kinds
                 .iter()
                 .map(|&k| {
-                    let (sc, dir) = (&sc, out.join(k.name()));
+                    let (sc, dir) = (&sc, out.join(k.map_or("scenario", |k| k.name())));
                     scope.spawn(move || simulate_into(sc, k, &dir))
                 })
                 .collect();

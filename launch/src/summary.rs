@@ -11,7 +11,7 @@ use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, PerRo
 
 /// The version of `summary.json`'s layout; bump on any change a reader must
 /// know of.
-pub const SUMMARY_SCHEMA_VERSION: u32 = 1;
+pub const SUMMARY_SCHEMA_VERSION: u32 = 2;
 
 /// What Theorem 2 promises, written beside it in every summary.
 pub const THEOREM2_NOTE: &str = "Theorem 2 bounds the convergence time of the continuous-time, free-motion system; \
@@ -194,8 +194,9 @@ pub struct Summary {
     /// The tracking figures below cover the run up to this time (s): the first
     /// fault, or the whole duration.
     pub valid_until_s: f64,
-    /// Controller kind on both sides.
-    pub controller: String,
+    /// The controller of each side (`{"master": "nftsm", "slave": "nftsm"}`;
+    /// the two may differ). Schema 2; schema 1 had one string for both.
+    pub controller: PerRole<String>,
     /// Scenario name.
     pub scenario: String,
     /// Ticks run per side (the larger count; all of them, also after a fault).
@@ -242,7 +243,6 @@ impl Summary {
     /// Builds the summary of a finished run.
     pub fn new(
         scenario: &Scenario,
-        controller: &str,
         m: &RunMetrics<2>,
         safety: &PerRole<SafetyTally>,
         prediction: Option<&Prediction>,
@@ -269,7 +269,10 @@ impl Summary {
             outcome: RunOutcome::Completed,
             faults: Vec::new(),
             valid_until_s: scenario.duration_s,
-            controller: controller.into(),
+            controller: PerRole {
+                master: scenario.master.controller.kind.name().into(),
+                slave: scenario.slave.controller.kind.name().into(),
+            },
             scenario: scenario.name.clone(),
             ticks: safety.master.ticks.max(safety.slave.ticks).max(m.ticks()),
             rate_hz: scenario.timing.rate_hz,
@@ -302,6 +305,15 @@ impl Summary {
 }
 
 impl Summary {
+    /// The controllers in one word for tables: `nftsm`, or `dff/nftsm` (master/slave).
+    pub fn controller_label(&self) -> String {
+        if self.controller.master == self.controller.slave {
+            self.controller.master.clone()
+        } else {
+            format!("{}/{}", self.controller.master, self.controller.slave)
+        }
+    }
+
     /// Records how a run ended. A run that did not complete has no settle time:
     /// its arms were not followed to the end.
     pub fn record_outcome(&mut self, outcome: RunOutcome, faults: Vec<Fault>, valid_until_s: f64) {
@@ -387,7 +399,7 @@ pub fn comparison_table(rows: &[Summary]) -> String {
         let t = &s.max_abs_tau;
         out.push_str(&format!(
             "{:<7} {:>7.4}{:>7.4}{:>7.4}{:>8.4} {:>7.4}{:>7.4}{:>7.4}{:>8.4} {:>7.1}{:>7.1}{:>7.1}{:>6.1} {:>8} {:>9}\n",
-            s.controller,
+            s.controller_label(),
             e[0], e[1], e[2], e[3],
             i[0], i[1], i[2], i[3],
             t[0], t[1], t[2], t[3],
@@ -575,7 +587,7 @@ mod tests {
     fn every_value_of_the_run_table_sits_under_its_label() {
         let sc = Scenario::paper();
         let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let mut summary = Summary::new(&sc, "nftsm", &m, &PerRole::default(), None);
+        let mut summary = Summary::new(&sc, &m, &PerRole::default(), None);
         summary.timing = Some(PerProcess {
             master: timing(6000, 2.5, 0),
             slave: timing(5999, 3.5, 0),
