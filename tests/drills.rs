@@ -244,6 +244,15 @@ fn sigstop_of_each_process_for_a_second_is_a_resumed_link_loss() {
                     side.events
                 );
                 assert!(kinds(side).contains(&"resumed"), "{what}: {:?}", side.events);
+                // Every tick has a row, the ~1000 it held included (marked).
+                let (rows, _) = csv_table(&d.out.join(format!("{name}.csv")));
+                assert_eq!(rows.len(), 5000, "{what}: {name}.csv rows");
+                assert!(
+                    rows.windows(2).all(|w| ((w[1][0] - w[0][0]) * 1e3 - PERIOD_MS).abs() < 1e-6),
+                    "{what}"
+                );
+                let held = rows.iter().filter(|r| r[r.len() - 1] == 1.0).count();
+                assert!((900..=1100).contains(&held), "{what}: {held} held rows");
             } else {
                 assert_detected(side, &format!("{what}: {name}"));
                 assert!(side.time_in_safe_state_s > 0.9, "{what}: {name}: {}", side.time_in_safe_state_s);

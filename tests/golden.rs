@@ -15,7 +15,9 @@
 //! SHA-256 were rewritten; every other byte was checked identical to the
 //! pre-change binary's output, and every golden summary value still holds);
 //! issue 11 made `controller` per side (summary schema 2: `"nftsm"` became
-//! `{"master": "nftsm", "slave": "nftsm"}` in the goldens, nothing else).
+//! `{"master": "nftsm", "slave": "nftsm"}` in the goldens, nothing else) and
+//! added the CSV columns `f_ext1 f_ext2 remote_age_ms held` before `state`
+//! (hashes rewritten; all earlier columns checked byte-identical).
 
 mod support;
 

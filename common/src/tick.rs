@@ -85,6 +85,36 @@ pub struct TickRecord<const N: usize> {
     pub mode: Mode,
     /// The safety events of this tick.
     pub events: Events,
+    /// The outside world's torque on the arm at `t_k` (N m): the operator's
+    /// push on the master, the environment's on the slave (a wall contact).
+    pub f_ext: Joints<N>,
+    /// The age of the remote sample this tick used, `t_k − t_seq` (ms): the
+    /// achieved delay (`t_k` while MODEL §2's history, the state at t = 0,
+    /// stands in).
+    pub remote_age_ms: f64,
+    /// True for a tick the side did not run (its loop was late): the plant was
+    /// integrated with the held torque; the controller's values are the last
+    /// computed tick's.
+    pub held: bool,
+}
+
+/// The state of a tick the side held (did not run), for its record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldTick<const N: usize> {
+    /// Tick index `k`.
+    pub k: u64,
+    /// `q` at `t_k` (rad).
+    pub q: Joints<N>,
+    /// `q'` (rad/s).
+    pub qd: Joints<N>,
+    /// `q''` (rad/s²).
+    pub qdd: Joints<N>,
+    /// The held torque (N m).
+    pub tau: Joints<N>,
+    /// The outside torque at `t_k` (N m).
+    pub f_ext: Joints<N>,
+    /// The side's mode.
+    pub mode: Mode,
 }
 
 /// The freshest remote sample as a tick receives it.
@@ -425,6 +455,9 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         let mut events = core::mem::take(&mut self.pending);
 
         let remote = self.guard_and_watch(k, remote, &mut events);
+        // The achieved delay: the remote sample's age in ticks (MODEL §2's
+        // history is the state at t = 0).
+        let remote_age_ms = remote.map_or(t, |r| k.saturating_sub(r.sample.seq) as f64 * dt) * 1e3;
         let ArmState { q, qd } = self.state;
 
         // Steps 1-2.
@@ -455,7 +488,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             tau: out.tau.into(),
             state: self.mode.wire_state(),
         };
-        let record = TickRecord {
+        let mut record = TickRecord {
             k,
             t_s: t,
             q,
@@ -469,6 +502,9 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             theta,
             mode: self.mode,
             events,
+            f_ext: Joints::<N>::zeros(),
+            remote_age_ms,
+            held: false,
         };
         // Step 5. A torque of time only (the operator's push) is memoised per
         // stage time (RK4 repeats stage times; the memo returns the same bits).
@@ -488,6 +524,9 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
                 v
             }
         };
+        // The outside torque at t_k for the record: RK4's first stage asks the
+        // same (memoised for a torque of time only: the same bits, no extra work).
+        record.f_ext = external(t, &q, &qd);
         let next = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &out.tau, external);
         // Step 6: the adaptive laws learn only while the side follows.
         if !self.mode.is_safe() {
@@ -515,6 +554,12 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
     /// This is the runtime's overrun policy: a late loop skips to the next future
     /// tick instead of running a burst of catch-up control ticks.
     pub fn hold(&mut self, ticks: u64) {
+        self.hold_recording(ticks, |_| {});
+    }
+
+    /// [`Side::hold`], handing `record` each held tick's state (at its start,
+    /// with the torque held over it).
+    pub fn hold_recording(&mut self, ticks: u64, mut record: impl FnMut(HeldTick<N>)) {
         let dt = self.timing.dt_s();
         for i in 0..ticks {
             let held_ns = (i + 1).saturating_mul(self.period_ns);
@@ -531,6 +576,15 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             };
             let t = self.timing.tick_time_s(self.k);
             let load = &self.load;
+            record(HeldTick {
+                k: self.k,
+                q: self.state.q,
+                qd: self.state.qd,
+                qdd: self.qdd,
+                tau,
+                f_ext: load.external_torque(t, &self.state.q, &self.state.qd),
+                mode: self.mode,
+            });
             self.state = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &tau, |ts, qs, qds| {
                 load.external_torque(ts, qs, qds)
             });

@@ -45,6 +45,8 @@ pub struct SideLog {
     pub withheld: Vec<u64>,
     /// Restarts `(rejoin tick, count)`.
     pub rejoins: Vec<(u64, u32)>,
+    /// Ticks the loop held (did not run), as logged for the CSV.
+    pub held_ticks: Vec<SideTick>,
 }
 
 /// The channel's log.
@@ -156,9 +158,17 @@ fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
     if log.header.is_none() {
         log.header = header;
     }
-    while let Some(e) = r.next_entry::<SideEntry>().with_context(|| path.display().to_string())? {
+    let legacy = r.version() < 6;
+    loop {
+        let e = if legacy {
+            r.next_entry::<teleop_common::telemetry::legacy::SideEntryV5>().map(|e| e.map(SideEntry::from))
+        } else {
+            r.next_entry::<SideEntry>()
+        };
+        let Some(e) = e.with_context(|| path.display().to_string())? else { break };
         match e {
             SideEntry::Tick(t) => log.ticks.push(t),
+            SideEntry::Held(t) => log.held_ticks.push(t),
             SideEntry::Timing(t) => log.timings.push(t),
             SideEntry::End { end, final_q } => log.end = Some((end, final_q)),
             SideEntry::PublishFailed { .. } => log.publish_failures += 1,
@@ -175,18 +185,24 @@ fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
 impl SideLog {
     /// The tick records, each in the mode the log says it ran in and carrying
     /// the safety events logged for it (an event of a held tick goes with the
-    /// next tick that ran, as in the loop).
+    /// next tick that ran, as in the loop); held ticks are rows too, marked.
     pub fn records(&self) -> Vec<TickRecord<2>> {
         let (mut mi, mut ei) = (0, 0);
         let mut mode = Mode::Tracking;
-        self.ticks
-            .iter()
-            .map(|t| {
+        let mut all: Vec<(&SideTick, bool)> =
+            self.ticks.iter().map(|t| (t, false)).chain(self.held_ticks.iter().map(|t| (t, true))).collect();
+        all.sort_by_key(|(t, _)| t.k);
+        all.into_iter()
+            .map(|(t, held)| {
                 while mi < self.modes.len() && self.modes[mi].0 <= t.k {
                     mode = self.modes[mi].1;
                     mi += 1;
                 }
                 let mut r = t.record(mode);
+                r.held = held;
+                if held {
+                    return r;
+                }
                 while ei < self.events.len() && self.events[ei].k <= t.k {
                     r.events.push(self.events[ei]);
                     ei += 1;

@@ -10,8 +10,12 @@ use teleop_common::control::RULES;
 use teleop_common::tick::TickRecord;
 
 /// The CSV header for `N` joints: `t_s, q1.., qd1.., qdd1.., tau1.., e1.., ed1..,
-/// s1.., w_hat, theta_r<rule>_j<joint>.., state` (`state`: the side's mode,
-/// MODEL §7a: `tracking`, `resuming`, `link_lost` or `faulted`).
+/// s1.., w_hat, theta_r<rule>_j<joint>.., f_ext1.., remote_age_ms, held, state`
+/// (`f_ext`: the outside world's torque on the arm, the operator's push on the
+/// master, the environment's on the slave; `remote_age_ms`: the age of the
+/// remote sample used, the achieved delay; `held`: 1 for a tick the loop did not
+/// run; `state`: the side's mode, MODEL §7a: `tracking`, `resuming`,
+/// `link_lost` or `faulted`).
 pub fn header<const N: usize>() -> Vec<String> {
     let mut h = vec!["t_s".to_string()];
     for name in ["q", "qd", "qdd", "tau", "e", "ed", "s"] {
@@ -21,6 +25,9 @@ pub fn header<const N: usize>() -> Vec<String> {
     for r in 1..=RULES {
         h.extend((1..=N).map(|j| format!("theta_r{r}_j{j}")));
     }
+    h.extend((1..=N).map(|j| format!("f_ext{j}")));
+    h.push("remote_age_ms".into());
+    h.push("held".into());
     h.push("state".into());
     h
 }
@@ -65,6 +72,9 @@ impl RecordWriter {
         for rule in 0..RULES {
             (0..N).for_each(|j| field(r.theta[(rule, j)]));
         }
+        r.f_ext.iter().for_each(|x| field(*x));
+        field(r.remote_age_ms);
+        line.extend_from_slice(if r.held { b"1," } else { b"0," });
         line.extend_from_slice(r.mode.name().as_bytes());
         line.push(b'\n');
         out.write_all(line).with_context(|| format!("writing {}", path.display()))

@@ -84,6 +84,8 @@ pub struct SideLoop<P, T, L, R> {
     pub logged_mode: Option<Mode>,
     /// The last sample published.
     pub last_sample: Option<Sample<N>>,
+    /// The last tick logged (held ticks repeat its controller values).
+    pub last_tick: Option<SideTick>,
 }
 
 impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop<P, T, L, R> {
@@ -136,7 +138,29 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
             return Ok(None);
         };
         if paced.missed > 0 {
-            self.side.hold(paced.missed);
+            // Each held tick is a row too (the state it started in and the held
+            // torque; the controller's values repeat the last computed tick's).
+            let rate_hz = self.side.timing().rate_hz;
+            let (side, sink, last) = (&mut self.side, &mut self.sink, &self.last_tick);
+            match (last, self.timing_only) {
+                (Some(last), false) => side.hold_recording(paced.missed, |h| {
+                    sink.push(SideEntry::Held(SideTick {
+                        k: h.k,
+                        // t_k = k / r, as `Timing::tick_time_s` computes it.
+                        t_s: h.k as f64 / rate_hz,
+                        q: h.q.into(),
+                        qd: h.qd.into(),
+                        qdd: h.qdd.into(),
+                        tau: h.tau.into(),
+                        f_ext: h.f_ext.into(),
+                        missed_before: 0,
+                        wake_latency_ns: 0,
+                        compute_ns: 0,
+                        ..*last
+                    }));
+                }),
+                _ => side.hold(paced.missed),
+            }
             self.counters.missed += paced.missed;
         }
         Ok(Some(paced))
@@ -192,13 +216,15 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
                 missed_before: paced.missed,
             })
         } else {
-            SideEntry::Tick(SideTick::new(
+            let t = SideTick::new(
                 &out.record,
                 self.latest.map(|w| w.seq),
                 paced.wake_latency_ns,
                 compute_ns,
                 paced.missed,
-            ))
+            );
+            self.last_tick = Some(t);
+            SideEntry::Tick(t)
         });
     }
 
@@ -374,6 +400,7 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
             mark_withheld: config.clock == ClockMode::Virtual,
             logged_mode: None,
             last_sample: None,
+            last_tick: None,
         }
     }
 }

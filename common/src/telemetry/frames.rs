@@ -309,7 +309,7 @@ mod tests {
             let t = SideTick {
                 k, t_s: x[0], q: x, qd: x, qdd: x, tau: x, e: x, ed: x, s: x, w_hat: x[1],
                 theta: [x; crate::control::RULES], remote_seq: seq, wake_latency_ns: lat,
-                compute_ns: seq / 2, missed_before: k / 3,
+                compute_ns: seq / 2, missed_before: k / 3, f_ext: [x[1], x[0]], remote_age_ms: x[0],
             };
             let back = roundtrip(&SideEntry::Tick(t));
             // Compare bit patterns: NaN != NaN but must survive the codec.
@@ -319,6 +319,8 @@ mod tests {
             prop_assert_eq!(b.theta[4].map(f64::to_bits), t.theta[4].map(f64::to_bits));
             prop_assert_eq!((b.remote_seq, b.wake_latency_ns, b.compute_ns, b.missed_before),
                             (t.remote_seq, t.wake_latency_ns, t.compute_ns, t.missed_before));
+            prop_assert_eq!(b.f_ext.map(f64::to_bits), t.f_ext.map(f64::to_bits));
+            prop_assert_eq!(b.remote_age_ms.to_bits(), t.remote_age_ms.to_bits());
         }
 
         #[test]
@@ -347,7 +349,7 @@ mod tests {
                     k, t_s: k as f64, q: [0.1, 0.2].into(), qd: [0.0; 2].into(), qdd: [0.0; 2].into(),
                     tau: [1.0, 2.0].into(), e: [0.0; 2].into(), ed: [0.0; 2].into(), s: [0.0; 2].into(),
                     w_hat: 0.0, theta: nalgebra::SMatrix::repeat(0.0), mode: crate::safety::Mode::Tracking,
-                    events: crate::safety::Events::default(),
+                    events: crate::safety::Events::default(), f_ext: [0.0; 2].into(), remote_age_ms: 0.0, held: false,
                 }, None, 0, 0, 0);
                 encode_frame(&SideEntry::Tick(t), &mut log).unwrap();
             }

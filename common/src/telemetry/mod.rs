@@ -29,8 +29,10 @@ pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// Version 4 typed the header's process and clock; version 3 logs (the same
 /// entries, a header of strings) are still read. Version 5 appended the safety
 /// entries (side modes and events, channel sender watch), so 3 and 4 read as
-/// they are.
-pub const FORMAT_VERSION: u32 = 5;
+/// they are. Version 6 added `f_ext` and `remote_age_ms` to [`SideTick`] and
+/// the `Held` entry; logs of versions 3 to 5 are read through
+/// [`legacy::SideEntryV5`].
+pub const FORMAT_VERSION: u32 = 6;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -91,6 +93,10 @@ pub struct SideTick {
     pub compute_ns: u64,
     /// Deadlines missed just before this tick (their periods were held, ZOH).
     pub missed_before: u64,
+    /// The outside world's torque at `t_k` (N m; format 6).
+    pub f_ext: [f64; N],
+    /// The age of the remote sample used, the achieved delay (ms; format 6).
+    pub remote_age_ms: f64,
 }
 
 impl SideTick {
@@ -124,6 +130,8 @@ impl SideTick {
             wake_latency_ns,
             compute_ns,
             missed_before,
+            f_ext: r.f_ext.into(),
+            remote_age_ms: r.remote_age_ms,
         }
     }
 
@@ -146,6 +154,9 @@ impl SideTick {
             theta,
             mode,
             events: Events::default(),
+            f_ext: self.f_ext.into(),
+            remote_age_ms: self.remote_age_ms,
+            held: false,
         }
     }
 }
@@ -192,6 +203,10 @@ pub enum SideEntry {
     },
     /// A safety event (format 5).
     Safety(SafetyEvent),
+    /// A tick the side held (its loop was late; format 6): the state at its
+    /// start with the held torque; the controller's values repeat the last
+    /// computed tick's.
+    Held(SideTick),
     /// A `freeze` drill kept tick `k`'s sample in (format 5).
     Withheld {
         /// The tick.
@@ -205,6 +220,84 @@ pub enum SideEntry {
         /// Restarts so far.
         count: u32,
     },
+}
+
+/// The side entries of formats 3 to 5, read and converted (`f_ext` unknown:
+/// NaN; `remote_age_ms` unknown: NaN).
+pub mod legacy {
+    use bincode::{Decode, Encode};
+
+    use super::{N, RunEnd, SideEntry, SideTick, TickTiming};
+    use crate::safety::{Mode, SafetyEvent};
+
+    /// [`SideTick`] before format 6.
+    #[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+    #[allow(missing_docs)]
+    pub struct SideTickV5 {
+        pub k: u64,
+        pub t_s: f64,
+        pub q: [f64; N],
+        pub qd: [f64; N],
+        pub qdd: [f64; N],
+        pub tau: [f64; N],
+        pub e: [f64; N],
+        pub ed: [f64; N],
+        pub s: [f64; N],
+        pub w_hat: f64,
+        pub theta: [[f64; N]; crate::control::RULES],
+        pub remote_seq: u64,
+        pub wake_latency_ns: i64,
+        pub compute_ns: u64,
+        pub missed_before: u64,
+    }
+
+    /// [`SideEntry`] before format 6 (the same variants in the same order,
+    /// without `Held`).
+    #[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+    #[allow(missing_docs)]
+    pub enum SideEntryV5 {
+        Tick(SideTickV5),
+        Timing(TickTiming),
+        End { end: RunEnd, final_q: [f64; N] },
+        PublishFailed { k: u64 },
+        Mode { k: u64, mode: Mode },
+        Safety(SafetyEvent),
+        Withheld { k: u64 },
+        Rejoined { k: u64, count: u32 },
+    }
+
+    impl From<SideEntryV5> for SideEntry {
+        fn from(e: SideEntryV5) -> Self {
+            match e {
+                SideEntryV5::Tick(t) => SideEntry::Tick(SideTick {
+                    k: t.k,
+                    t_s: t.t_s,
+                    q: t.q,
+                    qd: t.qd,
+                    qdd: t.qdd,
+                    tau: t.tau,
+                    e: t.e,
+                    ed: t.ed,
+                    s: t.s,
+                    w_hat: t.w_hat,
+                    theta: t.theta,
+                    remote_seq: t.remote_seq,
+                    wake_latency_ns: t.wake_latency_ns,
+                    compute_ns: t.compute_ns,
+                    missed_before: t.missed_before,
+                    f_ext: [f64::NAN; N],
+                    remote_age_ms: f64::NAN,
+                }),
+                SideEntryV5::Timing(t) => SideEntry::Timing(t),
+                SideEntryV5::End { end, final_q } => SideEntry::End { end, final_q },
+                SideEntryV5::PublishFailed { k } => SideEntry::PublishFailed { k },
+                SideEntryV5::Mode { k, mode } => SideEntry::Mode { k, mode },
+                SideEntryV5::Safety(e) => SideEntry::Safety(e),
+                SideEntryV5::Withheld { k } => SideEntry::Withheld { k },
+                SideEntryV5::Rejoined { k, count } => SideEntry::Rejoined { k, count },
+            }
+        }
+    }
 }
 
 /// How a process's run ended.
