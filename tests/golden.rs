@@ -17,7 +17,10 @@
 //! issue 11 made `controller` per side (summary schema 2: `"nftsm"` became
 //! `{"master": "nftsm", "slave": "nftsm"}` in the goldens, nothing else) and
 //! added the CSV columns `f_ext1 f_ext2 remote_age_ms held` before `state`
-//! (hashes rewritten; all earlier columns checked byte-identical).
+//! (hashes rewritten; all earlier columns checked byte-identical); and the
+//! quantiles of a log's exact values are clamped to their exact extremes (a
+//! constant is exact), which moved the golden soak's drift `p999`/`max` from
+//! the histogram's bucket top to the true maximum (8 numbers, by < 0.1%).
 
 mod support;
 

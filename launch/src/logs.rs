@@ -451,12 +451,22 @@ pub struct Quantiles {
 /// Quantiles in µs of values in ns (negative values count as 0).
 pub fn quantiles_us(values_ns: impl IntoIterator<Item = i64>) -> Option<Quantiles> {
     let mut h = Histogram::<u64>::new(3).ok()?;
+    let (mut lo, mut hi) = (u64::MAX, 0u64);
     for v in values_ns {
+        let v = v.max(0) as u64;
+        (lo, hi) = (lo.min(v), hi.max(v));
         // `record` grows the auto-resizing histogram; `saturating_record` would clamp
         // to its initial range.
-        let _ = h.record(v.max(0) as u64);
+        let _ = h.record(v);
     }
-    histogram_quantiles(&h)
+    // The histogram keeps 3 significant digits; the extremes are kept exactly,
+    // and no quantile lies outside them: a constant is reported exactly (a
+    // constant 600 ms delay is 600000.0 µs at every quantile, not 600309.759).
+    histogram_quantiles(&h).map(|q| {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        let clamp = |x: f64| x.clamp(us(lo), us(hi));
+        Quantiles { p50: clamp(q.p50), p99: clamp(q.p99), p999: clamp(q.p999), max: us(hi), count: q.count }
+    })
 }
 
 /// Quantiles in µs of a histogram of ns (`None` when it is empty).
@@ -863,6 +873,15 @@ mod tests {
         );
         assert_eq!(stats.s2m.samples_out, 1);
         assert!(stats.s2m.delay_error_us.is_none() && timing.wake_latency_us.is_none());
+    }
+
+    #[test]
+    fn the_quantiles_of_a_constant_are_exact() {
+        let q = quantiles_us(std::iter::repeat_n(600_000_000i64, 5000)).expect("values");
+        assert_eq!(
+            (q.p50, q.p99, q.p999, q.max, q.count),
+            (600_000.0, 600_000.0, 600_000.0, 600_000.0, 5000)
+        );
     }
 
     #[test]
