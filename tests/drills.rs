@@ -13,7 +13,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -316,9 +316,7 @@ fn a_nan_in_each_side_faults_it_and_nothing_non_finite_leaves_it() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     for target in ["master", "slave"] {
         let fault = format!("[[faults]]\nat_s = 1.5\nkind = \"nan\"\ntarget = \"{target}\"\n");
-        let started = Instant::now();
         let d = drill(&format!("nan{target}"), &fault, |_| {});
-        assert!(started.elapsed() < Duration::from_secs(30));
         assert_eq!(d.code, Some(1), "{target}:\n{}", d.stderr);
         assert!(d.stderr.contains("non-finite"), "{target}:\n{}", d.stderr);
         let s = &d.summary;

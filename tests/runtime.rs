@@ -120,19 +120,17 @@ fn virtual_clock_is_bit_identical_to_sim() {
     }
 }
 
-#[test]
-fn a_mixed_pair_of_controllers_runs_alike_in_sim_and_virtual_time() {
-    // The paper compares laws per side: master DFF, slave NFTSM.
-    let tmp = tempfile::tempdir().expect("tmp");
-    let sc = tmp.path().join("mixed.toml");
-    std::fs::write(&sc, "name = \"mixed\"\nduration_s = 2.0\n[master.controller]\nkind = \"dff\"\n[slave.controller]\nkind = \"nftsm\"\n")
-        .expect("write");
-    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+/// Runs scenario `sc` with `teleop sim` and with `teleop run --clock virtual`,
+/// checks both exit with `code`, that their CSVs are byte-identical and their
+/// summaries agree; returns both summaries and the sim's directory.
+fn sim_and_virtual_agree(sc: &Path, tag: &str, code: i32) -> (Summary, Summary, std::path::PathBuf) {
+    let dir = sc.parent().expect("scenario dir");
+    let (s, r) = (dir.join("sim"), dir.join("run"));
     let mut c = teleop();
-    c.arg("sim").arg(&sc).arg("--out").arg(&s);
+    c.arg("sim").arg(sc).arg("--out").arg(&s);
     let o = run_with_watchdog(c, Duration::from_secs(60));
-    assert!(o.status.success(), "sim of a mixed pair: {}", String::from_utf8_lossy(&o.stderr));
-    let inst = instance("mixed");
+    assert_eq!(o.status.code(), Some(code), "sim: {}", String::from_utf8_lossy(&o.stderr));
+    let inst = instance(tag);
     let o = run_with_watchdog(
         run_cmd(&[
             sc.to_str().expect("utf8"),
@@ -145,13 +143,24 @@ fn a_mixed_pair_of_controllers_runs_alike_in_sim_and_virtual_time() {
         ]),
         Duration::from_secs(120),
     );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(code), "run --clock virtual: {}", String::from_utf8_lossy(&o.stderr));
     for f in ["master.csv", "slave.csv"] {
         let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
-        assert!(a == b, "{f}: the virtual-clock mixed run differs from teleop sim");
+        assert!(a == b, "{tag}: {f}: the virtual-clock run differs from teleop sim");
     }
     let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
     assert_same_summary(&js, &jr);
+    (js, jr, s)
+}
+
+#[test]
+fn a_mixed_pair_of_controllers_runs_alike_in_sim_and_virtual_time() {
+    // The paper compares laws per side: master DFF, slave NFTSM.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("mixed.toml");
+    std::fs::write(&sc, "name = \"mixed\"\nduration_s = 2.0\n[master.controller]\nkind = \"dff\"\n[slave.controller]\nkind = \"nftsm\"\n")
+        .expect("write");
+    let (js, _, s) = sim_and_virtual_agree(&sc, "mixed", 0);
     assert_eq!((js.controller.master.as_str(), js.controller.slave.as_str()), ("dff", "nftsm"));
     // The slave's law has a sliding variable; the master's DFF has none.
     let (m, _) = support::csv_table(&s.join("master.csv"));
@@ -176,41 +185,13 @@ fn virtual_clock_drills_are_bit_identical_to_sim() {
          [[faults]]\nat_s = 7.0\nkind = \"nan\"\ntarget = \"slave\"\n",
     )
     .expect("write");
-    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
-    let mut c = teleop();
-    c.arg("sim").arg(&sc).arg("--out").arg(&s);
-    let o = run_with_watchdog(c, Duration::from_secs(60));
-    assert_eq!(
-        o.status.code(),
-        Some(1),
-        "sim of a faulted run exits 1: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let inst = instance("virtdrill");
-    let o = run_with_watchdog(
-        run_cmd(&[
-            sc.to_str().expect("utf8"),
-            "--clock",
-            "virtual",
-            "--instance",
-            &inst,
-            "--out",
-            r.to_str().expect("utf8"),
-        ]),
-        Duration::from_secs(120),
-    );
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["master.csv", "slave.csv"] {
-        let (a, b) = (std::fs::read(s.join(f)).expect(f), std::fs::read(r.join(f)).expect(f));
-        assert!(a == b, "{f}: the virtual-clock drill run differs from teleop sim");
-    }
-    let (js, jr) = (read_summary(&s.join("summary.json")), read_summary(&r.join("summary.json")));
-    assert_same_summary(&js, &jr);
+    // A faulted run (the NaN) exits 1 from both.
+    let (js, jr, s) = sim_and_virtual_agree(&sc, "virtdrill", 1);
     assert_eq!(js.safety.master, jr.safety.master);
     assert_eq!(js.safety.slave, jr.safety.slave);
     assert_eq!((js.outcome, jr.outcome), (RunOutcome::Faulted, RunOutcome::Faulted));
     assert!(js.safety.slave.events.iter().any(|e| e.kind == "non_finite"), "{:?}", js.safety.slave.events);
-    let (_, states) = support::csv_table(&r.join("slave.csv"));
+    let (_, states) = support::csv_table(&s.join("slave.csv"));
     for want in ["tracking", "link_lost", "resuming", "faulted"] {
         assert!(states.iter().any(|s| s == want), "no {want} row in slave.csv");
     }
