@@ -56,10 +56,10 @@ def cyclic(path):
         return max(hist)
     return {'p50': pct(0.5), 'p99': pct(0.99), 'p999': pct(0.999), 'max': maxv, 'count': total}
 c = cyclic(sys.argv[3]); c3 = cyclic(sys.argv[4])
-print("\nwake latency (us)      p50     p99   p99.9     max   missed   cpu%")
+print("\nwake latency (us)      p50     p99   p99.9     max     held   cpu%")
 for p in ['master', 'slave']:
     t = rt['timing'][p]; w = t['wake_latency_us']
-    print(f"{p:<18} {w['p50']:7.1f} {w['p99']:7.1f} {w['p999']:7.1f} {w['max']:7.1f} {t['missed_deadlines']:8d} {t['cpu_percent']:6.2f}")
+    print(f"{p:<18} {w['p50']:7.1f} {w['p99']:7.1f} {w['p999']:7.1f} {w['max']:7.1f} {t['ticks_held']:8d} {t['cpu_percent']:6.2f}")
 for name, cc in [('cyclictest -t1', c), ('cyclictest -t3 -d0', c3)]:
     if not cc: continue
     print(f"{name:<18} {cc['p50']:7.1f} {cc['p99']:7.1f} {cc['p999']:7.1f} {cc['max']:7.1f}")

@@ -262,7 +262,8 @@ fn delays_take_units_on_the_command_line() {
         let o = run_with_watchdog(c, Duration::from_secs(60));
         assert!(o.status.success(), "{arg}: {}", String::from_utf8_lossy(&o.stderr));
         let s = support::read_summary(&out.join("summary.json"));
-        assert_eq!(s.tm_s, want, "{arg}");
+        let c = s.network.m2s.segments[0].configured.as_ref().expect("configured");
+        assert_eq!(c.base_delay_min_ms, want * 1e3, "{arg}");
     }
 }
 
@@ -271,7 +272,7 @@ fn report_says_what_a_directory_is_not() {
     let dir = tmp();
     for (target, needle) in [
         (dir.path().join("nowhere"), "no such directory"),
-        (dir.path().to_path_buf(), "not a Teleop run or soak directory"),
+        (dir.path().to_path_buf(), "not a Teleop sim, run or soak directory"),
     ] {
         let mut c = teleop();
         c.arg("report").arg(&target);

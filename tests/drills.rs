@@ -304,7 +304,7 @@ fn a_blackout_of_each_direction_is_detected_in_time_and_resumed() {
             c.dropped_by_drill,
             c.held_by_sender
         );
-        assert_eq!(c.lost, 0, "{dir}: the blackout is not transport loss");
+        assert_eq!(c.lost_in_transport, 0, "{dir}: the blackout is not transport loss");
         for csv in ["master.csv", "slave.csv"] {
             assert_rows(&d.out.join(csv));
         }

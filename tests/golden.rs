@@ -21,6 +21,10 @@
 //! quantiles of a log's exact values are clamped to their exact extremes (a
 //! constant is exact), which moved the golden soak's drift `p999`/`max` from
 //! the histogram's bucket top to the true maximum (8 numbers, by < 0.1%).
+//! Summary schema 3 replaced `tm_s`, `ts_s`, `m2s_profile`, `s2m_profile` (the
+//! scenario's figures, `tm_s: 0.6` even under `--profile wifi-lossy`) by
+//! `network`, the segments that ran: those four keys were deleted from the
+//! golden summaries, nothing else, and `check_sim` asserts the network instead.
 
 mod support;
 
@@ -53,7 +57,7 @@ fn assert_contains(old: &Value, new: &Value, path: &str) {
     }
 }
 
-fn check_sim(golden_file: &str, extra: &[&str]) {
+fn check_sim(golden_file: &str, extra: &[&str], profile: &str, delay_ms: (f64, f64)) {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut cmd = teleop();
     cmd.args(["sim", "--controller", "all", "--out"]).arg(dir.path()).args(extra);
@@ -67,18 +71,33 @@ fn check_sim(golden_file: &str, extra: &[&str]) {
         for csv in ["master.csv", "slave.csv"] {
             assert_eq!(sha256(&d.join(csv)), g[csv].as_str().expect("hash"), "{controller}/{csv} changed");
         }
-        assert_contains(&g["summary"], &read_json(&d.join("summary.json")), controller);
+        let summary = read_json(&d.join("summary.json"));
+        assert_contains(&g["summary"], &summary, controller);
+        // What ran: one segment per direction, the profile given, its configured
+        // base delay, and every sample sent accounted for.
+        for dir in ["m2s", "s2m"] {
+            let segments = summary["network"][dir]["segments"].as_array().expect("segments");
+            assert_eq!(segments.len(), 1, "{controller} {dir}");
+            let g = &segments[0];
+            assert_eq!((g["profile"].as_str(), g["source"].as_str()), (Some(profile), Some("scenario")));
+            let c = &g["configured"];
+            assert_eq!(
+                (c["base_delay_min_ms"].as_f64(), c["base_delay_max_ms"].as_f64()),
+                (Some(delay_ms.0), Some(delay_ms.1))
+            );
+            assert_eq!(g["achieved"]["samples_in"].as_u64(), Some(6000), "{controller} {dir}");
+        }
     }
 }
 
 #[test]
 fn sim_of_all_controllers_is_unchanged() {
-    check_sim("sim-all.json", &[]);
+    check_sim("sim-all.json", &[], "constant", (600.0, 600.0));
 }
 
 #[test]
 fn sim_of_all_controllers_under_wifi_lossy_is_unchanged() {
-    check_sim("sim-all-wifi-lossy.json", &["--profile", "wifi-lossy"]);
+    check_sim("sim-all-wifi-lossy.json", &["--profile", "wifi-lossy"], "wifi-lossy", (5.0, 5.0));
 }
 
 #[test]

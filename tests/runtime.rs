@@ -11,9 +11,9 @@ use std::time::Duration;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use support::{Background, instance, read_summary, run_with_watchdog, teleop};
+use teleop_common::network::SegmentSource;
 use teleop_common::vocab::{ClockMode, Direction, Process};
-use teleop_launch::logs::Segment;
-use teleop_launch::summary::{RunOutcome, Summary};
+use teleop_launch::summary::{NetworkSegment, RunOutcome, Summary};
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -95,6 +95,8 @@ fn assert_same_summary(sim: &Summary, run: &Summary) {
     assert_eq!(sim.final_q, run.final_q);
     assert_eq!(sim.settle_time_s, run.settle_time_s);
     assert_eq!(sim.theorem2, run.theorem2);
+    assert_eq!(sim.theorem2_per_side, run.theorem2_per_side);
+    assert_eq!(sim.network, run.network, "the network section");
 }
 
 #[test]
@@ -116,7 +118,7 @@ fn virtual_clock_is_bit_identical_to_sim() {
     assert_same_summary(&js, &jr);
     assert_eq!(jr.clock, Some(ClockMode::Virtual));
     for (dir, c) in jr.channel.as_ref().expect("channel").iter() {
-        assert_eq!((c.samples_in, c.lost), (6000, 0), "{dir}");
+        assert_eq!((c.samples_in, c.lost_in_transport), (6000, 0), "{dir}");
     }
 }
 
@@ -166,6 +168,11 @@ fn a_mixed_pair_of_controllers_runs_alike_in_sim_and_virtual_time() {
     let (m, _) = support::csv_table(&s.join("master.csv"));
     let (sl, _) = support::csv_table(&s.join("slave.csv"));
     assert!(m.iter().all(|r| r[13].is_nan()) && sl.iter().all(|r| r[13].is_finite()), "s1 columns");
+    // Theorem 2: not for the pair (one side runs a baseline), for the NFTSM
+    // slave alone; the same in both runs (sim_and_virtual_agree compares it).
+    assert!(js.theorem2.is_none() && js.theorem2_per_side.master.is_none());
+    let t = js.theorem2_per_side.slave.as_ref().expect("the slave's NFTSM has a prediction");
+    assert!(t.reaching_time_s > 0.0 && t.sliding_time_initial_s.len() == 2, "{t:?}");
 }
 
 #[test]
@@ -250,6 +257,51 @@ fn report_rebuilds_a_run_from_its_logs_exactly() {
         assert!(std::fs::read(out.join(f)).expect(f) == *b, "{f} rebuilt differently");
     }
     assert!(!out.join("soak.json").exists(), "a run is not reported as a soak");
+    // A log cut in the middle (a process killed mid-write) is named with the
+    // tick it ends at, and the run is a fault.
+    let log = out.join("slave.tlog");
+    let len = std::fs::metadata(&log).expect("log").len();
+    std::fs::OpenOptions::new().write(true).open(&log).expect("open").set_len(len / 2).expect("cut");
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    let o = run_with_watchdog(c, Duration::from_secs(60));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    let line = stdout.lines().find(|l| l.starts_with("slave.tlog ends at tick ")).expect("the cut log named");
+    let k: u64 =
+        line["slave.tlog ends at tick ".len()..].split(' ').next().expect("k").parse().expect("tick");
+    assert!((300..700).contains(&k) && line.contains(" of 1000: truncated"), "{line}");
+    assert!(!stdout.lines().any(|l| l.starts_with("master.tlog ends")), "the master's log is whole");
+}
+
+#[test]
+fn report_runs_a_simulation_again_and_says_what_reproduced() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "again", 1.0);
+    let out = tmp.path().join("sim");
+    sim(&out, &[sc.to_str().expect("utf8"), "--tm", "200ms"]);
+    let before = std::fs::read(out.join("master.csv")).expect("csv");
+    let report = || {
+        let mut c = teleop();
+        c.arg("report").arg(&out);
+        run_with_watchdog(c, Duration::from_secs(60))
+    };
+    let o = report();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["master.csv", "slave.csv", "summary.json"] {
+        assert!(stdout.contains(&format!("{f}: identical")), "{f}: {stdout}");
+    }
+    assert!(stdout.contains("every result reproduced"), "{stdout}");
+    assert!(std::fs::read(out.join("master.csv")).expect("csv") == before);
+    // A result edited by hand is rebuilt and said to have changed.
+    let mut edited = before.clone();
+    edited.extend_from_slice(b"0\n");
+    std::fs::write(out.join("master.csv"), edited).expect("write");
+    let o = report();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(stdout.contains("master.csv: changed") && stdout.contains("slave.csv: identical"), "{stdout}");
+    assert!(std::fs::read(out.join("master.csv")).expect("csv") == before, "rebuilt");
 }
 
 #[test]
@@ -309,14 +361,19 @@ fn no_loop_allocates_over_ten_thousand_ticks() {
     let j = read_summary(&out.join("summary.json"));
     let timing = j.timing.clone().expect("timing");
     for (p, t) in timing.iter() {
-        assert!(t.ticks >= 10_000, "{p}: {t:?}");
+        let ran = t.ticks_run.or(t.samples_released).expect("a side's ticks or the channel's releases");
+        assert!(ran >= 10_000, "{p}: {t:?}");
         assert_eq!(t.end.loop_allocations, Some(0), "{p}: Teleop's own loop code allocated: {t:?}");
         // iceoryx2 0.10 allocates at most one Rc per published sample: a side
         // publishes once a tick; the channel publishes every release and, in
         // virtual time, one grant per side tick.
         let published = match p {
-            Process::Channel => timing.channel.ticks + timing.master.ticks + timing.slave.ticks,
-            _ => t.ticks,
+            Process::Channel => {
+                timing.channel.samples_released.expect("released")
+                    + timing.master.ticks_run.expect("run")
+                    + timing.slave.ticks_run.expect("run")
+            }
+            _ => ran,
         };
         assert!(t.end.transport_allocations.expect("n") <= published, "{p}: {t:?}");
         assert_eq!(t.publish_failures, 0, "{p}: the transport refused samples");
@@ -390,7 +447,8 @@ fn realtime_run_tracks_the_simulation_within_tolerance() {
     assert!(worst < 0.02, "max |q_run - q_sim| = {worst} rad");
     let j = read_summary(&r.join("summary.json"));
     for (p, t) in j.timing.as_ref().expect("timing").iter() {
-        assert!(t.wake_latency_us.as_ref().map_or(0, |q| q.count) > 0, "{p} timing missing");
+        let latency = if p == Process::Channel { &t.release_latency_us } else { &t.wake_latency_us };
+        assert!(latency.as_ref().map_or(0, |q| q.count) > 0, "{p} timing missing");
     }
     assert!(j.channel.as_ref().expect("channel").m2s.delay_error_us.is_some());
 }
@@ -533,11 +591,24 @@ fn the_same_profile_seed_gives_the_same_network_in_sim_and_runtime() {
     }
     let j = read_summary(&r.join("summary.json"));
     for (d, c) in j.channel.as_ref().expect("channel").iter() {
-        assert_eq!(c.profile, "wifi-lossy");
         // ~3.8% of 3000 samples, in bursts of about 4.
-        assert!((50..250).contains(&c.dropped_by_profile), "{d}: {c:?}");
+        assert!((50..250).contains(&c.lost_by_profile), "{d}: {c:?}");
         assert!(c.mean_loss_burst.expect("burst") > 1.5, "{d}: {c:?}");
     }
+    // The network section is the same in sim and in virtual time: the same
+    // segments, counts and achieved delays (whole ticks).
+    let js = read_summary(&s.join("summary.json"));
+    assert_eq!(js.network, j.network, "network differs between sim and virtual time");
+    for d in [&j.network.m2s, &j.network.s2m] {
+        assert_eq!(d.segments.len(), 1, "{d:?}");
+        let g = &d.segments[0];
+        assert_eq!((g.profile.as_str(), g.source.name()), ("wifi-lossy", "scenario"));
+        assert!(g.achieved.lost_by_profile > 0 && g.achieved.samples_in >= 2990, "{g:?}");
+    }
+    assert_eq!(
+        j.network.m2s.segments[0].achieved.lost_by_profile,
+        j.channel.as_ref().expect("c").m2s.lost_by_profile
+    );
 }
 
 #[test]
@@ -574,16 +645,28 @@ fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_noth
     let (status, log, _) = run.wait(Duration::from_secs(30));
     assert!(status.success(), "{log}");
     let j = read_summary(&out.join("summary.json"));
-    let channel = j.channel.expect("channel");
-    let m2s = &channel.m2s.segments;
+    let m2s = &j.network.m2s.segments;
     assert_eq!(m2s.len(), 2, "{m2s:?}");
-    assert_eq!(m2s[1].profile, "lan");
-    let p50 = |s: &Segment| s.achieved_delay_ms.as_ref().expect("p50").p50;
+    assert_eq!((m2s[0].profile.as_str(), m2s[0].source), ("constant", SegmentSource::Scenario));
+    assert_eq!((m2s[1].profile.as_str(), m2s[1].source), ("lan", SegmentSource::LiveSwap));
+    // The configured figures are the swapped profile's, not the first one's.
+    let lan = m2s[1].configured.as_ref().expect("a format-7 log records the swap's figures");
+    assert!(
+        lan.base_delay_max_ms < 10.0 && m2s[0].configured.as_ref().expect("c").base_delay_min_ms == 100.0
+    );
+    assert!(!m2s[1].description.is_empty());
+    let p50 = |s: &NetworkSegment| s.achieved.delay_ms.as_ref().expect("p50").p50;
     assert!(p50(&m2s[0]) > 95.0 && p50(&m2s[1]) < 10.0, "{m2s:?}");
     // The switch came in the first ~1.5-2 s; the bad profile changed nothing.
     let from = m2s[1].from_seq;
     assert!((500..3500).contains(&from), "switched at {from}");
-    assert_eq!(channel.s2m.segments.len(), 1, "s2m must keep its profile");
+    assert!((m2s[1].from_t_s - from as f64 / 1000.0).abs() < 1e-12);
+    assert_eq!(j.network.s2m.segments.len(), 1, "s2m must keep its profile");
+    // The refused swap is on record with its error.
+    assert_eq!(j.network.refused_swaps.len(), 1, "{:?}", j.network.refused_swaps);
+    assert!(j.network.refused_swaps[0].error.contains("jitter.jitter_ms"), "{:?}", j.network.refused_swaps);
+    let t = j.network.refused_swaps[0].t_s;
+    assert!((0.5..4.0).contains(&t), "refused at {t} s");
 }
 
 #[test]
@@ -609,11 +692,21 @@ fn a_scheduled_switch_happens_at_its_time_in_sim_and_runtime() {
         std::fs::read(s.join("slave.csv")).expect("sim") == std::fs::read(r.join("slave.csv")).expect("run")
     );
     let j = read_summary(&r.join("summary.json"));
-    let m2s = &j.channel.as_ref().expect("channel").m2s.segments;
+    let m2s = &j.network.m2s.segments;
     assert_eq!(m2s.len(), 2);
-    assert_eq!((m2s[1].profile.as_str(), m2s[1].from_seq), ("wifi-lossy", 1000));
-    assert_eq!(m2s[0].dropped_by_profile, 0, "the constant segment loses nothing");
-    assert!(m2s[1].dropped_by_profile > 0, "wifi-lossy loses samples");
+    assert_eq!(
+        (m2s[1].profile.as_str(), m2s[1].from_seq, m2s[1].source),
+        ("wifi-lossy", 1000, SegmentSource::Schedule)
+    );
+    assert_eq!(m2s[1].from_t_s, 1.0);
+    assert_eq!(m2s[0].achieved.lost_by_profile, 0, "the constant segment loses nothing");
+    assert!(m2s[1].achieved.lost_by_profile > 0, "wifi-lossy loses samples");
+    let c = m2s[1].configured.as_ref().expect("configured");
+    assert!((c.loss_rate - 0.0385).abs() < 0.001, "{c:?}");
+    // The achieved delay of the constant segment is exactly its 200 ms.
+    let q = m2s[0].achieved.delay_ms.as_ref().expect("delay");
+    assert_eq!((q.p50, q.max), (200.0, 200.0));
+    assert_eq!(read_summary(&s.join("summary.json")).network, j.network, "sim and virtual time differ");
 }
 
 #[test]
@@ -719,7 +812,7 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
         let released = ch.samples.iter().filter(|s| s.direction == dir).count() as u64;
         let c = ch.counts[dir].expect("counts");
         let sender = &timing[Process::from(dir.sender())];
-        assert_eq!(c.received, sender.ticks, "{dir}");
+        assert_eq!(Some(c.received), sender.ticks_run, "{dir}");
         assert_eq!(released + c.undelivered, c.received, "{dir}");
         assert!(released > 500, "{dir}: {released} released");
     }

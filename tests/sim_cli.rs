@@ -45,6 +45,26 @@ fn sim_writes_csv_and_summary_and_is_byte_identical() {
     assert!(s.settle_time_s.is_some());
     let t2 = s.theorem2.expect("theorem2");
     assert!(t2.reaching_time_s > 0.0 && t2.predicted_total_s > t2.reaching_time_s);
+    // Per side: each side's own U0 and T2 at its own joints' errors. The pair's
+    // U0 is their sum, its T2 list their concatenation, and its bound (a larger
+    // U0, the smaller alpha and beta) is at least each side's.
+    let (m, sl) = (
+        s.theorem2_per_side.master.expect("master theorem2"),
+        s.theorem2_per_side.slave.expect("slave theorem2"),
+    );
+    assert!((m.u0 + sl.u0 - t2.u0).abs() <= 1e-12 * t2.u0.max(1.0), "{} + {} vs {}", m.u0, sl.u0, t2.u0);
+    let joined: Vec<f64> =
+        m.sliding_time_initial_s.iter().chain(&sl.sliding_time_initial_s).copied().collect();
+    assert_eq!(joined, t2.sliding_time_initial_s);
+    assert_eq!(m.surface_reached_s.len(), 2);
+    assert_eq!(
+        m.surface_reached_s.iter().chain(&sl.surface_reached_s).copied().collect::<Vec<_>>(),
+        t2.surface_reached_s
+    );
+    for side in [&m, &sl] {
+        assert!(side.reaching_time_s > 0.0 && side.reaching_time_s <= t2.reaching_time_s, "{side:?}");
+        assert!(side.predicted_total_s <= t2.predicted_total_s);
+    }
 }
 
 #[test]
@@ -59,6 +79,7 @@ fn all_controllers_are_compared_in_one_table() {
         assert_eq!((s.controller.master.as_str(), s.controller.slave.as_str()), (k, k));
         if ["pd", "pdd", "dff"].contains(&k) {
             assert!(s.theorem2.is_none(), "{k}: Theorem 2 does not apply to a baseline");
+            assert!(s.theorem2_per_side.iter().all(|(_, p)| p.is_none()), "{k}: nor to either side");
         }
     }
 }
@@ -76,7 +97,10 @@ fn without_out_a_fresh_directory_under_runs_is_used_and_printed() {
         assert!(dir.starts_with("runs/"), "{dir}");
         assert!(tmp.path().join(&dir).join("summary.json").exists());
         let s = read_summary(&tmp.path().join(&dir).join("summary.json"));
-        assert_eq!((s.tm_s, s.ts_s), (0.1, 0.1));
+        let delay = |d: &teleop_launch::summary::DirectionNetwork| {
+            d.segments[0].configured.as_ref().expect("configured").base_delay_min_ms
+        };
+        assert_eq!((delay(&s.network.m2s), delay(&s.network.s2m)), (100.0, 100.0));
         dirs.push(dir);
     }
     assert_ne!(dirs[0], dirs[1], "each run gets its own directory");
@@ -123,7 +147,10 @@ fn profiles_are_listed_shown_and_used() {
     let o = sim(&["--profile", "geo-satellite", "--out", "geo"], tmp.path());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read_summary(&tmp.path().join("geo").join("summary.json"));
-    assert_eq!((s.m2s_profile.as_str(), s.s2m_profile.as_str()), ("geo-satellite", "geo-satellite"));
+    assert_eq!(
+        (s.network.m2s.profiles_line().as_str(), s.network.s2m.profiles_line().as_str()),
+        ("geo-satellite", "geo-satellite")
+    );
     // An unknown one is refused, naming the option and the library.
     let o = sim(&["--profile", "moon-relay"], tmp.path());
     assert!(!o.status.success());

@@ -272,7 +272,7 @@ pub struct ChannelLoop<T, C> {
     /// The sides' DONE.
     pub statuses: Subscriber<ipc::Service, Status, ()>,
     /// Validated profile swaps from the control thread.
-    pub swaps: rtrb::Consumer<(Direction, Profile)>,
+    pub swaps: rtrb::Consumer<(Direction, Profile, u64)>,
     /// `channel_wake`: a side published.
     pub wake: EventWaiter,
     /// The telemetry queue.
@@ -322,8 +322,8 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
                 self.links[Direction::from_sender(role)].close();
             }
         }
-        while let Ok((direction, profile)) = self.swaps.pop() {
-            self.links[direction].stage(profile);
+        while let Ok((direction, profile, id)) = self.swaps.pop() {
+            self.links[direction].stage(profile, id);
         }
     }
 
@@ -348,12 +348,13 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
         let end = self.counters.into_end(released, self.sink.dropped());
         self.sink.finish(ChannelEntry::End(end))?;
         let _ = self.control.announce_end(!end.stopped_early);
+        // The names and meanings of summary.json (README "Counters").
         tracing::info!(
-            released,
+            samples_released = released,
             wakes,
             overflowed = self.links.iter().map(|(_, l)| l.overflowed()).sum::<u64>(),
             delivery_failures = self.counters.publish_failures,
-            loop_allocations = end.loop_allocations,
+            loop_allocations = end.loop_allocations - end.transport_allocations.min(end.loop_allocations),
             transport_allocations = end.transport_allocations,
             seconds = end.wall_ns as f64 / 1e9,
             stopped_early = end.stopped_early,
@@ -385,9 +386,10 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     // Live swaps: a control thread serves `teleop profile set`, validates (file
     // I/O, parsing, allocation: never in this loop) and hands validated profiles
     // over through a bounded lock-free queue.
-    let (swap_tx, swaps) = rtrb::RingBuffer::<(Direction, Profile)>::new(16);
+    let (swap_tx, swaps) = rtrb::RingBuffer::<(Direction, Profile, u64)>::new(16);
     let control_stop = Arc::new(AtomicBool::new(false));
-    let control_thread = swap_server::spawn(&config.instance, swap_tx, Arc::clone(&control_stop))?;
+    let control_thread =
+        swap_server::spawn(&config.instance, &config.out, swap_tx, Arc::clone(&control_stop))?;
     let rt = teleop_runtime::rt::apply(&config.rt.request(&sc, Process::Channel));
     let header = LogHeader {
         realtime: rt.describe(),
@@ -457,7 +459,7 @@ type Parts = (
     PerDirection<Link>,
     ControlPorts,
     Subscriber<ipc::Service, Status, ()>,
-    rtrb::Consumer<(Direction, Profile)>,
+    rtrb::Consumer<(Direction, Profile, u64)>,
     EventWaiter,
     TelemetrySink<ChannelEntry>,
 );

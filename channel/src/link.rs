@@ -3,7 +3,7 @@
 
 use std::collections::VecDeque;
 
-use teleop_common::network::{LinkModel, Profile, release_tick};
+use teleop_common::network::{LinkModel, Profile, SegmentSource, release_tick};
 use teleop_common::telemetry::{ChannelEntry, ChannelSample, DropCause};
 use teleop_common::vocab::Direction;
 use teleop_runtime::wire::WireSample;
@@ -48,10 +48,11 @@ pub struct Link {
     duplicated: u64,
     reordered: u64,
     overflowed: u64,
-    /// Scheduled switches `(at_s, profile)`, in time order.
-    pending: VecDeque<(f64, Profile)>,
-    /// A live swap waiting for the next sample.
-    staged: Option<Profile>,
+    /// Scheduled switches `(at_s, profile, index among this direction's)`, in
+    /// time order.
+    pending: VecDeque<(f64, Profile, u64)>,
+    /// A live swap waiting for the next sample, with its id.
+    staged: Option<(Profile, u64)>,
     /// Samples a `[[faults]]` drill dropped.
     dropped: u64,
     /// When the last sample came in (ns).
@@ -130,15 +131,16 @@ impl Link {
             let d = LinkModel::new(p.clone()).min_delay_ticks(self.rate_hz);
             self.min_delay_ticks = self.min_delay_ticks.min(d);
         }
-        self.pending.extend(switches);
+        self.pending.extend(switches.into_iter().enumerate().map(|(i, (at, p))| (at, p, i as u64)));
     }
 
-    /// A live swap: the profile is in force from the next sample taken in.
-    /// Samples already queued keep their release times. (The virtual clock's
-    /// look-ahead drops to one tick: a live swap comes at no predictable tick.)
-    pub fn stage(&mut self, profile: Profile) {
+    /// A live swap, `id` as `channel.swaps.jsonl` names it: the profile is in
+    /// force from the next sample taken in. Samples already queued keep their
+    /// release times. (The virtual clock's look-ahead drops to one tick: a
+    /// live swap comes at no predictable tick.)
+    pub fn stage(&mut self, profile: Profile, id: u64) {
         self.min_delay_ticks = 1;
-        self.staged = Some(profile);
+        self.staged = Some((profile, id));
     }
 
     /// The direction this link carries.
@@ -202,18 +204,25 @@ impl Link {
         // The sender's tick time in seconds, exactly as the simulator computes it.
         let t_s = sample.seq as f64 / self.rate_hz;
         let mut switched = None;
-        while self.pending.front().is_some_and(|(at, _)| *at <= t_s) {
-            if let Some((_, p)) = self.pending.pop_front() {
+        while self.pending.front().is_some_and(|(at, _, _)| *at <= t_s) {
+            if let Some((_, p, index)) = self.pending.pop_front() {
                 self.model.swap(p);
-                switched = Some(());
+                switched = Some((SegmentSource::Schedule, index));
             }
         }
-        if let Some(p) = self.staged.take() {
+        if let Some((p, id)) = self.staged.take() {
             self.model.swap(p);
-            switched = Some(());
+            switched = Some((SegmentSource::LiveSwap, id));
         }
-        let switch = switched.map(|()| {
-            ChannelEntry::switch(self.direction, sample.seq, arrival_ns, &self.model.profile().name)
+        let switch = switched.map(|(source, id)| {
+            ChannelEntry::segment(
+                self.direction,
+                sample.seq,
+                arrival_ns,
+                source,
+                id,
+                &self.model.profile().name,
+            )
         });
         let fate = self.model.fate(sample.seq, t_s);
         if fate.lost {
@@ -310,12 +319,18 @@ impl Link {
     fn release_front(
         &mut self,
         now_ns: u64,
-        virtual_clock: bool,
+        virtual_clock: Option<u64>,
         send: impl FnOnce(&WireSample) -> bool,
     ) -> Option<Released> {
         let mut h = self.queue.pop_front()?;
         h.sample.release_ns = now_ns;
-        h.sample.due_ns = if virtual_clock { h.due_tick * self.period_ns } else { h.due_ns };
+        h.sample.due_ns = if virtual_clock.is_some() { h.due_tick * self.period_ns } else { h.due_ns };
+        // The log's release time: the wall clock in real time; in virtual time
+        // the receiver tick it was released for, on the sender's timebase (so
+        // that release minus tick time is the delay in whole ticks, as in sim).
+        let logged_release_ns = virtual_clock.map_or(now_ns, |tick| {
+            h.sample.tick_mono_ns + tick.saturating_sub(h.sample.seq) * self.period_ns
+        });
         let delivered = send(&h.sample);
         self.released += 1;
         if self.last_released_seq.is_some_and(|s| h.sample.seq < s) {
@@ -329,7 +344,7 @@ impl Link {
             publish_ns: h.sample.publish_ns,
             arrival_ns: h.arrival_ns,
             due_ns: h.due_ns,
-            release_ns: now_ns,
+            release_ns: logged_release_ns,
         });
         Some(Released { entry, delivered })
     }
@@ -339,7 +354,7 @@ impl Link {
     #[inline]
     pub fn release_due(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_ns <= now_ns) {
-            self.release_front(now_ns, false, send)
+            self.release_front(now_ns, None, send)
         } else {
             None
         }
@@ -354,7 +369,7 @@ impl Link {
         send: impl FnOnce(&WireSample) -> bool,
     ) -> Option<Released> {
         if self.queue.front().is_some_and(|h| h.due_tick <= tick) {
-            self.release_front(now_ns, true, send)
+            self.release_front(now_ns, Some(tick), send)
         } else {
             None
         }
@@ -434,9 +449,12 @@ mod tests {
     fn a_staged_swap_applies_from_the_next_sample_and_keeps_queued_releases() {
         let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0, 0.0);
         l.arrive(sample(0), 0, false);
-        l.stage(constant(0.002));
+        l.stage(constant(0.002), 7);
         let [_, _, switch, _] = l.arrive(sample(1), 1_000_000, false);
-        assert!(matches!(switch, Some(ChannelEntry::Switch { from_seq: 1, .. })));
+        assert!(matches!(
+            switch,
+            Some(ChannelEntry::Segment { from_seq: 1, source: SegmentSource::LiveSwap, id: 7, .. })
+        ));
         // Sample 1 (new profile, 2 ms) is due at 3 ms; sample 0 keeps 10 ms.
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert_eq!(l.profile().is_constant(), Some(0.002));

@@ -8,7 +8,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use teleop_common::network::Profile;
+use std::io::Write;
+use std::path::Path;
+
+use teleop_common::network::{ConfiguredLink, Profile, SWAPS_FILE, SwapRecord};
 use teleop_common::vocab::Direction;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::ipc::Ipc;
@@ -18,12 +21,28 @@ use teleop_runtime::wire::ProfileResponse;
 const POLL: Duration = Duration::from_millis(10);
 
 /// Starts the control thread (its own node: iceoryx2 ports are not `Send`).
+/// Every request, accepted or refused, is appended to `out/channel.swaps.jsonl`
+/// (one [`SwapRecord`] per line) before it is answered; an accepted swap's id
+/// reaches the loop with the profile and names it in the log's `Segment` entry.
 pub fn spawn(
     instance: &str,
-    mut swaps: rtrb::Producer<(Direction, Profile)>,
+    out: &Path,
+    mut swaps: rtrb::Producer<(Direction, Profile, u64)>,
     stop: Arc<AtomicBool>,
 ) -> Result<JoinHandle<()>, RuntimeError> {
     let instance = instance.to_string();
+    let record_path = out.join(SWAPS_FILE);
+    let record = move |r: &SwapRecord| {
+        let line = serde_json::to_string(r).unwrap_or_default();
+        let written = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&record_path)
+            .and_then(|mut f| writeln!(f, "{line}"));
+        if let Err(e) = written {
+            tracing::warn!("could not record the swap in {}: {e}", record_path.display());
+        }
+    };
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), RuntimeError>>();
     let handle = std::thread::Builder::new()
         .name("profile-server".into())
@@ -46,6 +65,16 @@ pub fn spawn(
                     let req = *active.payload();
                     let path = req.path();
                     let directions: Vec<Direction> = req.directions().collect();
+                    let id = teleop_runtime::clock::monotonic_ns();
+                    let mut rec = SwapRecord {
+                        id,
+                        request: path.clone(),
+                        directions: directions.iter().map(|d| d.name().to_string()).collect(),
+                        profile: None,
+                        description: None,
+                        configured: None,
+                        error: None,
+                    };
                     let response = match Profile::load(&path) {
                         Ok(_) if directions.is_empty() => ProfileResponse::new(false, "no direction given"),
                         // Room for every direction's copy, or none is staged.
@@ -54,9 +83,13 @@ pub fn spawn(
                         }
                         Ok(p) => {
                             let name = p.name.clone();
+                            rec.profile = Some(name.clone());
+                            rec.description = Some(p.description.clone());
+                            rec.configured = Some(ConfiguredLink::of(&p));
+                            record(&rec);
                             // The copies are made here, not in the loop.
                             for d in &directions {
-                                let _ = swaps.push((*d, p.clone()));
+                                let _ = swaps.push((*d, p.clone(), id));
                             }
                             let names: Vec<&str> = directions.iter().map(|d| d.name()).collect();
                             tracing::info!(
@@ -74,6 +107,10 @@ pub fn spawn(
                             ProfileResponse::new(false, &e.to_string())
                         }
                     };
+                    if response.accepted == 0 {
+                        rec.error = Some(response.message());
+                        record(&rec);
+                    }
                     let _ = active.send_copy(response);
                 }
                 std::thread::sleep(POLL);

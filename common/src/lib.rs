@@ -17,6 +17,7 @@
 //! | [`tick`] | §2, §7 | one tick of one side, shared by `teleop sim` and the runtime |
 //! | [`sim`] | §2, §7 | both sides in one process, in virtual time |
 //! | [`metrics`] | — | the figures of `summary.json`, accumulated tick by tick |
+//! | [`stats`] | — | quantiles of latencies and delays (HdrHistogram, exact extremes) |
 //! | [`scenario`] | §8 | the TOML scenario format and its validation |
 //! | [`vocab`] | §2 | processes, directions, clock modes and maps keyed by them |
 //! | [`telemetry`] | — | the versioned binary log of every tick and every channel sample |
@@ -33,6 +34,7 @@ pub mod scenario;
 pub mod sig;
 pub mod sim;
 pub mod special;
+pub mod stats;
 pub mod telemetry;
 pub mod theorem;
 pub mod tick;

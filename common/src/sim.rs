@@ -10,10 +10,11 @@ use std::collections::VecDeque;
 
 use crate::control::Role;
 use crate::forces::ExternalTorque;
-use crate::network::{LinkModel, Profile, release_tick};
+use crate::network::{ConfiguredLink, LinkModel, Profile, SegmentSource, release_tick};
 use crate::plant::Arm;
 use crate::safety::SafeState;
 use crate::scenario::FaultPlan;
+use crate::stats::DelayHistogram;
 use crate::tick::{Remote, Sample, Side, TickOutput};
 use crate::vocab::{Direction, Process};
 
@@ -26,8 +27,9 @@ use crate::vocab::{Direction, Process};
 pub struct ProfiledLink<const N: usize> {
     model: LinkModel,
     rate_hz: f64,
-    /// Scheduled samples, sorted by release tick (ties keep send order).
-    queue: VecDeque<(u64, Sample<N>)>,
+    /// Scheduled samples, sorted by release tick (ties keep send order), with
+    /// the index of the segment they were sent under.
+    queue: VecDeque<(u64, usize, Sample<N>)>,
     /// The freshest sample released so far and the tick it was due.
     freshest: Option<(u64, Sample<N>)>,
     /// The tick period (ns): a sample due at tick `d` is due at `d · period`.
@@ -36,6 +38,56 @@ pub struct ProfiledLink<const N: usize> {
     pending: VecDeque<(f64, Profile)>,
     /// Counters: lost, duplicated, stale (ignored as older than one used).
     pub counts: LinkCounts,
+    /// The first profile's segment, then one per scheduled switch (made before
+    /// the run, so that a switch allocates nothing).
+    segments: Vec<LinkSegment>,
+    /// The segment in force.
+    current: usize,
+}
+
+/// One stretch of a link under one profile: what the profile promised and what
+/// the samples sent under it got.
+#[derive(Debug, Clone)]
+pub struct LinkSegment {
+    /// The profile's name.
+    pub profile: String,
+    /// Its one-line description.
+    pub description: String,
+    /// Where it came from.
+    pub source: SegmentSource,
+    /// The first sequence number sent under it (`None`: never in force, its
+    /// switch came after the end or was overtaken by a later one at the same
+    /// sample).
+    pub from_seq: Option<u64>,
+    /// What it promised.
+    pub configured: ConfiguredLink,
+    /// Samples sent under it.
+    pub sent: u64,
+    /// Of those, dropped by the profile.
+    pub lost: u64,
+    /// Of those, dropped by a `[[faults]]` blackout.
+    pub blacked_out: u64,
+    /// Copies released to the receiver (duplicates count twice).
+    pub released: u64,
+    /// Each released copy's delay: release tick minus send tick (ns).
+    pub achieved_delay: DelayHistogram,
+}
+
+impl LinkSegment {
+    fn new(p: &Profile, source: SegmentSource, from_seq: Option<u64>) -> Self {
+        Self {
+            profile: p.name.clone(),
+            description: p.description.clone(),
+            source,
+            from_seq,
+            configured: ConfiguredLink::of(p),
+            sent: 0,
+            lost: 0,
+            blacked_out: 0,
+            released: 0,
+            achieved_delay: DelayHistogram::new(),
+        }
+    }
 }
 
 /// What a link did to its samples.
@@ -58,6 +110,7 @@ impl<const N: usize> ProfiledLink<N> {
     /// sized once for the profile's longest delay.
     pub fn new(profile: Profile, rate_hz: f64, direction: Direction) -> Self {
         let capacity = ((profile.max_delay_s() + 1.0) * rate_hz).ceil() as usize + 64;
+        let first = LinkSegment::new(&profile, SegmentSource::Scenario, Some(0));
         Self {
             model: LinkModel::with_salt(profile, LinkModel::direction_salt(direction)),
             rate_hz,
@@ -66,39 +119,59 @@ impl<const N: usize> ProfiledLink<N> {
             period_ns: (1e9 / rate_hz).round() as u64,
             pending: VecDeque::new(),
             counts: LinkCounts::default(),
+            segments: vec![first],
+            current: 0,
         }
     }
 
     /// Adds scheduled switches: from the first sample sent at or after `at_s`
     /// the link follows the new profile.
     pub fn schedule(&mut self, switches: Vec<(f64, Profile)>) {
+        self.segments
+            .extend(switches.iter().map(|(_, p)| LinkSegment::new(p, SegmentSource::Schedule, None)));
         self.pending.extend(switches);
+    }
+
+    /// The segments that were in force, in order.
+    pub fn segments(&self) -> impl Iterator<Item = &LinkSegment> {
+        self.segments.iter().filter(|s| s.from_seq.is_some())
     }
 
     /// Sends `s` (published at `t_s`) into the link; a blacked-out sample
     /// (`[[faults]]`) draws its fate like any other and is then dropped.
     pub fn push(&mut self, s: Sample<N>, t_s: f64, blackout: bool) {
+        let mut switched = false;
         while self.pending.front().is_some_and(|(at, _)| *at <= t_s) {
             if let Some((_, p)) = self.pending.pop_front() {
                 self.model.swap(p);
+                self.current += 1;
+                switched = true;
             }
         }
+        if switched && let Some(seg) = self.segments.get_mut(self.current) {
+            seg.from_seq = Some(s.seq);
+        }
+        let current = self.current;
         self.counts.sent += 1;
         let fate = self.model.fate(s.seq, t_s);
+        let seg = &mut self.segments[current];
+        seg.sent += 1;
         if fate.lost {
             self.counts.lost += 1;
+            seg.lost += 1;
             return;
         }
         if blackout {
             self.counts.blacked_out += 1;
+            seg.blacked_out += 1;
             return;
         }
         let tick = release_tick(s.seq, t_s, &fate, self.rate_hz);
         let copies = if fate.duplicate { 2 } else { 1 };
         self.counts.duplicated += copies - 1;
         for _ in 0..copies {
-            let at = self.queue.partition_point(|(r, _)| *r <= tick);
-            self.queue.insert(at, (tick, s));
+            let at = self.queue.partition_point(|(r, _, _)| *r <= tick);
+            self.queue.insert(at, (tick, current, s));
         }
     }
 
@@ -107,8 +180,11 @@ impl<const N: usize> ProfiledLink<N> {
     /// the freshest sample seen so far with its due time (`None`: MODEL §2's
     /// initial history).
     pub fn visible(&mut self, tick: u64, frozen: bool) -> Option<Remote<'_, N>> {
-        while !frozen && self.queue.front().is_some_and(|(r, _)| *r <= tick) {
-            let Some((due, s)) = self.queue.pop_front() else { break };
+        while !frozen && self.queue.front().is_some_and(|(r, _, _)| *r <= tick) {
+            let Some((due, seg, s)) = self.queue.pop_front() else { break };
+            let segment = &mut self.segments[seg];
+            segment.released += 1;
+            segment.achieved_delay.record(tick.saturating_sub(s.seq) * self.period_ns);
             match &self.freshest {
                 Some((_, f)) if s.seq <= f.seq => self.counts.stale += u64::from(s.seq < f.seq),
                 _ => self.freshest = Some((due, s)),
@@ -176,6 +252,14 @@ where
     /// What each link did: `(master → slave, slave → master)`.
     pub fn link_counts(&self) -> (LinkCounts, LinkCounts) {
         (self.master_to_slave.counts, self.slave_to_master.counts)
+    }
+
+    /// The link of `direction`.
+    pub fn link(&self, direction: Direction) -> &ProfiledLink<N> {
+        match direction {
+            Direction::MasterToSlave => &self.master_to_slave,
+            Direction::SlaveToMaster => &self.slave_to_master,
+        }
     }
 
     /// The master side.

@@ -168,6 +168,48 @@ pub struct Prediction {
     pub law: SlidingLaw,
 }
 
+/// Theorem 2 for one side alone, or `None` for a baseline: MODEL §9 applied
+/// to that side's own `U_i = 1/2 s_i^T M_i s_i`. Each side's share of the
+/// paper's `dU/dt` bound involves only its own gains, inertia and surface, so
+/// `dU_i/dt <= -alpha_i U_i - beta_i U_i^delta_i` on its own, and eq. 30 with
+/// `alpha_i = lmin(K1i) 2/mi2`, `beta_i = lmin(K2i) (2/mi2)^delta_i` bounds its
+/// reaching time; `T2` is its own surface's, at its own initial errors. This is
+/// what applies when the two sides run different laws (a mixed pair), where the
+/// joint prediction of [`predict`] does not.
+pub fn predict_side<A, L, R, const N: usize>(side: &crate::tick::Side<A, L, R, N>) -> Option<Prediction>
+where
+    A: crate::plant::Arm<N>,
+    L: crate::forces::ExternalTorque<N>,
+    R: crate::safety::SafeState<N>,
+{
+    let crate::control::Controller::Smc(c) = side.controller() else {
+        return None;
+    };
+    let (a1, g1, a2, g2) = c.surface().reaching_law();
+    let law = SlidingLaw { a1, g1, a2, g2 };
+    let (st, history, arm) = (side.state(), side.remote_history(), side.arm());
+    let e = history.q - st.q;
+    let s = c.surface().sliding_surface(&e, &(history.qd - st.qd));
+    let u0 = 0.5 * s.dot(&(arm.inertia(&st.q) * s));
+    let me = ReachingSide {
+        k1_min: c.gains().k1.min(),
+        k2_min: c.gains().k2.min(),
+        inertia_max: arm.inertia_eigenvalue_bounds().1,
+    };
+    let reaching = reaching_time(u0, c.gains().rho, me, me);
+    let closed: Vec<f64> = e.iter().map(|&e| law.sliding_time(e)).collect();
+    let quad: Vec<f64> = e.iter().map(|&e| law.sliding_time_quadrature(e)).collect();
+    let t2_max = closed.iter().copied().fold(0.0, f64::max);
+    Some(Prediction {
+        u0,
+        reaching,
+        sliding_time_initial_s: closed,
+        sliding_time_initial_quadrature_s: quad,
+        predicted_total_s: reaching.t1_s + t2_max,
+        law,
+    })
+}
+
 /// Theorem 2's prediction from the two sides at tick 0, or `None` when it does not
 /// apply: a baseline controller, or sides whose surfaces or `rho` differ (the theorem
 /// assumes one law on both sides).

@@ -5,6 +5,7 @@ pub mod baseline;
 pub mod cli;
 pub mod console;
 pub mod logs;
+pub mod network;
 pub mod output;
 pub mod plots;
 pub mod process_cmd;

@@ -7,11 +7,9 @@ use std::io::BufReader;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use teleop_common::control::Role;
 use teleop_common::metrics::{RunMetrics, SafetyTally};
-use teleop_common::network::Profile;
 use teleop_common::safety::{Mode, SafetyEvent};
 use teleop_common::telemetry::{
     ChannelEntry, ChannelSample, DropCause, FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming,
@@ -62,8 +60,8 @@ pub struct ChannelLog {
     pub counts: PerDirection<Option<LinkTotals>>,
     /// Per direction: sequence numbers the profile dropped.
     pub lost: PerDirection<Vec<u64>>,
-    /// Per direction: profile switches `(from_seq, at_ns, profile)`.
-    pub switches: PerDirection<Vec<(u64, u64, String)>>,
+    /// Per direction: profile switches, in order.
+    pub switches: PerDirection<Vec<LoggedSwitch>>,
     /// Per direction: released samples the transport refused to deliver.
     pub delivery_failures: PerDirection<u64>,
     /// The end entry.
@@ -80,6 +78,20 @@ pub struct ChannelLog {
     /// channel took in, and what the channel before it had released, lost or
     /// dropped below it (`u64::MAX` first: no sample came).
     pub restart_first_seq: PerDirection<Vec<u64>>,
+}
+
+/// A profile switch as the channel logged it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedSwitch {
+    /// The first sequence number under the new profile.
+    pub from_seq: u64,
+    /// When it took effect (ns, CLOCK_MONOTONIC).
+    pub at_ns: u64,
+    /// The profile's name.
+    pub profile: String,
+    /// Where it came from, and the schedule index or live-swap id; `None` in
+    /// logs older than format 7.
+    pub source: Option<(teleop_common::network::SegmentSource, u64)>,
 }
 
 /// One direction's totals from the channel's end entry.
@@ -104,27 +116,6 @@ pub fn mean_burst(seqs: &[u64]) -> Option<f64> {
     }
     let bursts = 1 + seqs.windows(2).filter(|w| w[1] != w[0] + 1).count();
     Some(seqs.len() as f64 / bursts as f64)
-}
-
-/// One stretch of a direction under one profile.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Segment {
-    /// The profile.
-    pub profile: String,
-    /// The first sequence number under it.
-    pub from_seq: u64,
-    /// When it took effect (ns, CLOCK_MONOTONIC; 0 for the first).
-    pub at_ns: u64,
-    /// Samples released under it.
-    pub samples_out: u64,
-    /// Samples the profile dropped.
-    pub dropped_by_profile: u64,
-    /// Target delay (ms).
-    pub target_delay_ms: Option<Quantiles>,
-    /// Achieved delay (ms).
-    pub achieved_delay_ms: Option<Quantiles>,
-    /// Achieved minus target (µs).
-    pub delay_error_us: Option<Quantiles>,
 }
 
 /// Reads a side's log (a missing file is an empty log).
@@ -353,8 +344,17 @@ fn scan_entry(log: &mut ChannelLog, e: ChannelEntry) {
                 });
             }
             ChannelEntry::Switch { direction, from_seq, at_ns, len, name } => {
-                let name = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
-                log.switches[direction].push((from_seq, at_ns, name));
+                let profile = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
+                log.switches[direction].push(LoggedSwitch { from_seq, at_ns, profile, source: None });
+            }
+            ChannelEntry::Segment { direction, from_seq, at_ns, source, id, len, name } => {
+                let profile = String::from_utf8_lossy(&name[..usize::from(len).min(name.len())]).into_owned();
+                log.switches[direction].push(LoggedSwitch {
+                    from_seq,
+                    at_ns,
+                    profile,
+                    source: Some((source, id)),
+                });
             }
             ChannelEntry::End(end) => log.end = Some(end),
             ChannelEntry::DeliveryFailed { direction, .. } => log.delivery_failures[direction] += 1,
@@ -433,64 +433,30 @@ pub fn metrics(
     m
 }
 
-/// Percentiles of a latency (µs).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Quantiles {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// 99.9th percentile.
-    pub p999: f64,
-    /// Largest.
-    pub max: f64,
-    /// Number of values.
-    pub count: u64,
-}
-
-/// Quantiles in µs of values in ns (negative values count as 0).
-pub fn quantiles_us(values_ns: impl IntoIterator<Item = i64>) -> Option<Quantiles> {
-    let mut h = Histogram::<u64>::new(3).ok()?;
-    let (mut lo, mut hi) = (u64::MAX, 0u64);
-    for v in values_ns {
-        let v = v.max(0) as u64;
-        (lo, hi) = (lo.min(v), hi.max(v));
-        // `record` grows the auto-resizing histogram; `saturating_record` would clamp
-        // to its initial range.
-        let _ = h.record(v);
-    }
-    // The histogram keeps 3 significant digits; the extremes are kept exactly,
-    // and no quantile lies outside them: a constant is reported exactly (a
-    // constant 600 ms delay is 600000.0 µs at every quantile, not 600309.759).
-    histogram_quantiles(&h).map(|q| {
-        let us = |ns: u64| ns as f64 / 1000.0;
-        let clamp = |x: f64| x.clamp(us(lo), us(hi));
-        Quantiles { p50: clamp(q.p50), p99: clamp(q.p99), p999: clamp(q.p999), max: us(hi), count: q.count }
-    })
-}
-
-/// Quantiles in µs of a histogram of ns (`None` when it is empty).
-pub fn histogram_quantiles(h: &Histogram<u64>) -> Option<Quantiles> {
-    let us = |ns: u64| ns as f64 / 1000.0;
-    (!h.is_empty()).then(|| Quantiles {
-        p50: us(h.value_at_quantile(0.5)),
-        p99: us(h.value_at_quantile(0.99)),
-        p999: us(h.value_at_quantile(0.999)),
-        max: us(h.max()),
-        count: h.len(),
-    })
-}
+pub use teleop_common::stats::{Quantiles, histogram_quantiles, quantiles_us};
 
 /// One process's loop timing.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProcessTiming {
-    /// Ticks run (sides) or samples released (channel).
-    pub ticks: u64,
-    /// Deadlines missed (sides: whole periods held; channel: releases more than a
-    /// period late).
-    pub missed_deadlines: u64,
-    /// Actual minus scheduled wake-up (sides) or release minus due time (channel), µs.
+    /// Sides: ticks the loop ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks_run: Option<u64>,
+    /// Sides: ticks held, not run, after missed deadlines (each is a CSV row
+    /// with `held = 1`); `ticks_run + ticks_held` is the run's length.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ticks_held: Option<u64>,
+    /// Channel: copies released to the receivers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples_released: Option<u64>,
+    /// Channel, real time: releases more than one tick period past their due
+    /// time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_releases: Option<u64>,
+    /// Sides, real time: actual minus scheduled wake-up, µs.
     pub wake_latency_us: Option<Quantiles>,
+    /// Channel, real time: release minus due time, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_latency_us: Option<Quantiles>,
     /// Wake-up to publish (sides), µs.
     pub compute_us: Option<Quantiles>,
     /// How the loop ended and what it allocated and dropped.
@@ -558,9 +524,12 @@ impl SideLog {
 /// A side's timing from its log.
 pub fn side_timing(log: &SideLog) -> ProcessTiming {
     ProcessTiming {
-        ticks: log.tick_timings().count() as u64,
-        missed_deadlines: log.tick_timings().map(|t| t.missed_before).sum(),
+        ticks_run: Some(log.tick_timings().count() as u64),
+        ticks_held: Some(log.tick_timings().map(|t| t.missed_before).sum()),
+        samples_released: None,
+        late_releases: None,
         wake_latency_us: quantiles_us(log.tick_timings().map(|t| t.wake_latency_ns)),
+        release_latency_us: None,
         compute_us: quantiles_us(log.tick_timings().map(|t| t.compute_ns as i64)),
         end: LoopEnd::new(log.header.as_ref(), log.end.as_ref().map(|(e, _)| e)),
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
@@ -569,20 +538,22 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
     }
 }
 
-/// One direction through the channel.
+/// One direction through the channel: totals over the run (the profiles in
+/// force and what each did are `summary.json` `network`). Each counter counts
+/// one thing; README "Counters" defines them.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DirectionStats {
-    /// Samples taken in.
+    /// Samples the channel took in.
     pub samples_in: u64,
-    /// Samples released.
+    /// Copies released to the receiver (a duplicate counts twice).
     pub samples_out: u64,
     /// Samples still held when the run ended (their release was after the end).
     pub undelivered_at_end: u64,
-    /// Samples the delay profile dropped.
-    pub dropped_by_profile: u64,
-    /// `dropped_by_profile / samples_in`.
+    /// Samples the delay profile's loss dropped (on purpose).
+    pub lost_by_profile: u64,
+    /// `lost_by_profile / samples_in`.
     pub loss_rate: Option<f64>,
-    /// Mean length of runs of consecutive dropped samples.
+    /// Mean length of runs of consecutive samples lost by the profile.
     pub mean_loss_burst: Option<f64>,
     /// Extra copies the profile delivered.
     pub duplicated: u64,
@@ -591,51 +562,31 @@ pub struct DirectionStats {
     /// Samples the receiver ignored as older than one it had used.
     pub stale_dropped_by_receiver: u64,
     /// Released samples the transport refused to deliver.
-    #[serde(default)]
     pub delivery_failures: u64,
-    /// The delay profile of this direction.
-    pub profile: String,
-    /// The profile's loss rate.
-    pub configured_loss_rate: f64,
-    /// The profile's mean loss burst, where it has a closed form.
-    pub configured_mean_loss_burst: Option<f64>,
-    /// Target delay the profile gave each released sample, due minus the sender's
-    /// tick time (ms).
-    pub target_delay_ms: Option<Quantiles>,
-    /// Achieved delay, release minus the sender's tick time (ms).
-    pub achieved_delay_ms: Option<Quantiles>,
-    /// The same per profile segment (one per switch, the first from sequence 0).
-    pub segments: Vec<Segment>,
-    /// Sequence numbers skipped on the way in.
+    /// Sequence numbers skipped on the way in (never reached the channel).
     pub sequence_gaps: u64,
     /// Of those, ticks the sender held after missing deadlines (never published).
     pub held_by_sender: u64,
-    /// Skipped numbers not explained by the sender: lost in transport.
-    pub lost: u64,
+    /// Of those, the ones no held tick, drill or restart explains: lost between
+    /// the sender and the channel (shared memory; must be 0).
+    pub lost_in_transport: u64,
     /// Samples a `[[faults]]` drill dropped (a blackout; in virtual time also
     /// a frozen sender's, handed over marked withheld).
-    #[serde(default)]
     pub dropped_by_drill: u64,
     /// Ticks a `freeze` drill of the sender kept in.
-    #[serde(default)]
     pub withheld_by_sender: u64,
     /// Ticks the sender's process was down (between its death and its restart's
     /// first tick): never published.
-    #[serde(default)]
     pub unpublished_while_down: u64,
     /// Samples the sender published that no channel released, lost or dropped
     /// because the channel died with them in flight (or they were sent while
     /// it was down) and was restarted with empty queues.
-    #[serde(default)]
     pub lost_to_channel_restart: u64,
-    /// Achieved delay minus the target delay (release minus due time), µs.
+    /// Release minus due time (real time only), µs.
     pub delay_error_us: Option<Quantiles>,
-    /// Sender's publish to the channel's release, µs (at zero delay: forwarding latency).
+    /// Sender's publish to the channel's release, µs (real time only; at zero
+    /// delay: the forwarding latency).
     pub publish_to_release_us: Option<Quantiles>,
-}
-
-fn ms(q: Quantiles) -> Quantiles {
-    Quantiles { p50: q.p50 / 1e3, p99: q.p99 / 1e3, p999: q.p999 / 1e3, max: q.max / 1e3, count: q.count }
 }
 
 /// The channel's statistics per direction and its timing.
@@ -643,21 +594,21 @@ pub fn channel_stats(
     log: &ChannelLog,
     sides: PerRole<&SideLog>,
     period_ns: u64,
-    profiles: PerDirection<&Profile>,
 ) -> (PerDirection<DirectionStats>, ProcessTiming) {
     let realtime = log.header.as_ref().is_none_or(|h| h.clock == ClockMode::Realtime);
     let stats = PerDirection::from_fn(|dir| {
-        direction_stats(log, dir, sides[dir.sender()], sides[dir.receiver()], profiles[dir], realtime)
+        direction_stats(log, dir, sides[dir.sender()], sides[dir.receiver()], realtime)
     });
-    let late = if realtime {
+    let late = realtime.then(|| {
         log.samples.iter().filter(|s| s.release_ns.saturating_sub(s.due_ns) > period_ns).count() as u64
-    } else {
-        0
-    };
+    });
     let timing = ProcessTiming {
-        ticks: log.samples.len() as u64,
-        missed_deadlines: late,
-        wake_latency_us: if realtime {
+        ticks_run: None,
+        ticks_held: None,
+        samples_released: Some(log.samples.len() as u64),
+        late_releases: late,
+        wake_latency_us: None,
+        release_latency_us: if realtime {
             quantiles_us(log.samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))
         } else {
             None
@@ -671,47 +622,11 @@ pub fn channel_stats(
     (stats, timing)
 }
 
-/// The segments of one direction: one per profile in force, the first from
-/// sequence 0, with the quantiles of its released samples (realtime only).
-fn segments(
-    log: &ChannelLog,
-    dir: Direction,
-    samples: &[&ChannelSample],
-    profile: &Profile,
-    realtime: bool,
-) -> Vec<Segment> {
-    let mut bounds: Vec<(u64, u64, String)> = vec![(0, 0, profile.name.clone())];
-    bounds.extend(log.switches[dir].iter().cloned());
-    let lost = &log.lost[dir];
-    (0..bounds.len())
-        .map(|i| {
-            let (from, at, name) = bounds[i].clone();
-            let to = bounds.get(i + 1).map_or(u64::MAX, |b| b.0);
-            let inside: Vec<&&ChannelSample> =
-                samples.iter().filter(|s| s.seq >= from && s.seq < to).collect();
-            let q = |f: &dyn Fn(&ChannelSample) -> i64| {
-                if realtime { quantiles_us(inside.iter().map(|s| f(s))) } else { None }
-            };
-            Segment {
-                profile: name,
-                from_seq: from,
-                at_ns: at,
-                samples_out: inside.len() as u64,
-                dropped_by_profile: lost.iter().filter(|s| **s >= from && **s < to).count() as u64,
-                target_delay_ms: q(&|s| s.due_ns as i64 - s.tick_mono_ns as i64).map(ms),
-                achieved_delay_ms: q(&|s| s.release_ns as i64 - s.tick_mono_ns as i64).map(ms),
-                delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
-            }
-        })
-        .collect()
-}
-
 fn direction_stats(
     log: &ChannelLog,
     dir: Direction,
     sender: &SideLog,
     receiver: &SideLog,
-    profile: &Profile,
     realtime: bool,
 ) -> DirectionStats {
     let samples: Vec<&ChannelSample> = log.samples.iter().filter(|s| s.direction == dir).collect();
@@ -759,23 +674,17 @@ fn direction_stats(
             .saturating_sub(counts.map_or(0, |c| c.duplicated))
         },
         undelivered_at_end: counts.map_or(0, |c| c.undelivered),
-        dropped_by_profile: counts.map_or(0, |c| c.lost),
+        lost_by_profile: counts.map_or(0, |c| c.lost),
         loss_rate: counts.filter(|c| c.received > 0).map(|c| c.lost as f64 / c.received as f64),
         mean_loss_burst: mean_burst(&log.lost[dir]),
         duplicated: counts.map_or(0, |c| c.duplicated),
         reordered: counts.map_or(0, |c| c.reordered),
         stale_dropped_by_receiver: receiver.end.map_or(0, |(e, _)| e.stale_dropped),
         delivery_failures: log.delivery_failures[dir],
-        segments: segments(log, dir, &samples, profile, realtime),
-        profile: profile.name.clone(),
-        configured_loss_rate: profile.loss.expected_rate(),
-        configured_mean_loss_burst: profile.loss.expected_burst(),
-        target_delay_ms: q(&|s| s.due_ns as i64 - s.tick_mono_ns as i64).map(ms),
-        achieved_delay_ms: q(&|s| s.release_ns as i64 - s.tick_mono_ns as i64).map(ms),
         samples_out: samples.len() as u64,
         sequence_gaps: gaps,
         held_by_sender: held.min(gaps),
-        lost: gaps.saturating_sub(held + withheld_gaps + down),
+        lost_in_transport: gaps.saturating_sub(held + withheld_gaps + down),
         unpublished_while_down: down,
         dropped_by_drill: log.dropped[dir].len() as u64,
         withheld_by_sender: withheld,
@@ -818,16 +727,15 @@ mod tests {
     }
 
     #[test]
-    fn held_ticks_are_told_from_losses_and_a_switch_starts_a_segment() {
+    fn held_ticks_are_told_from_losses_in_transport() {
         let m2s = Direction::MasterToSlave;
         let mut log = ChannelLog { header: Some(header(ClockMode::Realtime)), ..ChannelLog::default() };
-        // m2s: 0..10 at 5 ms, a switch at seq 10, 10..20 at 50 ms; seqs 12..=14
-        // never arrived (3 missing) and the master held 2 ticks.
+        // m2s: 0..20 at 5 ms; seqs 12..=14 never arrived (3 missing) and the
+        // master held 2 ticks: 1 lost in transport.
         for seq in (0..20).filter(|s| !(12..=14).contains(s)) {
-            log.samples.push(sample(m2s, seq, if seq < 10 { 5 } else { 50 }, 30));
+            log.samples.push(sample(m2s, seq, 5, 30));
         }
         log.gaps.push((m2s, 3));
-        log.switches.m2s.push((10, 0, "slow".into()));
         let mut master = SideLog::default();
         master.timings.push(TickTiming {
             k: 14,
@@ -836,43 +744,27 @@ mod tests {
             missed_before: 2,
         });
         let slave = SideLog::default();
-        let fast = Profile::constant("fast", 0.005);
-        let slow = Profile::constant("slow", 0.05);
-        let (stats, timing) = channel_stats(
-            &log,
-            PerRole { master: &master, slave: &slave },
-            1_000_000,
-            PerDirection { m2s: &fast, s2m: &slow },
-        );
+        let (stats, timing) = channel_stats(&log, PerRole { master: &master, slave: &slave }, 1_000_000);
         let d = &stats.m2s;
-        assert_eq!((d.sequence_gaps, d.held_by_sender, d.lost), (3, 2, 1));
+        assert_eq!((d.sequence_gaps, d.held_by_sender, d.lost_in_transport), (3, 2, 1));
         assert_eq!(d.samples_out, 17);
-        assert_eq!(d.segments.len(), 2);
-        let (a, b) = (&d.segments[0], &d.segments[1]);
-        assert_eq!(
-            (a.profile.as_str(), a.samples_out, b.profile.as_str(), b.samples_out),
-            ("fast", 10, "slow", 7)
-        );
-        let p50 = |s: &Segment| s.target_delay_ms.as_ref().expect("realtime").p50;
-        assert!((p50(a) - 5.0).abs() < 0.01 && (p50(b) - 50.0).abs() < 0.1, "{} {}", p50(a), p50(b));
         assert!((d.delay_error_us.as_ref().expect("error").p50 - 30.0).abs() < 0.1);
         assert_eq!(stats.s2m.samples_out, 0);
-        assert_eq!(timing.ticks, 17);
+        assert_eq!(timing.samples_released, Some(17));
     }
 
     #[test]
     fn in_virtual_time_no_delay_error_is_reported() {
         let mut log = ChannelLog { header: Some(header(ClockMode::Virtual)), ..ChannelLog::default() };
         log.samples.push(sample(Direction::SlaveToMaster, 0, 600, 0));
-        let p = Profile::constant("constant", 0.6);
         let (stats, timing) = channel_stats(
             &log,
             PerRole { master: &SideLog::default(), slave: &SideLog::default() },
             1_000_000,
-            PerDirection { m2s: &p, s2m: &p },
         );
         assert_eq!(stats.s2m.samples_out, 1);
-        assert!(stats.s2m.delay_error_us.is_none() && timing.wake_latency_us.is_none());
+        assert!(stats.s2m.delay_error_us.is_none() && timing.release_latency_us.is_none());
+        assert_eq!(timing.late_releases, None, "virtual time has no late releases to count");
     }
 
     #[test]

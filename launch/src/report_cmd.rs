@@ -2,7 +2,9 @@
 //! launcher was killed, or with a newer `teleop`. It tells what `DIR` holds by
 //! its `process.json` (the configuration the launcher handed the processes): a
 //! run's logs become `master.csv`, `slave.csv` and `summary.json` again; a
-//! soak's become `soak.json`, its plots and `soak.html`.
+//! soak's become `soak.json`, its plots and `soak.html`; a simulation (its
+//! `sim.json`) is run again and each result file is said to be identical or
+//! changed. Logs that end early are named with the tick they end at.
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -14,6 +16,7 @@ use teleop_runtime::args::{CONFIG_FILE, ProcessConfig, log_name};
 
 use crate::logs::{read_channel_log, read_side_log};
 use crate::run_cmd::{Ending, Outcome, Verdict, convert, report_outcome};
+use crate::sim_cmd::{SIM_CONFIG_FILE, SimConfig, print_results, result_files, simulate_config};
 use crate::summary::{Fault, comparison_table, runtime_table};
 
 /// `teleop report DIR`.
@@ -21,9 +24,27 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
     if !dir.is_dir() {
         anyhow::bail!("{}: no such directory", dir.display());
     }
+    if dir.join(SIM_CONFIG_FILE).exists() {
+        return sim_report(dir);
+    }
     if !dir.join(CONFIG_FILE).exists() && !dir.join("master.tlog").exists() {
+        if dir.join("summary.json").exists() && dir.join("master.csv").exists() {
+            let parent = dir.parent().filter(|p| p.join(SIM_CONFIG_FILE).exists());
+            anyhow::bail!(
+                "{}: a simulation's results without its {SIM_CONFIG_FILE}: {}",
+                dir.display(),
+                parent.map_or_else(
+                    || "written by a teleop before sim.json existed; run teleop sim again".to_string(),
+                    |p| format!(
+                        "one controller of the simulation in {}; run teleop report {}",
+                        p.display(),
+                        p.display()
+                    )
+                )
+            );
+        }
         anyhow::bail!(
-            "{}: not a Teleop run or soak directory (it has neither {CONFIG_FILE} nor master.tlog)",
+            "{}: not a Teleop sim, run or soak directory (it has none of {SIM_CONFIG_FILE}, {CONFIG_FILE}, master.tlog)",
             dir.display()
         );
     }
@@ -37,12 +58,106 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
         return crate::soak::report(dir);
     }
     let sc = config.scenario()?;
+    for line in truncated_logs(dir, &sc)? {
+        crate::console::out(&line);
+    }
     let outcome = outcome_from_logs(dir, &sc)?;
     let report = convert(dir, &sc, config.clock, &config.instance, &outcome)?;
     crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
     crate::console::out(&runtime_table(&report));
     crate::console::out(&format!("results in {}", dir.display()));
     Ok(report_outcome(&outcome, &Verdict::of_summary(&report.summary), dir))
+}
+
+/// A digest of a file's bytes (none if it is missing), read in pieces.
+fn digest(path: &Path) -> Option<u64> {
+    use std::hash::Hasher;
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).ok()?;
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf).ok()?;
+        if n == 0 {
+            return Some(h.finish());
+        }
+        h.write(&buf[..n]);
+    }
+}
+
+/// `teleop report` on a simulation: runs it again from its `sim.json` (the
+/// same scenario file, overrides and controllers) and says, per result file,
+/// whether it came out identical. The simulation is deterministic: with the
+/// same scenario file and the same teleop every file is identical.
+fn sim_report(dir: &Path) -> Result<ExitCode> {
+    let config = SimConfig::read(dir)?;
+    let sc = config.overrides.load(config.scenario.as_deref())?;
+    let files = result_files(&config)?;
+    let before: Vec<Option<u64>> = files.iter().map(|f| digest(&dir.join(f))).collect();
+    let summaries = simulate_config(&config, &sc, dir)?;
+    let code = print_results(&sc, &summaries, dir);
+    let mut changed = Vec::new();
+    for (f, old) in files.iter().zip(before) {
+        let word = match (old, digest(&dir.join(f))) {
+            (None, _) => "rebuilt (it was missing)",
+            (Some(a), Some(b)) if a == b => "identical",
+            _ => {
+                changed.push(f.display().to_string());
+                "changed"
+            }
+        };
+        crate::console::out(&format!("{}: {word}", f.display()));
+    }
+    crate::console::out(&format!(
+        "re-simulated {} from {}: {}",
+        dir.display(),
+        config.scenario.as_ref().map_or_else(|| "the paper's scenario".into(), |p| p.display().to_string()),
+        if changed.is_empty() {
+            "every result reproduced".to_string()
+        } else {
+            format!("{} changed (a different scenario file or teleop)", changed.join(", "))
+        }
+    ));
+    Ok(code)
+}
+
+/// One line per log that ends early: `master.tlog ends at tick 2496 of 5000:
+/// truncated` (no end entry; `torn` if its last frame was cut mid-write).
+pub fn truncated_logs(dir: &Path, sc: &Scenario) -> Result<Vec<String>> {
+    let ticks = sc.ticks();
+    let mut lines = Vec::new();
+    for process in Process::ALL {
+        for n in 0.. {
+            let name = log_name(process, n);
+            let path = dir.join(&name);
+            if !path.exists() {
+                if n > 0 {
+                    break;
+                }
+                lines.push(format!("{name}: missing"));
+                continue;
+            }
+            let (ended, last, torn) = match process.role() {
+                Some(_) => {
+                    let log = read_side_log(&path)?;
+                    (log.end.is_some(), log.tick_timings().last().map(|t| t.k), log.truncated)
+                }
+                None => {
+                    let log = read_channel_log(&path)?;
+                    (log.end.is_some(), log.samples.iter().map(|s| s.seq).max(), log.truncated)
+                }
+            };
+            if !ended || torn {
+                let unit = if process.role().is_some() { "tick" } else { "sample" };
+                lines.push(format!(
+                    "{name} ends at {unit} {} of {ticks}: truncated{}",
+                    last.map_or_else(|| "none".into(), |k| k.to_string()),
+                    if torn { " (its last frame is torn)" } else { " (no end entry)" }
+                ));
+            }
+        }
+    }
+    Ok(lines)
 }
 
 /// How the run ended, as its logs tell it. Every log of a process but its last

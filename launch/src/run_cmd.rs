@@ -22,7 +22,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use teleop_common::scenario::{OnFault, Scenario};
 use teleop_common::theorem::predict;
-use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, PerRole, Process};
+use teleop_common::vocab::{ClockMode, PerProcess, PerRole, Process};
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, instance_has_live_nodes};
@@ -642,7 +642,13 @@ pub fn convert(
     let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
-    let mut summary = Summary::new(sc, &m, &safety, prediction.as_ref());
+    let swaps = crate::network::read_swaps(out)?;
+    let network = crate::network::run_network(&channel, sc, &swaps);
+    let per_side = PerRole {
+        master: teleop_common::theorem::predict_side(sim.master()),
+        slave: teleop_common::theorem::predict_side(sim.slave()),
+    };
+    let mut summary = Summary::new(sc, &m, &safety, prediction.as_ref(), per_side, network);
     let outcome_kind = match outcome.kind() {
         RunOutcome::Interrupted => RunOutcome::Interrupted,
         _ if diverged => RunOutcome::Diverged,
@@ -661,13 +667,8 @@ pub fn convert(
             }
         }
     }
-    let profiles = PerDirection::from_fn(|d| sc.network.profile(d));
-    let (directions, channel_timing) = channel_stats(
-        &channel,
-        PerRole { master: &master, slave: &slave },
-        sc.timing.period_ns(),
-        PerDirection { m2s: &profiles.m2s, s2m: &profiles.s2m },
-    );
+    let (directions, channel_timing) =
+        channel_stats(&channel, PerRole { master: &master, slave: &slave }, sc.timing.period_ns());
     let timing =
         PerProcess { master: side_timing(&master), slave: side_timing(&slave), channel: channel_timing };
     let report = RunReport::new(summary, clock, instance, timing, directions);

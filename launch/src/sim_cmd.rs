@@ -10,7 +10,7 @@ use teleop_common::metrics::SafetyTally;
 use teleop_common::plant::TwoLinkArm;
 use teleop_common::scenario::{N, Scenario};
 use teleop_common::sim::Simulation;
-use teleop_common::theorem::predict;
+use teleop_common::theorem::{predict, predict_side};
 use teleop_common::vocab::PerRole;
 use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
@@ -49,7 +49,9 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
         None => sc.clone(),
     };
     let mut sim = simulation(&sc);
+    // Before the first tick: Theorem 2 predicts from the initial state.
     let prediction = predict(sim.master(), sim.slave());
+    let per_side = PerRole { master: predict_side(sim.master()), slave: predict_side(sim.slave()) };
     let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
     let mut safety = PerRole::<SafetyTally>::default();
     let limit = sc.safety.max_torque_nm;
@@ -80,7 +82,8 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
     wm.finish()?;
     ws.finish()?;
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
-    let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref());
+    let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
+    let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
     let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
     if !faults.is_empty() {
         let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
@@ -99,6 +102,13 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
 /// losses that all resumed.
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let (sc, summaries, out) = run_quiet(args)?;
+    Ok(print_results(&sc, &summaries, &out))
+}
+
+/// Prints a simulation's results and returns its exit code: 1 if a run
+/// faulted, 3 if one diverged, 0 otherwise (a warning line after link losses
+/// that all resumed).
+pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCode {
     let net = |p: Option<&teleop_common::network::Profile>, t: f64| {
         p.map_or_else(|| format!("{t} s"), |p| format!("profile {}", p.name))
     };
@@ -110,8 +120,13 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         sc.ticks(),
         sc.timing.rate_hz
     );
-    print!("{}", comparison_table(&summaries));
-    for s in &summaries {
+    print!("{}", comparison_table(summaries));
+    // The network's fates do not depend on the controller: one run's segments
+    // stand for all.
+    if let Some(first) = summaries.first() {
+        print!("{}", first.network.lines());
+    }
+    for s in summaries {
         let sides = [&s.safety.master, &s.safety.slave];
         if sides.iter().any(|side| side.timeline.len() > 1) || s.outcome != RunOutcome::Completed {
             for line in safety_lines(s).lines() {
@@ -134,22 +149,53 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     if !faulted.is_empty() {
         eprintln!("teleop: error: {}", faulted.join("; "));
         let diverged = summaries.iter().any(|s| s.outcome == RunOutcome::Diverged);
-        return Ok(ExitCode::from(if diverged { 3 } else { 1 }));
+        return ExitCode::from(if diverged { 3 } else { 1 });
     }
     let losses: usize = summaries.iter().map(|s| s.safety.link_losses()).sum();
     if losses > 0 {
         eprintln!("teleop: warning: {losses} link loss(es), all resumed; see safety in each summary.json");
     }
-    Ok(ExitCode::SUCCESS)
+    ExitCode::SUCCESS
+}
+
+/// `sim.json`: what a `teleop sim` ran (the scenario file, the command line's
+/// overrides, `--controller`), so that `teleop report DIR` can run it again.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimConfig {
+    /// Scenario file (absolute); the paper's when `None`.
+    pub scenario: Option<PathBuf>,
+    /// The command line's changes to the scenario.
+    pub overrides: teleop_common::scenario::Overrides,
+    /// `--controller`: `scenario`, `all` or a kind.
+    pub controller: String,
+}
+
+/// The file [`SimConfig`] is written to in a simulation's directory.
+pub const SIM_CONFIG_FILE: &str = "sim.json";
+
+impl SimConfig {
+    /// The configuration of `teleop sim ARGS`.
+    pub fn of(args: &SimArgs) -> Self {
+        let scenario =
+            args.scenario.scenario.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+        Self { scenario, overrides: args.scenario.overrides(), controller: args.controller.clone() }
+    }
+
+    /// Reads `dir/sim.json`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join(SIM_CONFIG_FILE);
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}: not a sim configuration", path.display()))
+    }
 }
 
 /// `teleop sim` without printing: the scenario, one summary per controller, and the
 /// output directory.
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
+    let config = SimConfig::of(args);
     // `--controller` is not an override here: `all` and `scenario` are sim's own.
-    let sc = args.scenario.overrides().load(args.scenario.scenario.as_deref())?;
-    let kinds = controllers(&args.controller)?;
-    let all = args.controller == "all";
+    let sc = config.overrides.load(config.scenario.as_deref())?;
+    let kinds = controllers(&config.controller)?;
     let files = 2 * kinds.len() as u64;
     crate::output::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
@@ -165,13 +211,25 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
         }
         None => fresh_run_dir(&format!("sim-{}", sc.name))?,
     };
-    let summaries = if all {
+    let summaries = simulate_config(&config, &sc, &out)?;
+    Ok((sc, summaries, out))
+}
+
+/// Runs the simulation `config` describes (its scenario `sc` loaded) into
+/// `out`, writing `sim.json` first.
+pub fn simulate_config(config: &SimConfig, sc: &Scenario, out: &Path) -> Result<Vec<Summary>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let path = out.join(SIM_CONFIG_FILE);
+    std::fs::write(&path, serde_json::to_string_pretty(config)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    let kinds = controllers(&config.controller)?;
+    if config.controller == "all" {
         // The six runs are independent: spread them over the cores.
         let results: Vec<Result<Summary>> = std::thread::scope(|scope| {
             let handles: Vec<_> = kinds
                 .iter()
                 .map(|&k| {
-                    let (sc, dir) = (&sc, out.join(k.map_or("scenario", |k| k.name())));
+                    let dir = out.join(k.map_or("scenario", |k| k.name()));
                     scope.spawn(move || simulate_into(sc, k, &dir))
                 })
                 .collect();
@@ -180,9 +238,19 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
                 .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a simulation thread panicked"))))
                 .collect()
         });
-        results.into_iter().collect::<Result<Vec<_>>>()?
+        results.into_iter().collect::<Result<Vec<_>>>()
     } else {
-        vec![simulate_into(&sc, kinds[0], &out)?]
+        Ok(vec![simulate_into(sc, kinds[0], out)?])
+    }
+}
+
+/// The result files of a simulation in `dir` (one directory per controller
+/// with `--controller all`), relative to `dir`.
+pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
+    let dirs: Vec<PathBuf> = if config.controller == "all" {
+        ControllerKind::ALL.iter().map(|k| PathBuf::from(k.name())).collect()
+    } else {
+        vec![PathBuf::new()]
     };
-    Ok((sc, summaries, out))
+    Ok(dirs.iter().flat_map(|d| ["master.csv", "slave.csv", "summary.json"].map(|f| d.join(f))).collect())
 }

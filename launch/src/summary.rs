@@ -4,14 +4,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::logs::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD, SafetyTally};
+use teleop_common::network::{ConfiguredLink, SegmentSource};
 use teleop_common::safety::Mode;
 use teleop_common::scenario::{OnFault, Scenario};
+use teleop_common::stats::Quantiles;
 use teleop_common::theorem::Prediction;
 use teleop_common::vocab::{ClockMode, Direction, PerDirection, PerProcess, PerRole, Process};
 
 /// The version of `summary.json`'s layout; bump on any change a reader must
 /// know of.
-pub const SUMMARY_SCHEMA_VERSION: u32 = 2;
+pub const SUMMARY_SCHEMA_VERSION: u32 = 3;
 
 /// What Theorem 2 promises, written beside it in every summary.
 pub const THEOREM2_NOTE: &str = "Theorem 2 bounds the convergence time of the continuous-time, free-motion system; \
@@ -44,6 +46,176 @@ pub struct Theorem2 {
     pub sliding_time_measured_s: Vec<Option<f64>>,
     /// What the theorem does and does not promise.
     pub note: String,
+}
+
+/// What the samples sent under one segment got.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AchievedLink {
+    /// Samples sent under it that reached the link (the channel took them in).
+    pub samples_in: u64,
+    /// Copies released to the receiver (a duplicate counts twice).
+    pub samples_out: u64,
+    /// Of `samples_in`, dropped by the profile's loss.
+    pub lost_by_profile: u64,
+    /// Of `samples_in`, dropped by a `[[faults]]` drill.
+    pub dropped_by_drill: u64,
+    /// `lost_by_profile / samples_in`; null when nothing came.
+    pub loss_rate: Option<f64>,
+    /// Each released copy's delay, release minus the sender's tick time (ms):
+    /// in `sim` and the virtual clock whole ticks, in real time the wall clock.
+    pub delay_ms: Option<Quantiles>,
+}
+
+/// One stretch of a direction under one profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetworkSegment {
+    /// The profile's name.
+    pub profile: String,
+    /// Its one-line description.
+    pub description: String,
+    /// `scenario` (from tick 0), `schedule` (`[[channel.schedule]]`) or
+    /// `live_swap` (`teleop profile set`).
+    pub source: SegmentSource,
+    /// The first sequence number (= the sender's tick) under it.
+    pub from_seq: u64,
+    /// That tick's time (s).
+    pub from_t_s: f64,
+    /// What the profile promised (null: a live swap in a log older than
+    /// format 7, whose figures were not recorded).
+    pub configured: Option<ConfiguredLink>,
+    /// What the samples got.
+    pub achieved: AchievedLink,
+}
+
+/// One direction of the network: every profile segment actually in force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DirectionNetwork {
+    /// In order; the first from sequence 0.
+    pub segments: Vec<NetworkSegment>,
+}
+
+impl DirectionNetwork {
+    /// The profiles in order, `wifi-lossy → lan`.
+    pub fn profiles_line(&self) -> String {
+        self.segments.iter().map(|s| s.profile.as_str()).collect::<Vec<_>>().join(" → ")
+    }
+}
+
+/// A live swap the channel refused (`teleop run` only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefusedSwap {
+    /// When it was asked for (s since tick 0).
+    pub t_s: f64,
+    /// What was asked for (a library name or a file).
+    pub request: String,
+    /// Why it was refused.
+    pub error: String,
+}
+
+/// `summary.json` `network`: per direction, what ran.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetworkSummary {
+    /// Master → slave.
+    pub m2s: DirectionNetwork,
+    /// Slave → master.
+    pub s2m: DirectionNetwork,
+    /// Live swaps refused (`teleop run` only; omitted when none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refused_swaps: Vec<RefusedSwap>,
+}
+
+impl NetworkSummary {
+    /// The network of a simulation: the segments its links went through.
+    pub fn of_simulation<A, LM, RM, LS, RS, const N: usize>(
+        sim: &teleop_common::sim::Simulation<A, LM, RM, LS, RS, N>,
+        rate_hz: f64,
+    ) -> Self
+    where
+        A: teleop_common::plant::Arm<N>,
+        LM: teleop_common::forces::ExternalTorque<N>,
+        RM: teleop_common::safety::SafeState<N>,
+        LS: teleop_common::forces::ExternalTorque<N>,
+        RS: teleop_common::safety::SafeState<N>,
+    {
+        let direction = |d: Direction| DirectionNetwork {
+            segments: sim
+                .link(d)
+                .segments()
+                .map(|g| {
+                    let from_seq = g.from_seq.unwrap_or(0);
+                    NetworkSegment {
+                        profile: g.profile.clone(),
+                        description: g.description.clone(),
+                        source: g.source,
+                        from_seq,
+                        from_t_s: from_seq as f64 / rate_hz,
+                        configured: Some(g.configured.clone()),
+                        achieved: AchievedLink {
+                            samples_in: g.sent,
+                            samples_out: g.released,
+                            lost_by_profile: g.lost,
+                            dropped_by_drill: g.blacked_out,
+                            loss_rate: (g.sent > 0).then(|| g.lost as f64 / g.sent as f64),
+                            delay_ms: g.achieved_delay.quantiles_ms(),
+                        },
+                    }
+                })
+                .collect(),
+        };
+        Self {
+            m2s: direction(Direction::MasterToSlave),
+            s2m: direction(Direction::SlaveToMaster),
+            refused_swaps: Vec::new(),
+        }
+    }
+
+    /// One line per segment: `m2s  0.000 s  wifi-lossy (scenario)  delay 5 ms sd 2 ms → p50 5.0 ms  loss 3.85% → 5.94%`.
+    pub fn lines(&self) -> String {
+        let mut out = String::new();
+        for (name, d) in [("m2s", &self.m2s), ("s2m", &self.s2m)] {
+            for g in &d.segments {
+                let a = &g.achieved;
+                out.push_str(&format!(
+                    "{name:<4} from {:>8.3} s  {:<14} {:<9}  delay {} → p50 {} max {}  loss {} → {}\n",
+                    g.from_t_s,
+                    g.profile,
+                    g.source.name(),
+                    g.configured.as_ref().map_or_else(|| "?".into(), ConfiguredLink::delay_words),
+                    a.delay_ms.as_ref().map_or_else(|| "-".into(), |q| format!("{:.1} ms", q.p50)),
+                    a.delay_ms.as_ref().map_or_else(|| "-".into(), |q| format!("{:.1} ms", q.max)),
+                    g.configured
+                        .as_ref()
+                        .map_or_else(|| "?".into(), |c| format!("{:.2}%", 100.0 * c.loss_rate)),
+                    a.loss_rate.map_or_else(|| "-".into(), |r| format!("{:.2}%", 100.0 * r)),
+                ));
+            }
+        }
+        for r in &self.refused_swaps {
+            out.push_str(&format!("swap at {:.3} s refused: {} ({})\n", r.t_s, r.request, r.error));
+        }
+        out
+    }
+}
+
+impl Theorem2 {
+    /// The prediction `p` beside the measured surface times `reached` (one per
+    /// joint the prediction covers).
+    pub fn new(p: &Prediction, reached: &[Option<teleop_common::metrics::SurfaceReached>]) -> Self {
+        Self {
+            u0: p.u0,
+            alpha: p.reaching.alpha,
+            beta: p.reaching.beta,
+            delta: p.reaching.delta,
+            reaching_time_s: p.reaching.t1_s,
+            sliding_time_initial_s: p.sliding_time_initial_s.clone(),
+            sliding_time_initial_quadrature_s: p.sliding_time_initial_quadrature_s.clone(),
+            predicted_total_s: p.predicted_total_s,
+            surface_threshold: SURFACE_THRESHOLD,
+            surface_reached_s: reached.iter().map(|r| r.map(|r| r.t_s)).collect(),
+            sliding_time_measured_s: reached.iter().map(|r| r.map(|r| p.law.sliding_time(r.e))).collect(),
+            note: THEOREM2_NOTE.into(),
+        }
+    }
 }
 
 /// How a run ended.
@@ -203,14 +375,11 @@ pub struct Summary {
     pub ticks: u64,
     /// Tick rate (Hz).
     pub rate_hz: f64,
-    /// `T_m` (s).
-    pub tm_s: f64,
-    /// `T_s` (s).
-    pub ts_s: f64,
-    /// The delay profile master → slave (`constant` when it is `tm_s`).
-    pub m2s_profile: String,
-    /// The delay profile slave → master.
-    pub s2m_profile: String,
+    /// Per direction, every profile segment actually in force, with its
+    /// configured and achieved delay and loss. Schema 3; schemas 1 and 2 had
+    /// `tm_s`, `ts_s`, `m2s_profile`, `s2m_profile` (the scenario's, not what
+    /// ran).
+    pub network: NetworkSummary,
     /// `max |e|`, `[em1, em2, es1, es2]` (rad).
     pub max_abs_err: Vec<f64>,
     /// `∫|e| dt`, same order (rad s).
@@ -221,8 +390,13 @@ pub struct Summary {
     pub final_q: Vec<f64>,
     /// Time after which every `|e|` stays below 0.02 rad (s); null if never.
     pub settle_time_s: Option<f64>,
-    /// Theorem 2 (null for the baselines, to which it does not apply).
+    /// Theorem 2 for the pair, as the paper states it (null for the
+    /// baselines, to which it does not apply, and for a mixed pair).
     pub theorem2: Option<Theorem2>,
+    /// Theorem 2 for each side alone (MODEL §9, per side: that side's own
+    /// `U`, gains and surface; its vectors are that side's joints); null for a
+    /// side running a baseline.
+    pub theorem2_per_side: PerRole<Option<Theorem2>>,
     /// The limits in force and what they did.
     pub safety: SafetySummary,
     /// `teleop run` only: how the ticks were paced.
@@ -246,24 +420,16 @@ impl Summary {
         m: &RunMetrics<2>,
         safety: &PerRole<SafetyTally>,
         prediction: Option<&Prediction>,
+        per_side: PerRole<Option<Prediction>>,
+        network: NetworkSummary,
     ) -> Self {
-        let theorem2 = prediction.map(|p| {
-            let reached = m.surface_reached();
-            Theorem2 {
-                u0: p.u0,
-                alpha: p.reaching.alpha,
-                beta: p.reaching.beta,
-                delta: p.reaching.delta,
-                reaching_time_s: p.reaching.t1_s,
-                sliding_time_initial_s: p.sliding_time_initial_s.clone(),
-                sliding_time_initial_quadrature_s: p.sliding_time_initial_quadrature_s.clone(),
-                predicted_total_s: p.predicted_total_s,
-                surface_threshold: SURFACE_THRESHOLD,
-                surface_reached_s: reached.iter().map(|r| r.map(|r| r.t_s)).collect(),
-                sliding_time_measured_s: reached.iter().map(|r| r.map(|r| p.law.sliding_time(r.e))).collect(),
-                note: THEOREM2_NOTE.into(),
-            }
-        });
+        let all_reached = m.surface_reached();
+        let theorem2 = prediction.map(|p| Theorem2::new(p, &all_reached));
+        let half = all_reached.len() / 2;
+        let theorem2_per_side = PerRole {
+            master: per_side.master.as_ref().map(|p| Theorem2::new(p, &all_reached[..half])),
+            slave: per_side.slave.as_ref().map(|p| Theorem2::new(p, &all_reached[half..])),
+        };
         Self {
             schema_version: SUMMARY_SCHEMA_VERSION,
             outcome: RunOutcome::Completed,
@@ -276,16 +442,14 @@ impl Summary {
             scenario: scenario.name.clone(),
             ticks: safety.master.ticks.max(safety.slave.ticks).max(m.ticks()),
             rate_hz: scenario.timing.rate_hz,
-            tm_s: scenario.network.tm_s,
-            ts_s: scenario.network.ts_s,
-            m2s_profile: scenario.network.profile(Direction::MasterToSlave).name,
-            s2m_profile: scenario.network.profile(Direction::SlaveToMaster).name,
+            network,
             max_abs_err: m.max_abs_err(),
             iae: m.iae(),
             max_abs_tau: m.max_abs_tau(),
             final_q: m.final_q(),
             settle_time_s: m.settle_time_s(),
             theorem2,
+            theorem2_per_side,
             safety: SafetySummary {
                 max_torque_nm: scenario.safety.max_torque_nm,
                 link_timeout_ms: scenario.safety.link_timeout_ms,
@@ -364,6 +528,21 @@ pub fn side_faults(
     (list, diverged)
 }
 
+/// The table's Theorem 2 cell: the pair's `T`, or for a mixed pair each
+/// side's (`n/a/12.3`, master/slave).
+fn theorem2_cell(s: &Summary) -> String {
+    let t = |p: &Option<Theorem2>| {
+        p.as_ref().map_or_else(|| "n/a".into(), |p| format!("{:.3}", p.predicted_total_s))
+    };
+    match &s.theorem2 {
+        Some(_) => t(&s.theorem2),
+        None if s.theorem2_per_side.iter().any(|(_, p)| p.is_some()) => {
+            format!("{}/{}", t(&s.theorem2_per_side.master), t(&s.theorem2_per_side.slave))
+        }
+        None => "n/a".into(),
+    }
+}
+
 fn opt(x: Option<f64>, prec: usize) -> String {
     x.map_or_else(|| "never".into(), |v| format!("{v:.prec$}"))
 }
@@ -404,7 +583,7 @@ pub fn comparison_table(rows: &[Summary]) -> String {
             i[0], i[1], i[2], i[3],
             t[0], t[1], t[2], t[3],
             opt(s.settle_time_s, 3),
-            s.theorem2.as_ref().map_or_else(|| "n/a".into(), |p| format!("{:.3}", p.predicted_total_s)),
+            theorem2_cell(s),
         ));
     }
     out
@@ -443,10 +622,10 @@ pub fn runtime_table(r: &RunReport) -> String {
     let mut out = String::new();
     if let Some(t) = &r.summary.timing {
         out.push_str(&format!(
-            "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
+            "{:<8} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
             "process",
-            "ticks",
-            "missed",
+            "ticks run",
+            "held",
             "wake p50",
             "wake p99",
             "p99.9",
@@ -456,34 +635,49 @@ pub fn runtime_table(r: &RunReport) -> String {
             "cpu %",
             "allocs"
         ));
-        for (process, p) in t.iter() {
+        let opt = |x: Option<u64>| x.map_or_else(|| "-".into(), |v| v.to_string());
+        let cpu = |p: &ProcessTiming| p.cpu_percent.map_or_else(|| "-".into(), |c| format!("{c:.1}"));
+        for (name, p) in [("master", &t.master), ("slave", &t.slave)] {
             out.push_str(&format!(
-                "{:<8} {:>7} {:>7} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
-                process.name(),
-                p.ticks,
-                p.missed_deadlines,
+                "{:<8} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>6} {:>6}\n",
+                name,
+                opt(p.ticks_run),
+                opt(p.ticks_held),
                 q(&p.wake_latency_us, |v| v.p50),
                 q(&p.wake_latency_us, |v| v.p99),
                 q(&p.wake_latency_us, |v| v.p999),
                 q(&p.wake_latency_us, |v| v.max),
                 q(&p.compute_us, |v| v.p50),
                 q(&p.compute_us, |v| v.p99),
-                p.cpu_percent.map_or_else(|| "-".into(), |c| format!("{c:.1}")),
-                p.end.loop_allocations.map_or_else(|| "-".into(), |a| a.to_string()),
+                cpu(p),
+                opt(p.end.loop_allocations),
             ));
         }
-        out.push_str("(µs; channel wake = release minus due time)\n");
+        let c = &t.channel;
+        out.push_str(&format!(
+            "{:<8} released {}, late {}; release minus due p50 {} p99 {} p99.9 {} max {}; cpu {} %; allocs {}\n",
+            "channel",
+            opt(c.samples_released),
+            opt(c.late_releases),
+            q(&c.release_latency_us, |v| v.p50),
+            q(&c.release_latency_us, |v| v.p99),
+            q(&c.release_latency_us, |v| v.p999),
+            q(&c.release_latency_us, |v| v.max),
+            cpu(c),
+            opt(c.end.loop_allocations),
+        ));
+        out.push_str("(µs; held: ticks skipped after missed deadlines; late: releases > 1 period past due; allocs: Teleop's own in the loop)\n");
     }
     if let Some(c) = &r.summary.channel {
         out.push_str(&format!(
-            "{:<5} {:<14} {:>7} {:>7} {:>5} {:>5} {:>13} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
+            "{:<5} {:>7} {:>7} {:>8} {:>8} {:>6} {:>9} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
             "link",
-            "profile",
             "in",
             "out",
-            "gaps",
+            "seq gaps",
+            "held",
             "lost",
-            "loss% (cfg)",
+            "prof. loss",
             "burst",
             "dup",
             "reord",
@@ -493,14 +687,14 @@ pub fn runtime_table(r: &RunReport) -> String {
         ));
         for (direction, d) in c.iter() {
             out.push_str(&format!(
-                "{:<5} {:<14} {:>7} {:>7} {:>5} {:>5} {:>13} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
+                "{:<5} {:>7} {:>7} {:>8} {:>8} {:>6} {:>9} {:>8} {:>4} {:>5} {:>5} {:>9} {:>9}\n",
                 direction.name(),
-                d.profile,
                 d.samples_in,
                 d.samples_out,
                 d.sequence_gaps,
-                d.lost,
-                format!("{:.2} ({:.2})", 100.0 * d.loss_rate.unwrap_or(0.0), 100.0 * d.configured_loss_rate),
+                d.held_by_sender,
+                d.lost_in_transport,
+                format!("{} {:.2}%", d.lost_by_profile, 100.0 * d.loss_rate.unwrap_or(0.0)),
                 d.mean_loss_burst.map_or_else(|| "-".into(), |b| format!("{b:.2}")),
                 d.duplicated,
                 d.reordered,
@@ -508,21 +702,13 @@ pub fn runtime_table(r: &RunReport) -> String {
                 q(&d.delay_error_us, |v| v.p50),
                 q(&d.delay_error_us, |v| v.p99),
             ));
-            if d.segments.len() > 1 {
-                for s in &d.segments {
-                    out.push_str(&format!(
-                        "      from seq {:<8} {:<14} out {:>7}  delay p50 {:>9} ms  err p99 {:>9} µs\n",
-                        s.from_seq,
-                        s.profile,
-                        s.samples_out,
-                        q(&s.achieved_delay_ms, |v| v.p50),
-                        q(&s.delay_error_us, |v| v.p99),
-                    ));
-                }
-            }
         }
-        out.push_str("(gaps: sequence numbers the sender never published (held ticks); lost: gaps not explained by that; loss%: dropped by the profile; err: release minus due, µs)\n");
+        out.push_str(
+            "(seq gaps: sequence numbers that never reached the channel; held: of those, ticks the sender held; \
+             lost: of those, lost in transport; prof. loss: dropped by the profile on purpose; err: release minus due, µs)\n",
+        );
     }
+    out.push_str(&r.summary.network.lines());
     out.push_str(&safety_lines(&r.summary));
     out
 }
@@ -566,9 +752,12 @@ mod tests {
     fn timing(ticks: u64, cpu: f64, allocs: u64) -> ProcessTiming {
         let q = |v: f64| Some(Quantiles { p50: v, p99: 2.0 * v, p999: 3.0 * v, max: 4.0 * v, count: ticks });
         ProcessTiming {
-            ticks,
-            missed_deadlines: 3,
+            ticks_run: Some(ticks),
+            ticks_held: Some(3),
+            samples_released: None,
+            late_releases: None,
             wake_latency_us: q(10.0),
+            release_latency_us: None,
             compute_us: q(1.0),
             end: crate::logs::LoopEnd {
                 loop_allocations: Some(allocs),
@@ -587,19 +776,24 @@ mod tests {
     fn every_value_of_the_run_table_sits_under_its_label() {
         let sc = Scenario::paper();
         let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let mut summary = Summary::new(&sc, &m, &PerRole::default(), None);
-        summary.timing = Some(PerProcess {
-            master: timing(6000, 2.5, 0),
-            slave: timing(5999, 3.5, 0),
-            channel: timing(11999, 4.5, 7),
-        });
+        let network = NetworkSummary {
+            m2s: DirectionNetwork { segments: Vec::new() },
+            s2m: DirectionNetwork { segments: Vec::new() },
+            refused_swaps: Vec::new(),
+        };
+        let mut summary = Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network);
+        let mut channel = timing(0, 4.5, 7);
+        (channel.ticks_run, channel.ticks_held, channel.samples_released, channel.late_releases) =
+            (None, None, Some(11999), Some(26));
+        summary.timing =
+            Some(PerProcess { master: timing(6000, 2.5, 0), slave: timing(5999, 3.5, 0), channel });
         let table = runtime_table(&RunReport { summary });
         let lines: Vec<&str> = table.lines().collect();
         let header = lines[0];
         let labels = [
             "process",
-            "ticks",
-            "missed",
+            "ticks run",
+            "held",
             "wake p50",
             "wake p99",
             "p99.9",
@@ -614,15 +808,19 @@ mod tests {
             at +=
                 header[at..].find(l).unwrap_or_else(|| panic!("{l:?} missing or out of order in {header:?}"));
         }
-        for (row, (name, cpu, allocs)) in
-            lines[1..4].iter().zip([("master", "2.5", "0"), ("slave", "3.5", "0"), ("channel", "4.5", "7")])
+        for (row, (name, ticks, cpu, allocs)) in
+            lines[1..3].iter().zip([("master", "6000", "2.5", "0"), ("slave", "5999", "3.5", "0")])
         {
             assert_eq!(row.chars().count(), header.chars().count(), "{row:?} under {header:?}");
             let cells: Vec<&str> = row.split_whitespace().collect();
             assert_eq!(cells.len(), labels.len(), "{row:?}");
-            assert_eq!((cells[0], cells[9], cells[10]), (name, cpu, allocs), "{row:?}");
+            assert_eq!((cells[0], cells[1], cells[2]), (name, ticks, "3"), "{row:?}");
+            assert_eq!((cells[9], cells[10]), (cpu, allocs), "{row:?}");
             // compute p50 and p99 are the compute quantiles, not the wake ones.
             assert_eq!((cells[7], cells[8]), ("1.0", "2.0"), "{row:?}");
         }
+        // The channel's counters are its own, named on its own line.
+        assert!(lines[3].starts_with("channel  released 11999, late 26;"), "{}", lines[3]);
+        assert!(lines[3].ends_with("allocs 7"), "{}", lines[3]);
     }
 }

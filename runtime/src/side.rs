@@ -234,12 +234,13 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
         self.sink.finish(SideEntry::End { end, final_q: self.side.state().q.into() })?;
         let _ = self.control.announce_end(!end.stopped_early);
         self.transport.wake_channel();
+        // The names and meanings of summary.json (README "Counters").
         tracing::info!(
-            ticks = end.count,
-            missed = end.missed,
-            stale = end.stale_dropped,
+            ticks_run = end.count - end.missed.min(end.count),
+            ticks_held = end.missed,
+            stale_dropped_by_receiver = end.stale_dropped,
             publish_failures = self.counters.publish_failures,
-            loop_allocations = end.loop_allocations,
+            loop_allocations = end.loop_allocations - end.transport_allocations.min(end.loop_allocations),
             transport_allocations = end.transport_allocations,
             stopped_early = end.stopped_early,
             "done"

@@ -13,6 +13,7 @@
 mod model;
 mod ping;
 mod profile;
+mod segment;
 
 pub use model::{Fate, LinkModel, release_tick};
 pub use ping::{PingError, trace_from_ping};
@@ -20,3 +21,4 @@ pub use profile::{
     BaseDelay, Jitter, JitterDistribution, Loss, Ordering, Profile, ProfileError, TraceRow, library_dir,
     library_names,
 };
+pub use segment::{ConfiguredLink, SWAPS_FILE, SegmentSource, SwapRecord};

@@ -31,8 +31,10 @@ pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// entries (side modes and events, channel sender watch), so 3 and 4 read as
 /// they are. Version 6 added `f_ext` and `remote_age_ms` to [`SideTick`] and
 /// the `Held` entry; logs of versions 3 to 5 are read through
-/// [`legacy::SideEntryV5`].
-pub const FORMAT_VERSION: u32 = 6;
+/// [`legacy::SideEntryV5`]. Version 7 appended the channel's
+/// [`ChannelEntry::Segment`] (the source of each profile switch), written
+/// instead of `Switch`; older logs read as they are.
+pub const FORMAT_VERSION: u32 = 7;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -458,6 +460,26 @@ pub enum ChannelEntry {
         /// When it took over (ns, CLOCK_MONOTONIC).
         at_ns: u64,
     },
+    /// From `from_seq` on, this direction follows the profile `name`, which
+    /// came from `source` (format 7; replaces [`ChannelEntry::Switch`]).
+    Segment {
+        /// Direction.
+        direction: Direction,
+        /// The first sequence number under the new profile.
+        from_seq: u64,
+        /// When the switch took effect (ns, CLOCK_MONOTONIC).
+        at_ns: u64,
+        /// `schedule` or `live_swap`.
+        source: crate::network::SegmentSource,
+        /// A schedule switch: its index among the direction's
+        /// `[[channel.schedule]]` entries; a live swap: the id the channel's
+        /// control thread gave it in `channel.swaps.jsonl`.
+        id: u64,
+        /// Bytes of `name` in use.
+        len: u8,
+        /// The profile's name, UTF-8.
+        name: [u8; 47],
+    },
 }
 
 /// Why a drill dropped a sample.
@@ -471,12 +493,19 @@ pub enum DropCause {
 }
 
 impl ChannelEntry {
-    /// A switch entry (the name is cut to 47 bytes).
-    pub fn switch(direction: Direction, from_seq: u64, at_ns: u64, profile: &str) -> Self {
+    /// A segment entry (the name is cut to 47 bytes).
+    pub fn segment(
+        direction: Direction,
+        from_seq: u64,
+        at_ns: u64,
+        source: crate::network::SegmentSource,
+        id: u64,
+        profile: &str,
+    ) -> Self {
         let bytes = profile.as_bytes();
         let n = bytes.len().min(47);
         let mut name = [0u8; 47];
         name[..n].copy_from_slice(&bytes[..n]);
-        Self::Switch { direction, from_seq, at_ns, len: n as u8, name }
+        Self::Segment { direction, from_seq, at_ns, source, id, len: n as u8, name }
     }
 }
