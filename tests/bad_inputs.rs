@@ -129,7 +129,46 @@ const SCENARIO_CASES: &[Case] = &[
         "faults[0].at_s",
     ),
     ("an unknown drill", "[[faults]]\nat_s = 1\nkind = \"melt\"\ntarget = \"slave\"", &[], "faults[0].kind"),
-    ("an unknown key", "durations = 3", &[], "unknown field `durations`"),
+    ("an unknown key", "durations = 3", &[], "line 1: unknown key `durations`"),
+    ("a typo of a key", "duraton_s = 3", &[], "did you mean `duration_s`?"),
+    (
+        "fuzzy weights of 1e308",
+        "[slave.controller.adaptive]\ntheta0 = [[1e308, 0, 0, 0, 0], [0, 0, 0, 0, 0]]",
+        &[],
+        "slave.controller.adaptive.theta0 = 1e308: allowed: every weight a finite number from -1000000 to 1000000",
+    ),
+    (
+        "a blackout of 1e308 s",
+        "[[faults]]\nat_s = 1\nkind = \"blackout\"\nduration_s = 1e308\ntarget = \"m2s\"",
+        &[],
+        "faults[0].duration_s = 1e308",
+    ),
+    (
+        "a switch after the end",
+        "[[channel.schedule]]\nat_s = 1e308\nm2s = \"lan\"",
+        &[],
+        "channel.schedule[0].at_s = 1e308: allowed: a time from 0 s to before the run's end (6 s)",
+    ),
+    (
+        "a wall's key on a free environment",
+        "[slave.environment]\nkind = \"free\"\nstiffness_nm_per_rad = 3",
+        &[],
+        "slave.environment.stiffness_nm_per_rad: line 3: unknown key",
+    ),
+    (
+        "a key on no push at all",
+        "[master.human]\nkind = \"none\"\namplitude_nm = 3",
+        &[],
+        "master.human.amplitude_nm",
+    ),
+    (
+        "a typo deep in a table",
+        "[master.controller.surface]
+g1 = 4.0
+g3 = 1.0",
+        &[],
+        "at master.controller.surface.g3: line 3: unknown key `g3`",
+    ),
     ("a word for a number", "rate_hz = \"fast\"", &[], "rate_hz"),
     ("malformed TOML", "rate_hz = = 3", &[], "s.toml"),
     ("a name with a space", "name = \"my run\"", &[], "name = \"my run\""),
@@ -291,6 +330,21 @@ fn profiles_out_of_range_are_refused() {
     for (name, text, needle) in [
         ("huge.toml", "name = \"huge\"\n[delay]\nkind = \"constant\"\nms = 1e8\n", "delay.ms = 100000000"),
         (
+            "typo.toml",
+            "[delay]\nkind = \"constant\"\nms = 10\n[jitter]\ndistribution = \"normal\"\njiter_ms = 3\n",
+            "at jitter.jiter_ms: line 6: unknown key `jiter_ms`",
+        ),
+        (
+            "typo.toml",
+            "[delay]\nkind = \"constant\"\nms = 10\n[jitter]\ndistribution = \"normal\"\njiter_ms = 3\n",
+            "did you mean `jitter_ms`?",
+        ),
+        (
+            "lossless.toml",
+            "[delay]\nkind = \"constant\"\nms = 10\n[loss]\nmodel = \"none\"\np = 0.3\n",
+            "at loss.p: line 6: unknown key `p`",
+        ),
+        (
             "jitter.toml",
             "name = \"jitter\"\n[delay]\nkind = \"constant\"\nms = 10\n[jitter]\ndistribution = \"normal\"\njitter_ms = 1e9\n",
             "jitter.jitter_ms",
@@ -304,6 +358,10 @@ fn profiles_out_of_range_are_refused() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(needle), "{name}: {err}");
+        // The file is named, once.
+        let file = p.display().to_string();
+        assert!(err.contains(&format!("profile {file}:")), "{name}: the file is not named: {err}");
+        assert_eq!(err.matches(needle).count(), 1, "{name}: the cause twice: {err}");
         assert!(!dir.path().join("o").exists());
     }
     // A live swap is validated by the same `Profile::load` in the channel's

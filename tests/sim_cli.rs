@@ -184,3 +184,99 @@ fn a_ping_log_becomes_a_trace_profile() {
         sim(&["--profile", tmp.path().join("mine.toml").to_str().expect("utf8"), "--out", "t"], tmp.path());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn an_installed_binary_finds_its_profile_library_without_the_build_tree() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    // Installed elsewhere, with no profiles directory beside it: the copy built
+    // into the binary, trace included.
+    let bin = tmp.path().join("bin");
+    std::fs::create_dir(&bin).expect("mkdir");
+    std::fs::copy(env!("CARGO_BIN_EXE_teleop"), bin.join("teleop")).expect("copy the binary");
+    let installed = |args: &[&str], env: Option<&std::path::Path>| {
+        let mut c = std::process::Command::new(bin.join("teleop"));
+        c.current_dir(tmp.path()).args(args).env_remove("TELEOP_PROFILES");
+        if let Some(d) = env {
+            c.env("TELEOP_PROFILES", d);
+        }
+        run_with_watchdog(c, LIMIT)
+    };
+    let o = installed(&["profile", "list"], None);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with("profiles in the copy built into this teleop"), "{text}");
+    assert!(text.contains("wifi-lossy") && text.contains("trace-replay"), "{text}");
+    let o = installed(&["sim", "--profile", "trace-replay", "--out", "t"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // $TELEOP_PROFILES wins, and a profile there is found by name.
+    let lib = tmp.path().join("lib");
+    std::fs::create_dir(&lib).expect("mkdir");
+    std::fs::write(
+        lib.join("moon.toml"),
+        "description = \"moon relay\"\n[delay]\nkind = \"constant\"\nms = 1300\n",
+    )
+    .expect("write");
+    let o = installed(&["profile", "list"], Some(&lib));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("($TELEOP_PROFILES)") && text.contains("moon") && !text.contains("wifi-lossy"),
+        "{text}"
+    );
+    let o = installed(&["sim", "--profile", "moon", "--out", "m"], Some(&lib));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_summary(&tmp.path().join("m").join("summary.json"));
+    assert_eq!(s.network.m2s.segments[0].configured.as_ref().expect("c").base_delay_min_ms, 1300.0);
+    // A profiles directory beside the binary is found too.
+    std::fs::create_dir(bin.join("profiles")).expect("mkdir");
+    std::fs::copy(lib.join("moon.toml"), bin.join("profiles").join("paper.toml")).expect("copy");
+    let o = installed(&["profile", "list"], None);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("(beside the binary)"), "{text}");
+    // A $TELEOP_PROFILES that is not a directory is said to be so.
+    let o = installed(&["sim", "--profile", "lan", "--out", "x"], Some(&tmp.path().join("nope")));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("is not a directory") && err.contains("$TELEOP_PROFILES"), "{err}");
+}
+
+#[test]
+fn a_wall_the_arm_never_reaches_is_noted_and_one_it_meets_is_not() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    // The slave's joint 2 starts at 0.12 pi = 0.377 rad and moves little in 2 s.
+    for (at, noted) in [(1.5, true), (0.36, false)] {
+        let sc = tmp.path().join(format!("wall-{at}.toml"));
+        std::fs::write(
+            &sc,
+            format!(
+                "name = \"wall\"\nduration_s = 2.0\n[slave.environment]\nkind = \"wall\"\njoint = 2\n\
+                 position_rad = {at}\nstiffness_nm_per_rad = 500\n"
+            ),
+        )
+        .expect("write");
+        let out = format!("w{at}");
+        let o = sim(&[sc.to_str().expect("utf8"), "--out", &out], tmp.path());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = read_summary(&tmp.path().join(&out).join("summary.json"));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        if noted {
+            assert_eq!(s.notes.len(), 1, "{:?}", s.notes);
+            assert!(
+                s.notes[0].starts_with("the wall at joint 2, 1.5 rad, was never touched"),
+                "{:?}",
+                s.notes
+            );
+            assert!(stdout.contains("note    the wall at joint 2"), "{stdout}");
+        } else {
+            assert!(s.notes.is_empty(), "the wall was met: {:?}", s.notes);
+            // The contact shows in the CSV: f_ext2 (column 33) is non-zero somewhere.
+            let csv = std::fs::read_to_string(tmp.path().join(&out).join("slave.csv")).expect("csv");
+            let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+            let col = header.iter().position(|h| *h == "f_ext2").expect("f_ext2 column");
+            assert!(
+                csv.lines()
+                    .skip(1)
+                    .any(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()) != Some(0.0)),
+                "no contact in slave.csv"
+            );
+        }
+    }
+}

@@ -203,3 +203,23 @@ fn invalid_profiles_are_refused_with_the_field_named() {
         assert!(err.contains(field), "{text}: {err}");
     }
 }
+
+#[test]
+fn the_built_in_library_is_the_profiles_directory() {
+    // Every shipped profile is built into the binary (an installed teleop has
+    // no profiles directory), byte for byte, and nothing else is.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../profiles");
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .expect("profiles/")
+        .flatten()
+        .filter_map(|e| e.path().extension().is_some_and(|x| x == "toml").then(|| e.path()))
+        .map(|p| p.file_stem().and_then(|s| s.to_str()).expect("utf8").to_string())
+        .collect();
+    on_disk.sort();
+    let built_in: Vec<String> = teleop_common::network::BUILT_IN.iter().map(|(n, _)| n.to_string()).collect();
+    assert_eq!(on_disk, built_in);
+    for (name, text) in teleop_common::network::BUILT_IN {
+        let file = std::fs::read_to_string(dir.join(format!("{name}.toml"))).expect("profile");
+        assert_eq!(&file, text, "{name}: the built-in copy differs from profiles/{name}.toml");
+    }
+}

@@ -201,10 +201,10 @@ fn all_invalid_fields_are_reported_together() {
 #[test]
 fn unknown_keys_and_wrong_types_are_refused_with_their_path() {
     for (text, path, what) in [
-        ("[master.controller.surface]\ng3 = 1.0", "master.controller.surface.g3", "unknown field"),
-        ("bogus = 1", "bogus", "unknown field"),
-        ("[safety]\nmax_torque = 5.0", "safety.max_torque", "unknown field"),
-        ("[slave]\nhuman = { kind = \"paper\" }", "slave.human", "unknown field"),
+        ("[master.controller.surface]\ng3 = 1.0", "master.controller.surface.g3", "line 2: unknown key `g3`"),
+        ("bogus = 1", "bogus", "line 1: unknown key `bogus`"),
+        ("[safety]\nmax_torque = 5.0", "safety.max_torque", "did you mean `max_torque_nm`?"),
+        ("[slave]\nhuman = { kind = \"paper\" }", "slave.human", "unknown key `human`"),
         ("[master.controller.surface]\ng1 = \"four\"", "master.controller.surface.g1", "string"),
         ("[master.human]\nkind = \"paper\"\namplitude = 3", "master.human", "amplitude"),
         ("[master.human]\nkind = \"push\"", "master.human", "push"),

@@ -26,7 +26,9 @@ pub enum Command {
     Run(RunArgs),
     /// Run the three processes for a long time and report loop timing.
     Soak(SoakArgs),
-    /// Rebuild a run's or a soak's outputs from its logs (after a crash, or with a newer teleop).
+    /// Rebuild a directory's outputs: a run's or a soak's from its logs (after a
+    /// crash, or with a newer teleop); a simulation's by running it again and
+    /// comparing.
     Report(ReportArgs),
     /// Delay profiles: list, show, set (a live swap), convert a ping log.
     #[command(subcommand)]
@@ -257,7 +259,10 @@ pub enum SwapDirection {
 /// `teleop profile …`.
 #[derive(Debug, Subcommand)]
 pub enum ProfileCmd {
-    /// The shipped profiles with their descriptions.
+    /// The library's profiles with their descriptions. The library is
+    /// `$TELEOP_PROFILES` if set, else a `profiles` directory beside the binary
+    /// (or the workspace's, for a binary in a cargo build tree), else the copy
+    /// built into teleop; the first line says which.
     List,
     /// One profile: its file and what it means.
     Show {

@@ -1,7 +1,7 @@
 //! `teleop profile list|show|from-ping`.
 
 use anyhow::{Context, Result};
-use teleop_common::network::{BaseDelay, Profile, library_dir, library_names, trace_from_ping};
+use teleop_common::network::{BaseDelay, Profile, library_names, trace_from_ping};
 
 use teleop_common::vocab::Direction;
 
@@ -81,7 +81,7 @@ pub fn describe(p: &Profile) -> String {
 pub fn run(cmd: &ProfileCmd) -> Result<()> {
     match cmd {
         ProfileCmd::List => {
-            println!("profiles in {}:", library_dir().display());
+            println!("profiles in {}:", teleop_common::network::library());
             for name in library_names() {
                 let p = Profile::load(&name)?;
                 println!("  {name:<16} {}", p.description);
@@ -90,11 +90,6 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
         }
         ProfileCmd::Show { name } => {
             let p = Profile::load(name)?;
-            let path = if name.ends_with(".toml") {
-                name.into()
-            } else {
-                library_dir().join(format!("{name}.toml"))
-            };
             println!(
                 "# {}: {}\n# {}\n# seed {}, max delay ≈ {:.1} ms",
                 p.name,
@@ -109,7 +104,7 @@ pub fn run(cmd: &ProfileCmd) -> Result<()> {
                     p.loss.expected_rate() * 100.0
                 );
             }
-            print!("{}", std::fs::read_to_string(&path).with_context(|| path.display().to_string())?);
+            print!("{}", Profile::text_of(name)?);
         }
         ProfileCmd::Set { instance, direction, profile } => set(instance, *direction, profile)?,
         ProfileCmd::FromPing { file, interval, out } => {

@@ -649,6 +649,9 @@ pub fn convert(
         slave: teleop_common::theorem::predict_side(sim.slave()),
     };
     let mut summary = Summary::new(sc, &m, &safety, prediction.as_ref(), per_side, network);
+    let mut wall = crate::summary::WallWatch::new(sc);
+    sr.iter().for_each(|r| wall.observe(r));
+    summary.notes.extend(wall.note());
     let outcome_kind = match outcome.kind() {
         RunOutcome::Interrupted => RunOutcome::Interrupted,
         _ if diverged => RunOutcome::Diverged,

@@ -61,7 +61,9 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
     let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;
     let mut ws = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
     let mut io_error = None;
+    let mut wall = crate::summary::WallWatch::new(&sc);
     sim.run(sc.ticks(), |m, s| {
+        wall.observe(&s.record);
         safety.master.observe(&m.record, limit);
         safety.slave.observe(&s.record, limit);
         if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
@@ -84,6 +86,7 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
     let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
     let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
+    summary.notes.extend(wall.note());
     let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
     if !faults.is_empty() {
         let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
@@ -128,7 +131,10 @@ pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCo
     }
     for s in summaries {
         let sides = [&s.safety.master, &s.safety.slave];
-        if sides.iter().any(|side| side.timeline.len() > 1) || s.outcome != RunOutcome::Completed {
+        if sides.iter().any(|side| side.timeline.len() > 1)
+            || s.outcome != RunOutcome::Completed
+            || !s.notes.is_empty()
+        {
             for line in safety_lines(s).lines() {
                 println!("{:<7} {line}", s.controller_label());
             }

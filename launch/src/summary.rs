@@ -399,6 +399,10 @@ pub struct Summary {
     pub theorem2_per_side: PerRole<Option<Theorem2>>,
     /// The limits in force and what they did.
     pub safety: SafetySummary,
+    /// What a reader should know about the run that is no fault: a wall the
+    /// slave never touched. Omitted when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
     /// `teleop run` only: how the ticks were paced.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clock: Option<ClockMode>,
@@ -460,11 +464,57 @@ impl Summary {
                 slave: SideSafety::new(&safety.slave, scenario.timing.rate_hz),
                 channel: None,
             },
+            notes: Vec::new(),
             clock: None,
             instance: None,
             timing: None,
             channel: None,
         }
+    }
+}
+
+/// Watches the slave's wall over a run: whether the joint ever touched it and
+/// how far the joint went.
+#[derive(Debug, Clone)]
+pub struct WallWatch {
+    /// `(joint index, position)` of the scenario's wall, if it has one.
+    wall: Option<(usize, f64)>,
+    touched: bool,
+    max_q: f64,
+}
+
+impl WallWatch {
+    /// A watch of `sc`'s wall (nothing to watch in free motion).
+    pub fn new(sc: &Scenario) -> Self {
+        let wall = match sc.environment {
+            teleop_common::forces::Environment::Wall { joint, position_rad, .. } => {
+                Some((joint, position_rad))
+            }
+            teleop_common::forces::Environment::Free => None,
+        };
+        Self { wall, touched: false, max_q: f64::NEG_INFINITY }
+    }
+
+    /// One tick of the slave.
+    pub fn observe(&mut self, slave: &teleop_common::tick::TickRecord<2>) {
+        if let Some((j, _)) = self.wall {
+            self.touched |= slave.f_ext[j] != 0.0;
+            if slave.q[j].is_finite() {
+                self.max_q = self.max_q.max(slave.q[j]);
+            }
+        }
+    }
+
+    /// The note for a wall never touched.
+    pub fn note(&self) -> Option<String> {
+        let (j, at) = self.wall?;
+        (!self.touched).then(|| {
+            format!(
+                "the wall at joint {}, {at} rad, was never touched: the joint reached at most {:.4} rad",
+                j + 1,
+                self.max_q
+            )
+        })
     }
 }
 
@@ -729,6 +779,9 @@ pub fn safety_lines(s: &Summary) -> String {
     {
         let words: Vec<String> = ch.iter().map(|e| format!("{} {:.3}", e.kind, e.t_s)).collect();
         out.push_str(&format!("channel watch  {}\n", words.join(" · ")));
+    }
+    for n in &s.notes {
+        out.push_str(&format!("note    {n}\n"));
     }
     let faults: Vec<String> = s.faults.iter().map(|f| f.cause.clone()).collect();
     out.push_str(&format!(

@@ -18,7 +18,7 @@ mod segment;
 pub use model::{Fate, LinkModel, release_tick};
 pub use ping::{PingError, trace_from_ping};
 pub use profile::{
-    BaseDelay, Jitter, JitterDistribution, Loss, Ordering, Profile, ProfileError, TraceRow, library_dir,
-    library_names,
+    BUILT_IN, BaseDelay, Jitter, JitterDistribution, Library, Loss, Ordering, Profile, ProfileError,
+    TraceRow, library, library_dir, library_names,
 };
 pub use segment::{ConfiguredLink, SWAPS_FILE, SegmentSource, SwapRecord};

@@ -230,47 +230,173 @@ impl Profile {
     /// Parses and validates profile text; relative trace paths resolve against
     /// `base_dir`. `name` is used when the text has no `name` key.
     pub fn from_toml_str(text: &str, name: &str, base_dir: &Path) -> Result<Self, ProfileError> {
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| ProfileError::Syntax { path: ".".into(), message: e.to_string() })?;
-        let raw: RawProfile = serde_path_to_error::deserialize(de).map_err(|e| ProfileError::Syntax {
-            path: e.path().to_string(),
-            message: e.inner().to_string().trim().to_string(),
+        let file = format!("<{name}>");
+        let de = toml::Deserializer::parse(text).map_err(|e| ProfileError::Syntax {
+            file: file.clone(),
+            path: ".".into(),
+            message: e.to_string(),
         })?;
-        validate(raw, name, base_dir).map_err(ProfileError::Invalid)
+        let raw: RawProfile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let (path, message) =
+                crate::scenario::diagnose::explain(text, &e.path().to_string(), e.inner().to_string().trim());
+            ProfileError::Syntax { file: file.clone(), path, message }
+        })?;
+        validate(raw, name, base_dir).map_err(|errors| ProfileError::Invalid { file, errors })
     }
 
-    /// Loads a profile by library name (`profiles/<name>.toml`) or file path.
+    /// Loads a profile by library name ([`library`]) or file path (a name
+    /// ending in `.toml` or holding a `/`).
     pub fn load(name_or_path: &str) -> Result<Self, ProfileError> {
-        let as_path = PathBuf::from(name_or_path);
-        let path = if as_path.extension().is_some_and(|e| e == "toml") || as_path.components().count() > 1 {
-            as_path
-        } else {
-            library_dir().join(format!("{name_or_path}.toml"))
-        };
+        if let Some(text) = built_in_text(name_or_path) {
+            return Self::from_toml_str(text, name_or_path, Path::new(BUILT_IN_DIR))
+                .map_err(|e| e.in_file(&format!("{name_or_path} (built-in library)")));
+        }
+        let path = library_path(name_or_path);
         let text = std::fs::read_to_string(&path).map_err(|e| ProfileError::Io {
             path: path.display().to_string(),
             message: if e.kind() == std::io::ErrorKind::NotFound {
-                format!("no such profile; the library has: {}", library_names().join(", "))
+                match library_dir() {
+                    Some(d) if !is_file(name_or_path) && !d.is_dir() => {
+                        format!("no such profile: the library {} is not a directory", library())
+                    }
+                    _ => format!(
+                        "no such profile; the library ({}) has: {}",
+                        library(),
+                        library_names().join(", ")
+                    ),
+                }
             } else {
                 e.to_string()
             },
         })?;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("profile").to_string();
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        Self::from_toml_str(&text, &stem, &dir)
+        Self::from_toml_str(&text, &stem, &dir).map_err(|e| e.in_file(&path.display().to_string()))
+    }
+
+    /// The profile's TOML text: its file's, or the built-in library's.
+    pub fn text_of(name_or_path: &str) -> Result<String, ProfileError> {
+        if let Some(text) = built_in_text(name_or_path) {
+            return Ok(text.to_string());
+        }
+        let path = library_path(name_or_path);
+        std::fs::read_to_string(&path)
+            .map_err(|e| ProfileError::Io { path: path.display().to_string(), message: e.to_string() })
     }
 }
 
-/// The shipped library: `profiles/` at the workspace root (or `$TELEOP_PROFILES`).
-pub fn library_dir() -> PathBuf {
-    std::env::var_os("TELEOP_PROFILES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("profiles"))
+/// True if `name_or_path` names a file (ends in `.toml` or holds a `/`)
+/// rather than a library profile.
+fn is_file(name_or_path: &str) -> bool {
+    let p = Path::new(name_or_path);
+    p.extension().is_some_and(|e| e == "toml") || p.components().count() > 1
+}
+
+/// A library name's text when the library is the built-in one.
+fn built_in_text(name_or_path: &str) -> Option<&'static str> {
+    if is_file(name_or_path) || library() != Library::BuiltIn {
+        return None;
+    }
+    BUILT_IN.iter().find(|(n, _)| *n == name_or_path).map(|(_, t)| *t)
+}
+
+/// The file of a profile: the path itself, or `<library>/<name>.toml`.
+fn library_path(name_or_path: &str) -> PathBuf {
+    match library() {
+        Library::Dir { path, .. } if !is_file(name_or_path) => path.join(format!("{name_or_path}.toml")),
+        Library::BuiltIn if !is_file(name_or_path) => {
+            PathBuf::from(format!("{name_or_path} (built-in library)"))
+        }
+        _ => PathBuf::from(name_or_path),
+    }
+}
+
+/// The shipped library, built into every `teleop` (the last place
+/// [`library`] looks): name and TOML text.
+pub const BUILT_IN: &[(&str, &str)] = &[
+    ("congested-ramp", include_str!("../../../profiles/congested-ramp.toml")),
+    ("geo-satellite", include_str!("../../../profiles/geo-satellite.toml")),
+    ("lan", include_str!("../../../profiles/lan.toml")),
+    ("paper", include_str!("../../../profiles/paper.toml")),
+    ("trace-replay", include_str!("../../../profiles/trace-replay.toml")),
+    ("wan-jitter", include_str!("../../../profiles/wan-jitter.toml")),
+    ("wifi-lossy", include_str!("../../../profiles/wifi-lossy.toml")),
+];
+
+/// The built-in library's trace files, by the path its profiles give.
+const BUILT_IN_TRACES: &[(&str, &str)] =
+    &[("traces/example.csv", include_str!("../../../profiles/traces/example.csv"))];
+
+/// The base directory that stands for the built-in library.
+const BUILT_IN_DIR: &str = "<built-in>";
+
+/// Where the profile library is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Library {
+    /// A directory of `<name>.toml` files.
+    Dir {
+        /// The directory.
+        path: PathBuf,
+        /// How it was found.
+        found: &'static str,
+    },
+    /// The copy built into this `teleop`.
+    BuiltIn,
+}
+
+impl std::fmt::Display for Library {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Dir { path, found } => write!(f, "{} ({found})", path.display()),
+            Self::BuiltIn => write!(f, "the copy built into this teleop (no profiles directory found)"),
+        }
+    }
+}
+
+/// The profile library: `$TELEOP_PROFILES` if set; else a `profiles`
+/// directory beside the binary (`<bin>/profiles`, `<bin>/../share/teleop/profiles`,
+/// or, for a binary in a cargo build tree `target/[<triple>/]<profile>/`, the
+/// workspace's `profiles/`); else the copy built into the binary. Never the
+/// directory the binary was built in, which an installed binary may not have.
+pub fn library() -> Library {
+    if let Some(dir) = std::env::var_os("TELEOP_PROFILES") {
+        return Library::Dir { path: PathBuf::from(dir), found: "$TELEOP_PROFILES" };
+    }
+    let exe = std::env::current_exe().ok().and_then(|p| p.canonicalize().ok());
+    if let Some(bin) = exe.as_deref().and_then(Path::parent) {
+        // Test binaries live one level deeper, in target/<profile>/deps.
+        let target = bin.ancestors().take(4).find(|a| a.file_name().is_some_and(|n| n == "target"));
+        let mut candidates = vec![
+            (bin.join("profiles"), "beside the binary"),
+            (bin.join("../share/teleop/profiles"), "beside the binary"),
+        ];
+        if let Some(t) = target.and_then(Path::parent) {
+            candidates.push((t.join("profiles"), "the workspace of the binary's cargo build tree"));
+        }
+        for (dir, found) in candidates {
+            if dir.join("paper.toml").is_file() {
+                let path = dir.canonicalize().unwrap_or(dir);
+                return Library::Dir { path, found };
+            }
+        }
+    }
+    Library::BuiltIn
+}
+
+/// The library's directory, if it is one (`None`: the built-in copy).
+pub fn library_dir() -> Option<PathBuf> {
+    match library() {
+        Library::Dir { path, .. } => Some(path),
+        Library::BuiltIn => None,
+    }
 }
 
 /// The names of the library's profiles, sorted.
 pub fn library_names() -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(library_dir())
+    let Some(dir) = library_dir() else {
+        return BUILT_IN.iter().map(|(n, _)| n.to_string()).collect();
+    };
+    let mut names: Vec<String> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
@@ -297,16 +423,34 @@ pub enum ProfileError {
         message: String,
     },
     /// Not TOML, an unknown key, or a wrong type.
-    #[error("profile: at {path}: {message}")]
+    #[error("profile {file}: at {path}: {message}")]
     Syntax {
+        /// The file (`<name>` for text that came from no file).
+        file: String,
         /// Dotted path.
         path: String,
         /// The parser's message.
         message: String,
     },
     /// Values out of range.
-    #[error("profile: {} invalid field(s):\n  {}", .0.len(), .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  "))]
-    Invalid(Vec<FieldError>),
+    #[error("profile {file}: {} invalid field(s):\n  {}", errors.len(), errors.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  "))]
+    Invalid {
+        /// The file (`<name>` for text that came from no file).
+        file: String,
+        /// Every invalid field.
+        errors: Vec<FieldError>,
+    },
+}
+
+impl ProfileError {
+    /// The same error naming `file`.
+    pub fn in_file(self, file: &str) -> Self {
+        match self {
+            Self::Syntax { path, message, .. } => Self::Syntax { file: file.into(), path, message },
+            Self::Invalid { errors, .. } => Self::Invalid { file: file.into(), errors },
+            io => io,
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -342,7 +486,8 @@ struct RawJitter {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
 enum RawLoss {
-    None,
+    // Braces: a unit variant of an internally tagged enum takes any keys.
+    None {},
     Bernoulli { p: f64 },
     GilbertElliott { p: f64, r: f64, one_minus_h: Option<f64>, one_minus_k: Option<f64> },
 }
@@ -441,7 +586,7 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     });
     let prob = "a probability in [0, 1]";
     let loss = match raw.loss {
-        None | Some(RawLoss::None) => Loss::None,
+        None | Some(RawLoss::None {}) => Loss::None,
         Some(RawLoss::Bernoulli { p }) => {
             check(&mut errors, "loss.p", p, (0.0..=1.0).contains(&p), prob);
             Loss::Bernoulli { p }
@@ -459,7 +604,7 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     check(&mut errors, "duplicate", duplicate, (0.0..=1.0).contains(&duplicate), prob);
     let trace = match raw.trace {
         None => None,
-        Some(t) => match read_trace(&base_dir.join(&t.path)) {
+        Some(t) => match read_trace(base_dir, &t.path) {
             Ok(rows) => Some((rows, t.looped.unwrap_or(false))),
             Err(msg) => {
                 errors.push(FieldError {
@@ -490,10 +635,22 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
 
 /// Reads a trace CSV: a header, then `t_s, delay_ms[, lost]` rows (`lost` is 0/1
 /// or true/false).
-fn read_trace(path: &Path) -> Result<Vec<TraceRow>, String> {
-    let file =
-        std::fs::File::open(path).map_err(|e| format!("a readable trace CSV ({}: {e})", path.display()))?;
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(true).from_reader(file);
+fn read_trace(base_dir: &Path, relative: &str) -> Result<Vec<TraceRow>, String> {
+    let reader: Box<dyn std::io::Read> = if base_dir == Path::new(BUILT_IN_DIR) {
+        let text = BUILT_IN_TRACES
+            .iter()
+            .find(|(p, _)| *p == relative)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| format!("a trace of the built-in library ({relative} is not one)"))?;
+        Box::new(text.as_bytes())
+    } else {
+        let path = base_dir.join(relative);
+        Box::new(
+            std::fs::File::open(&path)
+                .map_err(|e| format!("a readable trace CSV ({}: {e})", path.display()))?,
+        )
+    };
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(true).from_reader(reader);
     let mut rows = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let row = i + 1;

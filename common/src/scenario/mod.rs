@@ -7,6 +7,7 @@
 //!
 //! The shipped default is `scenarios/paper.toml`, compiled in as [`PAPER_TOML`].
 
+pub mod diagnose;
 pub mod limits;
 mod overrides;
 mod raw;
@@ -466,12 +467,11 @@ impl Scenario {
             path: ".".into(),
             message: e.to_string(),
         })?;
-        let raw: raw::RawScenario =
-            serde_path_to_error::deserialize(de).map_err(|e| ScenarioError::Syntax {
-                origin: origin.into(),
-                path: e.path().to_string(),
-                message: e.inner().to_string().trim().to_string(),
-            })?;
+        let raw: raw::RawScenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let (path, message) =
+                diagnose::explain(text, &e.path().to_string(), e.inner().to_string().trim());
+            ScenarioError::Syntax { origin: origin.into(), path, message }
+        })?;
         validate::validate(raw, base_dir)
             .map_err(|errors| ScenarioError::Invalid { origin: origin.into(), errors })
     }
@@ -562,6 +562,15 @@ pub enum LoadError {
     /// An override is out of range.
     #[error(transparent)]
     Override(#[from] FieldError),
+    /// `--profile` names a profile that is missing or invalid.
+    #[error("--profile {arg}: {error}")]
+    Profile {
+        /// What `--profile` said.
+        arg: String,
+        /// Why the profile was refused (it names the file). Not a `source`:
+        /// the message already holds it, and a chain would print it twice.
+        error: crate::network::ProfileError,
+    },
 }
 
 impl Scenario {
@@ -576,13 +585,7 @@ impl Scenario {
     /// The same scenario with `profile` (a library name or a file) on both
     /// directions.
     pub fn with_profile(mut self, profile: &str) -> Result<Self, LoadError> {
-        let p = Profile::load(profile).map_err(|e| {
-            LoadError::Override(FieldError {
-                path: "--profile".into(),
-                value: format!("{profile:?}"),
-                allowed: format!("a profile name or file ({e})"),
-            })
-        })?;
+        let p = Profile::load(profile).map_err(|error| LoadError::Profile { arg: profile.into(), error })?;
         self.network.m2s = Some(p.clone());
         self.network.s2m = Some(p);
         Ok(self)

@@ -226,7 +226,9 @@ pub struct RawDff {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum RawHuman {
-    None,
+    // Braces, not a unit variant: serde lets a unit variant of an internally
+    // tagged enum take any keys, and `deny_unknown_fields` must hold here too.
+    None {},
     Paper {
         amplitude_nm: Option<f64>,
         duration_s: Option<f64>,
@@ -254,7 +256,8 @@ pub enum RawHuman {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum RawEnvironment {
-    Free,
+    // Braces: see `RawHuman::None`.
+    Free {},
     Wall {
         /// 1-based joint index.
         joint: i64,

@@ -142,8 +142,14 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     for (i, sw) in raw.channel.schedule.iter().enumerate() {
         let at = format!("channel.schedule[{i}]");
         let previous = if i == 0 { 0.0 } else { raw.channel.schedule[i - 1].at_s };
-        if !(sw.at_s.is_finite() && sw.at_s >= previous) {
-            v.fail(&format!("{at}.at_s"), sw.at_s, "a finite time >= 0 s, not before the previous switch");
+        if !(sw.at_s.is_finite() && sw.at_s >= previous && sw.at_s < duration_s) {
+            v.fail(
+                &format!("{at}.at_s"),
+                super::short_number(sw.at_s),
+                format!(
+                    "a time from 0 s to before the run's end ({duration_s} s), not before the previous switch"
+                ),
+            );
         }
         if sw.m2s.is_none() && sw.s2m.is_none() {
             v.fail(&at, "{}", "a switch naming m2s, s2m or both");
@@ -331,12 +337,12 @@ fn faults(v: &mut Validator, raw: &[RawFault], duration_s: f64) -> FaultPlan {
             );
         }
         let window = |v: &mut Validator| match f.duration_s {
-            Some(d) if d.is_finite() && d > 0.0 => d,
+            Some(d) if d.is_finite() && d > 0.0 && d <= L::MAX_DURATION_S => d,
             other => {
                 v.fail(
                     &format!("{at}.duration_s"),
-                    other.map_or("(missing)".into(), |d| d.to_string()),
-                    "a duration > 0 s",
+                    other.map_or("(missing)".into(), super::short_number),
+                    format!("a duration > 0 s and <= {} s", L::MAX_DURATION_S),
                 );
                 0.0
             }
@@ -503,8 +509,14 @@ fn adaptive(v: &mut Validator, at: &str, a: &RawAdaptive) -> AdaptiveFuzzyGains<
                     format!("{N} arrays (one per joint) of {RULES} rule weights"),
                 );
                 paper_theta0()
-            } else if cols.iter().flatten().any(|x| !x.is_finite()) {
-                v.fail(&p("theta0"), format!("{cols:?}"), "finite numbers");
+            } else if let Some(bad) =
+                cols.iter().flatten().find(|x| !(x.is_finite() && x.abs() <= L::MAX_GAIN))
+            {
+                v.fail(
+                    &p("theta0"),
+                    super::short_number(*bad),
+                    format!("every weight a finite number from -{0} to {0}", L::MAX_GAIN),
+                );
                 paper_theta0()
             } else {
                 let columns: Vec<SVector<f64, RULES>> =
@@ -527,7 +539,7 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
     let p = |f: &str| format!("{at}.{f}");
     let Some(h) = h else { return HumanTorque::paper() };
     match h {
-        RawHuman::None => HumanTorque::None,
+        RawHuman::None {} => HumanTorque::None,
         RawHuman::Paper { amplitude_nm, duration_s } => HumanTorque::Paper {
             amplitude_nm: v.num(
                 &p("amplitude_nm"),
@@ -614,7 +626,7 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
 fn environment(v: &mut Validator, at: &str, e: Option<&RawEnvironment>) -> Environment {
     let p = |f: &str| format!("{at}.{f}");
     match e {
-        None | Some(RawEnvironment::Free) => Environment::Free,
+        None | Some(RawEnvironment::Free {}) => Environment::Free,
         Some(RawEnvironment::Wall { joint, position_rad, stiffness_nm_per_rad, damping_nms_per_rad }) => {
             if !(1..=N as i64).contains(joint) {
                 v.fail(&p("joint"), joint, format!("a joint number from 1 to {N}"));
