@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Wall time of the real `teleop sim` command (process start, six simulations,
 # CSV and JSON output), as a user sees it. Prints min / median / p90 / max over
-# N runs (default 30) for one controller and for `--controller all`.
+# N runs (default 30) for one controller and for `--controller all`, without
+# and with the figures and report.html (issue 12).
 #
 #   scripts/bench-sim-cli.sh [N]
 set -euo pipefail
@@ -17,7 +18,7 @@ measure() {
   for _ in $(seq "$n"); do
     local t0 t1
     t0=$(date +%s%N)
-    "$bin" sim "$@" --out "$tmp/out" >/dev/null
+    "$bin" sim "$@" --force --out "$tmp/out" >/dev/null
     t1=$(date +%s%N)
     times+=($(( (t1 - t0) / 1000 )))
   done
@@ -29,5 +30,7 @@ measure() {
       printf "%-28s n=%d  min %.1f ms  median %.1f ms  p90 %.1f ms  max %.1f ms\n", label, n, v[1] / 1000, med / 1000, p90 / 1000, v[n] / 1000
     }'
 }
-measure "teleop sim (nftsm)" --controller nftsm
-measure "teleop sim --controller all" --controller all
+measure "teleop sim --no-plots (nftsm)" --controller nftsm --no-plots
+measure "teleop sim (nftsm, figures)" --controller nftsm
+measure "teleop sim --controller all --no-plots" --controller all --no-plots
+measure "teleop sim --controller all (figures)" --controller all

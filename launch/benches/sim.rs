@@ -11,14 +11,16 @@ fn sim_with_output(c: &mut Criterion) {
     let tmp = tempfile::tempdir().expect("tmp");
     let mut g = c.benchmark_group("sim_with_output");
     g.sample_size(20);
-    for controller in ["nftsm", "all"] {
-        g.bench_function(controller, |b| {
+    for (controller, plots) in [("nftsm", false), ("nftsm", true), ("all", false), ("all", true)] {
+        let name = format!("{controller}{}", if plots { "+figures" } else { "" });
+        g.bench_function(&name, |b| {
             let args = SimArgs {
                 scenario: Default::default(),
                 controller: controller.into(),
-                out: Some(tmp.path().join(controller)),
+                out: Some(tmp.path().join(&name)),
                 // Every iteration rewrites the same outputs.
                 force: true,
+                no_plots: !plots,
             };
             b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
         });

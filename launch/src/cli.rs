@@ -30,6 +30,13 @@ pub enum Command {
     /// crash, or with a newer teleop); a simulation's by running it again and
     /// comparing.
     Report(ReportArgs),
+    /// The paper's comparisons in one command: all six controllers on its
+    /// scenario, its figures 2-22 under their numbers, and report.html.
+    Paper(PaperArgs),
+    /// Many simulations over a grid of scenario and profile parameters, on
+    /// every core: sweep.csv, heat maps, stability regions, a ranking; `merge`
+    /// joins shards.
+    Sweep(SweepArgs),
     /// Delay profiles: list, show, set (a live swap), convert a ping log.
     #[command(subcommand)]
     Profile(ProfileCmd),
@@ -78,6 +85,9 @@ pub struct RunArgs {
     /// stop (stop all, exit 1). Overrides `[safety] on_fault`.
     #[arg(long)]
     pub on_fault: Option<OnFault>,
+    /// No figures and no report.html (the CSVs, logs and summary.json only).
+    #[arg(long)]
+    pub no_plots: bool,
 }
 
 impl RunArgs {
@@ -243,6 +253,75 @@ pub struct SimArgs {
     /// replaced; others stay).
     #[arg(long)]
     pub force: bool,
+    /// No figures and no report.html (the CSVs and summary.json only).
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// `teleop paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write into a non-empty --out directory.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `teleop sweep SPEC.toml --out DIR`, or `teleop sweep merge --out DIR SHARD…`.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    /// `merge`: join the shards of one sweep.
+    #[command(subcommand)]
+    pub cmd: Option<SweepCmd>,
+    /// The sweep spec (TOML): `base`, `controllers`, `mode`, `profile`, `[axes]`
+    /// (README "Sweeps").
+    pub spec: Option<PathBuf>,
+    /// Output directory (refused if not empty, unless --force or --resume).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: every core). The results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also write each point's master.csv, slave.csv and summary.json under
+    /// `DIR/traces/<index>/`.
+    #[arg(long)]
+    pub keep_traces: bool,
+    /// Continue a killed sweep in DIR: points with results are not run again.
+    #[arg(long)]
+    pub resume: bool,
+    /// Run only every N-th point, starting at I (`--shard 0/4`), for a batch
+    /// scheduler; `teleop sweep merge` joins the shards.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Write into a non-empty --out directory.
+    #[arg(long)]
+    pub force: bool,
+    /// No figures and no sweep.html (sweep.csv and sweep.json only).
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// `teleop sweep merge`.
+#[derive(Debug, Subcommand)]
+pub enum SweepCmd {
+    /// Joins the shards of one sweep (each a `--shard I/N` directory) into one.
+    Merge {
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shards' directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Write into a non-empty --out directory.
+        #[arg(long)]
+        force: bool,
+        /// No figures and no sweep.html.
+        #[arg(long)]
+        no_plots: bool,
+    },
 }
 
 /// Which direction `teleop profile set` changes.

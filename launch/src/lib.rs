@@ -4,9 +4,12 @@
 pub mod baseline;
 pub mod cli;
 pub mod console;
+pub mod figures;
 pub mod logs;
 pub mod network;
 pub mod output;
+pub mod pages;
+pub mod paper_cmd;
 pub mod plots;
 pub mod process_cmd;
 pub mod profile_cmd;
@@ -15,3 +18,4 @@ pub mod run_cmd;
 pub mod sim_cmd;
 pub mod soak;
 pub mod summary;
+pub mod sweep;

@@ -22,6 +22,8 @@ fn main() -> ExitCode {
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
         Command::Soak(args) => report(teleop_launch::soak::run(&args)),
         Command::Report(r) => report(teleop_launch::report_cmd::run(&r.dir)),
+        Command::Sweep(s) => report(teleop_launch::sweep::run(&s)),
+        Command::Paper(p) => report(teleop_launch::paper_cmd::run(&p.out, p.force)),
         Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }

@@ -19,14 +19,19 @@ use plotters::prelude::*;
 /// Figure size (px) of every plot.
 const SIZE: (u32, u32) = (960, 540);
 
-/// Series colours, in order (colour-blind safe, Okabe–Ito).
-const COLOURS: [RGBColor; 6] = [
+/// Series colours, in order (colour-blind safe, Okabe–Ito, then black and
+/// greys for the ten fuzzy weights).
+const COLOURS: [RGBColor; 10] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
     RGBColor(204, 121, 167),
     RGBColor(86, 180, 233),
     RGBColor(230, 159, 0),
+    RGBColor(0, 0, 0),
+    RGBColor(240, 228, 66),
+    RGBColor(120, 120, 120),
+    RGBColor(153, 0, 0),
 ];
 
 /// Bins per decade of the log-spaced latency histograms.
@@ -86,18 +91,123 @@ pub enum Plot<'a> {
         /// Horizontal reference lines.
         references: Vec<Reference>,
     },
+    /// A value per cell of a grid of two axes, coloured (viridis-like) and
+    /// written in the cell; an empty cell is grey.
+    Heatmap {
+        /// Title.
+        title: String,
+        /// x axis label.
+        x_label: String,
+        /// y axis label.
+        y_label: String,
+        /// The x axis's values, one per column.
+        x_ticks: Vec<String>,
+        /// The y axis's values, one per row.
+        y_ticks: Vec<String>,
+        /// `cells[row][column]`.
+        cells: Vec<Vec<Option<f64>>>,
+    },
 }
 
 impl Plot<'_> {
     fn title(&self) -> &str {
         match self {
-            Plot::Histogram { title, .. } | Plot::Lines { title, .. } => title,
+            Plot::Histogram { title, .. } | Plot::Lines { title, .. } | Plot::Heatmap { title, .. } => title,
         }
     }
 }
 
+/// A colour for `t` in `[0, 1]` on a viridis-like scale (dark blue to yellow).
+fn scale(t: f64) -> RGBColor {
+    const STOPS: [(f64, (f64, f64, f64)); 5] = [
+        (0.0, (68.0, 1.0, 84.0)),
+        (0.25, (59.0, 82.0, 139.0)),
+        (0.5, (33.0, 145.0, 140.0)),
+        (0.75, (94.0, 201.0, 98.0)),
+        (1.0, (253.0, 231.0, 37.0)),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let i = STOPS.iter().position(|s| s.0 >= t).unwrap_or(STOPS.len() - 1).max(1);
+    let ((t0, a), (t1, b)) = (STOPS[i - 1], STOPS[i]);
+    let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn draw_heatmap<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &Plot<'_>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let Plot::Heatmap { title, x_label, y_label, x_ticks, y_ticks, cells } = plot else {
+        return Ok(());
+    };
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e:?}");
+    let (nx, ny) = (x_ticks.len().max(1), y_ticks.len().max(1));
+    let values: Vec<f64> = cells.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0f64..nx as f64, 0f64..ny as f64)
+        .map_err(e)?;
+    // The axes carry the grid's values, one under each column and beside each
+    // row (drawn by hand: plotters places numeric labels where it likes).
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(0)
+        .y_labels(0)
+        .x_desc(x_label.as_str())
+        .y_desc(y_label.as_str())
+        .draw()
+        .map_err(e)?;
+    let font = ("sans-serif", 13).into_font();
+    let anchor = |h, v| font.clone().color(&BLACK).pos(plotters::style::text_anchor::Pos::new(h, v));
+    use plotters::style::text_anchor::{HPos, VPos};
+    for (i, t) in x_ticks.iter().enumerate() {
+        let (px, py) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
+        root.draw(&Text::new(t.clone(), (px, py + 6), anchor(HPos::Center, VPos::Top))).map_err(e)?;
+    }
+    for (i, t) in y_ticks.iter().enumerate() {
+        let (px, py) = chart.backend_coord(&(0.0, i as f64 + 0.5));
+        root.draw(&Text::new(t.clone(), (px - 6, py), anchor(HPos::Right, VPos::Center))).map_err(e)?;
+    }
+    for (row, line) in cells.iter().enumerate() {
+        for (col, cell) in line.iter().enumerate() {
+            let colour = match cell {
+                Some(v) if v.is_finite() => scale(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
+                _ => RGBColor(210, 210, 210),
+            };
+            let (x, y) = (col as f64, row as f64);
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x, y), (x + 1.0, y + 1.0)], colour.filled())))
+                .map_err(e)?;
+            let text = cell.filter(|v| v.is_finite()).map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+            let dark =
+                cell.is_some_and(|v| hi > lo && (v - lo) / (hi - lo) < 0.6) || cell.is_some_and(|_| hi <= lo);
+            let style = ("sans-serif", 13).into_font().color(if dark { &WHITE } else { &BLACK });
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    text,
+                    (x + 0.5, y + 0.5),
+                    style.pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Center,
+                    )),
+                )))
+                .map_err(e)?;
+        }
+    }
+    Ok(())
+}
+
 /// An axis label: no decimals at or above 10, at most two below.
 fn number(v: f64) -> String {
+    // No "-0" where an axis crosses zero.
+    let v = if v.abs() < 1e-9 { 0.0 } else { v };
     if v.abs() >= 10.0 || v == v.trunc() {
         format!("{v:.0}")
     } else {
@@ -220,6 +330,7 @@ where
                 draw_lines(root, plot, 0.0..x_max, lo..hi)?;
             }
         }
+        Plot::Heatmap { .. } => draw_heatmap(root, plot)?,
     }
     root.present().map_err(e)?;
     Ok(())
@@ -330,6 +441,75 @@ pub fn html(title: &str, tables: &[(String, Vec<Vec<String>>)], pictures: &[(&st
     s.push_str(
         "<p>Numbers and serialised histograms: <a href=\"soak.json\">soak.json</a>.</p>\n</body>\n</html>\n",
     );
+    s
+}
+
+/// One part of an HTML page.
+#[derive(Debug, Clone)]
+pub enum Section {
+    /// A table: caption, rows of cells (the first row is the header).
+    Table(String, Vec<Vec<String>>),
+    /// Preformatted text (a printed table, a scenario file): caption, text.
+    Pre(String, String),
+    /// Figures `(stem, caption)`: each shown as its SVG, linked to its PNG.
+    Figures(Vec<(String, String)>),
+    /// Links: caption, `(href, text)`.
+    Links(String, Vec<(String, String)>),
+}
+
+/// A self-contained HTML page (no script, no network: it works opened from
+/// disk): a title and its sections.
+pub fn page(title: &str, sections: &[Section]) -> String {
+    let mut s = String::new();
+    let t = html_escape(title);
+    let _ = write!(
+        s,
+        "<!doctype html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{t}</title>\n<style>\n\
+         body {{ font-family: sans-serif; margin: 2em; max-width: 1100px; }}\n\
+         table {{ border-collapse: collapse; margin-bottom: 1.5em; }}\n\
+         th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }}\n\
+         th:first-child, td:first-child {{ text-align: left; }}\n\
+         pre {{ background: #f6f6f6; padding: 0.8em; overflow-x: auto; }}\n\
+         img {{ width: 100%; border: 1px solid #ddd; }}\n</style>\n</head>\n<body>\n<h1>{t}</h1>\n"
+    );
+    for section in sections {
+        match section {
+            Section::Table(caption, rows) => {
+                let _ = writeln!(s, "<h2>{}</h2>\n<table>", html_escape(caption));
+                for (i, row) in rows.iter().enumerate() {
+                    let cell = if i == 0 { "th" } else { "td" };
+                    s.push_str("<tr>");
+                    for c in row {
+                        let _ = write!(s, "<{cell}>{}</{cell}>", html_escape(c));
+                    }
+                    s.push_str("</tr>\n");
+                }
+                s.push_str("</table>\n");
+            }
+            Section::Pre(caption, text) => {
+                let _ = writeln!(s, "<h2>{}</h2>\n<pre>{}</pre>", html_escape(caption), html_escape(text));
+            }
+            Section::Figures(figures) => {
+                for (stem, caption) in figures {
+                    let _ = writeln!(
+                        s,
+                        "<h2>{c}</h2>\n<p><a href=\"{stem}.png\"><img src=\"{stem}.svg\" alt=\"{c}\"></a></p>",
+                        c = html_escape(caption),
+                        stem = html_escape(stem)
+                    );
+                }
+            }
+            Section::Links(caption, links) => {
+                let _ = writeln!(s, "<h2>{}</h2>\n<ul>", html_escape(caption));
+                for (href, text) in links {
+                    let _ =
+                        writeln!(s, "<li><a href=\"{}\">{}</a></li>", html_escape(href), html_escape(text));
+                }
+                s.push_str("</ul>\n");
+            }
+        }
+    }
+    s.push_str("</body>\n</html>\n");
     s
 }
 

@@ -62,7 +62,8 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
         crate::console::out(&line);
     }
     let outcome = outcome_from_logs(dir, &sc)?;
-    let report = convert(dir, &sc, config.clock, &config.instance, &outcome)?;
+    let pages = crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
+    let report = convert(dir, &sc, config.clock, &config.instance, &outcome, Some(pages))?;
     crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
     crate::console::out(&runtime_table(&report));
     crate::console::out(&format!("results in {}", dir.display()));

@@ -229,7 +229,12 @@ fn stop_all(
 /// `teleop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     execute(args, &mut |_, _| {}, &mut |out, sc, args, outcome| {
-        let report = convert(out, sc, args.clock, &args.instance, outcome)?;
+        let pages = (!args.no_plots).then(|| {
+            let path =
+                args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into()));
+            crate::pages::scenario_sections(path.as_deref(), &args.overrides())
+        });
+        let report = convert(out, sc, args.clock, &args.instance, outcome, pages)?;
         crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
         crate::console::out(&runtime_table(&report));
         Ok(Verdict::of_summary(&report.summary))
@@ -615,13 +620,15 @@ impl Supervisor {
 }
 
 /// Reads the logs in `out` (each process's, and its restarts') and writes the
-/// `sim` outputs plus timing and safety.
+/// `sim` outputs plus timing and safety; with `pages` (the scenario's sections
+/// of the page), also the figures and `report.html`.
 pub fn convert(
     out: &Path,
     sc: &Scenario,
     clock: ClockMode,
     instance: &str,
     outcome: &Outcome,
+    pages: Option<Vec<crate::plots::Section>>,
 ) -> Result<RunReport> {
     let master = read_side_logs(out, Process::Master)?;
     let slave = read_side_logs(out, Process::Slave)?;
@@ -677,5 +684,25 @@ pub fn convert(
     let report = RunReport::new(summary, clock, instance, timing, directions);
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";
     std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
+    if let Some(scenario) = pages {
+        let mut traces = crate::figures::Traces::new(sc.ticks());
+        mr.iter().for_each(|r| traces.master.observe(r));
+        sr.iter().for_each(|r| traces.slave.observe(r));
+        traces.finish();
+        let figures = crate::figures::write(out, &crate::figures::run_figures(&traces, true))?;
+        crate::pages::single(
+            out,
+            &format!(
+                "teleop run: {} ({}, {} clock)",
+                report.summary.scenario,
+                report.summary.controller_label(),
+                clock.name()
+            ),
+            &report.summary,
+            Some(crate::summary::runtime_table(&report)),
+            scenario,
+            figures,
+        )?;
+    }
     Ok(report)
 }

@@ -16,6 +16,7 @@ use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
 
 use crate::cli::SimArgs;
+use crate::figures::Traces;
 use crate::output::{RecordWriter, fresh_run_dir};
 use crate::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
 
@@ -43,7 +44,22 @@ pub fn controllers(arg: &str) -> Result<Vec<Option<ControllerKind>>> {
 /// Runs one simulation, streaming `master.csv`/`slave.csv` into `dir`, and returns
 /// its summary (also written as `summary.json`).
 pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) -> Result<Summary> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(simulate(sc, kind, Some(dir), false)?.0)
+}
+
+/// Runs one simulation of `sc` (with `kind` on both sides, if given). With
+/// `dir`, streams `master.csv`/`slave.csv` there and writes `summary.json`;
+/// with `traces`, also keeps the [`Traces`] the figures are drawn from. A
+/// sweep point asks for neither: only the summary.
+pub fn simulate(
+    sc: &Scenario,
+    kind: Option<ControllerKind>,
+    dir: Option<&Path>,
+    traces: bool,
+) -> Result<(Summary, Option<Traces>)> {
+    if let Some(dir) = dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let sc = match kind {
         Some(k) => sc.clone().with_controller(k),
         None => sc.clone(),
@@ -58,10 +74,16 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
     // The tracking figures stop at the first fault (a side that went
     // non-finite); the safety tally and the CSVs keep every tick.
     let mut valid_until_k = u64::MAX;
-    let mut wm = RecordWriter::create::<2>(&dir.join("master.csv"))?;
-    let mut ws = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
+    let mut writers = match dir {
+        Some(d) => Some((
+            RecordWriter::create::<2>(&d.join("master.csv"))?,
+            RecordWriter::create::<2>(&d.join("slave.csv"))?,
+        )),
+        None => None,
+    };
     let mut io_error = None;
     let mut wall = crate::summary::WallWatch::new(&sc);
+    let mut traces = traces.then(|| Traces::new(sc.ticks()));
     sim.run(sc.ticks(), |m, s| {
         wall.observe(&s.record);
         safety.master.observe(&m.record, limit);
@@ -72,7 +94,12 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
         if m.record.k < valid_until_k {
             metrics.observe(&m.record, &s.record);
         }
-        if io_error.is_none()
+        if let Some(t) = traces.as_mut() {
+            t.master.observe(&m.record);
+            t.slave.observe(&s.record);
+        }
+        if let Some((wm, ws)) = writers.as_mut()
+            && io_error.is_none()
             && let Err(e) = wm.write(&m.record).and_then(|()| ws.write(&s.record))
         {
             io_error = Some(e);
@@ -81,8 +108,13 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
     if let Some(e) = io_error {
         return Err(e);
     }
-    wm.finish()?;
-    ws.finish()?;
+    if let Some((wm, ws)) = writers {
+        wm.finish()?;
+        ws.finish()?;
+    }
+    if let Some(t) = traces.as_mut() {
+        t.finish();
+    }
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
     let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
     let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
@@ -93,10 +125,25 @@ pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) ->
         let kind = if diverged { RunOutcome::Diverged } else { RunOutcome::Faulted };
         summary.record_outcome(kind, faults, until);
     }
-    let json = serde_json::to_string_pretty(&summary)? + "\n";
-    let path = dir.join("summary.json");
-    std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
-    Ok(summary)
+    if let Some(dir) = dir {
+        let json = serde_json::to_string_pretty(&summary)? + "\n";
+        let path = dir.join("summary.json");
+        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok((summary, traces))
+}
+
+/// Writes a simulation's figures and its `report.html` into `dir`.
+fn write_pages(dir: &Path, config: &SimConfig, summary: &Summary, traces: &Traces) -> Result<()> {
+    let figures = crate::figures::write(dir, &crate::figures::run_figures(traces, false))?;
+    crate::pages::single(
+        dir,
+        &format!("teleop sim: {} ({})", summary.scenario, summary.controller_label()),
+        summary,
+        None,
+        crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
+        figures,
+    )
 }
 
 /// `teleop sim`: runs, then prints the comparison table, each side's state time
@@ -174,6 +221,13 @@ pub struct SimConfig {
     pub overrides: teleop_common::scenario::Overrides,
     /// `--controller`: `scenario`, `all` or a kind.
     pub controller: String,
+    /// Figures and `report.html` (off with `--no-plots`).
+    #[serde(default = "yes")]
+    pub plots: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The file [`SimConfig`] is written to in a simulation's directory.
@@ -184,7 +238,12 @@ impl SimConfig {
     pub fn of(args: &SimArgs) -> Self {
         let scenario =
             args.scenario.scenario.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
-        Self { scenario, overrides: args.scenario.overrides(), controller: args.controller.clone() }
+        Self {
+            scenario,
+            overrides: args.scenario.overrides(),
+            controller: args.controller.clone(),
+            plots: !args.no_plots,
+        }
     }
 
     /// Reads `dir/sim.json`.
@@ -222,21 +281,38 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
 }
 
 /// Runs the simulation `config` describes (its scenario `sc` loaded) into
-/// `out`, writing `sim.json` first.
+/// `out`, writing `sim.json` first, and its figures and `report.html` unless
+/// `config.plots` is off.
 pub fn simulate_config(config: &SimConfig, sc: &Scenario, out: &Path) -> Result<Vec<Summary>> {
+    Ok(simulate_config_traced(config, sc, out)?.into_iter().map(|(s, _)| s).collect())
+}
+
+/// [`simulate_config`], also handing back each run's traces (with plots on).
+pub fn simulate_config_traced(
+    config: &SimConfig,
+    sc: &Scenario,
+    out: &Path,
+) -> Result<Vec<(Summary, Option<Traces>)>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(SIM_CONFIG_FILE);
     std::fs::write(&path, serde_json::to_string_pretty(config)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
     let kinds = controllers(&config.controller)?;
+    let one = |k: Option<ControllerKind>, dir: PathBuf| -> Result<(Summary, Option<Traces>)> {
+        let (summary, traces) = simulate(sc, k, Some(&dir), config.plots)?;
+        if let Some(t) = &traces {
+            write_pages(&dir, config, &summary, t)?;
+        }
+        Ok((summary, traces))
+    };
     if config.controller == "all" {
         // The six runs are independent: spread them over the cores.
-        let results: Vec<Result<Summary>> = std::thread::scope(|scope| {
+        let results: Vec<Result<(Summary, Option<Traces>)>> = std::thread::scope(|scope| {
             let handles: Vec<_> = kinds
                 .iter()
                 .map(|&k| {
                     let dir = out.join(k.map_or("scenario", |k| k.name()));
-                    scope.spawn(move || simulate_into(sc, k, &dir))
+                    scope.spawn(move || one(k, dir))
                 })
                 .collect();
             handles
@@ -244,9 +320,26 @@ pub fn simulate_config(config: &SimConfig, sc: &Scenario, out: &Path) -> Result<
                 .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a simulation thread panicked"))))
                 .collect()
         });
-        results.into_iter().collect::<Result<Vec<_>>>()
+        let runs = results.into_iter().collect::<Result<Vec<_>>>()?;
+        let summaries: Vec<Summary> = runs.iter().map(|(s, _)| s.clone()).collect();
+        if config.plots {
+            let labelled: Vec<(String, &Traces)> =
+                runs.iter().filter_map(|(s, t)| Some((s.controller_label(), t.as_ref()?))).collect();
+            let figures = crate::figures::write(out, &crate::figures::comparison_figures(&labelled))?;
+            let subdirs: Vec<String> =
+                kinds.iter().map(|k| k.map_or("scenario", |k| k.name()).to_string()).collect();
+            crate::pages::comparison(
+                out,
+                &format!("teleop sim: {}, every controller", sc.name),
+                &summaries,
+                &subdirs,
+                crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
+                figures,
+            )?;
+        }
+        Ok(runs)
     } else {
-        Ok(vec![simulate_into(sc, kinds[0], out)?])
+        Ok(vec![one(kinds[0], out.to_path_buf())?])
     }
 }
 

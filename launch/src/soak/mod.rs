@@ -57,6 +57,8 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         // splice two processes' timing into one).
         on_fault: Some(teleop_common::scenario::OnFault::Stop),
         force: args.force,
+        // A soak draws its own figures (timing), not a run's.
+        no_plots: true,
     };
     let bar = indicatif::ProgressBar::new(duration_s.ceil() as u64);
     bar.set_style(

@@ -1,0 +1,271 @@
+//! `teleop sweep SPEC.toml --out DIR`: many simulations over a grid (or zip)
+//! of scenario and profile parameters, on every core, keeping summaries only;
+//! `sweep.csv`, `sweep.json`, heat maps and lines of every metric, each
+//! controller's stability region, a ranking, all in `sweep.html` (issue 12).
+//!
+//! Each point's result is written to `DIR/points/<index>.json` as it finishes
+//! (atomically: a killed sweep leaves only whole files), so `--resume` skips
+//! what is done, `--shard I/N` runs every N-th point, and `teleop sweep merge`
+//! joins shards. The points are deterministic simulations and the outputs are
+//! assembled in point order: one thread or many give byte-identical files.
+
+pub mod output;
+pub mod spec;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result, anyhow, bail};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::cli::{SweepArgs, SweepCmd};
+use crate::summary::{RunOutcome, Summary};
+pub use spec::{Point, Spec};
+
+/// The spec's copy in a sweep directory (a resume or a merge must match it).
+pub const SPEC_FILE: &str = "sweep-spec.toml";
+/// The directory of per-point results.
+pub const POINTS_DIR: &str = "points";
+
+/// One point's result: its parameters and the figures of its summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointResult {
+    /// Its index (its row).
+    pub index: usize,
+    /// The controller (`nftsm`, or `dff/nftsm` for a mixed base).
+    pub controller: String,
+    /// Each axis's value, as TOML writes it.
+    pub values: Vec<String>,
+    /// `settled` (completed and every |e| settled), `unsettled`, `diverged` or
+    /// `faulted`.
+    pub outcome: String,
+    /// Settle time (s).
+    pub settle_time_s: Option<f64>,
+    /// `∫|e| dt` `[em1, em2, es1, es2]` (rad s).
+    pub iae: Vec<f64>,
+    /// `max |e|` (rad).
+    pub max_abs_err: Vec<f64>,
+    /// `max |tau|` (N m).
+    pub max_abs_tau: Vec<f64>,
+    /// Theorem 2's `T` for the pair (s), where it applies.
+    pub theorem2_s: Option<f64>,
+    /// Link losses of both sides.
+    pub link_losses: usize,
+    /// The longer of the two sides' time in the safe state (s).
+    pub time_in_safe_state_s: f64,
+}
+
+impl PointResult {
+    /// The result of point `p` from its summary.
+    pub fn new(p: &Point, s: &Summary) -> Self {
+        let outcome = match s.outcome {
+            RunOutcome::Diverged => "diverged",
+            RunOutcome::Faulted | RunOutcome::Interrupted => "faulted",
+            RunOutcome::Completed if s.settle_time_s.is_some() => "settled",
+            RunOutcome::Completed => "unsettled",
+        };
+        Self {
+            index: p.index,
+            controller: s.controller_label(),
+            values: p.values.iter().map(|v| v.to_string()).collect(),
+            outcome: outcome.into(),
+            settle_time_s: s.settle_time_s,
+            iae: s.iae.clone(),
+            max_abs_err: s.max_abs_err.clone(),
+            max_abs_tau: s.max_abs_tau.clone(),
+            theorem2_s: s.theorem2.as_ref().map(|t| t.predicted_total_s),
+            link_losses: s.safety.link_losses(),
+            time_in_safe_state_s: s
+                .safety
+                .master
+                .time_in_safe_state_s
+                .max(s.safety.slave.time_in_safe_state_s),
+        }
+    }
+
+    /// `sum(iae)` (rad s).
+    pub fn iae_total(&self) -> f64 {
+        self.iae.iter().sum()
+    }
+
+    /// `max(max_abs_err)` (rad).
+    pub fn max_err(&self) -> f64 {
+        self.max_abs_err.iter().copied().fold(f64::NAN, f64::max)
+    }
+
+    /// `max(max_abs_tau)` (N m).
+    pub fn max_tau(&self) -> f64 {
+        self.max_abs_tau.iter().copied().fold(f64::NAN, f64::max)
+    }
+}
+
+fn point_path(dir: &Path, index: usize) -> PathBuf {
+    dir.join(POINTS_DIR).join(format!("{index:07}.json"))
+}
+
+/// Writes a point's result atomically (a temporary file renamed into place).
+fn save_point(dir: &Path, r: &PointResult) -> Result<()> {
+    let path = point_path(dir, r.index);
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_string(r)? + "\n")
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The results already in `dir/points`, by index.
+fn saved_points(dir: &Path) -> Result<Vec<PointResult>> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir.join(POINTS_DIR)) else { return Ok(out) };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            let text = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+            out.push(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("{}: not a point result", p.display()))?,
+            );
+        }
+    }
+    out.sort_by_key(|r: &PointResult| r.index);
+    Ok(out)
+}
+
+/// `--shard I/N`.
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || anyhow!("--shard {s}: allowed: I/N with 0 <= I < N, e.g. 0/4");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// `teleop sweep …`.
+pub fn run(args: &SweepArgs) -> Result<ExitCode> {
+    if let Some(SweepCmd::Merge { out, dirs, force, no_plots }) = &args.cmd {
+        return merge(out, dirs, *force, !no_plots);
+    }
+    let spec_path = args.spec.as_ref().ok_or_else(|| anyhow!("teleop sweep: give SPEC.toml (or `merge`)"))?;
+    let out = args.out.as_ref().ok_or_else(|| anyhow!("teleop sweep: give --out DIR"))?;
+    let spec = Spec::load(spec_path)?;
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let threads = match args.threads {
+        Some(0) => bail!("--threads 0: allowed: 1 or more"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    // The directory: fresh, or the same spec's when resuming.
+    let previous = std::fs::read_to_string(out.join(SPEC_FILE)).ok();
+    match (&previous, args.resume) {
+        (Some(p), true) if *p != spec.text => bail!(
+            "--resume {}: it holds a different sweep ({SPEC_FILE} differs from {})",
+            out.display(),
+            spec_path.display()
+        ),
+        (None, true) if out.exists() && std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) => {
+            bail!("--resume {}: not a sweep directory (no {SPEC_FILE})", out.display())
+        }
+        (_, false) => crate::output::check_out_dir(out, args.force)?,
+        _ => {}
+    }
+    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
+    let done: std::collections::HashSet<usize> =
+        if args.resume { saved_points(out)?.iter().map(|r| r.index).collect() } else { Default::default() };
+    let todo: Vec<usize> = (0..spec.len())
+        .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
+        .filter(|i| !done.contains(i))
+        .collect();
+    crate::console::out(&format!(
+        "sweep: {} points ({} combinations × {} controllers){}, {} to run on {threads} thread(s){}",
+        spec.len(),
+        spec.combinations(),
+        spec.controllers.len(),
+        shard.map_or_else(String::new, |(i, n)| format!(", shard {i}/{n}")),
+        todo.len(),
+        if done.is_empty() { String::new() } else { format!(", {} done before", done.len()) }
+    ));
+    let bar = indicatif::ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} points, {per_sec}, ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let stop = AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| anyhow!("{e}"))?;
+    let keep = args.keep_traces;
+    let results: Vec<Result<()>> = pool.install(|| {
+        todo.par_iter()
+            .map(|&i| {
+                if stop.load(Ordering::Relaxed) {
+                    return Ok(());
+                }
+                let r = (|| {
+                    let p = spec.point(i)?;
+                    let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
+                    let (summary, _) = crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), false)?;
+                    save_point(out, &PointResult::new(&p, &summary))
+                })();
+                if r.is_err() {
+                    stop.store(true, Ordering::Relaxed);
+                }
+                bar.inc(1);
+                r.with_context(|| format!("point {i}"))
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    results.into_iter().collect::<Result<Vec<()>>>()?;
+    let all = saved_points(out)?;
+    let expected = shard.map_or(spec.len(), |(s, n)| (0..spec.len()).filter(|i| i % n == s).count());
+    if all.len() != expected {
+        bail!("{}: {} of {expected} points have results", out.display(), all.len());
+    }
+    output::write(out, &spec, &all, shard, !args.no_plots)?;
+    crate::console::out(&output::ranking_text(&spec, &all));
+    crate::console::out(&format!("results in {}", out.display()));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `teleop sweep merge --out OUT DIR…`: joins the shards of one sweep.
+fn merge(out: &Path, dirs: &[PathBuf], force: bool, plots: bool) -> Result<ExitCode> {
+    let first = dirs.first().ok_or_else(|| anyhow!("teleop sweep merge: give the shards' directories"))?;
+    let text = std::fs::read_to_string(first.join(SPEC_FILE))
+        .with_context(|| format!("{}: not a sweep directory (no {SPEC_FILE})", first.display()))?;
+    for d in dirs {
+        let t = std::fs::read_to_string(d.join(SPEC_FILE))
+            .with_context(|| format!("{}: not a sweep directory (no {SPEC_FILE})", d.display()))?;
+        if t != text {
+            bail!("{}: a different sweep than {} ({SPEC_FILE} differs)", d.display(), first.display());
+        }
+    }
+    let spec = Spec::parse(&text, first)?;
+    crate::output::check_out_dir(out, force)?;
+    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SPEC_FILE), &text)?;
+    let mut all: Vec<PointResult> = Vec::new();
+    for d in dirs {
+        all.extend(saved_points(d)?);
+    }
+    all.sort_by_key(|r| r.index);
+    all.dedup_by_key(|r| r.index);
+    let missing = spec.len() - all.len();
+    if missing > 0 {
+        bail!(
+            "the shards hold {} of {} points: {missing} missing (a shard not run, or not finished: --resume it)",
+            all.len(),
+            spec.len()
+        );
+    }
+    for r in &all {
+        save_point(out, r)?;
+    }
+    output::write(out, &spec, &all, None, plots)?;
+    crate::console::out(&output::ranking_text(&spec, &all));
+    crate::console::out(&format!("merged {} shards: results in {}", dirs.len(), out.display()));
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,188 @@
+//! Figures and pages (issue 12): every sim, run and `teleop paper` writes its
+//! figures as valid SVG and PNG and a `report.html` that links every one.
+
+mod support;
+
+use std::path::Path;
+use std::time::Duration;
+
+use support::{instance, run_with_watchdog, teleop};
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+/// The figures `report.html` in `dir` shows, each checked: the SVG is an SVG
+/// holding its caption's first word, the PNG a PNG.
+fn linked_figures(dir: &Path) -> Vec<String> {
+    let html = std::fs::read_to_string(dir.join("report.html")).expect("report.html");
+    assert!(html.starts_with("<!doctype html>") && html.ends_with("</html>\n"), "not a whole page");
+    assert!(!html.contains("http://") && !html.contains("https://"), "the page must work offline");
+    let stems: Vec<String> = html
+        .split("<img src=\"")
+        .skip(1)
+        .map(|s| s.split(".svg\"").next().expect("stem").to_string())
+        .collect();
+    for stem in &stems {
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg")))
+            .unwrap_or_else(|e| panic!("{stem}.svg: {e}"));
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polyline") || svg.contains("<rect"),
+            "{stem}.svg has no data"
+        );
+        let png =
+            std::fs::read(dir.join(format!("{stem}.png"))).unwrap_or_else(|e| panic!("{stem}.png: {e}"));
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
+        assert!(html.contains(&format!("href=\"{stem}.png\"")), "{stem}: no link to the PNG");
+    }
+    // And every figure in the directory is on the page.
+    for e in std::fs::read_dir(dir).expect("dir").flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "svg") {
+            let stem = p.file_stem().and_then(|s| s.to_str()).expect("utf8").to_string();
+            assert!(stems.contains(&stem), "{stem}.svg is not on report.html");
+        }
+    }
+    stems
+}
+
+fn sim(dir: &Path, args: &[&str]) {
+    let mut c = teleop();
+    c.arg("sim").args(args).arg("--out").arg(dir);
+    let o = run_with_watchdog(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_simulation_draws_the_papers_set_for_each_side_and_a_page_that_shows_them() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("sim");
+    sim(&out, &["--tm", "0.3"]);
+    let stems = linked_figures(&out);
+    for want in [
+        "human_force",
+        "master_errors",
+        "slave_errors",
+        "master_torques",
+        "slave_torques",
+        "master_sliding_surface",
+        "slave_fuzzy_weights",
+        "master_upper_bound",
+        "positions_joint1",
+        "positions_joint2",
+    ] {
+        assert!(stems.iter().any(|s| s == want), "no {want} in {stems:?}");
+    }
+    // Free motion: no contact figure; a simulation has no achieved-delay figure.
+    assert!(!stems.iter().any(|s| s == "environment_torque" || s == "achieved_delay"), "{stems:?}");
+    let svg = std::fs::read_to_string(out.join("positions_joint1.svg")).expect("svg");
+    for series in ["master q", "slave q", "slave as the master saw it", "master as the slave saw it"] {
+        assert!(svg.contains(series), "positions_joint1.svg lacks the series {series:?}");
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).expect("html");
+    assert!(html.contains("Scenario: the paper") && html.contains("tm_s"), "the scenario is on the page");
+    assert!(html.contains("master.csv") && html.contains("summary.json"));
+    // --no-plots: none of it.
+    let bare = tmp.path().join("bare");
+    sim(&bare, &["--no-plots"]);
+    assert!(!bare.join("report.html").exists());
+    assert!(
+        !std::fs::read_dir(&bare)
+            .expect("dir")
+            .flatten()
+            .any(|e| e.path().extension().is_some_and(|x| x == "png"))
+    );
+}
+
+#[test]
+fn baselines_have_no_sliding_surface_figure_and_a_wall_contact_is_drawn() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("wall.toml");
+    std::fs::write(
+        &sc,
+        "name = \"wall\"\nduration_s = 2.0\n[master.controller]\nkind = \"pd\"\n[slave.controller]\nkind = \"pd\"\n\
+         [slave.environment]\nkind = \"wall\"\njoint = 2\nposition_rad = 0.36\nstiffness_nm_per_rad = 500\n",
+    )
+    .expect("write");
+    let out = tmp.path().join("sim");
+    sim(&out, &[sc.to_str().expect("utf8")]);
+    let stems = linked_figures(&out);
+    assert!(stems.iter().any(|s| s == "environment_torque"), "{stems:?}");
+    assert!(!stems.iter().any(|s| s.contains("sliding_surface") || s.contains("fuzzy")), "{stems:?}");
+}
+
+#[test]
+fn every_controller_is_compared_on_one_axis_per_quantity() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("all");
+    sim(&out, &["--controller", "all"]);
+    let stems = linked_figures(&out);
+    assert_eq!(stems.iter().filter(|s| s.starts_with("compare_")).count(), 8, "{stems:?}");
+    let svg = std::fs::read_to_string(out.join("compare_slave_errors_joint1.svg")).expect("svg");
+    for k in ["nftsm", "ntsm", "ftsm", "pd", "pdd", "dff"] {
+        // plotters writes each legend entry as `<text …>\nLABEL\n</text>`.
+        assert!(svg.contains(&format!(">\n{k}\n</text>")), "compare_slave_errors_joint1.svg lacks {k}");
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).expect("html");
+    for k in ["nftsm", "dff"] {
+        assert!(html.contains(&format!("href=\"{k}/report.html\"")), "no link to {k}'s page");
+        linked_figures(&out.join(k));
+    }
+}
+
+#[test]
+fn a_run_draws_the_achieved_delay_and_the_safety_states() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("run.toml");
+    std::fs::write(
+        &sc,
+        "name = \"run\"\nduration_s = 2.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n\
+         [[faults]]\nat_s = 0.8\nkind = \"blackout\"\nduration_s = 0.3\ntarget = \"m2s\"\n",
+    )
+    .expect("write");
+    let out = tmp.path().join("run");
+    let mut c = teleop();
+    c.args(["run", "--clock", "virtual", "--instance", &instance("figs")]).arg(&sc).arg("--out").arg(&out);
+    let o = run_with_watchdog(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stems = linked_figures(&out);
+    for want in ["achieved_delay", "safety_states", "master_errors", "positions_joint2"] {
+        assert!(stems.iter().any(|s| s == want), "no {want} in {stems:?}");
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).expect("html");
+    assert!(
+        html.contains("Loops and channel") && html.contains("link_lost"),
+        "the run's tables are on the page"
+    );
+    // teleop report rebuilds the page and the figures.
+    std::fs::remove_file(out.join("report.html")).expect("rm");
+    std::fs::remove_file(out.join("achieved_delay.png")).expect("rm");
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    let o = run_with_watchdog(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    linked_figures(&out);
+}
+
+#[test]
+fn the_paper_is_reproduced_in_one_command_with_its_figures_in_its_order() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("paper");
+    let mut c = teleop();
+    c.args(["paper", "--out"]).arg(&out);
+    let o = run_with_watchdog(c, LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stems = linked_figures(&out);
+    let numbers: Vec<u32> =
+        stems.iter().filter_map(|s| s.strip_prefix("fig")?.get(..2)?.parse().ok()).collect();
+    assert_eq!(numbers, (2..=22).collect::<Vec<u32>>(), "figures 2 to 22, in order: {stems:?}");
+    assert!(
+        stems.iter().position(|s| s.starts_with("fig22"))
+            < stems.iter().position(|s| s.starts_with("compare_"))
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).expect("html");
+    assert!(html.contains("Fig. 12. The position tracking errors at master side (NTSM vs NFTSM)"));
+    assert!(html.contains("What the paper claims"));
+    let svg = std::fs::read_to_string(out.join("fig03_master_errors_vs_pd.svg")).expect("svg");
+    for series in ["P+d1", "P+d2", "NFTSM1", "NFTSM2"] {
+        assert!(svg.contains(series), "fig03 lacks {series}");
+    }
+}
