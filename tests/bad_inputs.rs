@@ -311,7 +311,7 @@ fn report_says_what_a_directory_is_not() {
     let dir = tmp();
     for (target, needle) in [
         (dir.path().join("nowhere"), "no such directory"),
-        (dir.path().to_path_buf(), "not a Teleop sim, run or soak directory"),
+        (dir.path().to_path_buf(), "not a Teleop sim, run, soak or sweep directory"),
     ] {
         let mut c = teleop();
         c.arg("report").arg(&target);

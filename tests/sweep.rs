@@ -219,4 +219,40 @@ fn kept_traces_are_each_points_own_simulation_files() {
             "{f}"
         );
     }
+    // A kept point has its figures and page, like any simulation.
+    let html = std::fs::read_to_string(d.join("report.html")).expect("the point's report.html");
+    assert!(html.contains("sweep point 0: network.tm_s = 0.25 (ftsm)") && html.contains("master_errors.svg"));
+    assert_eq!(&std::fs::read(d.join("master_errors.png")).expect("png")[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn report_rebuilds_a_sweeps_outputs_from_its_points() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(
+        tmp.path(),
+        "s.toml",
+        "controllers = [\"nftsm\", \"pdd\"]\n[axes]\n\"network.tm_s\" = [0.2, 0.5]\n",
+    );
+    let out = tmp.path().join("sw");
+    ok(&sweep(&[&s, "--out", out.to_str().expect("utf8")]));
+    let before = std::fs::read(out.join("sweep.csv")).expect("csv");
+    for f in ["sweep.csv", "sweep.json", "sweep.html", "lines_iae_total.svg"] {
+        std::fs::remove_file(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    ok(&run_with_watchdog(c, LIMIT));
+    assert!(std::fs::read(out.join("sweep.csv")).expect("csv") == before, "rebuilt differently");
+    assert!(
+        out.join("sweep.html").exists()
+            && out.join("lines_iae_total.svg").exists()
+            && out.join("sweep.json").exists()
+    );
+    // With a point's result gone, report says how many are missing.
+    std::fs::remove_file(out.join("points").join("0000001.json")).expect("rm");
+    let mut c = teleop();
+    c.arg("report").arg(&out);
+    let o = run_with_watchdog(c, LIMIT);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("3 of 4 points have results (1 missing)"));
 }

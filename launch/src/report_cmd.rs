@@ -27,6 +27,9 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
     if dir.join(SIM_CONFIG_FILE).exists() {
         return sim_report(dir);
     }
+    if dir.join(crate::sweep::SPEC_FILE).exists() {
+        return crate::sweep::report(dir);
+    }
     if !dir.join(CONFIG_FILE).exists() && !dir.join("master.tlog").exists() {
         if dir.join("summary.json").exists() && dir.join("master.csv").exists() {
             let parent = dir.parent().filter(|p| p.join(SIM_CONFIG_FILE).exists());
@@ -44,8 +47,9 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
             );
         }
         anyhow::bail!(
-            "{}: not a Teleop sim, run or soak directory (it has none of {SIM_CONFIG_FILE}, {CONFIG_FILE}, master.tlog)",
-            dir.display()
+            "{}: not a Teleop sim, run, soak or sweep directory (it has none of {SIM_CONFIG_FILE}, {CONFIG_FILE}, master.tlog, {})",
+            dir.display(),
+            crate::sweep::SPEC_FILE
         );
     }
     let config_path = dir.join(CONFIG_FILE);

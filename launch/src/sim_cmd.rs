@@ -11,6 +11,7 @@ use teleop_common::plant::TwoLinkArm;
 use teleop_common::scenario::{N, Scenario};
 use teleop_common::sim::Simulation;
 use teleop_common::theorem::{predict, predict_side};
+use teleop_common::tick::TickRecord;
 use teleop_common::vocab::PerRole;
 use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
@@ -74,43 +75,71 @@ pub fn simulate(
     // The tracking figures stop at the first fault (a side that went
     // non-finite); the safety tally and the CSVs keep every tick.
     let mut valid_until_k = u64::MAX;
-    let mut writers = match dir {
-        Some(d) => Some((
-            RecordWriter::create::<2>(&d.join("master.csv"))?,
-            RecordWriter::create::<2>(&d.join("slave.csv"))?,
-        )),
-        None => None,
-    };
     let mut io_error = None;
     let mut wall = crate::summary::WallWatch::new(&sc);
     let mut traces = traces.then(|| Traces::new(sc.ticks()));
-    sim.run(sc.ticks(), |m, s| {
-        wall.observe(&s.record);
-        safety.master.observe(&m.record, limit);
-        safety.slave.observe(&s.record, limit);
-        if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
-            valid_until_k = valid_until_k.min(m.record.k);
-        }
-        if m.record.k < valid_until_k {
-            metrics.observe(&m.record, &s.record);
-        }
-        if let Some(t) = traces.as_mut() {
-            t.master.observe(&m.record);
-            t.slave.observe(&s.record);
-        }
-        if let Some((wm, ws)) = writers.as_mut()
-            && io_error.is_none()
-            && let Err(e) = wm.write(&m.record).and_then(|()| ws.write(&s.record))
+    // The CSV rows are formatted on a second thread while the simulation runs
+    // (formatting 370 000 floats costs as much as simulating them): batches of
+    // records go through a bounded channel, so memory stays flat.
+    const BATCH: usize = 512;
+    type Batch = Vec<(TickRecord<2>, TickRecord<2>)>;
+    let written: Result<()> = std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
+        let writer = dir.map(|d| {
+            let (mp, sp) = (d.join("master.csv"), d.join("slave.csv"));
+            scope.spawn(move || -> Result<()> {
+                let (mut wm, mut ws) = (RecordWriter::create::<2>(&mp)?, RecordWriter::create::<2>(&sp)?);
+                for batch in rx {
+                    for (m, s) in &batch {
+                        wm.write(m)?;
+                        ws.write(s)?;
+                    }
+                }
+                wm.finish()?;
+                ws.finish()
+            })
+        });
+        let mut batch: Batch = Vec::with_capacity(BATCH);
+        let mut sender = writer.is_some().then_some(tx);
+        sim.run(sc.ticks(), |m, s| {
+            wall.observe(&s.record);
+            safety.master.observe(&m.record, limit);
+            safety.slave.observe(&s.record, limit);
+            if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
+                valid_until_k = valid_until_k.min(m.record.k);
+            }
+            if m.record.k < valid_until_k {
+                metrics.observe(&m.record, &s.record);
+            }
+            if let Some(t) = traces.as_mut() {
+                t.master.observe(&m.record);
+                t.slave.observe(&s.record);
+            }
+            if let Some(tx) = &sender {
+                batch.push((m.record, s.record));
+                if batch.len() == BATCH
+                    && tx.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))).is_err()
+                {
+                    // The writer stopped on an error; it is reported below.
+                    sender = None;
+                }
+            }
+        });
+        if let Some(tx) = sender.take()
+            && !batch.is_empty()
         {
-            io_error = Some(e);
+            let _ = tx.send(batch);
+        }
+        match writer {
+            Some(h) => h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the CSV writer thread panicked"))),
+            None => Ok(()),
         }
     });
+    if let Err(e) = written {
+        io_error = Some(e);
+    }
     if let Some(e) = io_error {
         return Err(e);
-    }
-    if let Some((wm, ws)) = writers {
-        wm.finish()?;
-        ws.finish()?;
     }
     if let Some(t) = traces.as_mut() {
         t.finish();

@@ -198,6 +198,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     let stop = AtomicBool::new(false);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| anyhow!("{e}"))?;
     let keep = args.keep_traces;
+    let plots = !args.no_plots;
     let results: Vec<Result<()>> = pool.install(|| {
         todo.par_iter()
             .map(|&i| {
@@ -207,7 +208,30 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                 let r = (|| {
                     let p = spec.point(i)?;
                     let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
-                    let (summary, _) = crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), false)?;
+                    let (summary, traces) =
+                        crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), keep && plots)?;
+                    if let (Some(d), Some(t)) = (&dir, &traces) {
+                        // A kept point is a simulation like any other: its figures and page.
+                        let figures = crate::figures::write(d, &crate::figures::run_figures(t, false))?;
+                        let values: Vec<String> = spec
+                            .axes
+                            .iter()
+                            .zip(&p.values)
+                            .map(|(a, v)| format!("{} = {v}", a.path))
+                            .collect();
+                        crate::pages::single(
+                            d,
+                            &format!(
+                                "sweep point {i}: {} ({})",
+                                values.join(", "),
+                                summary.controller_label()
+                            ),
+                            &summary,
+                            None,
+                            vec![crate::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
+                            figures,
+                        )?;
+                    }
                     save_point(out, &PointResult::new(&p, &summary))
                 })();
                 if r.is_err() {
@@ -228,6 +252,39 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     output::write(out, &spec, &all, shard, !args.no_plots)?;
     crate::console::out(&output::ranking_text(&spec, &all));
     crate::console::out(&format!("results in {}", out.display()));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `teleop report DIR` on a sweep: `sweep.csv`, `sweep.json`, the figures and
+/// `sweep.html` again from `DIR/points` (after a crash, or with a newer
+/// teleop). A sweep with points missing is refused, naming how many.
+pub fn report(dir: &Path) -> Result<ExitCode> {
+    let text = std::fs::read_to_string(dir.join(SPEC_FILE))
+        .with_context(|| format!("reading {}", dir.join(SPEC_FILE).display()))?;
+    let spec = Spec::parse(&text, dir)?;
+    let all = saved_points(dir)?;
+    // A shard's directory holds every N-th point: its shard is in sweep.json.
+    let shard = std::fs::read_to_string(dir.join("sweep.json"))
+        .ok()
+        .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+        .and_then(|j| j["shard"].as_str().map(String::from))
+        .map(|s| parse_shard(&s))
+        .transpose()?;
+    let expected = shard.map_or(spec.len(), |(s, n)| (0..spec.len()).filter(|i| i % n == s).count());
+    if all.len() != expected {
+        bail!(
+            "{}: {} of {expected} points have results ({} missing): finish it with teleop sweep --resume",
+            dir.display(),
+            all.len(),
+            expected - all.len()
+        );
+    }
+    output::write(dir, &spec, &all, shard, true)?;
+    crate::console::out(&output::ranking_text(&spec, &all));
+    crate::console::out(&format!(
+        "rebuilt sweep.csv, sweep.json, the figures and sweep.html in {}",
+        dir.display()
+    ));
     Ok(ExitCode::SUCCESS)
 }
 
