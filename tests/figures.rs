@@ -144,7 +144,7 @@ fn a_run_draws_the_achieved_delay_and_the_safety_states() {
     let o = run_with_watchdog(c, LIMIT);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stems = linked_figures(&out);
-    for want in ["achieved_delay", "safety_states", "master_errors", "positions_joint2"] {
+    for want in ["achieved_delay", "channel_delay", "safety_states", "master_errors", "positions_joint2"] {
         assert!(stems.iter().any(|s| s == want), "no {want} in {stems:?}");
     }
     let html = std::fs::read_to_string(out.join("report.html")).expect("html");

@@ -204,7 +204,8 @@ fn bad_specs_are_refused_naming_the_point_and_nothing_runs() {
 #[test]
 fn kept_traces_are_each_points_own_simulation_files() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let s = spec(tmp.path(), "s.toml", "controllers = [\"ftsm\"]\n[axes]\n\"network.tm_s\" = [0.25]\n");
+    let s =
+        spec(tmp.path(), "s.toml", "controllers = [\"ftsm\", \"pd\"]\n[axes]\n\"network.tm_s\" = [0.25]\n");
     let out = tmp.path().join("sw");
     ok(&sweep(&[&s, "--keep-traces", "--out", out.to_str().expect("utf8")]));
     let d = out.join("traces").join("0000000");
@@ -223,6 +224,17 @@ fn kept_traces_are_each_points_own_simulation_files() {
     let html = std::fs::read_to_string(d.join("report.html")).expect("the point's report.html");
     assert!(html.contains("sweep point 0: network.tm_s = 0.25 (ftsm)") && html.contains("master_errors.svg"));
     assert_eq!(&std::fs::read(d.join("master_errors.png")).expect("png")[..8], b"\x89PNG\r\n\x1a\n");
+    // And the combination compares its controllers on one axis per quantity.
+    let combo = out.join("traces").join("combo-0000000");
+    let svg = std::fs::read_to_string(combo.join("compare_master_errors_joint1.svg")).expect("comparison");
+    assert!(
+        svg.contains(">\nftsm\n</text>") && svg.contains(">\npd\n</text>"),
+        "both controllers on the axis"
+    );
+    let html = std::fs::read_to_string(combo.join("report.html")).expect("page");
+    assert!(
+        html.contains("href=\"../0000000/report.html\"") && html.contains("href=\"../0000001/report.html\"")
+    );
 }
 
 #[test]

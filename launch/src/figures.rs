@@ -361,6 +361,38 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
     out
 }
 
+/// The channel's figure: the achieved delay of every released sample (release
+/// minus the sender's tick time, ms) over its send time, per direction, each
+/// direction's `(send time s, delay ms)` points decimated like the traces.
+pub fn channel_delay_figure(directions: [(&str, Vec<(f64, f64)>); 2], ticks: u64) -> Option<Figure> {
+    let series: Vec<Series> = directions
+        .into_iter()
+        .filter(|(_, pts)| !pts.is_empty())
+        .map(|(label, mut pts)| {
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let per = (pts.len() as u64).div_ceil(BUCKETS).max(1).min(ticks.max(1)) as usize;
+            let mut env = Envelope::default();
+            for chunk in pts.chunks(per) {
+                chunk.iter().for_each(|(t, v)| env.add(*t, *v));
+                env.close();
+            }
+            Series { label: label.to_string(), points: env.points }
+        })
+        .collect();
+    (!series.is_empty()).then(|| Figure {
+        stem: "channel_delay".into(),
+        caption: "The achieved delay of every sample through the channel, by its send time".into(),
+        plot: Plot::Lines {
+            title: "The achieved delay of every sample through the channel, by its send time".into(),
+            x_label: "send time (s)".into(),
+            y_label: "delay (ms)".into(),
+            log_y: false,
+            series,
+            references: Vec::new(),
+        },
+    })
+}
+
 /// Comparison figures: every run's line of each quantity on one axis, one
 /// figure per side, quantity and joint.
 pub fn comparison_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {

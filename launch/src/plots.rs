@@ -325,8 +325,12 @@ where
                 let hi = if y_max > lo { y_max * 8.0 } else { lo * 10.0 };
                 draw_lines(root, plot, 0.0..x_max, (lo / 2.0..hi).log_scale())?;
             } else {
-                let lo = y_min.min(0.0);
-                let hi = if y_max > lo { y_max + (y_max - lo) * 0.4 } else { lo + 1.0 };
+                // A margin below the lowest point: a thick line on the plot's
+                // edge is otherwise drawn over the axis labels in PNG.
+                let base = y_min.min(0.0);
+                let span = if y_max > base { y_max - base } else { 1.0 };
+                let lo = base - span * 0.03;
+                let hi = if y_max > base { y_max + span * 0.4 } else { base + 1.0 };
                 draw_lines(root, plot, 0.0..x_max, lo..hi)?;
             }
         }
@@ -368,8 +372,19 @@ where
         .map_err(e)?;
     for (i, s) in series.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
+        // A zigzag (the min/max envelope of a noisy signal) drawn 2 px wide
+        // grows miter spikes past the axes in PNG: such series are drawn 1 px wide.
+        let (lo, hi) =
+            s.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p.1), h.max(p.1)));
+        let step = (hi - lo) * 0.01;
+        let reversals = s
+            .points
+            .windows(3)
+            .filter(|w| (w[1].1 - w[0].1) * (w[2].1 - w[1].1) < 0.0 && (w[1].1 - w[0].1).abs() > step)
+            .count();
+        let width = if s.points.len() > 100 && reversals * 5 > s.points.len() { 1 } else { 2 };
         chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(s.points.iter().copied(), colour.stroke_width(width)))
             .map_err(e)?
             .label(s.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));

@@ -689,7 +689,24 @@ pub fn convert(
         mr.iter().for_each(|r| traces.master.observe(r));
         sr.iter().for_each(|r| traces.slave.observe(r));
         traces.finish();
-        let figures = crate::figures::write(out, &crate::figures::run_figures(&traces, true))?;
+        let mut figs = crate::figures::run_figures(&traces, true);
+        let rate = sc.timing.rate_hz;
+        let delays = |d: teleop_common::vocab::Direction| -> Vec<(f64, f64)> {
+            channel
+                .samples
+                .iter()
+                .filter(|s| s.direction == d)
+                .map(|s| (s.seq as f64 / rate, s.release_ns.saturating_sub(s.tick_mono_ns) as f64 / 1e6))
+                .collect()
+        };
+        figs.extend(crate::figures::channel_delay_figure(
+            [
+                ("m2s", delays(teleop_common::vocab::Direction::MasterToSlave)),
+                ("s2m", delays(teleop_common::vocab::Direction::SlaveToMaster)),
+            ],
+            sc.ticks(),
+        ));
+        let figures = crate::figures::write(out, &figs)?;
         crate::pages::single(
             out,
             &format!(

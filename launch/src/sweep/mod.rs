@@ -250,9 +250,55 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         bail!("{}: {} of {expected} points have results", out.display(), all.len());
     }
     output::write(out, &spec, &all, shard, !args.no_plots)?;
+    if keep && plots && spec.controllers.len() > 1 {
+        pool.install(|| compare_kept(out, &spec, shard))?;
+    }
     crate::console::out(&output::ranking_text(&spec, &all));
     crate::console::out(&format!("results in {}", out.display()));
     Ok(ExitCode::SUCCESS)
+}
+
+/// With `--keep-traces`, each combination of axis values gets the comparison
+/// figures of `teleop sim --controller all` in `traces/combo-<c>/`: every
+/// controller's run of it on one axis per quantity, and a page linking each
+/// point's own. The runs are simulated again for their traces (deterministic:
+/// the same runs as the points', at the cost of a second pass).
+fn compare_kept(out: &Path, spec: &Spec, shard: Option<(usize, usize)>) -> Result<()> {
+    let k = spec.controllers.len();
+    let combos: Vec<usize> = (0..spec.combinations())
+        .filter(|c| shard.is_none_or(|(s, n)| (0..k).any(|j| (c * k + j) % n == s)))
+        .collect();
+    combos
+        .par_iter()
+        .map(|&c| -> Result<()> {
+            let mut runs: Vec<(String, crate::figures::Traces, usize)> = Vec::new();
+            let mut summaries = Vec::new();
+            for j in 0..k {
+                let p = spec.point(c * k + j)?;
+                let (summary, traces) = crate::sim_cmd::simulate(&p.scenario, None, None, true)?;
+                if let Some(t) = traces {
+                    runs.push((summary.controller_label(), t, p.index));
+                }
+                summaries.push(summary);
+            }
+            let dir = out.join("traces").join(format!("combo-{c:07}"));
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            let labelled: Vec<(String, &crate::figures::Traces)> =
+                runs.iter().map(|(l, t, _)| (l.clone(), t)).collect();
+            let figures = crate::figures::write(&dir, &crate::figures::comparison_figures(&labelled))?;
+            let values: Vec<String> =
+                spec.axes.iter().zip(spec.values(c)).map(|(a, v)| format!("{} = {v}", a.path)).collect();
+            let links: Vec<String> = runs.iter().map(|(_, _, i)| format!("../{i:07}")).collect();
+            crate::pages::comparison(
+                &dir,
+                &format!("sweep: {}, every controller", values.join(", ")),
+                &summaries,
+                &links,
+                vec![crate::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
+                figures,
+            )
+        })
+        .collect()
 }
 
 /// `teleop report DIR` on a sweep: `sweep.csv`, `sweep.json`, the figures and
