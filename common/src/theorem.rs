@@ -196,18 +196,26 @@ where
         k2_min: c.gains().k2.min(),
         inertia_max: arm.inertia_eigenvalue_bounds().1,
     };
-    let reaching = reaching_time(u0, c.gains().rho, me, me);
-    let closed: Vec<f64> = e.iter().map(|&e| law.sliding_time(e)).collect();
-    let quad: Vec<f64> = e.iter().map(|&e| law.sliding_time_quadrature(e)).collect();
-    let t2_max = closed.iter().copied().fold(0.0, f64::max);
-    Some(Prediction {
-        u0,
-        reaching,
-        sliding_time_initial_s: closed,
-        sliding_time_initial_quadrature_s: quad,
-        predicted_total_s: reaching.t1_s + t2_max,
-        law,
-    })
+    Some(Prediction::of(u0, reaching_time(u0, c.gains().rho, me, me), law, e.iter().copied()))
+}
+
+impl Prediction {
+    /// `T = T1 + max T2(e0)` from `U0`, the reaching time and the initial
+    /// errors `e0` (closed form and, as its check, quadrature).
+    fn of(u0: f64, reaching: ReachingTime, law: SlidingLaw, e0: impl Iterator<Item = f64>) -> Self {
+        let e0: Vec<f64> = e0.collect();
+        let closed: Vec<f64> = e0.iter().map(|&e| law.sliding_time(e)).collect();
+        let quad: Vec<f64> = e0.iter().map(|&e| law.sliding_time_quadrature(e)).collect();
+        let t2_max = closed.iter().copied().fold(0.0, f64::max);
+        Self {
+            u0,
+            reaching,
+            sliding_time_initial_s: closed,
+            sliding_time_initial_quadrature_s: quad,
+            predicted_total_s: reaching.t1_s + t2_max,
+            law,
+        }
+    }
 }
 
 /// Theorem 2's prediction from the two sides at tick 0, or `None` when it does not
@@ -258,15 +266,5 @@ where
         });
     }
     let reaching = reaching_time(u0, cm.gains().rho, sides[0], sides[1]);
-    let closed: Vec<f64> = e0.iter().map(|&e| law.sliding_time(e)).collect();
-    let quad: Vec<f64> = e0.iter().map(|&e| law.sliding_time_quadrature(e)).collect();
-    let t2_max = closed.iter().copied().fold(0.0, f64::max);
-    Some(Prediction {
-        u0,
-        reaching,
-        sliding_time_initial_s: closed,
-        sliding_time_initial_quadrature_s: quad,
-        predicted_total_s: reaching.t1_s + t2_max,
-        law,
-    })
+    Some(Prediction::of(u0, reaching, law, e0.into_iter()))
 }

@@ -420,43 +420,17 @@ pub fn html_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
-/// A small HTML page: a title, tables (rows of cells, first row the header) and
-/// the pictures (`stem` of each, shown as SVG and linked to the PNG).
+/// The soak's page: a title, tables (rows of cells, first row the header), the
+/// pictures (`stem`, caption) and a link to `soak.json` ([`page`]'s layout).
 pub fn html(title: &str, tables: &[(String, Vec<Vec<String>>)], pictures: &[(&str, &str)]) -> String {
-    let mut s = String::new();
-    let t = html_escape(title);
-    let _ = write!(
-        s,
-        "<!doctype html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{t}</title>\n<style>\n\
-         body {{ font-family: sans-serif; margin: 2em; max-width: 1000px; }}\n\
-         table {{ border-collapse: collapse; margin-bottom: 1.5em; }}\n\
-         th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }}\n\
-         th:first-child, td:first-child {{ text-align: left; }}\n\
-         img {{ width: 100%; border: 1px solid #ddd; }}\n</style>\n</head>\n<body>\n<h1>{t}</h1>\n"
-    );
-    for (caption, rows) in tables {
-        let _ = writeln!(s, "<h2>{}</h2>\n<table>", html_escape(caption));
-        for (i, row) in rows.iter().enumerate() {
-            let cell = if i == 0 { "th" } else { "td" };
-            s.push_str("<tr>");
-            for c in row {
-                let _ = write!(s, "<{cell}>{}</{cell}>", html_escape(c));
-            }
-            s.push_str("</tr>\n");
-        }
-        s.push_str("</table>\n");
-    }
-    for (stem, caption) in pictures {
-        let _ = writeln!(
-            s,
-            "<h2>{c}</h2>\n<p><a href=\"{stem}.png\"><img src=\"{stem}.svg\" alt=\"{c}\"></a></p>",
-            c = html_escape(caption)
-        );
-    }
-    s.push_str(
-        "<p>Numbers and serialised histograms: <a href=\"soak.json\">soak.json</a>.</p>\n</body>\n</html>\n",
-    );
-    s
+    let mut sections: Vec<Section> =
+        tables.iter().map(|(c, rows)| Section::Table(c.clone(), rows.clone())).collect();
+    sections.push(Section::Figures(pictures.iter().map(|(s, c)| (s.to_string(), c.to_string())).collect()));
+    sections.push(Section::Links(
+        "Numbers and serialised histograms".into(),
+        vec![("soak.json".into(), "soak.json".into())],
+    ));
+    page(title, &sections)
 }
 
 /// One part of an HTML page.
