@@ -24,10 +24,14 @@ fn linked_figures(dir: &Path) -> Vec<String> {
     for stem in &stems {
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg")))
             .unwrap_or_else(|e| panic!("{stem}.svg: {e}"));
-        assert!(
-            svg.starts_with("<svg") && svg.contains("<polyline") || svg.contains("<rect"),
-            "{stem}.svg has no data"
-        );
+        assert!(svg.starts_with("<svg"), "{stem}.svg is not an SVG");
+        // Drawn data: a polyline of more than 10 points (a legend's sample line has 2).
+        let longest = svg
+            .split("points=\"")
+            .skip(1)
+            .map(|p| p.split('"').next().unwrap_or("").split(' ').count())
+            .max();
+        assert!(longest.is_some_and(|n| n > 10), "{stem}.svg has no data line");
         let png =
             std::fs::read(dir.join(format!("{stem}.png"))).unwrap_or_else(|e| panic!("{stem}.png: {e}"));
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");

@@ -75,7 +75,6 @@ pub fn simulate(
     // The tracking figures stop at the first fault (a side that went
     // non-finite); the safety tally and the CSVs keep every tick.
     let mut valid_until_k = u64::MAX;
-    let mut io_error = None;
     let mut wall = crate::summary::WallWatch::new(&sc);
     let mut traces = traces.then(|| Traces::new(sc.ticks()));
     // The CSV rows are formatted on a second thread while the simulation runs
@@ -135,12 +134,7 @@ pub fn simulate(
             None => Ok(()),
         }
     });
-    if let Err(e) = written {
-        io_error = Some(e);
-    }
-    if let Some(e) = io_error {
-        return Err(e);
-    }
+    written?;
     if let Some(t) = traces.as_mut() {
         t.finish();
     }
