@@ -630,7 +630,23 @@ fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_noth
         out.to_str().expect("utf8"),
     ]));
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(20));
-    std::thread::sleep(Duration::from_millis(1500));
+    // A tap hears the channel announce the profile in force, before and after.
+    let mut tap = teleop_runtime::tap::Tap::new(&inst, "tap.swap").expect("tap");
+    let mut announced = Vec::new();
+    let mut listen = |tap: &mut teleop_runtime::tap::Tap, for_ms: u64| {
+        let t0 = std::time::Instant::now();
+        while t0.elapsed() < Duration::from_millis(for_ms) {
+            tap.attach().expect("attach");
+            tap.poll(|seen| {
+                if let teleop_runtime::tap::Seen::Profiles(p) = seen {
+                    announced.push(p.get(Direction::MasterToSlave));
+                }
+            })
+            .expect("poll");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    listen(&mut tap, 1500);
     let set = |args: &[&str]| {
         let mut c = teleop();
         c.args(["profile", "set", "--instance", &inst]).args(args);
@@ -638,6 +654,7 @@ fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_noth
     };
     let ok = set(&["--direction", "m2s", "lan"]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    listen(&mut tap, 300);
     let refused = set(&[bad.to_str().expect("utf8")]);
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);
@@ -662,6 +679,11 @@ fn a_live_swap_changes_the_delay_from_the_next_sample_and_a_bad_one_changes_noth
     assert!((500..3500).contains(&from), "switched at {from}");
     assert!((m2s[1].from_t_s - from as f64 / 1000.0).abs() < 1e-12);
     assert_eq!(j.network.s2m.segments.len(), 1, "s2m must keep its profile");
+    assert_eq!(
+        announced,
+        vec![(0, "constant".to_string()), (from, "lan".to_string())],
+        "the channel's announcements: the start, then the swap"
+    );
     // The refused swap is on record with its error.
     assert_eq!(j.network.refused_swaps.len(), 1, "{:?}", j.network.refused_swaps);
     assert!(j.network.refused_swaps[0].error.contains("jitter.jitter_ms"), "{:?}", j.network.refused_swaps);

@@ -51,7 +51,7 @@ use teleop_runtime::signals::StopFlag;
 use teleop_runtime::telemetry::TelemetrySink;
 use teleop_runtime::transport::{ChannelTransport, ShmChannelTransport};
 use teleop_runtime::wake::EventWaiter;
-use teleop_runtime::wire::{Grant, Status, WireSample, process_from_code, services};
+use teleop_runtime::wire::{Grant, ProfileState, Status, WireSample, process_from_code, services};
 
 pub use link::{Link, Released};
 
@@ -290,6 +290,9 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
     /// the end of the log and announces DONE.
     pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
         let mut wakes = 0u64;
+        // The profiles in force from the start (taps attaching later get it:
+        // the service keeps the last one).
+        self.announce_profiles();
         loop {
             wakes += 1;
             if wakes == WARMUP_WAKES {
@@ -327,16 +330,35 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
         }
     }
 
-    /// Takes every arrived sample into its direction's link.
+    /// Takes every arrived sample into its direction's link; after a profile
+    /// switch, tells the taps which profiles are in force.
     #[inline]
     fn take_arrivals(&mut self) {
+        let mut switched = false;
         for (direction, link) in self.links.iter_mut() {
             while let Some(s) = self.transport.receive(direction) {
                 let blackout = self.faults.blackout(direction, s.seq as f64 / self.rate_hz);
                 for entry in link.arrive(s, monotonic_ns(), blackout).into_iter().flatten() {
+                    switched |= matches!(entry, ChannelEntry::Segment { .. });
                     self.sink.push(entry);
                 }
             }
+        }
+        if switched {
+            self.announce_profiles();
+        }
+    }
+
+    /// Publishes the profile in force per direction (copies into a fixed
+    /// payload: no allocation).
+    fn announce_profiles(&mut self) {
+        let (m2s, s2m) = (&self.links.m2s, &self.links.s2m);
+        let state = ProfileState::new(
+            (m2s.segment_from_seq(), m2s.profile().name.as_str()),
+            (s2m.segment_from_seq(), s2m.profile().name.as_str()),
+        );
+        if !self.transport.announce_profiles(&state) {
+            self.counters.publish_failures += 1;
         }
     }
 

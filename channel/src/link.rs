@@ -61,6 +61,8 @@ pub struct Link {
     silent: bool,
     /// The tick period (ns), for the virtual clock's due times.
     period_ns: u64,
+    /// The first sequence number under the profile in force.
+    segment_from_seq: u64,
 }
 
 impl Link {
@@ -92,6 +94,7 @@ impl Link {
             last_arrival_ns: None,
             silent: false,
             period_ns: (1e9 / rate_hz).round() as u64,
+            segment_from_seq: 0,
         }
     }
 
@@ -151,6 +154,12 @@ impl Link {
     /// The profile in force.
     pub fn profile(&self) -> &Profile {
         self.model.profile()
+    }
+
+    /// The first sequence number under the profile in force (0 for the
+    /// scenario's own).
+    pub fn segment_from_seq(&self) -> u64 {
+        self.segment_from_seq
     }
 
     /// Queue capacity (samples).
@@ -213,6 +222,9 @@ impl Link {
         if let Some((p, id)) = self.staged.take() {
             self.model.swap(p);
             switched = Some((SegmentSource::LiveSwap, id));
+        }
+        if switched.is_some() {
+            self.segment_from_seq = sample.seq;
         }
         let switch = switched.map(|(source, id)| {
             ChannelEntry::segment(

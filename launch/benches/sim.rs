@@ -1,6 +1,7 @@
 //! `teleop sim`'s work in-process, with its CSV and JSON output (issue 2 target
 //! for `--controller all`; the wall time of the real command is measured by
-//! `scripts/bench-sim-cli.sh`).
+//! `scripts/bench-sim-cli.sh`), and the simulation core alone (the paper's
+//! scenario, no output), the floor any output is measured against (issue 12).
 //!
 //! `cargo bench -p teleop-launch --bench sim`
 
@@ -21,6 +22,7 @@ fn sim_with_output(c: &mut Criterion) {
                 // Every iteration rewrites the same outputs.
                 force: true,
                 no_plots: !plots,
+                mcap: false,
             };
             b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
         });
@@ -28,5 +30,17 @@ fn sim_with_output(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, sim_with_output);
+/// The paper's scenario simulated and summarised, nothing written: what a sweep
+/// point costs, and the part of `teleop sim` no output format can speed up.
+fn sim_core(c: &mut Criterion) {
+    let sc = teleop_common::scenario::Scenario::paper();
+    let mut g = c.benchmark_group("sim_core");
+    g.sample_size(20);
+    g.bench_function("nftsm", |b| {
+        b.iter(|| teleop_launch::sim_cmd::simulate(&sc, None, None, false).expect("sim"));
+    });
+    g.finish();
+}
+
+criterion_group!(benches, sim_core, sim_with_output);
 criterion_main!(benches);

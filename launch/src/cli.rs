@@ -40,6 +40,16 @@ pub enum Command {
     /// Delay profiles: list, show, set (a live swap), convert a ping log.
     #[command(subcommand)]
     Profile(ProfileCmd),
+    /// Convert a run's or a simulation's directory: `--mcap FILE` for
+    /// Foxglove, PlotJuggler and Rerun.
+    Export(ExportArgs),
+    /// Watch a run live in the terminal (attaches as a tap; waits for a run
+    /// of the instance to start).
+    Watch(WatchArgs),
+    /// Write the iceoryx2 config that makes the `iox2` CLI see an instance's
+    /// services (`iox2 service list`, `iox2 service details`).
+    #[command(name = "iox2-config")]
+    Iox2Config(Iox2ConfigArgs),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
@@ -88,6 +98,58 @@ pub struct RunArgs {
     /// No figures and no report.html (the CSVs, logs and summary.json only).
     #[arg(long)]
     pub no_plots: bool,
+    /// Also write the run as MCAP (`recording.mcap` in the output directory).
+    #[arg(long)]
+    pub mcap: bool,
+    /// No live status line on the terminal while the run goes.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `teleop export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A `teleop run` or `teleop sim` output directory.
+    pub dir: PathBuf,
+    /// Write the recording as MCAP to this file.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: PathBuf,
+}
+
+/// `teleop watch`.
+#[derive(Debug, Args)]
+pub struct WatchArgs {
+    /// The run's instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Seconds of history the sparklines show.
+    #[arg(long, default_value_t = 5.0)]
+    pub window_s: f64,
+    /// Headless: no terminal UI; print a text frame every --every seconds to
+    /// stdout (for logs and tests) and end when the run ends.
+    #[arg(long)]
+    pub headless: bool,
+    /// Headless: seconds between frames.
+    #[arg(long, default_value_t = 1.0)]
+    pub every: f64,
+    /// Give up if no run starts within this many seconds (0: wait forever).
+    #[arg(long, default_value_t = 0.0)]
+    pub timeout_s: f64,
+}
+
+/// `teleop iox2-config`.
+#[derive(Debug, Args)]
+pub struct Iox2ConfigArgs {
+    /// The instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Where to write it (the iox2 CLI reads `config/iceoryx2.toml` in the
+    /// current directory first); `-` prints it.
+    #[arg(long, default_value = "config/iceoryx2.toml")]
+    pub out: PathBuf,
+    /// Replace an existing file.
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl RunArgs {
@@ -256,6 +318,9 @@ pub struct SimArgs {
     /// No figures and no report.html (the CSVs and summary.json only).
     #[arg(long)]
     pub no_plots: bool,
+    /// Also write each run as MCAP (`recording.mcap` beside its CSVs).
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 /// `teleop paper`.

@@ -38,8 +38,41 @@ pub fn out(text: &str) {
     to_log(text);
 }
 
+/// The live status line on stderr, while one is shown (never logged).
+static STATUS: Mutex<Option<String>> = Mutex::new(None);
+
 /// A line to stderr (progress, the processes' logs, errors), and to the log.
+/// A live status line, if shown, is cleared first and redrawn after.
 pub fn err(text: &str) {
-    let _ = writeln!(std::io::stderr().lock(), "{text}");
+    let status = STATUS.lock().ok();
+    let shown = status.as_ref().and_then(|s| s.as_ref());
+    let mut e = std::io::stderr().lock();
+    let _ = match shown {
+        Some(line) => write!(e, "\r\x1b[K{text}\n{line}"),
+        None => writeln!(e, "{text}"),
+    };
+    let _ = e.flush();
     to_log(text);
+}
+
+/// Shows (or redraws) the one-line live status on stderr; only for a
+/// terminal (the caller checks).
+pub fn status(line: &str) {
+    if let Ok(mut s) = STATUS.lock() {
+        let mut e = std::io::stderr().lock();
+        let _ = write!(e, "\r\x1b[K{line}");
+        let _ = e.flush();
+        *s = Some(line.to_string());
+    }
+}
+
+/// Removes the live status line.
+pub fn status_clear() {
+    if let Ok(mut s) = STATUS.lock()
+        && s.take().is_some()
+    {
+        let mut e = std::io::stderr().lock();
+        let _ = write!(e, "\r\x1b[K");
+        let _ = e.flush();
+    }
 }

@@ -25,6 +25,9 @@ fn main() -> ExitCode {
         Command::Sweep(s) => report(teleop_launch::sweep::run(&s)),
         Command::Paper(p) => report(teleop_launch::paper_cmd::run(&p.out, p.force)),
         Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
+        Command::Export(e) => report(teleop_launch::mcap_export::run(&e)),
+        Command::Watch(w) => report(teleop_launch::watch::run(&w)),
+        Command::Iox2Config(c) => report(teleop_launch::iox2_config::run(&c)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }
 }

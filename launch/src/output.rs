@@ -37,11 +37,16 @@ pub fn header<const N: usize>() -> Vec<String> {
 /// marks a quantity the controller does not have (`s`, `w_hat`, `theta` of the
 /// baselines). Rows hold only numbers, which never need CSV quoting, so they are
 /// formatted straight into the buffer (the header goes through the csv crate).
-#[allow(missing_debug_implementations)] // ryu::Buffer has no Debug.
+///
+/// The digits are Zmij's (the `zmij` crate), which are ryu's, and so is the
+/// layout except that Zmij writes `1e+16` where ryu and earlier Teleop
+/// versions wrote `1e16`: the `+` is dropped, so the bytes are unchanged
+/// (the goldens in tests/golden.rs hold them).
+#[allow(missing_debug_implementations)] // zmij::Buffer has no Debug.
 pub struct RecordWriter {
     path: PathBuf,
     out: BufWriter<File>,
-    buf: ryu::Buffer,
+    buf: zmij::Buffer,
     line: Vec<u8>,
 }
 
@@ -53,7 +58,7 @@ impl RecordWriter {
         hdr.write_record(header::<N>())?;
         let mut out = BufWriter::with_capacity(1 << 16, file);
         out.write_all(&hdr.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
-        Ok(Self { path: path.to_owned(), out, buf: ryu::Buffer::new(), line: Vec::with_capacity(1024) })
+        Ok(Self { path: path.to_owned(), out, buf: zmij::Buffer::new(), line: Vec::with_capacity(1024) })
     }
 
     /// Appends one row (formatted into a line buffer, then one write).
@@ -61,7 +66,7 @@ impl RecordWriter {
         let Self { out, buf, path, line } = self;
         line.clear();
         let mut field = |x: f64| {
-            line.extend_from_slice(buf.format(x).as_bytes());
+            push_shortest(line, buf, x);
             line.push(b',');
         };
         field(r.t_s);
@@ -83,6 +88,25 @@ impl RecordWriter {
     /// Flushes everything to disk.
     pub fn finish(mut self) -> Result<()> {
         self.out.flush().with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// Appends the shortest decimal that reads back to `x`, in ryu's layout
+/// (`1e16`, not `1e+16`; `NaN`, `inf`, `-inf`).
+fn push_shortest(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
+    let s = buf.format(x);
+    // Only |x| >= 1e16 takes a signed exponent: rare (a diverged run).
+    if x.abs() < 1e16 || !x.is_finite() {
+        line.extend_from_slice(s.as_bytes());
+        return;
+    }
+    match s.split_once("e+") {
+        Some((mantissa, exp)) => {
+            line.extend_from_slice(mantissa.as_bytes());
+            line.push(b'e');
+            line.extend_from_slice(exp.as_bytes());
+        }
+        None => line.extend_from_slice(s.as_bytes()),
     }
 }
 
@@ -171,4 +195,53 @@ pub fn check_disk(dir: &Path, needs: &[DiskNeed]) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::push_shortest;
+
+    /// The CSV's float layout is ryu's, byte for byte (the goldens were taken
+    /// with ryu): shortest round-trip digits, `1e16` without a `+`, `1e-7`,
+    /// `NaN`, `inf`; and every value reads back exactly.
+    #[test]
+    fn floats_keep_ryus_layout_and_round_trip() {
+        let cases = [
+            (0.0, "0.0"),
+            (-0.0, "-0.0"),
+            (1e15, "1000000000000000.0"),
+            (1e16, "1e16"),
+            (-1.5e16, "-1.5e16"),
+            (f64::MAX, "1.7976931348623157e308"),
+            (1e-7, "1e-7"),
+            (0.00001, "0.00001"),
+            (0.1 + 0.2, "0.30000000000000004"),
+            (5e-324, "5e-324"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+            (f64::NEG_INFINITY, "-inf"),
+        ];
+        let mut buf = zmij::Buffer::new();
+        for (x, want) in cases {
+            let mut line = Vec::new();
+            push_shortest(&mut line, &mut buf, x);
+            assert_eq!(std::str::from_utf8(&line).unwrap(), want, "{x:e}");
+        }
+        // A spread of magnitudes and signs round-trips exactly.
+        let mut bits: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..100_000 {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            let x = f64::from_bits(bits);
+            if !x.is_finite() {
+                continue;
+            }
+            let mut line = Vec::new();
+            push_shortest(&mut line, &mut buf, x);
+            let text = std::str::from_utf8(&line).unwrap();
+            assert!(!text.contains('+'), "{text}");
+            assert_eq!(text.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{text}");
+        }
+    }
 }

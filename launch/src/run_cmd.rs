@@ -25,7 +25,7 @@ use teleop_common::theorem::predict;
 use teleop_common::vocab::{ClockMode, PerProcess, PerRole, Process};
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
-use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, instance_has_live_nodes};
+use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, live_nodes};
 use teleop_runtime::signals::StopFlag;
 use teleop_runtime::wire::{Control, Status, check_instance, process_from_code, services};
 
@@ -228,17 +228,41 @@ fn stop_all(
 
 /// `teleop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
-    execute(args, &mut |_, _| {}, &mut |out, sc, args, outcome| {
-        let pages = (!args.no_plots).then(|| {
-            let path =
-                args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into()));
-            crate::pages::scenario_sections(path.as_deref(), &args.overrides())
-        });
-        let report = convert(out, sc, args.clock, &args.instance, outcome, pages)?;
-        crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
-        crate::console::out(&runtime_table(&report));
-        Ok(Verdict::of_summary(&report.summary))
-    })
+    use std::io::IsTerminal;
+    // A one-line live status on a terminal (a tap on the run; --quiet: none).
+    let live = std::cell::RefCell::new(
+        (!args.quiet && std::io::stderr().is_terminal())
+            .then(|| crate::live::LiveStatus::new(&args.instance)),
+    );
+    let result = execute(
+        args,
+        &mut |_, _| {
+            if let Some(l) = live.borrow_mut().as_mut() {
+                l.poll();
+            }
+        },
+        &mut |out, sc, args, outcome| {
+            if let Some(l) = live.borrow_mut().as_mut() {
+                l.finish();
+            }
+            let pages = (!args.no_plots).then(|| {
+                let path =
+                    args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into()));
+                crate::pages::scenario_sections(path.as_deref(), &args.overrides())
+            });
+            let report = convert(out, sc, args.clock, &args.instance, outcome, pages)?;
+            if args.mcap {
+                crate::mcap_export::export_beside(out)?;
+            }
+            crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
+            crate::console::out(&runtime_table(&report));
+            Ok(Verdict::of_summary(&report.summary))
+        },
+    );
+    if let Some(l) = live.borrow_mut().as_mut() {
+        l.finish();
+    }
+    result
 }
 
 /// What a caller of [`execute`] sees while the run goes: the children's pids and
@@ -289,14 +313,27 @@ fn disk_needs(sc: &Scenario, soak: bool) -> Vec<crate::output::DiskNeed> {
     needs
 }
 
-/// Takes the instance for this run: its lock, no live node of another run, and
-/// the leftovers of dead ones (a SIGKILLed run) cleaned.
+/// Takes the instance for this run: its lock, no live Teleop node of another
+/// run, and the leftovers of dead ones (a SIGKILLed run) cleaned. Foreign
+/// nodes (taps waiting for the run) are welcome and listed.
 fn claim_instance(instance: &str) -> Result<InstanceLock> {
     let lock = InstanceLock::acquire(instance)?;
-    if instance_has_live_nodes(instance)? {
+    let (own, taps): (Vec<_>, Vec<_>) = live_nodes(instance)?.into_iter().partition(|n| n.is_teleop());
+    if let Some(first) = own.first() {
         bail!(
-            "instance {instance:?} has live iceoryx2 nodes (a run started outside this launcher?); pick another --instance"
+            "instance {instance:?} has {} live Teleop node(s) of another run (e.g. {:?}, pid {}, {}; a run started outside this launcher?); stop it or pick another --instance",
+            own.len(),
+            first.name,
+            first.pid,
+            first.executable
         );
+    }
+    for tap in &taps {
+        let name = if tap.name.is_empty() { "(unnamed)" } else { &tap.name };
+        crate::console::err(&format!(
+            "[launch] tap attached to instance {instance:?}: node {name}, pid {}, {}",
+            tap.pid, tap.executable
+        ));
     }
     let cleaned = cleanup_dead_nodes(instance)?;
     if cleaned > 0 {

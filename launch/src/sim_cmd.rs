@@ -175,6 +175,22 @@ fn write_pages(dir: &Path, config: &SimConfig, summary: &Summary, traces: &Trace
 /// losses that all resumed.
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let (sc, summaries, out) = run_quiet(args)?;
+    if args.mcap {
+        if out.join("summary.json").exists() {
+            crate::mcap_export::export_beside(&out)?;
+        } else {
+            let mut dirs: Vec<PathBuf> = std::fs::read_dir(&out)
+                .with_context(|| format!("reading {}", out.display()))?
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.join("summary.json").exists())
+                .collect();
+            dirs.sort();
+            for d in dirs {
+                crate::mcap_export::export_beside(&d)?;
+            }
+        }
+    }
     Ok(print_results(&sc, &summaries, &out))
 }
 

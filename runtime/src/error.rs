@@ -24,6 +24,18 @@ pub enum RuntimeError {
         #[source]
         source: Cause,
     },
+    /// A service exists with another wire layout (docs/WIRE.md).
+    #[error(
+        "service {service} has wire layout {found} (attribute teleop.wire_layout), this build speaks layout {expected} (docs/WIRE.md): another Teleop version, or a tap that created the service, holds it; stop it or use another --instance"
+    )]
+    WireLayout {
+        /// The service name.
+        service: String,
+        /// The layout it declares (`none` if it declares none).
+        found: String,
+        /// This build's [`crate::wire::WIRE_LAYOUT_VERSION`].
+        expected: u32,
+    },
     /// A file could not be read or written.
     #[error("{what}")]
     Io {

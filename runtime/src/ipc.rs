@@ -8,25 +8,52 @@
 
 use std::fmt::Debug;
 
-use crate::wire::{ProfileRequest, ProfileResponse, instance_prefix, services};
+use crate::wire::{
+    NODE_PREFIX, ProfileRequest, ProfileResponse, WIRE_LAYOUT_KEY, WIRE_LAYOUT_VERSION, instance_prefix,
+    services,
+};
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeValue, AttributeVerifier};
 
 use crate::RuntimeError;
 
-/// Per-service settings (all processes use the same).
-#[derive(Debug, Clone, Copy)]
-struct Spec {
-    buffer: usize,
-    history: usize,
-    max_publishers: usize,
-    max_subscribers: usize,
+/// Per-service publish-subscribe settings (all processes use the same;
+/// docs/WIRE.md lists them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Spec {
+    /// `subscriber_max_buffer_size`: samples a subscriber's queue holds.
+    pub buffer: usize,
+    /// `history_size`: samples a late subscriber receives on connecting.
+    pub history: usize,
+    /// `max_publishers`.
+    pub max_publishers: usize,
+    /// `max_subscribers`.
+    pub max_subscribers: usize,
 }
 
-fn spec(leaf: &str) -> Spec {
+/// Event services' `max_notifiers`.
+pub const EVENT_MAX_NOTIFIERS: usize = 4;
+/// Event services' `max_listeners`.
+pub const EVENT_MAX_LISTENERS: usize = 2;
+/// The profile service's `max_servers`.
+pub const PROFILE_MAX_SERVERS: usize = 1;
+/// The profile service's `max_clients`.
+pub const PROFILE_MAX_CLIENTS: usize = 4;
+
+/// Foreign subscribers (taps: `teleop watch`, `teleop run`'s live status,
+/// Python's `teleop_tap`, `iox2 service subscribe`) each data service admits
+/// besides Teleop's own receiver. Each costs the publisher one more queue to
+/// push into; safe overflow means a tap that never reads loses its own oldest
+/// samples and nobody else's (docs/WIRE.md).
+pub const MAX_TAPS: usize = 8;
+
+/// The settings of the publish-subscribe service `leaf`.
+pub fn spec(leaf: &str) -> Spec {
     match leaf {
         // A channel wake can release a burst (after a stall); a side drains every
         // tick. 1024 samples hold 0.1 s at 10 kHz.
@@ -34,13 +61,19 @@ fn spec(leaf: &str) -> Spec {
         | services::SLAVE_TO_CHANNEL
         | services::CHANNEL_TO_MASTER
         | services::CHANNEL_TO_SLAVE => {
-            Spec { buffer: 1024, history: 0, max_publishers: 1, max_subscribers: 2 }
+            Spec { buffer: 1024, history: 0, max_publishers: 1, max_subscribers: 2 + MAX_TAPS }
         }
         services::GRANT_TO_MASTER | services::GRANT_TO_SLAVE => {
             Spec { buffer: 64, history: 0, max_publishers: 1, max_subscribers: 1 }
         }
-        services::CONTROL => Spec { buffer: 8, history: 1, max_publishers: 1, max_subscribers: 4 },
-        _ => Spec { buffer: 16, history: 0, max_publishers: 4, max_subscribers: 2 },
+        // The three processes (and a tap: history 1 hands a late one START).
+        services::CONTROL => Spec { buffer: 8, history: 1, max_publishers: 1, max_subscribers: 4 + MAX_TAPS },
+        // The profile in force: only taps read it; history 1 for a late one.
+        services::PROFILES => {
+            Spec { buffer: 4, history: 1, max_publishers: 1, max_subscribers: 2 + MAX_TAPS }
+        }
+        // STATUS: the launcher and the channel read it (and taps: a run's end).
+        _ => Spec { buffer: 16, history: 0, max_publishers: 4, max_subscribers: 2 + MAX_TAPS },
     }
 }
 
@@ -62,6 +95,33 @@ fn open_with_retry<T, E: std::error::Error + Send + Sync + 'static>(
             }
         }
     }
+}
+
+/// Requires (and, creating a service, defines) the wire layout attribute.
+fn layout_verifier() -> Result<AttributeVerifier, RuntimeError> {
+    let key = AttributeKey::try_from(WIRE_LAYOUT_KEY).map_err(|e| RuntimeError::ipc("attribute key", e))?;
+    let value = AttributeValue::try_from(WIRE_LAYOUT_VERSION.to_string().as_str())
+        .map_err(|e| RuntimeError::ipc("attribute value", e))?;
+    AttributeVerifier::new().require(&key, &value).map_err(|e| RuntimeError::ipc("wire layout attribute", e))
+}
+
+/// The wire layout an existing service `name` declares (`None`: it does not
+/// exist, or declares none).
+pub fn service_layout(
+    cfg: &Config,
+    name: &ServiceName,
+    pattern: MessagingPattern,
+) -> Result<Option<String>, RuntimeError> {
+    let details =
+        ipc::Service::details(name, cfg, pattern).map_err(|e| RuntimeError::ipc("service details", e))?;
+    let Some(details) = details else { return Ok(None) };
+    let key = AttributeKey::try_from(WIRE_LAYOUT_KEY).map_err(|e| RuntimeError::ipc("attribute key", e))?;
+    let mut found = None;
+    details.static_details.attributes().iter_key_values(&key, |v| {
+        found = Some(v.to_string());
+        CallbackProgression::Stop
+    });
+    Ok(found.or_else(|| Some("none".into())))
 }
 
 /// The profile service's port factory, server and client types.
@@ -95,9 +155,15 @@ pub struct Ipc {
 }
 
 impl Ipc {
-    /// Creates the node `name` in `instance`. Dead nodes of earlier runs of the
+    /// Creates Teleop's node `teleop.<name>` in `instance`. Dead nodes of earlier runs of the
     /// instance (a SIGKILLed run) are cleaned up by iceoryx2 on creation.
     pub fn new(instance: &str, name: &str) -> Result<Self, RuntimeError> {
+        Self::named(instance, &crate::wire::node_name(name))
+    }
+
+    /// Creates a node with exactly the name `name` (a tap's, which does not
+    /// take Teleop's [`NODE_PREFIX`]).
+    pub fn named(instance: &str, name: &str) -> Result<Self, RuntimeError> {
         let cfg = instance_config(instance)?;
         let node_name: NodeName = name.try_into().map_err(|e| RuntimeError::ipc("node name", e))?;
         let node = NodeBuilder::new()
@@ -112,6 +178,25 @@ impl Ipc {
     /// The underlying node.
     pub fn node(&self) -> &Node<ipc::Service> {
         &self.node
+    }
+
+    /// The instance.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// Refuses a service that exists with another wire layout (a process of
+    /// another Teleop version, or a tap that created it by mistake), naming
+    /// both layouts, instead of retrying an open that cannot succeed.
+    fn check_layout(&self, name: &ServiceName, pattern: MessagingPattern) -> Result<(), RuntimeError> {
+        match service_layout(self.node.config(), name, pattern)? {
+            Some(v) if v != WIRE_LAYOUT_VERSION.to_string() => Err(RuntimeError::WireLayout {
+                service: name.to_string(),
+                found: v,
+                expected: WIRE_LAYOUT_VERSION,
+            }),
+            _ => Ok(()),
+        }
     }
 
     fn service_name(&self, leaf: &str) -> Result<ServiceName, RuntimeError> {
@@ -130,6 +215,8 @@ impl Ipc {
     > {
         let s = spec(leaf);
         let name = self.service_name(leaf)?;
+        let verifier = layout_verifier()?;
+        self.check_layout(&name, MessagingPattern::PublishSubscribe)?;
         open_with_retry(&format!("opening service {leaf}"), || {
             self.node
                 .service_builder(&name)
@@ -139,7 +226,7 @@ impl Ipc {
                 .max_publishers(s.max_publishers)
                 .max_subscribers(s.max_subscribers)
                 .enable_safe_overflow(true)
-                .open_or_create()
+                .open_or_create_with_attributes(&verifier)
         })
     }
 
@@ -170,8 +257,15 @@ impl Ipc {
         leaf: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
         let name = self.service_name(leaf)?;
+        let verifier = layout_verifier()?;
+        self.check_layout(&name, MessagingPattern::Event)?;
         open_with_retry(&format!("opening event {leaf}"), || {
-            self.node.service_builder(&name).event().max_notifiers(4).max_listeners(2).open_or_create()
+            self.node
+                .service_builder(&name)
+                .event()
+                .max_notifiers(EVENT_MAX_NOTIFIERS)
+                .max_listeners(EVENT_MAX_LISTENERS)
+                .open_or_create_with_attributes(&verifier)
         })
     }
 
@@ -195,13 +289,15 @@ impl Ipc {
 impl Ipc {
     fn profile_service(&self) -> Result<ProfileFactory, RuntimeError> {
         let name = self.service_name(services::PROFILE)?;
+        let verifier = layout_verifier()?;
+        self.check_layout(&name, MessagingPattern::RequestResponse)?;
         open_with_retry("opening the profile service", || {
             self.node
                 .service_builder(&name)
                 .request_response::<ProfileRequest, ProfileResponse>()
-                .max_servers(1)
-                .max_clients(4)
-                .open_or_create()
+                .max_servers(PROFILE_MAX_SERVERS)
+                .max_clients(PROFILE_MAX_CLIENTS)
+                .open_or_create_with_attributes(&verifier)
         })
     }
 
@@ -216,13 +312,37 @@ impl Ipc {
     }
 }
 
-/// True if any node of `instance` is alive (another run uses the name).
-pub fn instance_has_live_nodes(instance: &str) -> Result<bool, RuntimeError> {
+/// A live iceoryx2 node of an instance.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveNode {
+    /// Its name (`teleop.*` for Teleop's own, anything else for a tap).
+    pub name: String,
+    /// Its process.
+    pub pid: i32,
+    /// Its process's executable.
+    pub executable: String,
+}
+
+impl LiveNode {
+    /// True for a node of Teleop's own processes (the name starts with
+    /// [`NODE_PREFIX`]); false for a tap.
+    pub fn is_teleop(&self) -> bool {
+        self.name.starts_with(NODE_PREFIX)
+    }
+}
+
+/// The live nodes of `instance`: Teleop's own (another run) and foreign ones
+/// (taps waiting for or watching a run).
+pub fn live_nodes(instance: &str) -> Result<Vec<LiveNode>, RuntimeError> {
     let cfg = instance_config(instance)?;
-    let mut alive = false;
+    let mut alive = Vec::new();
     Node::<ipc::Service>::list(&cfg, |state| {
-        if let NodeState::Alive(_) = state {
-            alive = true;
+        if let NodeState::Alive(view) = state {
+            let (name, pid, executable) = match view.details() {
+                Some(d) => (d.name().to_string(), d.process_id().value(), d.executable().to_string()),
+                None => (String::new(), 0, String::new()),
+            };
+            alive.push(LiveNode { name, pid, executable });
         }
         CallbackProgression::Continue
     })

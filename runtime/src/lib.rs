@@ -7,7 +7,7 @@
 //! CLOCK_MONOTONIC with absolute deadlines ([`clock`]) and the pacing of ticks
 //! ([`pacing`]), real-time setup ([`rt`]), telemetry through a bounded lock-free
 //! queue to a writer thread ([`telemetry`]), loop counters ([`counters`]), stop
-//! signals ([`signals`]), what a process is told ([`args`]), and the loop both
+//! signals ([`signals`]), a foreign reader of a run's streams ([`tap`]), what a process is told ([`args`]), and the loop both
 //! sides run ([`side`]).
 
 pub mod args;
@@ -20,6 +20,7 @@ pub mod pacing;
 pub mod rt;
 pub mod side;
 pub mod signals;
+pub mod tap;
 pub mod telemetry;
 pub mod transport;
 pub mod wake;

@@ -13,7 +13,7 @@ use teleop_common::vocab::{Direction, PerDirection};
 
 use crate::RuntimeError;
 use crate::ipc::Ipc;
-use crate::wire::{WireSample, services};
+use crate::wire::{ProfileState, WireSample, services};
 
 /// A side's end of the transport.
 pub trait SideTransport {
@@ -34,6 +34,12 @@ pub trait ChannelTransport {
     fn receive(&mut self, direction: Direction) -> Option<WireSample>;
     /// Delivers a released sample to `direction`'s receiver; false if refused.
     fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool;
+    /// Tells taps which profile is in force in each direction (at the start
+    /// and after every switch); false if refused. A transport without taps
+    /// ignores it.
+    fn announce_profiles(&mut self, _state: &ProfileState) -> bool {
+        true
+    }
 }
 
 /// The leaf a side publishes to and the leaf it receives from.
@@ -102,6 +108,7 @@ struct DirectionPorts {
 #[derive(Debug)]
 pub struct ShmChannelTransport {
     ports: PerDirection<DirectionPorts>,
+    profiles: Publisher<ipc::Service, ProfileState, ()>,
 }
 
 impl ShmChannelTransport {
@@ -120,6 +127,7 @@ impl ShmChannelTransport {
                 m2s: open(Direction::MasterToSlave)?,
                 s2m: open(Direction::SlaveToMaster)?,
             },
+            profiles: ipc.publisher::<ProfileState>(services::PROFILES)?,
         })
     }
 }
@@ -133,5 +141,10 @@ impl ChannelTransport for ShmChannelTransport {
     #[inline]
     fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool {
         self.ports[direction].to.send_copy(*sample).is_ok()
+    }
+
+    #[inline]
+    fn announce_profiles(&mut self, state: &ProfileState) -> bool {
+        self.profiles.send_copy(*state).is_ok()
     }
 }

@@ -15,6 +15,35 @@ use teleop_common::vocab::{Direction, Process};
 /// Joints on the wire (the shipped arm).
 pub const N: usize = teleop_common::SHIPPED_JOINTS;
 
+/// The layout version of every payload in this module, carried by every
+/// Teleop service as the attribute [`WIRE_LAYOUT_KEY`]. It changes whenever a
+/// payload's fields, order, types or meaning change (docs/WIRE.md records each
+/// version); a reader of another version is refused with both versions named.
+pub const WIRE_LAYOUT_VERSION: u32 = 1;
+
+/// The service attribute that carries [`WIRE_LAYOUT_VERSION`] (decimal text).
+pub const WIRE_LAYOUT_KEY: &str = "teleop.wire_layout";
+
+/// The iceoryx2 node names of Teleop's own processes start with this; any other
+/// node of an instance is a foreign one (a tap such as `teleop watch`'s, which
+/// is named `tap.watch`, or a Python `teleop_tap`).
+pub const NODE_PREFIX: &str = "teleop.";
+
+/// The iceoryx2 type name of payload `T` (what a reader's type must be
+/// called: `teleop::WireSample`, …).
+#[allow(unsafe_code)]
+pub fn type_name<T: ZeroCopySend>() -> &'static str {
+    // SAFETY: `type_name` only returns the string the derive recorded; the
+    // trait marks it unsafe because iceoryx2 trusts it for type checks, which
+    // reading it does not touch.
+    unsafe { <T as ZeroCopySend>::type_name() }
+}
+
+/// The node name of a Teleop process part: `teleop.<what>`.
+pub fn node_name(what: &str) -> String {
+    format!("{NODE_PREFIX}{what}")
+}
+
 /// One side's state sample as it travels (MODEL §7 step 4), used in all four
 /// data directions: master → channel, slave → channel, channel → slave, channel
 /// → master.
@@ -137,6 +166,57 @@ impl Status {
     /// Ended before its last tick (a stop request or a signal); its log is
     /// complete up to there.
     pub const STOPPED: u32 = 3;
+}
+
+/// Longest profile name carried by [`ProfileState`] (bytes; longer names are cut).
+pub const PROFILE_NAME_LEN: usize = 48;
+
+/// Channel → taps: the delay profile in force in each direction, published
+/// when the channel starts and whenever a direction switches (a schedule entry
+/// or a live swap); history 1, so a tap attaching late gets the current one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("teleop::ProfileState")]
+pub struct ProfileState {
+    /// Master → slave: the first sequence number under its profile.
+    pub m2s_from_seq: u64,
+    /// Slave → master: the first sequence number under its profile.
+    pub s2m_from_seq: u64,
+    /// Bytes of `m2s_name` in use.
+    pub m2s_len: u32,
+    /// Bytes of `s2m_name` in use.
+    pub s2m_len: u32,
+    /// Master → slave: the profile's name, UTF-8.
+    pub m2s_name: [u8; PROFILE_NAME_LEN],
+    /// Slave → master: the profile's name, UTF-8.
+    pub s2m_name: [u8; PROFILE_NAME_LEN],
+}
+
+impl ProfileState {
+    /// The state of both directions (names cut to [`PROFILE_NAME_LEN`] at a
+    /// character boundary); copies only, no allocation.
+    pub fn new(m2s: (u64, &str), s2m: (u64, &str)) -> Self {
+        fn fit(name: &str) -> ([u8; PROFILE_NAME_LEN], u32) {
+            let mut n = name.len().min(PROFILE_NAME_LEN);
+            while !name.is_char_boundary(n) {
+                n -= 1;
+            }
+            let mut buf = [0u8; PROFILE_NAME_LEN];
+            buf[..n].copy_from_slice(&name.as_bytes()[..n]);
+            (buf, n as u32)
+        }
+        let ((m2s_name, m2s_len), (s2m_name, s2m_len)) = (fit(m2s.1), fit(s2m.1));
+        Self { m2s_from_seq: m2s.0, s2m_from_seq: s2m.0, m2s_len, s2m_len, m2s_name, s2m_name }
+    }
+
+    /// The profile in force in `direction` and its first sequence number.
+    pub fn get(&self, direction: Direction) -> (u64, String) {
+        let (seq, name, len) = match direction {
+            Direction::MasterToSlave => (self.m2s_from_seq, &self.m2s_name, self.m2s_len),
+            Direction::SlaveToMaster => (self.s2m_from_seq, &self.s2m_name, self.s2m_len),
+        };
+        (seq, String::from_utf8_lossy(&name[..(len as usize).min(PROFILE_NAME_LEN)]).into_owned())
+    }
 }
 
 /// Longest profile name or path carried by [`ProfileRequest`] (bytes).
@@ -288,6 +368,36 @@ pub mod services {
     pub const STATUS: &str = "status";
     /// Request-response: `teleop profile set` → channel.
     pub const PROFILE: &str = "profile";
+    /// Channel → taps: the profile in force per direction.
+    pub const PROFILES: &str = "profiles";
+
+    /// The iceoryx2 messaging pattern of a service.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum Pattern {
+        /// Publish-subscribe, with its payload's type name.
+        PublishSubscribe(&'static str),
+        /// Event (no payload).
+        Event,
+        /// Request-response, with the request's and the response's type names.
+        RequestResponse(&'static str, &'static str),
+    }
+
+    /// Every service of an instance, with its pattern (docs/WIRE.md lists the same).
+    pub const ALL: [(&str, Pattern); 13] = [
+        (MASTER_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
+        (SLAVE_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
+        (CHANNEL_TO_SLAVE, Pattern::PublishSubscribe("teleop::WireSample")),
+        (CHANNEL_TO_MASTER, Pattern::PublishSubscribe("teleop::WireSample")),
+        (GRANT_TO_MASTER, Pattern::PublishSubscribe("teleop::Grant")),
+        (GRANT_TO_SLAVE, Pattern::PublishSubscribe("teleop::Grant")),
+        (CONTROL, Pattern::PublishSubscribe("teleop::Control")),
+        (STATUS, Pattern::PublishSubscribe("teleop::Status")),
+        (PROFILES, Pattern::PublishSubscribe("teleop::ProfileState")),
+        (CHANNEL_WAKE, Pattern::Event),
+        (MASTER_WAKE, Pattern::Event),
+        (SLAVE_WAKE, Pattern::Event),
+        (PROFILE, Pattern::RequestResponse("teleop::ProfileRequest", "teleop::ProfileResponse")),
+    ];
 }
 
 #[cfg(test)]

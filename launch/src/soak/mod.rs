@@ -59,6 +59,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         force: args.force,
         // A soak draws its own figures (timing), not a run's.
         no_plots: true,
+        mcap: false,
+        // A soak has its own progress line.
+        quiet: true,
     };
     let bar = indicatif::ProgressBar::new(duration_s.ceil() as u64);
     bar.set_style(
