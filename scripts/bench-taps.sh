@@ -7,6 +7,7 @@
 # CPU seconds of each Teleop process and of the taps, and what the taps read.
 #
 #   scripts/bench-taps.sh [DURATION] [OUT]     (default 60s, bench-taps/)
+#   TAPS="0 8" SOAK_FLAGS="--rt-priority 80" scripts/bench-taps.sh   (other sets, SCHED_FIFO loops)
 #
 # Needs the Python package in a venv: .ci/run makes target/ci-venv, or
 #   python3 -m venv target/ci-venv && target/ci-venv/bin/pip install './python[test]'
@@ -34,7 +35,8 @@ for n in ${TAPS:-0 1 8 0 8 1}; do
     pids+=($!)
   done
   [ "$n" -gt 0 ] && sleep 3 # Python start-up: the taps wait for the run
-  "$bin" soak --duration "$duration" --instance "$inst" --out "$dir" >/dev/null 2>"$dir.stderr"
+  # shellcheck disable=SC2086
+  "$bin" soak --duration "$duration" --instance "$inst" --out "$dir" ${SOAK_FLAGS:-} >/dev/null 2>"$dir.stderr"
   for p in "${pids[@]}"; do wait "$p" || true; done
   python3 - "$dir/soak.json" "$n" "$out" "$i" <<'PY'
 import json, sys, glob

@@ -229,3 +229,44 @@ fn iox2_config_lists_the_instance() {
     .expect("list");
     assert!(!default_names.iter().any(|n| n.contains(&inst)));
 }
+
+/// A tap that stays attached across runs (the complaint: it used to
+/// block the next run of the instance) keeps the services alive; the next run
+/// opens them again, is not blocked, lists the tap, and the tap receives the
+/// new run's samples from its tick 0 on.
+#[test]
+fn a_tap_attached_across_two_runs_sees_both() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), 1.0);
+    let inst = instance("across");
+    let mut tap = Tap::new(&inst, "tap.across").expect("tap");
+    let mut starts = Vec::new();
+    for round in 0..2 {
+        let out = tmp.path().join(format!("run{round}"));
+        let run = Background::start({
+            let mut c = teleop();
+            c.arg("run").arg(&sc).arg("--instance").arg(&inst).arg("--out").arg(&out).arg("--no-plots");
+            c
+        });
+        let t0 = Instant::now();
+        let (mut first, mut ended) = (None, false);
+        while !ended {
+            tap.attach().expect("attach");
+            tap.poll(|seen| match seen {
+                Seen::Sample(Stream::MasterOut, s) if first.is_none() => first = Some(s.seq),
+                Seen::Status(s) if s.process == 1 && s.state != 1 => ended = true,
+                _ => {}
+            })
+            .expect("poll");
+            assert!(t0.elapsed() < Duration::from_secs(60), "round {round}: the run never ended");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let (status, log, _) = run.wait(Duration::from_secs(60));
+        assert!(status.success(), "round {round}: {log}");
+        if round == 1 {
+            assert!(log.contains("tap.across"), "the second run lists the tap:\n{log}");
+        }
+        starts.push(first.expect("samples"));
+    }
+    assert!(starts[1] < 100, "the second run's samples from its start: {starts:?}");
+}

@@ -14,12 +14,12 @@ the run's. The launcher lists it (``[launch] tap attached …``) and runs anyway
 
 import collections
 import ctypes
+import struct
 import time
 
 import iceoryx2 as iox2
 
 from .wire import (
-    N,
     PROCESSES,
     STATES,
     STATUS_STATES,
@@ -69,6 +69,12 @@ class Sample(_SampleBase):
         if not self.release_ns:
             return None
         return (self.release_ns - self.tick_mono_ns) / 1e6
+
+
+# WireSample as one unpack (docs/WIRE.md): 5 u64, 2 u32, 4 × 2 f64. One C call
+# per sample instead of a ctypes attribute access per field.
+_WIRE = struct.Struct("<5Q2I8d")
+assert _WIRE.size == ctypes.sizeof(WireSample)
 
 
 def _instance_config(instance):
@@ -163,22 +169,23 @@ class Tap:
                 raise TimeoutError(f"instance {self.instance!r}: no run created {missing} within {timeout_s} s")
             time.sleep(poll_s)
 
-    def _sample(self, leaf, w):
-        t_s = None if self.epoch_ns is None else (w.tick_mono_ns - self.epoch_ns) / 1e9
+    def _sample(self, leaf, raw):
+        seq, tick, publish, release, due, state, flags, q1, q2, qd1, qd2, qdd1, qdd2, t1, t2 = _WIRE.unpack(raw)
+        t_s = None if self.epoch_ns is None else (tick - self.epoch_ns) / 1e9
         return Sample(
             leaf,
-            w.seq,
+            seq,
             t_s,
-            w.tick_mono_ns,
-            w.publish_ns,
-            w.release_ns,
-            w.due_ns,
-            STATES.get(w.state, str(w.state)),
-            w.flags,
-            tuple(w.q[:N]),
-            tuple(w.qd[:N]),
-            tuple(w.qdd[:N]),
-            tuple(w.tau[:N]),
+            tick,
+            publish,
+            release,
+            due,
+            STATES.get(state, str(state)),
+            flags,
+            (q1, q2),
+            (qd1, qd2),
+            (qdd1, qdd2),
+            (t1, t2),
         )
 
     def _control(self):
@@ -205,8 +212,7 @@ class Tap:
                 got = sub.receive()
                 if got is None:
                     break
-                w = got.payload().contents
-                out.append(self._sample(leaf, w))
+                out.append(self._sample(leaf, ctypes.string_at(got.payload_ptr, _WIRE.size)))
                 got.delete()
         return out
 
@@ -215,11 +221,12 @@ class Tap:
         """True once both sides said DONE or STOPPED."""
         return "master" in self.ended and "slave" in self.ended
 
-    def samples(self, until_end=True, poll_s=0.01, timeout_s=None):
+    def samples(self, until_end=True, poll_s=0.02, timeout_s=None):
         """Yields samples as they arrive, until the run ends (with
-        ``until_end``) or ``timeout_s`` passes. Between empty polls it sleeps
-        ``poll_s`` (10 ms: a queue holds 1024 samples, about a second at 1 kHz,
-        and fewer wake-ups leave the run's cores alone)."""
+        ``until_end``) or ``timeout_s`` passes. It reads in batches and sleeps
+        ``poll_s`` between them (20 ms: a queue holds 1024 samples, about a
+        second at 1 kHz; few wake-ups leave the run's cores alone), and reads
+        again at once only when a queue was near full."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
             got = self.poll()
@@ -229,7 +236,7 @@ class Tap:
                 return
             if deadline is not None and time.monotonic() > deadline:
                 return
-            if not got:
+            if len(got) < 512:
                 time.sleep(poll_s)
 
 
