@@ -356,3 +356,36 @@ fn a_nan_in_each_side_faults_it_and_nothing_non_finite_leaves_it() {
         }
     }
 }
+
+/// A side whose first tick comes late (a slow start-up: here the slave stopped
+/// between START and tick 0) still has a row for every tick: the first tick
+/// runs late, the periods it overran are held from the next tick on, each with
+/// its row (a late first tick used to leave them out of the CSV).
+#[test]
+fn a_late_first_tick_keeps_every_row() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("late.toml");
+    std::fs::write(&sc, BASE).expect("write scenario");
+    let out = tmp.path().join("run");
+    let mut cmd = teleop();
+    cmd.arg("run").arg(&sc).arg("--instance").arg(instance("late")).arg("--out").arg(&out);
+    let mut run = Background::start(cmd);
+    let pid = run.pid_of("slave");
+    // START goes out with tick 0 due 100 ms later: stop the slave before it.
+    run.wait_for_line("[launch] start: tick 0", Duration::from_secs(20));
+    kill(Pid::from_raw(pid), Signal::SIGSTOP).expect("SIGSTOP");
+    std::thread::sleep(Duration::from_millis(500));
+    kill(Pid::from_raw(pid), Signal::SIGCONT).expect("SIGCONT");
+    let (status, stderr, _) = run.wait(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    for side in ["master", "slave"] {
+        let (rows, _) = csv_table(&out.join(format!("{side}.csv")));
+        assert_eq!(rows.len(), 5000, "{side}.csv: a row for every tick");
+        assert_rows(&out.join(format!("{side}.csv")));
+    }
+    let (rows, _) = csv_table(&out.join("slave.csv"));
+    let held: Vec<usize> = (0..rows.len()).filter(|&i| rows[i][rows[i].len() - 1] == 1.0).collect();
+    assert_eq!(held.first(), Some(&1), "the slave's first tick ran late, the next ones were held");
+    assert!((300..=500).contains(&held.len()), "{} held rows", held.len());
+}

@@ -98,7 +98,7 @@ fn open_with_retry<T, E: std::error::Error + Send + Sync + 'static>(
 }
 
 /// Requires (and, creating a service, defines) the wire layout attribute.
-fn layout_verifier() -> Result<AttributeVerifier, RuntimeError> {
+pub(crate) fn layout_verifier() -> Result<AttributeVerifier, RuntimeError> {
     let key = AttributeKey::try_from(WIRE_LAYOUT_KEY).map_err(|e| RuntimeError::ipc("attribute key", e))?;
     let value = AttributeValue::try_from(WIRE_LAYOUT_VERSION.to_string().as_str())
         .map_err(|e| RuntimeError::ipc("attribute value", e))?;

@@ -133,10 +133,18 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
     #[inline]
     fn pace(&mut self, k: u64) -> Result<Option<Paced>, RuntimeError> {
         let control = &self.control;
-        let Some(paced) = self.pacer.pace(k, self.ticks, &|| control.stop_requested())? else {
+        let Some(mut paced) = self.pacer.pace(k, self.ticks, &|| control.stop_requested())? else {
             self.counters.stopped_early = true;
             return Ok(None);
         };
+        if self.last_sample.is_none() {
+            // The first tick runs however late it wakes (a slow start-up): a
+            // held tick needs a computed torque to hold the plant with and
+            // a computed tick for its row, and there is none yet. The lateness
+            // shows as this tick's wake latency; the periods it overran are
+            // held from the next tick on, each with its row.
+            paced.missed = 0;
+        }
         if paced.missed > 0 {
             // Each held tick is a row too (the state it started in and the held
             // torque; the controller's values repeat the last computed tick's).

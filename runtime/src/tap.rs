@@ -9,14 +9,11 @@
 
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::attribute::{AttributeKey, AttributeValue, AttributeVerifier};
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 
 use crate::RuntimeError;
 use crate::ipc::Ipc;
-use crate::wire::{
-    Control, ProfileState, Status, WIRE_LAYOUT_KEY, WIRE_LAYOUT_VERSION, WireSample, services,
-};
+use crate::wire::{Control, ProfileState, Status, WIRE_LAYOUT_VERSION, WireSample, services};
 
 /// The four sample streams, in [`Stream::ALL`] order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -69,13 +66,6 @@ pub struct Tap {
     control: Option<Sub<Control>>,
     status: Option<Sub<Status>>,
     profiles: Option<Sub<ProfileState>>,
-}
-
-fn verifier() -> Result<AttributeVerifier, RuntimeError> {
-    let key = AttributeKey::try_from(WIRE_LAYOUT_KEY).map_err(|e| RuntimeError::ipc("attribute key", e))?;
-    let value = AttributeValue::try_from(WIRE_LAYOUT_VERSION.to_string().as_str())
-        .map_err(|e| RuntimeError::ipc("attribute value", e))?;
-    AttributeVerifier::new().require(&key, &value).map_err(|e| RuntimeError::ipc("wire layout attribute", e))
 }
 
 impl Tap {
@@ -136,7 +126,7 @@ impl Tap {
             .node()
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .open_with_attributes(&verifier()?)
+            .open_with_attributes(&crate::ipc::layout_verifier()?)
         {
             Ok(f) => f,
             Err(PublishSubscribeOpenError::DoesNotExist)
