@@ -115,8 +115,13 @@ fn export_of_a_run_holds_every_channel_sample_with_its_fate() {
     // A directory with several runs is refused with the way out.
     let all = tmp.path().join("all");
     let mut c = teleop();
-    c.args(["sim", "--no-plots", "--controller", "all", "--out"]).arg(&all);
+    c.args(["sim", "--no-plots", "--controller", "all", "--mcap", "--out"]).arg(&all);
     assert!(run_with_watchdog(c, Duration::from_secs(60)).status.success());
+    // --mcap on --controller all: a recording in each run's directory.
+    for kind in ["nftsm", "ntsm", "ftsm", "pd", "pdd", "dff"] {
+        let topics = read_mcap(&all.join(kind).join("recording.mcap"));
+        assert_ticks_match_csv(&topics, &all.join(kind));
+    }
     let mut c = teleop();
     c.arg("export").arg(&all).arg("--mcap").arg(tmp.path().join("x.mcap"));
     let o = run_with_watchdog(c, Duration::from_secs(60));

@@ -298,6 +298,41 @@ fn channel_messages(dir: &Path, rate_hz: f64) -> Result<Option<[Vec<Timed>; 2]>>
     Ok(Some(out))
 }
 
+/// The sub-directories of `dir` that hold a run (a `summary.json`), sorted:
+/// the runs of a `teleop sim --controller all`.
+pub fn run_dirs(dir: &Path) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|r| r.flatten().map(|e| e.path()).filter(|p| p.join("summary.json").exists()).collect())
+        .unwrap_or_default();
+    dirs.sort();
+    dirs
+}
+
+/// The summary of the one run `dir` holds; a directory of several runs is
+/// refused naming them.
+fn read_one_summary(dir: &Path) -> Result<Summary> {
+    let summary_path = dir.join("summary.json");
+    if !summary_path.exists() {
+        let names: Vec<String> = run_dirs(dir)
+            .iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        let Some(first) = names.first() else {
+            bail!("{}: not a run or simulation directory (no summary.json)", dir.display());
+        };
+        bail!(
+            "{}: holds several runs, not one: export each of {} (e.g. teleop export {} --mcap {first}.mcap)",
+            dir.display(),
+            names.join(", "),
+            dir.join(first).display(),
+        );
+    }
+    let text = std::fs::read_to_string(&summary_path)
+        .with_context(|| format!("reading {}", summary_path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a summary Teleop wrote", summary_path.display()))
+}
+
 fn ns(t_s: f64) -> u64 {
     (t_s.max(0.0) * 1e9).round() as u64
 }
@@ -305,31 +340,7 @@ fn ns(t_s: f64) -> u64 {
 /// Writes `dir`'s recording (a `teleop run` or `teleop sim` directory) to
 /// `out` as MCAP.
 pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
-    let summary_path = dir.join("summary.json");
-    if !summary_path.exists() {
-        let subdirs: Vec<String> = std::fs::read_dir(dir)
-            .map(|r| {
-                r.flatten()
-                    .filter(|e| e.path().join("summary.json").exists())
-                    .map(|e| e.file_name().to_string_lossy().into_owned())
-                    .collect()
-            })
-            .unwrap_or_default();
-        if subdirs.is_empty() {
-            bail!("{}: not a run or simulation directory (no summary.json)", dir.display());
-        }
-        bail!(
-            "{}: holds several runs, not one: export each of {} (e.g. teleop export {} --mcap {}.mcap)",
-            dir.display(),
-            subdirs.join(", "),
-            dir.join(&subdirs[0]).display(),
-            subdirs[0]
-        );
-    }
-    let text = std::fs::read_to_string(&summary_path)
-        .with_context(|| format!("reading {}", summary_path.display()))?;
-    let summary: Summary = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a summary Teleop wrote", summary_path.display()))?;
+    let summary = read_one_summary(dir)?;
     let file = File::create(out).with_context(|| format!("creating {}", out.display()))?;
     let mut w = mcap::WriteOptions::new()
         .profile("")

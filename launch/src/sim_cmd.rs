@@ -179,14 +179,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         if out.join("summary.json").exists() {
             crate::mcap_export::export_beside(&out)?;
         } else {
-            let mut dirs: Vec<PathBuf> = std::fs::read_dir(&out)
-                .with_context(|| format!("reading {}", out.display()))?
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| p.join("summary.json").exists())
-                .collect();
-            dirs.sort();
-            for d in dirs {
+            for d in crate::mcap_export::run_dirs(&out) {
                 crate::mcap_export::export_beside(&d)?;
             }
         }
