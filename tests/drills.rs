@@ -13,7 +13,7 @@ mod support;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -224,11 +224,21 @@ fn sigkill_and_sigterm_of_each_process_are_survived_by_a_restart() {
 fn sigstop_of_each_process_for_a_second_is_a_resumed_link_loss() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     for p in Process::ALL {
+        // The freeze lasts as long as the test's own thread takes to send
+        // SIGCONT (a second asked for; more on a loaded machine, where the
+        // realtime loops can starve this thread): measured, not assumed.
+        let mut window = None;
         let d = drill(&format!("stop{}", p.name()), "", |run| {
+            let stop_sent = Instant::now();
             signal(run, p, Signal::SIGSTOP);
+            let stopped = Instant::now();
             std::thread::sleep(Duration::from_secs(1));
+            let cont_sent = Instant::now();
             signal(run, p, Signal::SIGCONT);
+            let continued = Instant::now();
+            window = Some((cont_sent - stopped, continued - stop_sent));
         });
+        let (frozen_at_least, frozen_at_most) = window.expect("the drill acted");
         let what = format!("SIGSTOP of the {p}");
         assert_eq!(d.code, Some(0), "{what}:\n{}", d.stderr);
         assert!(d.stderr.contains("warning") && d.stderr.contains("all resumed"), "{what}:\n{}", d.stderr);
@@ -251,8 +261,18 @@ fn sigstop_of_each_process_for_a_second_is_a_resumed_link_loss() {
                     rows.windows(2).all(|w| ((w[1][0] - w[0][0]) * 1e3 - PERIOD_MS).abs() < 1e-6),
                     "{what}"
                 );
-                let held = rows.iter().filter(|r| r[r.len() - 1] == 1.0).count();
-                assert!((900..=1100).contains(&held), "{what}: {held} held rows");
+                // One held row a period it was frozen: at least the time it
+                // surely was, at most the time it may have been plus 50 ms
+                // for its wake-up after SIGCONT.
+                let held = rows.iter().filter(|r| r[r.len() - 1] == 1.0).count() as f64;
+                let (least, most) = (
+                    (frozen_at_least.as_secs_f64() * 1e3 / PERIOD_MS).floor() - 2.0,
+                    (frozen_at_most.as_secs_f64() * 1e3 / PERIOD_MS).ceil() + 50.0,
+                );
+                assert!(
+                    (least..=most).contains(&held),
+                    "{what}: {held} held rows, frozen {frozen_at_least:?}..{frozen_at_most:?}"
+                );
             } else {
                 assert_detected(side, &format!("{what}: {name}"));
                 assert!(side.time_in_safe_state_s > 0.9, "{what}: {name}: {}", side.time_in_safe_state_s);
