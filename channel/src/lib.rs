@@ -390,7 +390,14 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
     let sc = config.scenario()?;
     let ipc = Ipc::new(&config.instance, Process::Channel.name())?;
-    let transport = ShmChannelTransport::open(&ipc)?;
+    // Across two hosts, each host's channel holds the direction it receives
+    // (the target delay is enforced where the sample arrives); the other
+    // direction leaves through the bridge as it is, and is closed here.
+    let directions = match &config.split {
+        Some(split) => vec![split.incoming()],
+        None => Direction::ALL.to_vec(),
+    };
+    let transport = ShmChannelTransport::open_directions(&ipc, &directions)?;
     let wake = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE)?);
     let control = ControlPorts::open(&ipc, Process::Channel, stop)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
@@ -403,6 +410,9 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     let mut links = PerDirection::from_fn(|d| {
         let mut link = Link::new(d, sc.network.profile(d), rate, freeze_s);
         link.schedule(Network::direction_schedule(&sc.schedule, d));
+        if !directions.contains(&d) {
+            link.close();
+        }
         link
     });
     // Live swaps: a control thread serves `teleop profile set`, validates (file
@@ -450,7 +460,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
             control.announce_ready()?;
             Some(rejoin.epoch_ns)
         }
-        None => control.ready_then_wait_for_start()?,
+        None => control.ready_then_wait_for_start(config.start_timeout())?,
     };
     let result = match start {
         None => sink.finish(ChannelEntry::End(RunEnd::not_started(process_cpu_ns()))).map(|_| ()),

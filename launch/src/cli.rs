@@ -3,8 +3,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use teleop_common::control::Role;
 use teleop_common::scenario::{OnFault, Overrides};
-use teleop_common::vocab::{ClockMode, Process};
+use teleop_common::vocab::ClockMode;
 pub use teleop_runtime::args::RtArgs;
 
 /// Teleop: bilateral teleoperation with the adaptive fuzzy NFTSM controller over
@@ -50,6 +51,10 @@ pub enum Command {
     /// services (`iox2 service list`, `iox2 service details`).
     #[command(name = "iox2-config")]
     Iox2Config(Iox2ConfigArgs),
+    /// Merge the two hosts' directories of a run across two hosts into the
+    /// results of one run (when the master host could not fetch the slave
+    /// host's logs at the end).
+    Merge(MergeArgs),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
@@ -104,6 +109,59 @@ pub struct RunArgs {
     /// No live status line on the terminal while the run goes.
     #[arg(long)]
     pub quiet: bool,
+    /// Across two hosts: this host's part.
+    #[command(flatten)]
+    pub split: SplitArgs,
+}
+
+/// `teleop run` on one host of a run across two hosts (README "Across
+/// hosts"): each host runs its side, a channel for the direction it receives
+/// and a bridge to the other host over Zenoh.
+#[derive(Debug, Clone, Default, Args)]
+pub struct SplitArgs {
+    /// The side this host runs (master or slave); without it all three
+    /// processes run on this host.
+    #[arg(long, value_parser = parse_role)]
+    pub role: Option<Role>,
+    /// A Zenoh endpoint to listen on (e.g. tcp/0.0.0.0:7447); repeatable.
+    #[arg(long, value_name = "ENDPOINT", requires = "role")]
+    pub listen: Vec<String>,
+    /// A Zenoh endpoint of the other host to connect to (e.g.
+    /// tcp/192.168.1.20:7447); repeatable.
+    #[arg(long, value_name = "ENDPOINT", requires = "role")]
+    pub connect: Vec<String>,
+    /// The name both hosts share (Zenoh keys teleop/<link>/…); the
+    /// instance name when left out.
+    #[arg(long, requires = "role")]
+    pub link: Option<String>,
+    /// A Zenoh configuration file (JSON5: TLS, routers, scouting); --listen
+    /// and --connect are applied on top of it.
+    #[arg(long, value_name = "FILE", requires = "role")]
+    pub zenoh_config: Option<PathBuf>,
+    /// estimate: measure the offset of the two hosts' clocks NTP-style over
+    /// Zenoh; trust: the hosts' realtime clocks are synchronised (PTP, chrony).
+    #[arg(long, default_value = "estimate", requires = "role")]
+    pub clocks: teleop_runtime::args::ClockSync,
+    /// How long to wait for the other host (s).
+    #[arg(long, default_value_t = 120.0, requires = "role")]
+    pub wait_s: f64,
+}
+
+fn parse_role(text: &str) -> Result<Role, String> {
+    match text {
+        "master" => Ok(Role::Master),
+        "slave" => Ok(Role::Slave),
+        other => Err(format!("{other:?}: allowed: master or slave")),
+    }
+}
+
+/// `teleop merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The master host's run directory (the merged results are written here).
+    pub master_dir: PathBuf,
+    /// The slave host's run directory (its logs are copied into MASTER_DIR/remote).
+    pub slave_dir: PathBuf,
 }
 
 /// `teleop export`.
@@ -284,8 +342,8 @@ fn delay_arg(text: &str) -> Result<f64, String> {
 /// `teleop process <master|slave|channel> --config DIR/process.json` (hidden).
 #[derive(Debug, Args)]
 pub struct ProcessCmd {
-    /// Which process: master, slave or channel.
-    pub process: Process,
+    /// Which process: master, slave, channel, or (across hosts) bridge.
+    pub process: crate::run_cmd::Part,
     /// The configuration the launcher wrote into the run directory.
     #[arg(long)]
     pub config: PathBuf,

@@ -276,6 +276,50 @@ pub fn read_channel_logs(dir: &Path) -> Result<ChannelLog> {
     Ok(log)
 }
 
+impl ChannelLog {
+    /// Across two hosts each host's channel held the direction it received:
+    /// the run's channel log is this one with direction `d` taken from
+    /// `other` (the other host's log, its times already in this host's clock).
+    pub fn with_direction_from(mut self, d: Direction, mut other: ChannelLog) -> Self {
+        self.samples.retain(|s| s.direction != d);
+        self.samples.extend(other.samples.into_iter().filter(|s| s.direction == d));
+        self.gaps.retain(|(x, _)| *x != d);
+        self.gaps.extend(other.gaps.into_iter().filter(|(x, _)| *x == d));
+        self.counts[d] = other.counts[d].take();
+        self.lost[d] = std::mem::take(&mut other.lost[d]);
+        self.switches[d] = std::mem::take(&mut other.switches[d]);
+        self.delivery_failures[d] = other.delivery_failures[d];
+        self.dropped[d] = std::mem::take(&mut other.dropped[d]);
+        self.watch.retain(|w| w.0 != d);
+        self.watch.extend(other.watch.into_iter().filter(|w| w.0 == d));
+        self.restart_first_seq[d] = std::mem::take(&mut other.restart_first_seq[d]);
+        self.restarts.extend(other.restarts);
+        self.truncated |= other.truncated;
+        // Both channels must have ended for the run's channel to have.
+        if other.end.is_none() {
+            self.end = None;
+        }
+        self
+    }
+
+    /// The same log with every time moved by `ns` (the other host's clock
+    /// into this host's: `+ master_minus_slave_ns` for the slave host's log).
+    pub fn shifted(mut self, ns: i64) -> Self {
+        let at = |t: u64| if t == 0 { 0 } else { (t as i128 + ns as i128).clamp(0, u64::MAX as i128) as u64 };
+        for s in &mut self.samples {
+            (s.tick_mono_ns, s.publish_ns, s.arrival_ns, s.due_ns, s.release_ns) =
+                (at(s.tick_mono_ns), at(s.publish_ns), at(s.arrival_ns), at(s.due_ns), at(s.release_ns));
+        }
+        for w in &mut self.watch {
+            w.3 = at(w.3);
+        }
+        for r in &mut self.restarts {
+            r.1 = at(r.1);
+        }
+        self
+    }
+}
+
 /// Reads the channel's log, handing each sample to `on_sample` instead of
 /// keeping it (`samples` stays empty): a soak's log of hours in constant memory.
 pub fn scan_channel_log(path: &Path, mut on_sample: impl FnMut(ChannelSample)) -> Result<ChannelLog> {

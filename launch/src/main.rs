@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         Command::Export(e) => report(teleop_launch::mcap_export::run(&e)),
         Command::Watch(w) => report(teleop_launch::watch::run(&w)),
         Command::Iox2Config(c) => report(teleop_launch::iox2_config::run(&c)),
+        Command::Merge(m) => report(teleop_launch::run_cmd::merge(&m)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }
 }

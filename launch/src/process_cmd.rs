@@ -9,6 +9,7 @@ use teleop_runtime::chain;
 use teleop_runtime::signals::{StopFlag, die_with_parent};
 
 use crate::cli::ProcessCmd;
+use crate::run_cmd::Part;
 
 /// Runs the process; exit code 0 on a normal end or a requested stop, 1 on error.
 pub fn run(cmd: &ProcessCmd) -> ExitCode {
@@ -22,18 +23,21 @@ pub fn run(cmd: &ProcessCmd) -> ExitCode {
         }
     };
     let rejoin = cmd.restart.zip(cmd.epoch_ns).map(|(count, epoch_ns)| Rejoin { count, epoch_ns });
-    let result =
-        ProcessConfig::read(&cmd.config).map(|c| ProcessConfig { rejoin, ..c }).and_then(|config| match cmd
-            .process
-        {
+    let config = ProcessConfig::read(&cmd.config).map(|c| ProcessConfig { rejoin, ..c });
+    let result = match (cmd.process, config) {
+        (_, Err(e)) => Err(chain(&e)),
+        (Part::Process(p), Ok(config)) => match p {
             Process::Master => teleop_master::run(&config, &stop),
             Process::Slave => teleop_slave::run(&config, &stop),
             Process::Channel => teleop_channel::run(&config, &stop),
-        });
+        }
+        .map_err(|e| chain(&e)),
+        (Part::Bridge, Ok(config)) => teleop_bridge::run(&config, &stop).map_err(|e| chain(&e)),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            tracing::error!("{}", chain(&e));
+            tracing::error!("{e}");
             ExitCode::from(1)
         }
     }

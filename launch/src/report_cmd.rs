@@ -170,11 +170,17 @@ pub fn truncated_logs(dir: &Path, sc: &Scenario) -> Result<Vec<String>> {
 /// wrote its end entry after running to the end, else the process was killed
 /// (no end entry) or stopped early, and the run stopped there.
 pub fn outcome_from_logs(dir: &Path, sc: &Scenario) -> Result<Outcome> {
+    outcome_from_logs_of(dir, sc, &Process::ALL)
+}
+
+/// [`outcome_from_logs`] of the logs of `processes` only (a host of a run
+/// across two hosts has its side's and its channel's).
+pub fn outcome_from_logs_of(dir: &Path, sc: &Scenario, processes: &[Process]) -> Result<Outcome> {
     let ticks = sc.ticks();
     let rate = sc.timing.rate_hz;
     let mut faults = Vec::new();
     let mut ending = Ending::RanToEnd;
-    for process in Process::ALL {
+    for process in processes.iter().copied() {
         let count = (1..).find(|n| !dir.join(log_name(process, *n)).exists()).unwrap_or(1) - 1;
         for n in 0..=count {
             let path = dir.join(log_name(process, n));

@@ -27,7 +27,7 @@ use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, live_nodes};
 use teleop_runtime::signals::StopFlag;
-use teleop_runtime::wire::{Control, Status, check_instance, process_from_code, services};
+use teleop_runtime::wire::{BRIDGE_CODE, Control, Status, check_instance, process_from_code, services};
 
 use crate::cli::RunArgs;
 use crate::logs::{
@@ -44,6 +44,9 @@ const READY_TIMEOUT: Duration = Duration::from_secs(20);
 const EPOCH_MARGIN_NS: u64 = 100_000_000;
 /// How often the launcher checks its children and the status service.
 const SUPERVISE_EVERY: Duration = Duration::from_millis(10);
+/// Across hosts: margin between START and tick 0 (the START crosses the
+/// network to the slave host first).
+const SPLIT_EPOCH_MARGIN_NS: u64 = 1_000_000_000;
 /// How long a stopped process may take before it is killed.
 const STOP_GRACE: Duration = Duration::from_millis(800);
 
@@ -82,8 +85,61 @@ impl InstanceLock {
     }
 }
 
+/// What the launcher starts: one of the three processes, or (on a host of a
+/// run across two hosts) the bridge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    /// Master, slave or channel.
+    Process(Process),
+    /// The bridge to the other host (`teleop_bridge`).
+    Bridge,
+}
+
+impl Part {
+    /// `master`, `slave`, `channel` or `bridge`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Process(p) => p.name(),
+            Self::Bridge => "bridge",
+        }
+    }
+
+    /// The process, if it is one of the three.
+    pub fn process(self) -> Option<Process> {
+        match self {
+            Self::Process(p) => Some(p),
+            Self::Bridge => None,
+        }
+    }
+
+    /// Who sent a status (`Status::process`).
+    fn of_code(code: u32) -> Option<Self> {
+        if code == BRIDGE_CODE { Some(Self::Bridge) } else { process_from_code(code).map(Self::Process) }
+    }
+}
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Part {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "bridge" => Ok(Self::Bridge),
+            other => other
+                .parse::<Process>()
+                .map(Self::Process)
+                .map_err(|_| format!("{other:?}: allowed: master, slave, channel or bridge")),
+        }
+    }
+}
+
 struct Running {
-    process: Process,
+    process: Part,
     child: Child,
     exit: Option<ExitStatus>,
     forwarders: Vec<std::thread::JoinHandle<()>>,
@@ -108,7 +164,7 @@ fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::
     })
 }
 
-fn spawn(process: Process, config: &Path, restart: Option<(u32, u64)>) -> Result<Running> {
+fn spawn(process: Part, config: &Path, restart: Option<(u32, u64)>) -> Result<Running> {
     let exe = std::env::current_exe().context("locating the teleop executable")?;
     let mut cmd = Command::new(exe);
     cmd.arg("process").arg(process.name()).arg("--config").arg(config);
@@ -250,12 +306,21 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into()));
                 crate::pages::scenario_sections(path.as_deref(), &args.overrides())
             });
-            let report = convert(out, sc, args.clock, &args.instance, outcome, pages)?;
+            let report = match args.split.role {
+                None => convert(out, sc, args.clock, &args.instance, outcome, pages)?,
+                Some(role) => match split_results(out, sc, role, &args.instance, outcome, pages)? {
+                    Some(report) => report,
+                    None => return Ok(Verdict::of(outcome)),
+                },
+            };
             if args.mcap {
                 crate::mcap_export::export_beside(out)?;
             }
             crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
             crate::console::out(&runtime_table(&report));
+            for line in report.summary.hosts.iter().flat_map(|h| h.lines()) {
+                crate::console::out(&line);
+            }
             Ok(Verdict::of_summary(&report.summary))
         },
     );
@@ -295,6 +360,54 @@ fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// This host's part of a run across two hosts, checked (`None`: a same-host run).
+fn split_of(args: &RunArgs) -> Result<Option<teleop_runtime::args::Split>> {
+    let a = &args.split;
+    let Some(role) = a.role else { return Ok(None) };
+    if a.listen.is_empty() && a.connect.is_empty() {
+        bail!(
+            "--role {}: allowed with --listen ENDPOINT (e.g. tcp/0.0.0.0:7447) or --connect ENDPOINT (e.g. tcp/10.0.0.1:7447), or both",
+            role.name()
+        );
+    }
+    for (flag, eps) in [("--listen", &a.listen), ("--connect", &a.connect)] {
+        for ep in eps.iter() {
+            let ok = ep.split_once('/').is_some_and(|(proto, addr)| proto == "tcp" && addr.contains(':'));
+            if !ok {
+                bail!("{flag} = {ep:?}: allowed: a Zenoh TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)");
+            }
+        }
+    }
+    if args.clock != ClockMode::Realtime {
+        bail!(
+            "--clock = {}: allowed across hosts: realtime (the virtual clock is one host's lockstep)",
+            args.clock.name()
+        );
+    }
+    if args.soak_s.is_some() {
+        bail!("--role: a soak runs on one host (teleop soak has no --role)");
+    }
+    if !(a.wait_s.is_finite() && a.wait_s > 0.0 && a.wait_s <= 3600.0) {
+        bail!("--wait-s = {}: allowed: more than 0 and at most 3600 s", a.wait_s);
+    }
+    let link = a.link.clone().unwrap_or_else(|| args.instance.clone());
+    check_instance(&link).map_err(|e| anyhow!("--link: {}", e.replace("instance", "link")))?;
+    if let Some(f) = &a.zenoh_config
+        && !f.is_file()
+    {
+        bail!("--zenoh-config = {}: no such file (allowed: a Zenoh JSON5 configuration file)", f.display());
+    }
+    Ok(Some(teleop_runtime::args::Split {
+        role,
+        link,
+        listen: a.listen.clone(),
+        connect: a.connect.clone(),
+        zenoh_config: a.zenoh_config.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into())),
+        clocks: a.clocks,
+        wait_s: a.wait_s,
+    }))
 }
 
 /// What a run writes: the sides' logs and CSVs (a soak: timing-only logs and
@@ -351,6 +464,7 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let overrides = args.overrides();
     let sc = overrides.load(args.scenario.scenario.as_deref())?;
     check_runtime_args(args, &sc)?;
+    let split = split_of(args)?;
     crate::output::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
         &disk_needs(&sc, args.soak_s.is_some()),
@@ -378,10 +492,32 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         clock: args.clock,
         rt: args.rt.clone(),
         rejoin: None,
+        split: split.clone(),
     }
     .write(&out)?;
+    let parts: Vec<Part> = match &split {
+        None => Process::ALL.into_iter().map(Part::Process).collect(),
+        Some(s) => vec![Part::Process(Process::Channel), Part::Process(s.role.into()), Part::Bridge],
+    };
+    if let Some(s) = &split {
+        crate::console::err(&format!(
+            "[launch] {} host of link {:?}: {} (listen {:?}, connect {:?}); waiting up to {} s for the other host",
+            s.role.name(),
+            s.link,
+            "side, channel for the incoming direction, bridge",
+            s.listen,
+            s.connect,
+            s.wait_s
+        ));
+    }
+    let start_from = match &split {
+        Some(s) if s.role == teleop_common::control::Role::Slave => {
+            Some(ipc.subscriber::<Control>(services::CONTROL)?)
+        }
+        _ => None,
+    };
     let mut children = Vec::new();
-    for p in Process::ALL {
+    for p in parts.iter().copied() {
         match spawn(p, &config, None) {
             Ok(r) => children.push(r),
             Err(e) => {
@@ -395,9 +531,12 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         retired: Vec::new(),
         statuses,
         stop,
+        parts,
         ready: Vec::new(),
         done: Vec::new(),
         stopped: Vec::new(),
+        start_from,
+        remote_wait: split.as_ref().map_or(Duration::ZERO, |s| Duration::from_secs_f64(s.wait_s)),
         epoch_ns: None,
         config,
         on_fault: sc.safety.on_fault,
@@ -405,6 +544,7 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         clock: args.clock,
         duration_s: sc.duration_s,
         restarts: PerProcess::default(),
+        bridge_restarts: 0,
         faults: Vec::new(),
     };
     let outcome = supervisor.run(&control, &sc, &mut |pids| poll(pids, &out));
@@ -470,10 +610,17 @@ struct Supervisor {
     retired: Vec<Running>,
     statuses: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Status, ()>,
     stop: StopFlag,
+    /// What this launcher started (all three; on a host of a run across two
+    /// hosts its side, its channel and the bridge).
+    parts: Vec<Part>,
     /// Who reported READY, who DONE, and who STOPPED (ended early).
-    ready: Vec<Process>,
-    done: Vec<Process>,
-    stopped: Vec<Process>,
+    ready: Vec<Part>,
+    done: Vec<Part>,
+    stopped: Vec<Part>,
+    /// On a slave host: START comes from the master host (through the bridge).
+    start_from: Option<iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Control, ()>>,
+    /// Across hosts: how long to wait for the other host.
+    remote_wait: Duration,
     /// Tick 0's time, once START went out.
     epoch_ns: Option<u64>,
     /// `process.json`, for restarts.
@@ -483,10 +630,18 @@ struct Supervisor {
     clock: ClockMode,
     duration_s: f64,
     restarts: PerProcess<u32>,
+    bridge_restarts: u32,
     faults: Vec<Fault>,
 }
 
 impl Supervisor {
+    fn restarts_of(&mut self, part: Part) -> &mut u32 {
+        match part {
+            Part::Process(p) => &mut self.restarts[p],
+            Part::Bridge => &mut self.bridge_restarts,
+        }
+    }
+
     /// Waits for READY from all three, hands them one epoch, and follows them to
     /// the end.
     fn run(
@@ -498,18 +653,32 @@ impl Supervisor {
         if let Err(outcome) = self.wait_for_ready() {
             return outcome;
         }
-        let epoch_ns = match self.clock {
-            ClockMode::Realtime => monotonic_ns() + EPOCH_MARGIN_NS,
-            ClockMode::Virtual => 0,
+        let epoch_ns = match self.start_from.take() {
+            // A slave host: the master host's START, through the bridge.
+            Some(control_in) => match self.wait_for_start(&control_in) {
+                Ok(e) => e,
+                Err(outcome) => return outcome,
+            },
+            None => {
+                // Across hosts the START must cross the network before tick 0.
+                let margin = if self.remote_wait.is_zero() { EPOCH_MARGIN_NS } else { SPLIT_EPOCH_MARGIN_NS };
+                let epoch_ns = match self.clock {
+                    ClockMode::Realtime => monotonic_ns() + margin,
+                    ClockMode::Virtual => 0,
+                };
+                if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
+                    return run_fault("cannot publish the start command".into());
+                }
+                epoch_ns
+            }
         };
         self.epoch_ns = Some(epoch_ns);
-        if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
-            return run_fault("cannot publish the start command".into());
-        }
         crate::console::err(&format!("[launch] start: tick 0 at CLOCK_MONOTONIC {epoch_ns} ns"));
         let max_delay = sc.network.tm_s.max(sc.network.ts_s);
+        // Across hosts the end waits for the other host and the logs' fetch.
+        let across = if self.remote_wait.is_zero() { 0.0 } else { 90.0 };
         let limit = match self.clock {
-            ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0),
+            ClockMode::Realtime => Duration::from_secs_f64(sc.duration_s + max_delay + 10.0 + across),
             ClockMode::Virtual => Duration::from_secs_f64(60.0 + sc.duration_s * 20.0),
         };
         let started = Instant::now();
@@ -525,26 +694,57 @@ impl Supervisor {
                 o.faults.splice(0..0, std::mem::take(&mut self.faults));
                 return o;
             }
-            let pids: Vec<(Process, u32)> = self.children.iter().map(|c| (c.process, c.child.id())).collect();
+            let pids: Vec<(Process, u32)> =
+                self.children.iter().filter_map(|c| Some((c.process.process()?, c.child.id()))).collect();
             on_poll(&pids);
             std::thread::sleep(SUPERVISE_EVERY);
         }
     }
 
-    /// Until all three are READY.
+    /// Until every part is READY (across hosts the bridge is ready once the
+    /// other host is).
     fn wait_for_ready(&mut self) -> Result<(), Outcome> {
         let t0 = Instant::now();
-        while self.ready.len() < Process::ALL.len() {
+        let timeout = READY_TIMEOUT + self.remote_wait;
+        while !self.parts.iter().all(|p| self.ready.contains(p)) {
             self.check()?;
-            if t0.elapsed() > READY_TIMEOUT {
+            if t0.elapsed() > timeout {
+                let ready: Vec<&str> = self.ready.iter().map(|p| p.name()).collect();
                 return Err(run_fault(format!(
-                    "not every process was ready within {READY_TIMEOUT:?} (ready: {:?})",
-                    self.ready
+                    "not every process was ready within {timeout:?} (ready: {ready:?})"
                 )));
             }
             std::thread::sleep(SUPERVISE_EVERY);
         }
         Ok(())
+    }
+
+    /// A slave host: until the master host's START arrives (the bridge
+    /// publishes it with the epoch in this host's clock).
+    fn wait_for_start(
+        &mut self,
+        control_in: &iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, Control, ()>,
+    ) -> Result<u64, Outcome> {
+        let t0 = Instant::now();
+        loop {
+            self.check()?;
+            while let Ok(Some(c)) = control_in.receive() {
+                match c.payload().command {
+                    Control::START => return Ok(c.payload().epoch_ns),
+                    Control::STOP => {
+                        return Err(run_fault("the master host stopped the run before it started".into()));
+                    }
+                    _ => {}
+                }
+            }
+            if t0.elapsed() > self.remote_wait {
+                return Err(run_fault(format!(
+                    "the master host did not start the run within {:?}",
+                    self.remote_wait
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// Takes statuses and exits. A child that failed or ended early (whatever
@@ -556,7 +756,7 @@ impl Supervisor {
             return Err(self.ended(Ending::Interrupted, None));
         }
         while let Ok(Some(s)) = self.statuses.receive() {
-            let Some(p) = process_from_code(s.payload().process) else { continue };
+            let Some(p) = Part::of_code(s.payload().process) else { continue };
             let list = match s.payload().state {
                 Status::READY => &mut self.ready,
                 Status::DONE => &mut self.done,
@@ -583,17 +783,17 @@ impl Supervisor {
         let restart = self.restart_refused(process, t_s);
         let Some(epoch_ns) = self.epoch_ns.filter(|_| restart.is_none()) else {
             let why = restart.unwrap_or_else(|| "not restarted: the run had not started".into());
-            let fault = Fault { t_s, process: Some(process), cause: format!("{cause} ({why})") };
+            let fault = Fault { t_s, process: process.process(), cause: format!("{cause} ({why})") };
             return Err(self.ended(Ending::Stopped, Some(fault)));
         };
-        let n = self.restarts[process] + 1;
+        let n = *self.restarts_of(process) + 1;
         match spawn(process, &self.config, Some((n, epoch_ns))) {
             Ok(new) => {
-                self.restarts[process] = n;
+                *self.restarts_of(process) = n;
                 let of = self.max_restarts;
                 self.faults.push(Fault {
                     t_s,
-                    process: Some(process),
+                    process: process.process(),
                     cause: format!("{cause}; restarted ({n} of {of})"),
                 });
                 crate::console::err(&format!("[launch] {cause}: restarting it ({n} of {of})"));
@@ -606,15 +806,18 @@ impl Supervisor {
                 Ok(())
             }
             Err(e) => {
-                let fault =
-                    Fault { t_s, process: Some(process), cause: format!("{cause} (restart failed: {e:#})") };
+                let fault = Fault {
+                    t_s,
+                    process: process.process(),
+                    cause: format!("{cause} (restart failed: {e:#})"),
+                };
                 Err(self.ended(Ending::Stopped, Some(fault)))
             }
         }
     }
 
     /// Why a dead process may not be restarted now, or `None` if it may.
-    fn restart_refused(&self, process: Process, t_s: Option<f64>) -> Option<String> {
+    fn restart_refused(&mut self, process: Part, t_s: Option<f64>) -> Option<String> {
         if self.on_fault == OnFault::Stop {
             return Some("on_fault = stop".into());
         }
@@ -624,7 +827,7 @@ impl Supervisor {
         if t_s.is_some_and(|t| t >= self.duration_s) {
             return Some("not restarted: the run was over".into());
         }
-        if self.restarts[process] >= self.max_restarts {
+        if *self.restarts_of(process) >= self.max_restarts {
             return Some(format!("not restarted: max_restarts = {} used up", self.max_restarts));
         }
         None
@@ -640,7 +843,7 @@ impl Supervisor {
     /// did. A child that reported STOPPED counts once it has exited (its log
     /// is then complete, and a restart reads it whole).
     /// The third value is true if a signal killed it.
-    fn early_end(&self) -> Option<(Process, String, bool)> {
+    fn early_end(&self) -> Option<(Part, String, bool)> {
         self.children.iter().find_map(|c| match c.exit {
             Some(st) if !st.success() => {
                 Some((c.process, format!("ended with {}", describe(st)), st.signal().is_some()))
@@ -667,9 +870,190 @@ pub fn convert(
     outcome: &Outcome,
     pages: Option<Vec<crate::plots::Section>>,
 ) -> Result<RunReport> {
+    convert_from(out, None, sc, clock, instance, outcome, pages)
+}
+
+/// The slave host's logs on the master host of a run across two hosts.
+#[derive(Debug, Clone)]
+pub struct RemoteLogs {
+    /// Where they are (`remote/` of the master host's run directory).
+    pub dir: std::path::PathBuf,
+    /// The link, the clocks, the bridges.
+    pub hosts: crate::summary::HostsSummary,
+}
+
+impl RemoteLogs {
+    /// The slave host's logs fetched into `out/remote`, if they are there.
+    pub fn of(out: &Path, link: &str) -> Option<Self> {
+        let dir = out.join(teleop_bridge::REMOTE_DIR);
+        dir.join("slave.tlog").exists().then(|| {
+            let (master, slave) =
+                (teleop_bridge::BridgeReport::read(out), teleop_bridge::BridgeReport::read(&dir));
+            let clock =
+                master.as_ref().and_then(|b| b.clock).or_else(|| slave.as_ref().and_then(|b| b.clock));
+            Self {
+                dir,
+                hosts: crate::summary::HostsSummary {
+                    link: link.into(),
+                    clock,
+                    bridges: PerRole { master, slave },
+                },
+            }
+        })
+    }
+
+    fn master_minus_slave_ns(&self) -> i64 {
+        self.hosts.clock.map_or(0, |c| c.master_minus_slave_ns)
+    }
+}
+
+/// The results of one host of a run across two hosts. The master host with
+/// the slave host's logs (fetched by its bridge) writes the merged results of
+/// the run, as a same-host run does; otherwise a host writes its own side's
+/// CSV and says where the rest is (`None`).
+pub fn split_results(
+    out: &Path,
+    sc: &Scenario,
+    role: teleop_common::control::Role,
+    instance: &str,
+    outcome: &Outcome,
+    pages: Option<Vec<crate::plots::Section>>,
+) -> Result<Option<RunReport>> {
+    let config = ProcessConfig::read(&out.join(teleop_runtime::args::CONFIG_FILE))?;
+    let link = config.split.as_ref().map_or(instance.to_string(), |s| s.link.clone());
+    if role == teleop_common::control::Role::Master
+        && let Some(remote) = RemoteLogs::of(out, &link)
+    {
+        let outcome = with_remote_outcome(outcome, &remote.dir, sc)?;
+        return convert_from(out, Some(&remote), sc, ClockMode::Realtime, instance, &outcome, pages)
+            .map(Some);
+    }
+    let process = Process::from(role);
+    let log = read_side_logs(out, process)?;
+    let csv = out.join(format!("{}.csv", process.name()));
+    write_side_csv(&csv, &log.records())?;
+    let bridge = teleop_bridge::BridgeReport::read(out);
+    crate::console::out(&format!("this host's side: {}", csv.display()));
+    if let Some(b) = &bridge {
+        crate::console::out(&format!(
+            "bridge: sent {}, received {} (seq gaps {}){}",
+            b.sent,
+            b.received,
+            b.seq_gaps,
+            b.fetch_error
+                .as_ref()
+                .map_or_else(String::new, |e| format!("; the slave host's logs were not fetched: {e}"))
+        ));
+    }
+    crate::console::out(&match role {
+        teleop_common::control::Role::Slave => {
+            "the merged results of the run are written on the master host (or: teleop merge MASTER_DIR SLAVE_DIR)".to_string()
+        }
+        teleop_common::control::Role::Master => format!(
+            "the slave host's logs are missing: copy its run directory here and run teleop merge {} SLAVE_DIR",
+            out.display()
+        ),
+    });
+    Ok(None)
+}
+
+/// The supervisor's outcome on the master host with the slave host's own
+/// (read from its logs: a process there that died or stopped early).
+fn with_remote_outcome(outcome: &Outcome, remote: &Path, sc: &Scenario) -> Result<Outcome> {
+    let theirs = crate::report_cmd::outcome_from_logs_of(remote, sc, &[Process::Slave, Process::Channel])?;
+    let mut merged = outcome.clone();
+    for mut f in theirs.faults {
+        f.cause = format!("on the slave host: {}", f.cause);
+        merged.faults.push(f);
+    }
+    if theirs.ending == Ending::Stopped && merged.ending == Ending::RanToEnd {
+        merged.ending = Ending::Stopped;
+    }
+    merged.faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
+    Ok(merged)
+}
+
+/// `teleop merge MASTER_DIR SLAVE_DIR`: the merged results of a run across
+/// two hosts from both hosts' run directories.
+pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
+    use teleop_common::control::Role;
+    let read = |dir: &Path, role: Role| -> Result<ProcessConfig> {
+        let path = dir.join(teleop_runtime::args::CONFIG_FILE);
+        let c = ProcessConfig::read(&path).map_err(|e| anyhow!("{e}"))?;
+        match &c.split {
+            Some(s) if s.role == role => Ok(c),
+            _ => bail!(
+                "{}: not the {} host's directory of a run across two hosts (its {} has no split with role {})",
+                dir.display(),
+                role.name(),
+                teleop_runtime::args::CONFIG_FILE,
+                role.name()
+            ),
+        }
+    };
+    let config = read(&args.master_dir, Role::Master)?;
+    let theirs = read(&args.slave_dir, Role::Slave)?;
+    let link = config.split.as_ref().map_or(String::new(), |s| s.link.clone());
+    if theirs.split.as_ref().map(|s| &s.link) != Some(&link) {
+        bail!(
+            "{} and {} are hosts of different links ({:?} and {:?})",
+            args.master_dir.display(),
+            args.slave_dir.display(),
+            link,
+            theirs.split.as_ref().map(|s| s.link.clone()).unwrap_or_default()
+        );
+    }
+    let remote = args.master_dir.join(teleop_bridge::REMOTE_DIR);
+    std::fs::create_dir_all(&remote).with_context(|| format!("creating {}", remote.display()))?;
+    for (name, _) in teleop_bridge::served_files(&args.slave_dir) {
+        std::fs::copy(args.slave_dir.join(&name), remote.join(&name))
+            .with_context(|| format!("copying {} into {}", name, remote.display()))?;
+    }
+    let sc = config.scenario()?;
+    let Some(remote) = RemoteLogs::of(&args.master_dir, &link) else {
+        bail!("{}: no slave.tlog: not the slave host's run directory", args.slave_dir.display());
+    };
+    let local =
+        crate::report_cmd::outcome_from_logs_of(&args.master_dir, &sc, &[Process::Master, Process::Channel])?;
+    let outcome = with_remote_outcome(&local, &remote.dir, &sc)?;
+    let pages = crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
+    let report = convert_from(
+        &args.master_dir,
+        Some(&remote),
+        &sc,
+        config.clock,
+        &config.instance,
+        &outcome,
+        Some(pages),
+    )?;
+    crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
+    crate::console::out(&runtime_table(&report));
+    for line in report.summary.hosts.iter().flat_map(|h| h.lines()) {
+        crate::console::out(&line);
+    }
+    crate::console::out(&format!("results in {}", args.master_dir.display()));
+    Ok(report_outcome(&outcome, &Verdict::of_summary(&report.summary), &args.master_dir))
+}
+
+fn convert_from(
+    out: &Path,
+    remote: Option<&RemoteLogs>,
+    sc: &Scenario,
+    clock: ClockMode,
+    instance: &str,
+    outcome: &Outcome,
+    pages: Option<Vec<crate::plots::Section>>,
+) -> Result<RunReport> {
     let master = read_side_logs(out, Process::Master)?;
-    let slave = read_side_logs(out, Process::Slave)?;
-    let channel = read_channel_logs(out)?;
+    let slave = read_side_logs(remote.map_or(out, |r| &r.dir), Process::Slave)?;
+    let mut channel = read_channel_logs(out)?;
+    let mut swaps = crate::network::read_swaps(out)?;
+    if let Some(r) = remote {
+        // The master → slave direction was held by the slave host's channel.
+        let theirs = read_channel_logs(&r.dir)?.shifted(r.master_minus_slave_ns());
+        channel = channel.with_direction_from(teleop_common::vocab::Direction::MasterToSlave, theirs);
+        swaps.extend(crate::network::read_swaps(&r.dir)?);
+    }
     let (mr, sr) = (master.records(), slave.records());
     let limit = sc.safety.max_torque_nm;
     let safety = PerRole { master: master.safety(&mr, limit), slave: slave.safety(&sr, limit) };
@@ -686,7 +1070,6 @@ pub fn convert(
     let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);
     let sim = crate::sim_cmd::simulation(sc);
     let prediction = predict(sim.master(), sim.slave());
-    let swaps = crate::network::read_swaps(out)?;
     let network = crate::network::run_network(&channel, sc, &swaps);
     let per_side = PerRole {
         master: teleop_common::theorem::predict_side(sim.master()),
@@ -703,6 +1086,7 @@ pub fn convert(
         k => k,
     };
     summary.record_outcome(outcome_kind, faults, valid_until_s);
+    summary.hosts = remote.map(|r| r.hosts.clone());
     if clock == ClockMode::Realtime {
         summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
         for (side, log, tally) in [

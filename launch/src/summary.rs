@@ -415,6 +415,60 @@ pub struct Summary {
     /// `teleop run` only: the channel per direction, `m2s` and `s2m`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel: Option<PerDirection<DirectionStats>>,
+    /// A run across two hosts: the link, the clocks and each host's bridge.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hosts: Option<HostsSummary>,
+}
+
+/// What a run across two hosts adds to `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HostsSummary {
+    /// The link name (Zenoh keys `teleop/<link>/…`).
+    pub link: String,
+    /// The offset of the two hosts' CLOCK_MONOTONICs as the run used it
+    /// (every time of the slave host's logs is moved into the master host's
+    /// clock by it).
+    pub clock: Option<teleop_bridge::clock::ClockOffset>,
+    /// Each host's bridge: what it sent and received, and the one-way time
+    /// of the other side's samples to it.
+    pub bridges: PerRole<Option<teleop_bridge::BridgeReport>>,
+}
+
+impl HostsSummary {
+    /// Lines for the printed table.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out = vec![format!("across hosts, link {:?}", self.link)];
+        if let Some(c) = &self.clock {
+            out.push(format!(
+                "  clocks ({}): master - slave = {:.1} us +/- {:.1} us{}",
+                c.method.name(),
+                c.master_minus_slave_ns as f64 / 1e3,
+                c.uncertainty_ns as f64 / 1e3,
+                c.round_trip_ns.map_or_else(String::new, |r| format!(
+                    ", least round trip {:.1} us of {} exchanges",
+                    r as f64 / 1e3,
+                    c.exchanges
+                ))
+            ));
+        }
+        for (role, b) in [("master", &self.bridges.master), ("slave", &self.bridges.slave)] {
+            match b {
+                Some(b) => out.push(format!(
+                    "  {role} host bridge: sent {} (failed {}), received {} (seq gaps {}){}",
+                    b.sent,
+                    b.send_failures,
+                    b.received,
+                    b.seq_gaps,
+                    b.one_way_us.as_ref().map_or_else(String::new, |q| format!(
+                        ", one-way p50 {:.1} us p99 {:.1} us max {:.1} us",
+                        q.p50, q.p99, q.max
+                    ))
+                )),
+                None => out.push(format!("  {role} host bridge: no report")),
+            }
+        }
+        out
+    }
 }
 
 impl Summary {
@@ -467,6 +521,7 @@ impl Summary {
             notes: Vec::new(),
             clock: None,
             instance: None,
+            hosts: None,
             timing: None,
             channel: None,
         }

@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use teleop_common::control::Role;
 use teleop_common::scenario::{Overrides, Scenario, cpu_of};
-use teleop_common::vocab::{ClockMode, Process};
+use teleop_common::vocab::{ClockMode, Direction, Process};
 
 use crate::RuntimeError;
 use crate::rt::{DmaLatency, RtRequest};
@@ -79,6 +80,68 @@ pub struct ProcessConfig {
     /// joins the running run instead of waiting for START.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rejoin: Option<Rejoin>,
+    /// Set on each host of a run across two hosts (`teleop run --role`): this
+    /// host's side, and how its bridge reaches the other host.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<Split>,
+}
+
+/// One host's part of a run across two hosts: it runs its own side, a channel
+/// for the direction it receives, and a bridge to the other host over Zenoh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Split {
+    /// The side this host runs.
+    pub role: Role,
+    /// The name both hosts share: every Zenoh key is `teleop/<link>/…`.
+    pub link: String,
+    /// Zenoh endpoints this host listens on (e.g. `tcp/0.0.0.0:7447`).
+    pub listen: Vec<String>,
+    /// Zenoh endpoints this host connects to (e.g. `tcp/10.0.0.1:7447`).
+    pub connect: Vec<String>,
+    /// A Zenoh configuration file (JSON5) to start from; the endpoints above
+    /// are set on top of it.
+    pub zenoh_config: Option<PathBuf>,
+    /// How the two hosts' clocks are related.
+    pub clocks: ClockSync,
+    /// How long to wait for the other host (s).
+    pub wait_s: f64,
+}
+
+impl Split {
+    /// The direction this host receives (and its channel delays).
+    pub fn incoming(&self) -> Direction {
+        Direction::to_receiver(self.role)
+    }
+
+    /// The direction this host sends (its bridge carries it away as it is).
+    pub fn outgoing(&self) -> Direction {
+        Direction::from_sender(self.role)
+    }
+}
+
+/// How the clocks of two hosts are related (MODEL §2's delays need one time
+/// base: each sample's send time in the receiver's clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockSync {
+    /// Estimate the offset of the two CLOCK_MONOTONICs NTP-style over Zenoh
+    /// (four timestamps, repeated, the round trip with the least delay kept).
+    #[default]
+    Estimate,
+    /// The hosts' CLOCK_REALTIMEs are synchronised (PTP, chrony): the offset
+    /// of the monotonic clocks follows from each host's realtime minus
+    /// monotonic, exchanged once.
+    Trust,
+}
+
+impl ClockSync {
+    /// `"estimate"` or `"trust"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Estimate => "estimate",
+            Self::Trust => "trust",
+        }
+    }
 }
 
 /// How a restarted process joins a run that is going on.
@@ -101,6 +164,16 @@ pub fn log_name(process: Process, restart: u32) -> String {
 }
 
 impl ProcessConfig {
+    /// How long a process waits for START after its READY: longer on a host
+    /// of a run across two hosts, which waits for the other host too.
+    pub fn start_timeout(&self) -> std::time::Duration {
+        crate::control::START_TIMEOUT
+            + self
+                .split
+                .as_ref()
+                .map_or(std::time::Duration::ZERO, |s| std::time::Duration::from_secs_f64(s.wait_s))
+    }
+
     /// The scenario, with every override applied exactly as the launcher did.
     pub fn scenario(&self) -> Result<Scenario, RuntimeError> {
         Ok(self.overrides.load(self.scenario.as_deref())?)
@@ -140,6 +213,15 @@ mod tests {
             clock: ClockMode::Virtual,
             rt: RtArgs { cpu: vec![0, 1, 1], cpu_dma_latency: Some(DmaLatency::Off), ..RtArgs::default() },
             rejoin: Some(Rejoin { count: 2, epoch_ns: 123 }),
+            split: Some(Split {
+                role: Role::Slave,
+                link: "lab".into(),
+                listen: vec![],
+                connect: vec!["tcp/10.0.0.1:7447".into()],
+                zenoh_config: None,
+                clocks: ClockSync::Estimate,
+                wait_s: 60.0,
+            }),
         };
         let path = c.write(dir.path()).unwrap();
         assert_eq!(ProcessConfig::read(&path).unwrap(), c);

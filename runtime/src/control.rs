@@ -55,10 +55,10 @@ impl ControlPorts {
 
     /// Publishes READY and waits for START (or STOP / a signal). Returns the
     /// epoch, or `None` if told to stop first.
-    pub fn ready_then_wait_for_start(&self) -> Result<Option<u64>, RuntimeError> {
+    pub fn ready_then_wait_for_start(&self, timeout: Duration) -> Result<Option<u64>, RuntimeError> {
         self.announce(Status::READY)?;
         let t0 = Instant::now();
-        while t0.elapsed() < START_TIMEOUT {
+        while t0.elapsed() < timeout {
             if self.stop.is_set() {
                 return Ok(None);
             }
@@ -71,7 +71,7 @@ impl ControlPorts {
             }
             std::thread::sleep(Duration::from_millis(1));
         }
-        Err(RuntimeError::StartTimeout(START_TIMEOUT.as_secs()))
+        Err(RuntimeError::StartTimeout(timeout.as_secs()))
     }
 
     /// True if a signal or the launcher's STOP asked this process to stop

@@ -66,8 +66,9 @@ pub fn spec(leaf: &str) -> Spec {
         services::GRANT_TO_MASTER | services::GRANT_TO_SLAVE => {
             Spec { buffer: 64, history: 0, max_publishers: 1, max_subscribers: 1 }
         }
-        // The three processes (and a tap: history 1 hands a late one START).
-        services::CONTROL => Spec { buffer: 8, history: 1, max_publishers: 1, max_subscribers: 4 + MAX_TAPS },
+        // The three processes and a bridge (and a tap: history 1 hands a late
+        // one START). Across hosts the slave host's bridge publishes too.
+        services::CONTROL => Spec { buffer: 8, history: 1, max_publishers: 2, max_subscribers: 4 + MAX_TAPS },
         // The profile in force: only taps read it; history 1 for a late one.
         services::PROFILES => {
             Spec { buffer: 4, history: 1, max_publishers: 1, max_subscribers: 2 + MAX_TAPS }

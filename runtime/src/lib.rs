@@ -32,8 +32,9 @@ pub use error::{RuntimeError, chain};
 /// name) and routes iceoryx2's own log through `tracing`. `RUST_LOG` filters.
 pub fn init_logging() {
     use tracing_subscriber::EnvFilter;
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,iceoryx2_bb_loggers=warn"));
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        EnvFilter::new("info,iceoryx2_bb_loggers=warn,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn")
+    });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_target(false)

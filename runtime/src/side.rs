@@ -326,7 +326,7 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
             control.announce_ready()?;
             rejoin.epoch_ns
         }
-        None => match control.ready_then_wait_for_start()? {
+        None => match control.ready_then_wait_for_start(config.start_timeout())? {
             Some(epoch_ns) => epoch_ns,
             None => {
                 let end = RunEnd::not_started(process_cpu_ns());

@@ -104,23 +104,33 @@ struct DirectionPorts {
     to: Publisher<ipc::Service, WireSample, ()>,
 }
 
-/// The channel over iceoryx2: a subscriber and a publisher per direction.
+/// The channel over iceoryx2: a subscriber and a publisher per direction
+/// (on one host of a run across two hosts: for the direction it receives only;
+/// the bridge carries the other away).
 #[derive(Debug)]
 pub struct ShmChannelTransport {
-    ports: PerDirection<DirectionPorts>,
+    ports: PerDirection<Option<DirectionPorts>>,
     profiles: Publisher<ipc::Service, ProfileState, ()>,
 }
 
 impl ShmChannelTransport {
     /// Opens both directions' ports.
     pub fn open(ipc: &Ipc) -> Result<Self, RuntimeError> {
-        let open = |d: Direction| -> Result<DirectionPorts, RuntimeError> {
+        Self::open_directions(ipc, &Direction::ALL)
+    }
+
+    /// Opens the ports of `directions` only.
+    pub fn open_directions(ipc: &Ipc, directions: &[Direction]) -> Result<Self, RuntimeError> {
+        let open = |d: Direction| -> Result<Option<DirectionPorts>, RuntimeError> {
+            if !directions.contains(&d) {
+                return Ok(None);
+            }
             let (from, _) = side_leaves(d.sender());
             let (_, to) = side_leaves(d.receiver());
-            Ok(DirectionPorts {
+            Ok(Some(DirectionPorts {
                 from: ipc.subscriber::<WireSample>(from)?,
                 to: ipc.publisher::<WireSample>(to)?,
-            })
+            }))
         };
         Ok(Self {
             ports: PerDirection {
@@ -135,12 +145,12 @@ impl ShmChannelTransport {
 impl ChannelTransport for ShmChannelTransport {
     #[inline]
     fn receive(&mut self, direction: Direction) -> Option<WireSample> {
-        self.ports[direction].from.receive().ok().flatten().map(|s| *s.payload())
+        self.ports[direction].as_ref()?.from.receive().ok().flatten().map(|s| *s.payload())
     }
 
     #[inline]
     fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool {
-        self.ports[direction].to.send_copy(*sample).is_ok()
+        self.ports[direction].as_ref().is_some_and(|p| p.to.send_copy(*sample).is_ok())
     }
 
     #[inline]

@@ -310,6 +310,10 @@ pub fn process_code(p: Process) -> u32 {
     }
 }
 
+/// The bridge's code in [`Status::process`] (a run across two hosts; the
+/// bridge is no [`Process`]: it carries the samples, it runs no loop of MODEL §7).
+pub const BRIDGE_CODE: u32 = 4;
+
 /// The inverse of [`process_code`].
 pub fn process_from_code(code: u32) -> Option<Process> {
     Process::ALL.into_iter().find(|p| process_code(*p) == code)

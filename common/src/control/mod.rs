@@ -22,8 +22,9 @@ pub use surface::{SlidingSurface, SurfaceKind, SurfaceParams};
 
 use crate::plant::Joints;
 
-/// Which side a controller sits on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// Which side a controller sits on (`"master"` or `"slave"` in files).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Role {
     /// The master arm, pushed by the human.
     Master,

@@ -53,6 +53,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         rt: args.rt.clone(),
         soak_s: Some(duration_s),
         rate: args.rate,
+        split: crate::cli::SplitArgs::default(),
         // A soak measures loop timing: a dead process ends it (a restart would
         // splice two processes' timing into one).
         on_fault: Some(teleop_common::scenario::OnFault::Stop),

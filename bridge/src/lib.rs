@@ -1,0 +1,922 @@
+//! Teleop across two hosts: the bridge process, one per host.
+//!
+//! Each host of a run across two hosts runs its own side (master or slave), a
+//! channel for the direction it receives, and this bridge. The sides and the
+//! channel are the same-host processes, on iceoryx2 as ever; the bridge carries
+//! what must cross between the hosts over Zenoh (keys `teleop/<link>/…`,
+//! [`message::Keys`]):
+//!
+//! - **the sample streams**: the local side's samples (its `*_to_channel`
+//!   service, read as a second reader beside nobody: this host's channel does
+//!   not hold the outgoing direction) are put on `data/<direction>` as they
+//!   are published, waking on `channel_wake` like the channel does; the other
+//!   host's samples arrive on the other key, their times moved into this
+//!   host's clock ([`clock::to_local_ns`]), and are published into this host's
+//!   `*_to_channel` service as if the remote side were here, so this host's
+//!   channel holds each until its send time plus the target delay (MODEL §2)
+//!   in this host's clock. The end of a stream follows its last sample on the
+//!   same key;
+//! - **time**: the slave host's bridge estimates the offset of the two
+//!   CLOCK_MONOTONICs NTP-style against the master host's `clock` queryable
+//!   ([`clock::ClockOffset::estimate`]), or derives it from synchronised
+//!   realtime clocks (`trust`);
+//! - **start-up**: the master host's bridge asks the slave host's `ready`
+//!   until the slave host's side and channel are ready and the clocks are
+//!   known, checks it is the same run ([`message::Hello`]), and only then
+//!   reports READY to its launcher; the launcher's START (epoch in the master
+//!   host's clock) is served on `start`, which the slave host's bridge asks
+//!   for and publishes to its own processes as START with the epoch in its own
+//!   clock;
+//! - **stop**: a STOP on either host is put on `stop/<role>`, and the other
+//!   host's bridge publishes it to its own processes;
+//! - **the end**: the other side's end reaches this host's channel as that
+//!   side's DONE; the slave host serves its logs on `files`, and the master
+//!   host's bridge fetches them into `remote/` of its run directory, from
+//!   which its launcher writes the merged results.
+//!
+//! A lost link (a cut network, a dead host or bridge) is what the sides'
+//! watchdogs already detect: no fresh sample within `link_timeout_ms`. The
+//! bridge is not a real-time loop (Zenoh allocates per message); the sides'
+//! loops are untouched by it. What it saw is written to `bridge.json`.
+
+pub mod clock;
+pub mod message;
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use hdrhistogram::Histogram;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
+use teleop_common::control::Role;
+use teleop_common::stats::Quantiles;
+use teleop_common::vocab::Process;
+use teleop_runtime::RuntimeError;
+use teleop_runtime::args::{ClockSync, ProcessConfig, Split};
+use teleop_runtime::clock::monotonic_ns;
+use teleop_runtime::ipc::Ipc;
+use teleop_runtime::signals::StopFlag;
+use teleop_runtime::wake::EventWaiter;
+use teleop_runtime::wire::{
+    BRIDGE_CODE, Control, Status, WIRE_LAYOUT_VERSION, WireSample, process_code, process_from_code, services,
+};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::qos::{CongestionControl, Priority};
+
+use crate::clock::{ClockOffset, Exchange, realtime_minus_monotonic_ns, to_local_ns};
+use crate::message::{DataMessage, FileList, Hello, Keys, Ready, SAMPLE_BYTES, Start};
+
+/// The bridge's report in the run directory.
+pub const REPORT_FILE: &str = "bridge.json";
+/// Where the master host's bridge puts the slave host's logs.
+pub const REMOTE_DIR: &str = "remote";
+/// Clock exchanges at start-up (the one with the least round trip is kept).
+pub const CLOCK_EXCHANGES: usize = 200;
+/// How often start-up asks the other host again.
+const PROBE_EVERY: Duration = Duration::from_millis(20);
+/// How long a single question to the other host may take.
+const QUERY_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long the slave host serves its logs after its end, if nobody fetches them.
+const SERVE_FILES_FOR: Duration = Duration::from_secs(60);
+/// How long the master host tries to fetch the slave host's logs.
+const FETCH_FOR: Duration = Duration::from_secs(30);
+/// Queue between Zenoh and the republishing thread (samples; 4 s at 1 kHz).
+const INBOX: usize = 4096;
+
+/// What can end a bridge.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// Zenoh refused something.
+    #[error("zenoh: {what}: {message}")]
+    Zenoh {
+        /// What was being done.
+        what: String,
+        /// Zenoh's error.
+        message: String,
+    },
+    /// The shared-memory side.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// The other host did not answer in time.
+    #[error(
+        "the {remote} host did not answer on {key} within {waited_s} s (is it started, with the same --link, and can it reach this host?)"
+    )]
+    NoAnswer {
+        /// The other host's role.
+        remote: &'static str,
+        /// The key asked.
+        key: String,
+        /// How long it was asked (s).
+        waited_s: f64,
+    },
+    /// The other host runs another run.
+    #[error("the {remote} host's run is not this run: {why}")]
+    Mismatch {
+        /// The other host's role.
+        remote: &'static str,
+        /// What differs.
+        why: String,
+    },
+    /// A file.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// This process is not a host of a run across two hosts.
+    #[error("process.json has no `split`: a bridge runs only on a host of a run across two hosts")]
+    NotSplit,
+}
+
+fn z<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
+    move |e| BridgeError::Zenoh { what: what.to_string(), message: e.to_string() }
+}
+
+/// What a bridge saw, in `bridge.json` (times in this host's clock).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BridgeReport {
+    /// This host's side.
+    pub role: Option<Role>,
+    /// The link name (`teleop/<link>/…`).
+    pub link: String,
+    /// The clocks' offset.
+    pub clock: Option<ClockOffset>,
+    /// Tick 0 in this host's clock (ns).
+    pub epoch_ns: Option<u64>,
+    /// Samples of this host's side put on Zenoh.
+    pub sent: u64,
+    /// Samples Zenoh refused to send.
+    pub send_failures: u64,
+    /// Samples of the other side received.
+    pub received: u64,
+    /// Sequence numbers of the other side that never arrived: ticks its
+    /// sender held (the channel's `held_by_sender`) and samples lost between
+    /// the hosts alike.
+    pub seq_gaps: u64,
+    /// Received samples shared memory refused.
+    pub republish_failures: u64,
+    /// The other side's sample from its publish to this bridge's receipt, in
+    /// this host's clock (µs): the network and both bridges, plus the error of
+    /// the clock offset.
+    pub one_way_us: Option<Quantiles>,
+    /// How the other side's stream ended: `Some(true)` it ran to its end,
+    /// `Some(false)` it stopped early, `None` no end arrived.
+    pub remote_completed: Option<bool>,
+    /// Master host: the slave host's files fetched into `remote/`.
+    pub fetched: Vec<String>,
+    /// Master host: why the slave host's files could not be fetched.
+    pub fetch_error: Option<String>,
+    /// This bridge's restarts.
+    pub restarts: u32,
+    /// CPU time of this bridge from START to its end, in % of one core
+    /// (of its last life, after a restart).
+    pub cpu_percent: Option<f64>,
+}
+
+impl BridgeReport {
+    /// Reads `dir/bridge.json`.
+    pub fn read(dir: &Path) -> Option<Self> {
+        let text = std::fs::read_to_string(dir.join(REPORT_FILE)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), BridgeError> {
+        let path = dir.join(REPORT_FILE);
+        let tmp = dir.join(format!("{REPORT_FILE}.tmp"));
+        let text = serde_json::to_string_pretty(self).unwrap_or_default() + "\n";
+        std::fs::write(&tmp, text)
+            .and_then(|_| std::fs::rename(&tmp, &path))
+            .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })
+    }
+}
+
+/// The Zenoh configuration of this host: the file's, if any (else peer mode,
+/// multicast scouting off), with the command line's endpoints on top.
+pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
+    let mut cfg = match &split.zenoh_config {
+        Some(path) => zenoh::Config::from_file(path).map_err(z("reading the Zenoh configuration"))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            c.insert_json5("mode", "\"peer\"").map_err(z("mode"))?;
+            c.insert_json5("scouting/multicast/enabled", "false").map_err(z("scouting"))?;
+            // Reconnect soon after a cut (Zenoh's default waits up to 4 s).
+            c.insert_json5(
+                "connect/retry",
+                "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }",
+            )
+            .map_err(z("retry"))?;
+            c
+        }
+    };
+    let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    if !split.listen.is_empty() {
+        cfg.insert_json5("listen/endpoints", &list(&split.listen)).map_err(z("listen endpoints"))?;
+    }
+    if !split.connect.is_empty() {
+        cfg.insert_json5("connect/endpoints", &list(&split.connect)).map_err(z("connect endpoints"))?;
+    }
+    Ok(cfg)
+}
+
+/// The other role.
+fn other(role: Role) -> Role {
+    match role {
+        Role::Master => Role::Slave,
+        Role::Slave => Role::Master,
+    }
+}
+
+/// The service a side publishes into (`master_to_channel`, `slave_to_channel`).
+fn to_channel(role: Role) -> &'static str {
+    match role {
+        Role::Master => services::MASTER_TO_CHANNEL,
+        Role::Slave => services::SLAVE_TO_CHANNEL,
+    }
+}
+
+/// End codes shared between the threads.
+const RUNNING: u8 = 0;
+const ENDED_DONE: u8 = 1;
+const ENDED_STOPPED: u8 = 2;
+
+/// What the threads share.
+#[derive(Debug, Default)]
+struct Shared {
+    /// The master host's epoch (master clock, ns; 0: not yet).
+    master_epoch_ns: AtomicU64,
+    /// Slave host: its side and channel are READY and the clocks known.
+    ready: AtomicBool,
+    /// How this host's side ended.
+    local_side: AtomicU8,
+    /// How the other side's stream ended.
+    remote_side: AtomicU8,
+    /// Slave host: everything it will serve is written.
+    files_ready: AtomicBool,
+    /// Master host: it fetched the files.
+    fetched: AtomicBool,
+    /// Slave host: the clocks' offset, once measured (for `ready`).
+    clock: std::sync::Mutex<Option<ClockOffset>>,
+}
+
+fn hello(config: &ProcessConfig) -> Result<Hello, BridgeError> {
+    let sc = config.scenario()?;
+    Ok(Hello {
+        wire_layout: WIRE_LAYOUT_VERSION,
+        scenario: sc.name.clone(),
+        rate_hz: sc.timing.rate_hz,
+        ticks: sc.ticks(),
+        controllers: [sc.master.controller.kind.name().into(), sc.slave.controller.kind.name().into()],
+    })
+}
+
+/// Asks `key` until an answer decodes as `T`, for at most `wait`.
+fn ask<T: serde::de::DeserializeOwned>(
+    session: &zenoh::Session,
+    key: &str,
+    remote: Role,
+    wait: Duration,
+    stop: &StopFlag,
+) -> Result<Option<T>, BridgeError> {
+    let t0 = Instant::now();
+    while t0.elapsed() < wait {
+        if stop.is_set() {
+            return Ok(None);
+        }
+        let replies = session.get(key).timeout(QUERY_TIMEOUT).wait().map_err(z("asking the other host"))?;
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result()
+                && let Ok(v) = serde_json::from_slice::<T>(&sample.payload().to_bytes())
+            {
+                return Ok(Some(v));
+            }
+        }
+        std::thread::sleep(PROBE_EVERY);
+    }
+    Err(BridgeError::NoAnswer { remote: remote.name(), key: key.into(), waited_s: wait.as_secs_f64() })
+}
+
+/// The slave host's estimate of the clocks' offset against the master host's
+/// `clock` queryable.
+fn measure_clock(
+    session: &zenoh::Session,
+    keys: &Keys,
+    method: ClockSync,
+    wait: Duration,
+    stop: &StopFlag,
+) -> Result<Option<ClockOffset>, BridgeError> {
+    let mut exchanges = Vec::with_capacity(CLOCK_EXCHANGES);
+    let mut master_realtime = None;
+    let t0 = Instant::now();
+    while exchanges.len() < CLOCK_EXCHANGES {
+        if stop.is_set() {
+            return Ok(None);
+        }
+        if t0.elapsed() > wait {
+            return Err(BridgeError::NoAnswer {
+                remote: Role::Master.name(),
+                key: keys.clock(),
+                waited_s: wait.as_secs_f64(),
+            });
+        }
+        let t1 = monotonic_ns();
+        let replies =
+            session.get(keys.clock()).timeout(QUERY_TIMEOUT).wait().map_err(z("asking the clock"))?;
+        let Ok(reply) = replies.recv() else { continue };
+        let t4 = monotonic_ns();
+        let Ok(sample) = reply.result() else {
+            std::thread::sleep(PROBE_EVERY);
+            continue;
+        };
+        let bytes = sample.payload().to_bytes();
+        if bytes.len() != 24 {
+            continue;
+        }
+        let word = |i: usize| u64::from_le_bytes(bytes[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+        exchanges.push(Exchange { t1, t2: word(0), t3: word(1), t4 });
+        master_realtime = Some(word(2) as i64);
+    }
+    Ok(match method {
+        ClockSync::Estimate => ClockOffset::estimate(&exchanges),
+        ClockSync::Trust => master_realtime.map(|m| ClockOffset::trusted(m, realtime_minus_monotonic_ns())),
+    })
+}
+
+/// Runs the bridge of this host to the end of the run.
+pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
+    let split = config.split.clone().ok_or(BridgeError::NotSplit)?;
+    let (role, remote) = (split.role, other(split.role));
+    let keys = Keys::new(&split.link);
+    let hello = hello(config)?;
+    let wait = Duration::from_secs_f64(split.wait_s);
+    let restart = config.rejoin.map_or(0, |r| r.count);
+    let mut report = match config.rejoin {
+        Some(_) => BridgeReport::read(&config.out).unwrap_or_default(),
+        None => BridgeReport::default(),
+    };
+    report.role = Some(role);
+    report.link = split.link.clone();
+    report.restarts = restart;
+
+    let session = zenoh::open(zenoh_config(&split)?).wait().map_err(z("opening the session"))?;
+    let _alive = session
+        .liveliness()
+        .declare_token(keys.alive(role))
+        .wait()
+        .map_err(z("declaring the bridge alive"))?;
+    let ipc = Ipc::new(&config.instance, "bridge")?;
+    let status = ipc.publisher::<Status>(services::STATUS)?;
+    let statuses = ipc.subscriber::<Status>(services::STATUS)?;
+    let control_in = ipc.subscriber::<Control>(services::CONTROL)?;
+    let control_out = ipc.publisher::<Control>(services::CONTROL)?;
+    let shared = Arc::new(Shared::default());
+    let announce = |process: u32, state: u32| {
+        let _ = status.send_copy(Status { process, state, pid: u64::from(std::process::id()) });
+    };
+
+    // What this host answers.
+    let _queryables = serve(&session, &keys, role, &hello, &shared, &config.out, &mut report)?;
+    // The other host's samples and stops, declared before anyone starts.
+    let inbox = session
+        .declare_subscriber(keys.data(split.incoming()))
+        .with(zenoh::handlers::FifoChannel::new(INBOX))
+        .wait()
+        .map_err(z("subscribing to the other host's samples"))?;
+    let remote_stop = session
+        .declare_subscriber(keys.stop(remote))
+        .wait()
+        .map_err(z("subscribing to the other host's stop"))?;
+    let stop_pub = session.declare_publisher(keys.stop(role)).wait().map_err(z("declaring the stop"))?;
+
+    // Start-up: the clocks and the other host's readiness.
+    if config.rejoin.is_none() {
+        match role {
+            Role::Slave => {
+                let Some(clock) = measure_clock(&session, &keys, split.clocks, wait, stop)? else {
+                    return Ok(());
+                };
+                tracing::info!(
+                    offset_ns = clock.master_minus_slave_ns,
+                    uncertainty_ns = clock.uncertainty_ns,
+                    method = clock.method.name(),
+                    "clocks"
+                );
+                report.clock = Some(clock);
+                *shared.clock.lock().unwrap_or_else(|e| e.into_inner()) = Some(clock);
+                // Ready once this host's side and channel are.
+                let mut seen = Vec::new();
+                let t0 = Instant::now();
+                while !(seen.contains(&Process::Slave) && seen.contains(&Process::Channel)) {
+                    if stop.is_set() {
+                        return Ok(());
+                    }
+                    if t0.elapsed() > wait {
+                        return Err(BridgeError::Runtime(RuntimeError::StartTimeout(wait.as_secs())));
+                    }
+                    while let Ok(Some(s)) = statuses.receive() {
+                        if s.payload().state == Status::READY
+                            && let Some(p) = process_from_code(s.payload().process)
+                        {
+                            seen.push(p);
+                        }
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                shared.ready.store(true, Ordering::Release);
+            }
+            Role::Master => {
+                let Some(ready) = ask::<Ready>(&session, &keys.ready(), remote, wait, stop)? else {
+                    return Ok(());
+                };
+                if let Some(why) = hello.mismatch(&ready.hello) {
+                    return Err(BridgeError::Mismatch { remote: remote.name(), why });
+                }
+                report.clock = Some(ready.clock);
+            }
+        }
+        report.write(&config.out)?;
+    }
+    let Some(clock) = report.clock else {
+        return Err(BridgeError::Io {
+            what: format!("a restarted bridge reading {}", config.out.join(REPORT_FILE).display()),
+            source: std::io::Error::other("no clock offset recorded"),
+        });
+    };
+    let offset = clock.remote_minus_local_ns(role);
+
+    // The two streams.
+    let outbound = {
+        let (session, keys, stop, shared, instance) =
+            (session.clone(), keys.clone(), stop.clone(), Arc::clone(&shared), config.instance.clone());
+        let direction = split.outgoing();
+        std::thread::Builder::new()
+            .name("bridge-out".into())
+            .spawn(move || send_local(&instance, role, &session, &keys.data(direction), &stop, &shared))
+            .map_err(|source| BridgeError::Io { what: "starting the sending thread".into(), source })?
+    };
+    let inbound = {
+        let (stop, shared, instance) = (stop.clone(), Arc::clone(&shared), config.instance.clone());
+        std::thread::Builder::new()
+            .name("bridge-in".into())
+            .spawn(move || receive_remote(&instance, remote, inbox, offset, &stop, &shared))
+            .map_err(|source| BridgeError::Io { what: "starting the receiving thread".into(), source })?
+    };
+    announce(BRIDGE_CODE, Status::READY);
+    tracing::info!(role = role.name(), link = split.link.as_str(), restart, "ready");
+
+    // The epoch.
+    if config.rejoin.is_none() {
+        match role {
+            Role::Master => loop {
+                if stop.is_set() {
+                    break;
+                }
+                if let Ok(Some(c)) = control_in.receive() {
+                    match c.payload().command {
+                        Control::START => {
+                            report.epoch_ns = Some(c.payload().epoch_ns);
+                            shared.master_epoch_ns.store(c.payload().epoch_ns, Ordering::Release);
+                            break;
+                        }
+                        Control::STOP => stop.set(),
+                        _ => {}
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            },
+            Role::Slave => {
+                if let Some((start, theirs)) =
+                    ask::<(Start, Hello)>(&session, &keys.start(), remote, wait, stop)?
+                {
+                    if let Some(why) = hello.mismatch(&theirs) {
+                        return Err(BridgeError::Mismatch { remote: remote.name(), why });
+                    }
+                    let epoch = to_local_ns(start.epoch_ns, offset);
+                    report.epoch_ns = Some(epoch);
+                    let _ = control_out.send_copy(Control {
+                        command: Control::START,
+                        reserved: 0,
+                        epoch_ns: epoch,
+                    });
+                    tracing::info!(epoch_ns = epoch, master_epoch_ns = start.epoch_ns, "start");
+                }
+            }
+        }
+        report.write(&config.out)?;
+    }
+
+    // The run: relay stops, tell the channel of the other side's end, wait
+    // for both ends.
+    let started = (Instant::now(), teleop_runtime::clock::process_cpu_ns());
+    let mut local = Vec::new();
+    let mut remote_told = false;
+    let mut stop_sent = false;
+    let mut ended_at = None;
+    loop {
+        while let Ok(Some(c)) = control_in.receive() {
+            if c.payload().command == Control::STOP && !stop_sent {
+                // This host's launcher stops the run: so must the other host.
+                let _ = stop_pub.put(vec![1u8]).wait();
+                stop_sent = true;
+            }
+        }
+        if let Ok(Some(_)) = remote_stop.try_recv()
+            && !stop_sent
+        {
+            tracing::warn!("the {} host stopped the run", remote.name());
+            let _ = control_out.send_copy(Control { command: Control::STOP, reserved: 0, epoch_ns: 0 });
+            stop_sent = true;
+        }
+        while let Ok(Some(s)) = statuses.receive() {
+            let st = *s.payload();
+            let Some(p) = process_from_code(st.process) else { continue };
+            let ended = st.state == Status::DONE || st.state == Status::STOPPED;
+            if ended && p.role() == Some(role) {
+                let code = if st.state == Status::DONE { ENDED_DONE } else { ENDED_STOPPED };
+                shared.local_side.store(code, Ordering::Release);
+            }
+            if ended && (p == Process::Channel || p.role() == Some(role)) && !local.contains(&p) {
+                local.push(p);
+            }
+        }
+        let remote_end = shared.remote_side.load(Ordering::Acquire);
+        if remote_end != RUNNING && !remote_told {
+            // The channel closes the direction on the sender's DONE (after its
+            // last sample, which the receiving thread published first).
+            let state = if remote_end == ENDED_DONE { Status::DONE } else { Status::STOPPED };
+            let process = match remote {
+                Role::Master => process_code(Process::Master),
+                Role::Slave => process_code(Process::Slave),
+            };
+            announce(process, state);
+            remote_told = true;
+        }
+        // This host's side and channel ended, and the other side's stream
+        // (or a stop: the other host may never send its end).
+        let local_ended = local.len() == 2;
+        if local_ended && ended_at.is_none() {
+            ended_at = Some(Instant::now());
+        }
+        if let Some(at) = ended_at
+            && (remote_told || stop.is_set() || stop_sent || at.elapsed() > SERVE_FILES_FOR)
+        {
+            break;
+        }
+        if stop.is_set() && !stop_sent {
+            let _ = stop_pub.put(vec![1u8]).wait();
+            stop_sent = true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    stop.set();
+    let out = outbound.join().unwrap_or_default();
+    let inb = inbound.join().unwrap_or_default();
+    report.sent += out.sent;
+    report.send_failures += out.failures;
+    report.received += inb.received;
+    report.seq_gaps += inb.missing;
+    report.republish_failures += inb.failures;
+    report.one_way_us = teleop_common::stats::histogram_quantiles(&inb.one_way_ns);
+    let wall_ns = started.0.elapsed().as_nanos().max(1) as f64;
+    report.cpu_percent =
+        Some(teleop_runtime::clock::process_cpu_ns().saturating_sub(started.1) as f64 / wall_ns * 100.0);
+    report.remote_completed = match shared.remote_side.load(Ordering::Acquire) {
+        ENDED_DONE => Some(true),
+        ENDED_STOPPED => Some(false),
+        _ => None,
+    };
+    if role == Role::Slave {
+        // Complete before it is served: the master host fetches it too.
+        report.write(&config.out)?;
+        shared.files_ready.store(true, Ordering::Release);
+        let t0 = Instant::now();
+        while !shared.fetched.load(Ordering::Acquire) && t0.elapsed() < SERVE_FILES_FOR {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if !shared.fetched.load(Ordering::Acquire) {
+            tracing::warn!("the master host did not fetch this host's logs within {SERVE_FILES_FOR:?}");
+        }
+    }
+    if role == Role::Master {
+        match fetch_files(&session, &keys, &config.out.join(REMOTE_DIR)) {
+            Ok(files) => report.fetched = files,
+            Err(e) => {
+                tracing::warn!("the slave host's logs were not fetched: {e}");
+                report.fetch_error = Some(e.to_string());
+            }
+        }
+        let _ = session.put(format!("{}/fetched", keys.files()), vec![1u8]).wait();
+    }
+    report.write(&config.out)?;
+    announce(BRIDGE_CODE, Status::DONE);
+    tracing::info!(
+        sent = report.sent,
+        received = report.received,
+        seq_gaps = report.seq_gaps,
+        one_way_p50_us = report.one_way_us.as_ref().map_or(0.0, |q| q.p50),
+        "done"
+    );
+    Ok(())
+}
+
+/// Declares what this host answers: the master host its `clock` and `start`,
+/// the slave host its `ready` and `files` (and hears `files/fetched`).
+fn serve(
+    session: &zenoh::Session,
+    keys: &Keys,
+    role: Role,
+    hello: &Hello,
+    shared: &Arc<Shared>,
+    out: &Path,
+    report: &mut BridgeReport,
+) -> Result<Vec<Box<dyn std::any::Any + Send>>, BridgeError> {
+    let mut held: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
+    match role {
+        Role::Master => {
+            let clock = session
+                .declare_queryable(keys.clock())
+                .callback(|query| {
+                    let t2 = monotonic_ns();
+                    let mut bytes = Vec::with_capacity(24);
+                    bytes.extend_from_slice(&t2.to_le_bytes());
+                    let real = realtime_minus_monotonic_ns();
+                    let t3 = monotonic_ns();
+                    bytes.extend_from_slice(&t3.to_le_bytes());
+                    bytes.extend_from_slice(&real.to_le_bytes());
+                    let _ = query.reply(query.key_expr().clone(), bytes).wait();
+                })
+                .wait()
+                .map_err(z("serving the clock"))?;
+            held.push(Box::new(clock));
+            let (shared, hello) = (Arc::clone(shared), hello.clone());
+            let start = session
+                .declare_queryable(keys.start())
+                .callback(move |query| {
+                    let epoch_ns = shared.master_epoch_ns.load(Ordering::Acquire);
+                    if epoch_ns == 0 {
+                        let _ = query.reply_err(b"not started yet".to_vec()).wait();
+                    } else {
+                        let body = serde_json::to_vec(&(Start { epoch_ns }, &hello)).unwrap_or_default();
+                        let _ = query.reply(query.key_expr().clone(), body).wait();
+                    }
+                })
+                .wait()
+                .map_err(z("serving the start"))?;
+            held.push(Box::new(start));
+        }
+        Role::Slave => {
+            let (s, hello) = (Arc::clone(shared), hello.clone());
+            let ready = session
+                .declare_queryable(keys.ready())
+                .callback(move |query| {
+                    let clock = *s.clock.lock().unwrap_or_else(|e| e.into_inner());
+                    match clock.filter(|_| s.ready.load(Ordering::Acquire)) {
+                        Some(clock) => {
+                            let body = serde_json::to_vec(&Ready { hello: hello.clone(), clock })
+                                .unwrap_or_default();
+                            let _ = query.reply(query.key_expr().clone(), body).wait();
+                        }
+                        None => {
+                            let _ = query.reply_err(b"not ready yet".to_vec()).wait();
+                        }
+                    }
+                })
+                .wait()
+                .map_err(z("serving the readiness"))?;
+            held.push(Box::new(ready));
+            let (s, dir) = (Arc::clone(shared), out.to_path_buf());
+            let files = session
+                .declare_queryable(keys.files())
+                .callback(move |query| {
+                    if !s.files_ready.load(Ordering::Acquire) {
+                        let _ = query.reply_err(b"the run has not ended here yet".to_vec()).wait();
+                        return;
+                    }
+                    let list = served_files(&dir);
+                    let body = match query.parameters().get("name") {
+                        None => serde_json::to_vec(&FileList { files: list }).unwrap_or_default(),
+                        Some(name) if list.iter().any(|(n, _)| n == name) => {
+                            std::fs::read(dir.join(name)).unwrap_or_default()
+                        }
+                        Some(name) => {
+                            let _ = query.reply_err(format!("no file {name:?} served").into_bytes()).wait();
+                            return;
+                        }
+                    };
+                    let _ = query.reply(query.key_expr().clone(), body).wait();
+                })
+                .wait()
+                .map_err(z("serving the logs"))?;
+            held.push(Box::new(files));
+            let s = Arc::clone(shared);
+            let fetched = session
+                .declare_subscriber(format!("{}/fetched", keys.files()))
+                .callback(move |_| s.fetched.store(true, Ordering::Release))
+                .wait()
+                .map_err(z("hearing the fetch"))?;
+            held.push(Box::new(fetched));
+        }
+    }
+    let _ = report;
+    Ok(held)
+}
+
+/// The slave host's files the master host needs for the merged results: the
+/// slave's and the channel's logs (restarts included), the channel's swaps and
+/// the bridge's report.
+pub fn served_files(dir: &Path) -> Vec<(String, u64)> {
+    let mut files: Vec<(String, u64)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let wanted = ((name.starts_with("slave.") || name.starts_with("channel."))
+                && name.ends_with(".tlog"))
+                || name == "channel.swaps.jsonl"
+                || name == REPORT_FILE;
+            let size = e.metadata().ok()?.len();
+            wanted.then_some((name, size))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// Master host: fetches the slave host's [`served_files`] into `dir`.
+fn fetch_files(session: &zenoh::Session, keys: &Keys, dir: &Path) -> Result<Vec<String>, BridgeError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|source| BridgeError::Io { what: format!("creating {}", dir.display()), source })?;
+    let never = StopFlag::manual();
+    let Some(list) = ask::<FileList>(session, &keys.files(), Role::Slave, FETCH_FOR, &never)? else {
+        return Ok(Vec::new());
+    };
+    let mut fetched = Vec::new();
+    for (name, size) in list.files {
+        let selector = format!("{}?name={name}", keys.files());
+        let replies =
+            session.get(selector.as_str()).timeout(FETCH_FOR).wait().map_err(z("fetching a log"))?;
+        let reply = replies.recv().map_err(z("fetching a log"))?;
+        let sample = reply.result().map_err(|e| BridgeError::Zenoh {
+            what: format!("fetching {name}"),
+            message: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
+        })?;
+        let bytes = sample.payload().to_bytes();
+        if bytes.len() as u64 != size {
+            return Err(BridgeError::Zenoh {
+                what: format!("fetching {name}"),
+                message: format!("{} bytes arrived, {size} listed", bytes.len()),
+            });
+        }
+        let path = dir.join(&name);
+        std::fs::write(&path, &bytes)
+            .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })?;
+        fetched.push(name);
+    }
+    Ok(fetched)
+}
+
+/// What the sending thread counted.
+#[derive(Debug, Default)]
+struct Sent {
+    sent: u64,
+    failures: u64,
+}
+
+/// This host's side's samples onto Zenoh, as they are published (woken by
+/// `channel_wake`, as the channel is), then the stream's end.
+fn send_local(
+    instance: &str,
+    role: Role,
+    session: &zenoh::Session,
+    key: &str,
+    stop: &StopFlag,
+    shared: &Shared,
+) -> Sent {
+    let run = || -> Result<Sent, BridgeError> {
+        let ipc = Ipc::new(instance, "bridge")?;
+        let samples = ipc.subscriber::<WireSample>(to_channel(role))?;
+        let wake = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE)?);
+        let publisher = session
+            .declare_publisher(key.to_string())
+            // Block, not drop: no sample is lost while the link is up (this
+            // thread waits instead; the side's loop never does, and what it
+            // publishes meanwhile waits in the iceoryx2 queue, whose overflow
+            // is safe: the oldest goes first).
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(z("declaring the sample publisher"))?;
+        let mut counts = Sent::default();
+        let mut buf = [0u8; SAMPLE_BYTES];
+        loop {
+            // The end first: what was published before it is drained below.
+            let end = shared.local_side.load(Ordering::Acquire);
+            while let Ok(Some(s)) = samples.receive() {
+                let n = DataMessage::Sample(*s.payload()).encode(&mut buf);
+                match publisher.put(buf[..n].to_vec()).wait() {
+                    Ok(()) => counts.sent += 1,
+                    Err(_) => counts.failures += 1,
+                }
+            }
+            if end != RUNNING {
+                let n = DataMessage::End { completed: end == ENDED_DONE }.encode(&mut buf);
+                let _ = publisher.put(buf[..n].to_vec()).wait();
+                return Ok(counts);
+            }
+            if stop.is_set() {
+                return Ok(counts);
+            }
+            wake.wait_for(Duration::from_millis(10));
+        }
+    };
+    run().unwrap_or_else(|e| {
+        tracing::error!("sending this host's samples: {e}");
+        Sent::default()
+    })
+}
+
+/// What the receiving thread counted.
+#[derive(Debug)]
+struct Received {
+    received: u64,
+    missing: u64,
+    failures: u64,
+    one_way_ns: Histogram<u64>,
+}
+
+impl Default for Received {
+    fn default() -> Self {
+        Self {
+            received: 0,
+            missing: 0,
+            failures: 0,
+            one_way_ns: Histogram::new(3)
+                .unwrap_or_else(|_| unreachable!("3 significant digits are allowed")),
+        }
+    }
+}
+
+/// The other host's samples into this host's shared memory, their times in
+/// this host's clock, as if the other side published them here.
+fn receive_remote(
+    instance: &str,
+    remote: Role,
+    inbox: zenoh::pubsub::Subscriber<FifoChannelHandler<zenoh::sample::Sample>>,
+    remote_minus_local_ns: i64,
+    stop: &StopFlag,
+    shared: &Shared,
+) -> Received {
+    let mut counts = Received::default();
+    let mut run = || -> Result<(), BridgeError> {
+        let ipc = Ipc::new(instance, "bridge")?;
+        let publisher: Publisher<ipc::Service, WireSample, ()> =
+            ipc.publisher::<WireSample>(to_channel(remote))?;
+        let wake = ipc.notifier(services::CHANNEL_WAKE)?;
+        let mut last_seq: Option<u64> = None;
+        loop {
+            match inbox.recv_timeout(Duration::from_millis(20)) {
+                Ok(Some(sample)) => {
+                    let arrival = monotonic_ns();
+                    match DataMessage::decode(&sample.payload().to_bytes()) {
+                        Ok(DataMessage::Sample(mut w)) => {
+                            w.tick_mono_ns = to_local_ns(w.tick_mono_ns, remote_minus_local_ns);
+                            w.publish_ns = to_local_ns(w.publish_ns, remote_minus_local_ns);
+                            let _ = counts.one_way_ns.record(arrival.saturating_sub(w.publish_ns));
+                            if let Some(l) = last_seq
+                                && w.seq > l + 1
+                            {
+                                counts.missing += w.seq - l - 1;
+                            }
+                            last_seq = Some(last_seq.map_or(w.seq, |l| l.max(w.seq)));
+                            counts.received += 1;
+                            if publisher.send_copy(w).is_err() {
+                                counts.failures += 1;
+                            }
+                            let _ = wake.notify();
+                        }
+                        Ok(DataMessage::End { completed }) => {
+                            let code = if completed { ENDED_DONE } else { ENDED_STOPPED };
+                            shared.remote_side.store(code, Ordering::Release);
+                            return Ok(());
+                        }
+                        Err(e) => tracing::warn!("from the other host: {e}"),
+                    }
+                }
+                Ok(None) if stop.is_set() => return Ok(()),
+                Ok(None) => {}
+                Err(_) => return Ok(()),
+            }
+        }
+    };
+    if let Err(e) = run() {
+        tracing::error!("receiving the other host's samples: {e}");
+    }
+    counts
+}

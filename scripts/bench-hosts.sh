@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# Issue 14's measurement: a run across two hosts (two network namespaces
+# joined by a veth pair, the master host in one, the slave host in the other,
+# over Zenoh) beside the same scenario on one host, both at zero target delay
+# (every sample released as soon as it arrives), so the difference is what the
+# hosts' network and the two bridges add. Needs root.
+#
+#   DURATION_S=600 scripts/bench-hosts.sh      # default 60
+#
+# Prints, per direction, the achieved delay (the sender's tick time to the
+# receiving channel's release, p50/p99/max, µs) on one host and across hosts,
+# each bridge's one-way time (publish to receipt at the other bridge), the
+# clock offset estimate, samples sent/received, and each bridge's CPU.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DURATION_S="${DURATION_S:-60}"
+OUT="${OUT:-bench-hosts}"
+cargo build --release -q -p teleop-launch
+T="$PWD/target/release/teleop"
+rm -rf "$OUT"; mkdir -p "$OUT"
+cat > "$OUT/zero.toml" <<TOML
+name = "zero-delay"
+duration_s = $DURATION_S
+[network]
+tm_s = 0.0
+ts_s = 0.0
+TOML
+M=teleop-bm$$; S=teleop-bs$$
+cleanup() { ip netns del "$M" 2>/dev/null || true; ip netns del "$S" 2>/dev/null || true; }
+trap cleanup EXIT
+ip netns add "$M"; ip netns add "$S"
+ip link add bm$$ type veth peer name bs$$
+ip link set bm$$ netns "$M"; ip link set bs$$ netns "$S"
+ip -n "$M" addr add 10.201.15.1/24 dev bm$$; ip -n "$S" addr add 10.201.15.2/24 dev bs$$
+for ns in "$M" "$S"; do ip -n "$ns" link set lo up; done
+ip -n "$M" link set bm$$ up; ip -n "$S" link set bs$$ up
+
+echo "== one host, zero delay, ${DURATION_S} s"
+"$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1
+echo "== across two namespaces over Zenoh, zero target delay, ${DURATION_S} s"
+ip netns exec "$M" "$T" run "$OUT/zero.toml" --role master --listen tcp/10.201.15.1:7447 --link bench \
+  --instance bench-m --out "$OUT/master-host" --quiet --no-plots > "$OUT/master-host.log" 2>&1 &
+PM=$!
+ip netns exec "$S" "$T" run "$OUT/zero.toml" --role slave --connect tcp/10.201.15.1:7447 --link bench \
+  --instance bench-s --out "$OUT/slave-host" --quiet --no-plots > "$OUT/slave-host.log" 2>&1
+wait $PM
+python3 - "$OUT" <<'PY'
+import json, sys
+out = sys.argv[1]
+same = json.load(open(f"{out}/same/summary.json"))
+across = json.load(open(f"{out}/master-host/summary.json"))
+def delay(s, d):
+    q = s["network"][d]["segments"][0]["achieved"]["delay_ms"]
+    return {k: q[k] * 1000 for k in ("p50", "p99", "max")}, q["count"]
+print(f"outcome: one host {same['outcome']}, across {across['outcome']}")
+print("achieved delay, tick time to release at the receiving channel (µs):")
+print(f"{'dir':4} {'where':10} {'p50':>9} {'p99':>9} {'max':>9} {'samples':>8}")
+for d in ("m2s", "s2m"):
+    for name, s in (("one host", same), ("across", across)):
+        q, n = delay(s, d)
+        print(f"{d:4} {name:10} {q['p50']:9.1f} {q['p99']:9.1f} {q['max']:9.1f} {n:8}")
+    a, _ = delay(across, d); o, _ = delay(same, d)
+    print(f"{d:4} {'added':10} {a['p50']-o['p50']:9.1f} {a['p99']-o['p99']:9.1f}")
+h = across["hosts"]
+c = h["clock"]
+print(f"clock offset master-slave {c['master_minus_slave_ns']/1e3:.1f} µs ± {c['uncertainty_ns']/1e3:.1f} µs "
+      f"(least round trip {c['round_trip_ns']/1e3:.1f} µs of {c['exchanges']})")
+for role in ("master", "slave"):
+    b = h["bridges"][role]
+    q = b["one_way_us"]
+    print(f"{role} host bridge: sent {b['sent']} received {b['received']} seq gaps {b['seq_gaps']} "
+          f"one-way (other side's publish to receipt here) p50 {q['p50']:.1f} p99 {q['p99']:.1f} max {q['max']:.1f} µs; "
+          f"cpu {b['cpu_percent']:.2f} % of a core")
+for d in ("m2s", "s2m"):
+    ch = across["channel"][d]
+    print(f"{d}: lost in transport {ch.get('lost_in_transport')}, held by sender {ch.get('held_by_sender')}")
+PY
