@@ -6,6 +6,7 @@
 # hosts' network and the two bridges add. Needs root.
 #
 #   DURATION_S=600 scripts/bench-hosts.sh      # default 60
+#   ACROSS_ONLY=1 DURATION_S=600 scripts/bench-hosts.sh   # the soak across hosts alone
 #
 # Prints, per direction, the achieved delay (the sender's tick time to the
 # receiving channel's release, p50/p99/max, µs) on one host and across hosts,
@@ -22,8 +23,7 @@ cat > "$OUT/zero.toml" <<TOML
 name = "zero-delay"
 duration_s = $DURATION_S
 [network]
-tm_s = 0.0
-ts_s = 0.0
+profile = "as-is"
 TOML
 M=teleop-bm$$; S=teleop-bs$$
 cleanup() { ip netns del "$M" 2>/dev/null || true; ip netns del "$S" 2>/dev/null || true; }
@@ -35,8 +35,10 @@ ip -n "$M" addr add 10.201.15.1/24 dev bm$$; ip -n "$S" addr add 10.201.15.2/24 
 for ns in "$M" "$S"; do ip -n "$ns" link set lo up; done
 ip -n "$M" link set bm$$ up; ip -n "$S" link set bs$$ up
 
-echo "== one host, zero delay, ${DURATION_S} s"
-"$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1
+if [ -z "${ACROSS_ONLY:-}" ]; then
+  echo "== one host, zero delay, ${DURATION_S} s"
+  "$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1
+fi
 echo "== across two namespaces over Zenoh, zero target delay, ${DURATION_S} s"
 ip netns exec "$M" "$T" run "$OUT/zero.toml" --role master --listen tcp/10.201.15.1:7447 --link bench \
   --instance bench-m --out "$OUT/master-host" --quiet --no-plots > "$OUT/master-host.log" 2>&1 &
@@ -45,22 +47,25 @@ ip netns exec "$S" "$T" run "$OUT/zero.toml" --role slave --connect tcp/10.201.1
   --instance bench-s --out "$OUT/slave-host" --quiet --no-plots > "$OUT/slave-host.log" 2>&1
 wait $PM
 python3 - "$OUT" <<'PY'
-import json, sys
+import json, os, sys
 out = sys.argv[1]
-same = json.load(open(f"{out}/same/summary.json"))
 across = json.load(open(f"{out}/master-host/summary.json"))
+same = json.load(open(f"{out}/same/summary.json")) if os.path.exists(f"{out}/same/summary.json") else None
 def delay(s, d):
     q = s["network"][d]["segments"][0]["achieved"]["delay_ms"]
     return {k: q[k] * 1000 for k in ("p50", "p99", "max")}, q["count"]
-print(f"outcome: one host {same['outcome']}, across {across['outcome']}")
+print(f"outcome: one host {same['outcome'] if same else '-'}, across {across['outcome']}")
 print("achieved delay, tick time to release at the receiving channel (µs):")
 print(f"{'dir':4} {'where':10} {'p50':>9} {'p99':>9} {'max':>9} {'samples':>8}")
 for d in ("m2s", "s2m"):
     for name, s in (("one host", same), ("across", across)):
+        if s is None:
+            continue
         q, n = delay(s, d)
         print(f"{d:4} {name:10} {q['p50']:9.1f} {q['p99']:9.1f} {q['max']:9.1f} {n:8}")
-    a, _ = delay(across, d); o, _ = delay(same, d)
-    print(f"{d:4} {'added':10} {a['p50']-o['p50']:9.1f} {a['p99']-o['p99']:9.1f}")
+    if same:
+        a, _ = delay(across, d); o, _ = delay(same, d)
+        print(f"{d:4} {'added':10} {a['p50']-o['p50']:9.1f} {a['p99']-o['p99']:9.1f}")
 h = across["hosts"]
 c = h["clock"]
 print(f"clock offset master-slave {c['master_minus_slave_ns']/1e3:.1f} µs ± {c['uncertainty_ns']/1e3:.1f} µs "

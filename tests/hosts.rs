@@ -133,7 +133,14 @@ fn across(hosts: &Hosts, tag: &str, scenario: &[&str], act: impl FnOnce(&mut Bac
     sargs.extend(["--connect".into(), listen]);
     let mut m = Background::start(hosts.teleop_in(&hosts.master_ns, &margs));
     let s = Background::start(hosts.teleop_in(&hosts.slave_ns, &sargs));
-    m.wait_for_line("[launch] start: tick 0", Duration::from_secs(60));
+    let started = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        m.wait_for_line("[launch] start: tick 0", Duration::from_secs(60));
+    }));
+    if started.is_err() {
+        // Show the slave host's side of it too (this panics with its stderr).
+        let _ = s.wait(Duration::from_millis(100));
+        panic!("the run did not start");
+    }
     act(&mut m);
     let (ms, me, _) = m.wait(Duration::from_secs(120));
     let (ss, se, _) = s.wait(Duration::from_secs(120));
@@ -295,4 +302,47 @@ fn a_host_s_bad_flags_are_refused_with_what_is_allowed() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("process.json"), "{err}");
+}
+
+#[test]
+fn a_killed_bridge_is_a_link_loss_and_its_restart_rejoins_without_restarting_the_sides() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(hosts) = Hosts::make("k") else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("kill.toml");
+    std::fs::write(&sc, "name = \"kill\"\nduration_s = 5.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n").unwrap();
+    let p = across(&hosts, "k", &[sc.to_str().unwrap()], |run| {
+        let pid = run.pid_of("bridge");
+        std::thread::sleep(Duration::from_millis(2500));
+        nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL)
+            .expect("kill");
+    });
+    let s = merged(&p);
+    // A process died: a fault, recovered from by a restart (exit 1, as on one host).
+    assert_eq!(p.master.0, Some(1), "master host:\n{}", p.master.1);
+    assert_eq!(p.slave.0, Some(0), "slave host:\n{}", p.slave.1);
+    assert!(
+        p.master.1.contains("the bridge process ended with signal SIGKILL: restarting it"),
+        "{}",
+        p.master.1
+    );
+    assert_eq!(s.outcome, RunOutcome::Faulted);
+    assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+    assert!(
+        s.faults[0].cause.contains("bridge") && s.faults[0].cause.contains("restarted (1 of"),
+        "{:?}",
+        s.faults
+    );
+    // The sides were not restarted: one log each, every tick a row.
+    for dir in [&p.master.2, &p.slave.2] {
+        assert!(!dir.join("master.r1.tlog").exists() && !dir.join("slave.r1.tlog").exists());
+    }
+    for (name, side) in [("master", &s.safety.master), ("slave", &s.safety.slave)] {
+        let kinds: Vec<&str> = side.events.iter().map(|e| e.kind.as_str()).collect();
+        assert!(kinds.contains(&"link_lost") && kinds.contains(&"resumed"), "{name}: {kinds:?}");
+        assert_eq!(csv_table(&p.master.2.join(format!("{name}.csv"))).0.len(), 5000, "{name}.csv rows");
+    }
+    let bm = s.hosts.as_ref().and_then(|h| h.bridges.master.clone()).expect("master bridge");
+    assert_eq!(bm.restarts, 1);
+    assert_eq!(bm.remote_completed, Some(true));
 }

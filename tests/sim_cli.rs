@@ -134,9 +134,16 @@ fn profiles_are_listed_shown_and_used() {
     list.args(["profile", "list"]);
     let out = run_with_watchdog(list, LIMIT);
     let text = String::from_utf8_lossy(&out.stdout);
-    for name in
-        ["paper", "lan", "wan-jitter", "wifi-lossy", "geo-satellite", "congested-ramp", "trace-replay"]
-    {
+    for name in [
+        "paper",
+        "lan",
+        "wan-jitter",
+        "wifi-lossy",
+        "geo-satellite",
+        "congested-ramp",
+        "trace-replay",
+        "as-is",
+    ] {
         assert!(text.contains(name), "profile list lacks {name}:\n{text}");
     }
     let mut show = teleop();

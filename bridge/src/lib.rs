@@ -448,6 +448,15 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         });
     };
     let offset = clock.remote_minus_local_ns(role);
+    if config.rejoin.is_some() {
+        // A restart answers as the bridge before it did.
+        *shared.clock.lock().unwrap_or_else(|e| e.into_inner()) = Some(clock);
+        shared.ready.store(true, Ordering::Release);
+        if role == Role::Master {
+            shared.master_epoch_ns.store(config.rejoin.map_or(0, |r| r.epoch_ns), Ordering::Release);
+        }
+        tracing::warn!(restart, "restarted: rejoining the run with the clock offset it measured");
+    }
 
     // The two streams.
     let outbound = {

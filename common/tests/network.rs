@@ -174,9 +174,16 @@ fn schedules_and_sinusoids_follow_the_send_time() {
 #[test]
 fn the_library_loads_and_describes_itself() {
     let names = library_names();
-    for want in
-        ["paper", "lan", "wan-jitter", "wifi-lossy", "geo-satellite", "congested-ramp", "trace-replay"]
-    {
+    for want in [
+        "paper",
+        "lan",
+        "wan-jitter",
+        "wifi-lossy",
+        "geo-satellite",
+        "congested-ramp",
+        "trace-replay",
+        "as-is",
+    ] {
         assert!(names.iter().any(|n| n == want), "profiles/{want}.toml missing; have {names:?}");
     }
     for n in &names {

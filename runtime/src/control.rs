@@ -17,6 +17,9 @@ use crate::wire::{Control, Status, process_code, services};
 /// How long a process waits for the launcher's start command.
 pub const START_TIMEOUT: Duration = Duration::from_secs(30);
 
+/// How often a process waiting for START repeats its READY.
+pub const READY_REPEAT: Duration = Duration::from_millis(100);
+
 /// The control and status ports of one process.
 #[derive(Debug)]
 pub struct ControlPorts {
@@ -55,12 +58,21 @@ impl ControlPorts {
 
     /// Publishes READY and waits for START (or STOP / a signal). Returns the
     /// epoch, or `None` if told to stop first.
+    ///
+    /// READY is repeated every [`READY_REPEAT`] until START: a reader that
+    /// subscribes to `status` later (a bridge opening its Zenoh session first)
+    /// still hears it (the service keeps no history).
     pub fn ready_then_wait_for_start(&self, timeout: Duration) -> Result<Option<u64>, RuntimeError> {
         self.announce(Status::READY)?;
         let t0 = Instant::now();
+        let mut announced = t0;
         while t0.elapsed() < timeout {
             if self.stop.is_set() {
                 return Ok(None);
+            }
+            if announced.elapsed() >= READY_REPEAT {
+                self.announce(Status::READY)?;
+                announced = Instant::now();
             }
             while let Ok(Some(c)) = self.control.receive() {
                 match c.payload().command {

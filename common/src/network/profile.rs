@@ -314,6 +314,7 @@ fn library_path(name_or_path: &str) -> PathBuf {
 /// The shipped library, built into every `teleop` (the last place
 /// [`library`] looks): name and TOML text.
 pub const BUILT_IN: &[(&str, &str)] = &[
+    ("as-is", include_str!("../../../profiles/as-is.toml")),
     ("congested-ramp", include_str!("../../../profiles/congested-ramp.toml")),
     ("geo-satellite", include_str!("../../../profiles/geo-satellite.toml")),
     ("lan", include_str!("../../../profiles/lan.toml")),
