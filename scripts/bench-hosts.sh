@@ -23,7 +23,8 @@ cat > "$OUT/zero.toml" <<TOML
 name = "zero-delay"
 duration_s = $DURATION_S
 [network]
-profile = "as-is"
+m2s = "as-is"
+s2m = "as-is"
 TOML
 M=teleop-bm$$; S=teleop-bs$$
 cleanup() { ip netns del "$M" 2>/dev/null || true; ip netns del "$S" 2>/dev/null || true; }

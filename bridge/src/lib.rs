@@ -7,8 +7,8 @@
 //! [`message::Keys`]):
 //!
 //! - **the sample streams**: the local side's samples (its `*_to_channel`
-//!   service, read as a second reader beside nobody: this host's channel does
-//!   not hold the outgoing direction) are put on `data/<direction>` as they
+//!   service, which this host's channel does not read: it does not hold the
+//!   outgoing direction) are put on `data/<direction>` as they
 //!   are published, waking on `channel_wake` like the channel does; the other
 //!   host's samples arrive on the other key, their times moved into this
 //!   host's clock ([`clock::to_local_ns`]), and are published into this host's
