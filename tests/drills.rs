@@ -261,17 +261,21 @@ fn sigstop_of_each_process_for_a_second_is_a_resumed_link_loss() {
                     rows.windows(2).all(|w| ((w[1][0] - w[0][0]) * 1e3 - PERIOD_MS).abs() < 1e-6),
                     "{what}"
                 );
-                // One held row a period it was frozen: at least the time it
-                // surely was, at most the time it may have been plus 50 ms
-                // for its wake-up after SIGCONT.
-                let held = rows.iter().filter(|r| r[r.len() - 1] == 1.0).count() as f64;
-                let (least, most) = (
-                    (frozen_at_least.as_secs_f64() * 1e3 / PERIOD_MS).floor() - 2.0,
-                    (frozen_at_most.as_secs_f64() * 1e3 / PERIOD_MS).ceil() + 50.0,
-                );
+                // The freeze is one run of held rows, a row a period: at least
+                // the time it surely was frozen. At most that plus what a
+                // loaded machine adds: the resumed process may wait for a CPU
+                // after SIGCONT (still held), and later ticks it misses on a
+                // busy machine are held too, each legitimately (a CI run saw
+                // 1147 held rows after a freeze of 1.0001 s); 500 ms of slack
+                // still catches rows marked held that were computed.
+                let flags: Vec<bool> = rows.iter().map(|r| r[r.len() - 1] == 1.0).collect();
+                let held = flags.iter().filter(|h| **h).count() as f64;
+                let longest_run = flags.split(|h| !*h).map(<[bool]>::len).max().unwrap_or(0) as f64;
+                let least = (frozen_at_least.as_secs_f64() * 1e3 / PERIOD_MS).floor() - 2.0;
+                let most = (frozen_at_most.as_secs_f64() * 1e3 / PERIOD_MS).ceil() + 500.0;
                 assert!(
-                    (least..=most).contains(&held),
-                    "{what}: {held} held rows, frozen {frozen_at_least:?}..{frozen_at_most:?}"
+                    longest_run >= least && held <= most,
+                    "{what}: {held} held rows, the longest run {longest_run}, frozen {frozen_at_least:?}..{frozen_at_most:?}"
                 );
             } else {
                 assert_detected(side, &format!("{what}: {name}"));

@@ -347,6 +347,76 @@ fn measure_clock(
     })
 }
 
+/// The bridge's ports on this host's iceoryx2 services.
+#[derive(Debug)]
+struct LocalPorts {
+    /// READY and DONE (its own, and the other side's DONE for the channel).
+    status: iceoryx2::port::publisher::Publisher<ipc::Service, Status, ()>,
+    /// This host's processes' READY, DONE, STOPPED.
+    statuses: iceoryx2::port::subscriber::Subscriber<ipc::Service, Status, ()>,
+    /// The launcher's START and STOP.
+    control_in: iceoryx2::port::subscriber::Subscriber<ipc::Service, Control, ()>,
+    /// The other host's START (slave host) and STOP.
+    control_out: iceoryx2::port::publisher::Publisher<ipc::Service, Control, ()>,
+}
+
+impl LocalPorts {
+    fn open(ipc: &Ipc) -> Result<Self, BridgeError> {
+        Ok(Self {
+            status: ipc.publisher::<Status>(services::STATUS)?,
+            statuses: ipc.subscriber::<Status>(services::STATUS)?,
+            control_in: ipc.subscriber::<Control>(services::CONTROL)?,
+            control_out: ipc.publisher::<Control>(services::CONTROL)?,
+        })
+    }
+
+    fn announce(&self, process: u32, state: u32) {
+        let _ = self.status.send_copy(Status { process, state, pid: u64::from(std::process::id()) });
+    }
+
+    fn command(&self, command: u32, epoch_ns: u64) {
+        let _ = self.control_out.send_copy(Control { command, reserved: 0, epoch_ns });
+    }
+
+    /// Slave host: until its side and channel are READY (false: stopped).
+    fn wait_for_ready(&self, wait: Duration, stop: &StopFlag) -> Result<bool, BridgeError> {
+        let mut seen = Vec::new();
+        let t0 = Instant::now();
+        while !(seen.contains(&Process::Slave) && seen.contains(&Process::Channel)) {
+            if stop.is_set() {
+                return Ok(false);
+            }
+            if t0.elapsed() > wait {
+                return Err(BridgeError::Runtime(RuntimeError::StartTimeout(wait.as_secs())));
+            }
+            while let Ok(Some(s)) = self.statuses.receive() {
+                if s.payload().state == Status::READY
+                    && let Some(p) = process_from_code(s.payload().process)
+                {
+                    seen.push(p);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(true)
+    }
+
+    /// Master host: the launcher's START epoch (`None`: stopped first).
+    fn wait_for_start(&self, stop: &StopFlag) -> Option<u64> {
+        while !stop.is_set() {
+            if let Ok(Some(c)) = self.control_in.receive() {
+                match c.payload().command {
+                    Control::START => return Some(c.payload().epoch_ns),
+                    Control::STOP => stop.set(),
+                    _ => {}
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        None
+    }
+}
+
 /// Runs the bridge of this host to the end of the run.
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     let split = config.split.clone().ok_or(BridgeError::NotSplit)?;
@@ -370,17 +440,11 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         .wait()
         .map_err(z("declaring the bridge alive"))?;
     let ipc = Ipc::new(&config.instance, "bridge")?;
-    let status = ipc.publisher::<Status>(services::STATUS)?;
-    let statuses = ipc.subscriber::<Status>(services::STATUS)?;
-    let control_in = ipc.subscriber::<Control>(services::CONTROL)?;
-    let control_out = ipc.publisher::<Control>(services::CONTROL)?;
+    let ports = LocalPorts::open(&ipc)?;
     let shared = Arc::new(Shared::default());
-    let announce = |process: u32, state: u32| {
-        let _ = status.send_copy(Status { process, state, pid: u64::from(std::process::id()) });
-    };
 
     // What this host answers.
-    let _queryables = serve(&session, &keys, role, &hello, &shared, &config.out, &mut report)?;
+    let _queryables = serve(&session, &keys, role, &hello, &shared, &config.out)?;
     // The other host's samples and stops, declared before anyone starts.
     let inbox = session
         .declare_subscriber(keys.data(split.incoming()))
@@ -409,23 +473,8 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 report.clock = Some(clock);
                 *shared.clock.lock().unwrap_or_else(|e| e.into_inner()) = Some(clock);
                 // Ready once this host's side and channel are.
-                let mut seen = Vec::new();
-                let t0 = Instant::now();
-                while !(seen.contains(&Process::Slave) && seen.contains(&Process::Channel)) {
-                    if stop.is_set() {
-                        return Ok(());
-                    }
-                    if t0.elapsed() > wait {
-                        return Err(BridgeError::Runtime(RuntimeError::StartTimeout(wait.as_secs())));
-                    }
-                    while let Ok(Some(s)) = statuses.receive() {
-                        if s.payload().state == Status::READY
-                            && let Some(p) = process_from_code(s.payload().process)
-                        {
-                            seen.push(p);
-                        }
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
+                if !ports.wait_for_ready(wait, stop)? {
+                    return Ok(());
                 }
                 shared.ready.store(true, Ordering::Release);
             }
@@ -475,29 +524,18 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
             .spawn(move || receive_remote(&instance, remote, inbox, offset, &stop, &shared))
             .map_err(|source| BridgeError::Io { what: "starting the receiving thread".into(), source })?
     };
-    announce(BRIDGE_CODE, Status::READY);
+    ports.announce(BRIDGE_CODE, Status::READY);
     tracing::info!(role = role.name(), link = split.link.as_str(), restart, "ready");
 
     // The epoch.
     if config.rejoin.is_none() {
         match role {
-            Role::Master => loop {
-                if stop.is_set() {
-                    break;
+            Role::Master => {
+                if let Some(epoch) = ports.wait_for_start(stop) {
+                    report.epoch_ns = Some(epoch);
+                    shared.master_epoch_ns.store(epoch, Ordering::Release);
                 }
-                if let Ok(Some(c)) = control_in.receive() {
-                    match c.payload().command {
-                        Control::START => {
-                            report.epoch_ns = Some(c.payload().epoch_ns);
-                            shared.master_epoch_ns.store(c.payload().epoch_ns, Ordering::Release);
-                            break;
-                        }
-                        Control::STOP => stop.set(),
-                        _ => {}
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(1));
-            },
+            }
             Role::Slave => {
                 if let Some((start, theirs)) =
                     ask::<(Start, Hello)>(&session, &keys.start(), remote, wait, stop)?
@@ -507,11 +545,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                     }
                     let epoch = to_local_ns(start.epoch_ns, offset);
                     report.epoch_ns = Some(epoch);
-                    let _ = control_out.send_copy(Control {
-                        command: Control::START,
-                        reserved: 0,
-                        epoch_ns: epoch,
-                    });
+                    ports.command(Control::START, epoch);
                     tracing::info!(epoch_ns = epoch, master_epoch_ns = start.epoch_ns, "start");
                 }
             }
@@ -522,12 +556,56 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     // The run: relay stops, tell the channel of the other side's end, wait
     // for both ends.
     let started = (Instant::now(), teleop_runtime::clock::process_cpu_ns());
+    follow_run(&ports, role, &remote_stop, &stop_pub, &shared, stop);
+    stop.set();
+    let out = outbound.join().unwrap_or_default();
+    let inb = inbound.join().unwrap_or_default();
+    report.sent += out.sent;
+    report.send_failures += out.failures;
+    report.received += inb.received;
+    report.seq_gaps += inb.missing;
+    report.republish_failures += inb.failures;
+    report.one_way_us = teleop_common::stats::histogram_quantiles(&inb.one_way_ns);
+    let wall_ns = started.0.elapsed().as_nanos().max(1) as f64;
+    report.cpu_percent =
+        Some(teleop_runtime::clock::process_cpu_ns().saturating_sub(started.1) as f64 / wall_ns * 100.0);
+    report.remote_completed = match shared.remote_side.load(Ordering::Acquire) {
+        ENDED_DONE => Some(true),
+        ENDED_STOPPED => Some(false),
+        _ => None,
+    };
+    hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report)?;
+    report.write(&config.out)?;
+    ports.announce(BRIDGE_CODE, Status::DONE);
+    tracing::info!(
+        sent = report.sent,
+        received = report.received,
+        seq_gaps = report.seq_gaps,
+        one_way_p50_us = report.one_way_us.as_ref().map_or(0.0, |q| q.p50),
+        "done"
+    );
+    Ok(())
+}
+
+/// From START to this host's end: relays stops both ways, tells this host's
+/// channel of the other side's end, and returns once this host's side and
+/// channel have ended and the other side's stream too (or a stop: the other
+/// host may never send its end).
+fn follow_run(
+    ports: &LocalPorts,
+    role: Role,
+    remote_stop: &zenoh::pubsub::Subscriber<FifoChannelHandler<zenoh::sample::Sample>>,
+    stop_pub: &zenoh::pubsub::Publisher<'_>,
+    shared: &Shared,
+    stop: &StopFlag,
+) {
+    let remote = other(role);
     let mut local = Vec::new();
     let mut remote_told = false;
     let mut stop_sent = false;
     let mut ended_at = None;
     loop {
-        while let Ok(Some(c)) = control_in.receive() {
+        while let Ok(Some(c)) = ports.control_in.receive() {
             if c.payload().command == Control::STOP && !stop_sent {
                 // This host's launcher stops the run: so must the other host.
                 let _ = stop_pub.put(vec![1u8]).wait();
@@ -538,10 +616,10 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
             && !stop_sent
         {
             tracing::warn!("the {} host stopped the run", remote.name());
-            let _ = control_out.send_copy(Control { command: Control::STOP, reserved: 0, epoch_ns: 0 });
+            ports.command(Control::STOP, 0);
             stop_sent = true;
         }
-        while let Ok(Some(s)) = statuses.receive() {
+        while let Ok(Some(s)) = ports.statuses.receive() {
             let st = *s.payload();
             let Some(p) = process_from_code(st.process) else { continue };
             let ended = st.state == Status::DONE || st.state == Status::STOPPED;
@@ -562,7 +640,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 Role::Master => process_code(Process::Master),
                 Role::Slave => process_code(Process::Slave),
             };
-            announce(process, state);
+            ports.announce(process, state);
             remote_told = true;
         }
         // This host's side and channel ended, and the other side's stream
@@ -582,26 +660,22 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    stop.set();
-    let out = outbound.join().unwrap_or_default();
-    let inb = inbound.join().unwrap_or_default();
-    report.sent += out.sent;
-    report.send_failures += out.failures;
-    report.received += inb.received;
-    report.seq_gaps += inb.missing;
-    report.republish_failures += inb.failures;
-    report.one_way_us = teleop_common::stats::histogram_quantiles(&inb.one_way_ns);
-    let wall_ns = started.0.elapsed().as_nanos().max(1) as f64;
-    report.cpu_percent =
-        Some(teleop_runtime::clock::process_cpu_ns().saturating_sub(started.1) as f64 / wall_ns * 100.0);
-    report.remote_completed = match shared.remote_side.load(Ordering::Acquire) {
-        ENDED_DONE => Some(true),
-        ENDED_STOPPED => Some(false),
-        _ => None,
-    };
+}
+
+/// The end: the slave host serves its logs (its report written first) until
+/// the master host fetched them; the master host fetches them into
+/// `remote/` and says so.
+fn hand_over_logs(
+    session: &zenoh::Session,
+    keys: &Keys,
+    role: Role,
+    shared: &Shared,
+    out: &Path,
+    report: &mut BridgeReport,
+) -> Result<(), BridgeError> {
     if role == Role::Slave {
         // Complete before it is served: the master host fetches it too.
-        report.write(&config.out)?;
+        report.write(out)?;
         shared.files_ready.store(true, Ordering::Release);
         let t0 = Instant::now();
         while !shared.fetched.load(Ordering::Acquire) && t0.elapsed() < SERVE_FILES_FOR {
@@ -612,7 +686,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         }
     }
     if role == Role::Master {
-        match fetch_files(&session, &keys, &config.out.join(REMOTE_DIR)) {
+        match fetch_files(session, keys, &out.join(REMOTE_DIR)) {
             Ok(files) => report.fetched = files,
             Err(e) => {
                 tracing::warn!("the slave host's logs were not fetched: {e}");
@@ -621,15 +695,6 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         }
         let _ = session.put(format!("{}/fetched", keys.files()), vec![1u8]).wait();
     }
-    report.write(&config.out)?;
-    announce(BRIDGE_CODE, Status::DONE);
-    tracing::info!(
-        sent = report.sent,
-        received = report.received,
-        seq_gaps = report.seq_gaps,
-        one_way_p50_us = report.one_way_us.as_ref().map_or(0.0, |q| q.p50),
-        "done"
-    );
     Ok(())
 }
 
@@ -642,7 +707,6 @@ fn serve(
     hello: &Hello,
     shared: &Arc<Shared>,
     out: &Path,
-    report: &mut BridgeReport,
 ) -> Result<Vec<Box<dyn std::any::Any + Send>>, BridgeError> {
     let mut held: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
     match role {
@@ -731,7 +795,6 @@ fn serve(
             held.push(Box::new(fetched));
         }
     }
-    let _ = report;
     Ok(held)
 }
 
