@@ -10,6 +10,9 @@
 //!   report` on a copy must rebuild the same `soak.json`, apart from the
 //!   `schema_version` added since.
 //!
+//! `teleop sim` of one controller (its sides on two threads) must give the
+//! same bytes as its entry in `sim-all.json` (one thread).
+//!
 //! `scripts/update-goldens.sh` writes them again after a deliberate change.
 //! Changes so far: issue 10 appended the `state` column to the CSVs (their
 //! SHA-256 were rewritten; every other byte was checked identical to the
@@ -98,6 +101,30 @@ fn sim_of_all_controllers_is_unchanged() {
 #[test]
 fn sim_of_all_controllers_under_wifi_lossy_is_unchanged() {
     check_sim("sim-all-wifi-lossy.json", &["--profile", "wifi-lossy"], "wifi-lossy", (5.0, 5.0));
+}
+
+/// One controller alone is simulated with its sides on two threads (the
+/// paper's 0.6 s lets them run 599 ticks apart): the same bytes as the
+/// one-thread runs of `--controller all` that wrote the goldens.
+#[test]
+fn sim_of_one_controller_on_two_threads_is_unchanged() {
+    let want = read_json(&golden("sim-all.json"));
+    for controller in ["nftsm", "pd"] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut cmd = teleop();
+        cmd.args(["sim", "--no-plots", "--controller", controller, "--out"]).arg(dir.path());
+        let out = run_with_watchdog(cmd, Duration::from_secs(120));
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let g = &want[controller];
+        for csv in ["master.csv", "slave.csv"] {
+            assert_eq!(
+                sha256(&dir.path().join(csv)),
+                g[csv].as_str().expect("hash"),
+                "{controller}/{csv} changed"
+            );
+        }
+        assert_contains(&g["summary"], &read_json(&dir.path().join("summary.json")), controller);
+    }
 }
 
 #[test]

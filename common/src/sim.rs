@@ -175,6 +175,19 @@ impl<const N: usize> ProfiledLink<N> {
         }
     }
 
+    /// How many ticks after its send tick a sample of this link is released at
+    /// the earliest, over every profile the link will follow (its own and its
+    /// scheduled switches): [`release_tick`] is always at least `seq` plus this.
+    /// One less than the smallest [`LinkModel::min_delay_ticks`] (that rounds
+    /// `T r`, [`release_tick`] rounds `((t + T) - t) r`, an ulp apart), at
+    /// least 1.
+    pub fn look_ahead_ticks(&self) -> u64 {
+        let scheduled =
+            self.pending.iter().map(|(_, p)| LinkModel::new(p.clone()).min_delay_ticks(self.rate_hz));
+        let fewest = scheduled.fold(self.model.min_delay_ticks(self.rate_hz), u64::min);
+        fewest.saturating_sub(1).max(1)
+    }
+
     /// Releases everything due by receiver tick `tick` (nothing while the
     /// channel is `frozen`: it is then released late, in a burst) and returns
     /// the freshest sample seen so far with its due time (`None`: MODEL §2's
@@ -305,6 +318,154 @@ where
         for _ in 0..ticks {
             let (m, s) = self.step();
             sink(&m, &s);
+        }
+    }
+
+    /// How far the two sides may run apart (ticks): the smaller of the two
+    /// links' [`ProfiledLink::look_ahead_ticks`]. A side at tick `k` needs only
+    /// the other's samples of ticks up to `k` minus this.
+    pub fn look_ahead_ticks(&self) -> u64 {
+        self.master_to_slave.look_ahead_ticks().min(self.slave_to_master.look_ahead_ticks())
+    }
+
+    /// [`Simulation::run`] with the master side on a second thread: the same
+    /// ticks, the same outputs bit for bit, the same link counts, in about half
+    /// the wall time when [`Simulation::look_ahead_ticks`] is at least
+    /// [`TWO_THREAD_MIN_LOOK_AHEAD`] (below it the sides wait on each other
+    /// nearly every tick, and [`Simulation::run`] is as fast).
+    ///
+    /// The sides are coupled only through the links, and a sample sent at tick
+    /// `j` is released at tick `j + look_ahead` at the earliest: the master at
+    /// tick `k` needs the slave's samples up to `k − look_ahead`, the slave
+    /// follows the master (it needs the master's tick `k` for `sink`). Each
+    /// link's samples enter it in send order, as in [`Simulation::run`], and a
+    /// sample entered earlier than there is one not yet due, so every release
+    /// is the same. `master_sink` gets each master output on the master's
+    /// thread (its CSV rows, say); `sink` gets both on the calling thread.
+    pub fn run_on_two_threads<FM, F>(&mut self, ticks: u64, mut master_sink: FM, mut sink: F)
+    where
+        Side<A, LM, RM, N>: Send,
+        FM: FnMut(&TickOutput<N>) + Send,
+        F: FnMut(&TickOutput<N>, &TickOutput<N>),
+    {
+        let look_s2m = self.slave_to_master.look_ahead_ticks();
+        // Master outputs not yet taken by the slave's thread: at most the
+        // look-ahead (the master waits for the slave beyond it).
+        let capacity = (look_s2m as usize + 2).min(TWO_THREAD_RING_MAX);
+        let (mut to_slave, mut from_master) = rtrb::RingBuffer::<TickOutput<N>>::new(capacity);
+        let (mut to_master, mut from_slave) = rtrb::RingBuffer::<Sample<N>>::new(capacity);
+        let Self { master, slave, master_to_slave, slave_to_master, faults } = self;
+        let faults: &FaultPlan = faults;
+        let rate = master.timing().rate_hz;
+        let timing = *master.timing();
+        std::thread::scope(|scope| {
+            scope.spawn(move || {
+                // The slave's samples entered into the slave → master link,
+                // in send order, as many as have arrived.
+                let mut entered = 0u64;
+                let enter =
+                    |link: &mut ProfiledLink<N>, from: &mut rtrb::Consumer<Sample<N>>, entered: &mut u64| {
+                        while let Ok(s) = from.pop() {
+                            let t = timing.tick_time_s(s.seq);
+                            if !faults.frozen(Process::Slave, t) {
+                                link.push(s, t, faults.blackout(Direction::SlaveToMaster, t));
+                            }
+                            *entered += 1;
+                        }
+                    };
+                for _ in 0..ticks {
+                    let k = master.next_tick();
+                    let t = timing.tick_time_s(k);
+                    let needed = (k + 1).saturating_sub(look_s2m);
+                    let mut wait = Backoff::default();
+                    loop {
+                        enter(slave_to_master, &mut from_slave, &mut entered);
+                        if entered >= needed {
+                            break;
+                        }
+                        if from_slave.is_abandoned() {
+                            return;
+                        }
+                        wait.snooze();
+                    }
+                    if faults.non_finite(Role::Master, k, rate) {
+                        master.inject_non_finite();
+                    }
+                    let m = master.tick(slave_to_master.visible(k, faults.frozen(Process::Channel, t)));
+                    master_sink(&m);
+                    let mut wait = Backoff::default();
+                    let mut out = m;
+                    while let Err(rtrb::PushError::Full(back)) = to_slave.push(out) {
+                        out = back;
+                        // The slave may be waiting to hand over its samples.
+                        enter(slave_to_master, &mut from_slave, &mut entered);
+                        if to_slave.is_abandoned() {
+                            return;
+                        }
+                        wait.snooze();
+                    }
+                }
+                // The slave's last samples, due after the end, still count as
+                // sent (as in `run`).
+                let mut wait = Backoff::default();
+                while entered < ticks && !from_slave.is_abandoned() {
+                    enter(slave_to_master, &mut from_slave, &mut entered);
+                    wait.snooze();
+                }
+                enter(slave_to_master, &mut from_slave, &mut entered);
+            });
+            for _ in 0..ticks {
+                let mut wait = Backoff::default();
+                let m = loop {
+                    match from_master.pop() {
+                        Ok(m) => break m,
+                        Err(_) if from_master.is_abandoned() => return,
+                        Err(_) => wait.snooze(),
+                    }
+                };
+                let k = slave.next_tick();
+                let t = timing.tick_time_s(k);
+                if faults.non_finite(Role::Slave, k, rate) {
+                    slave.inject_non_finite();
+                }
+                let s = slave.tick(master_to_slave.visible(k, faults.frozen(Process::Channel, t)));
+                if !faults.frozen(Process::Master, t) {
+                    master_to_slave.push(m.sample, t, faults.blackout(Direction::MasterToSlave, t));
+                }
+                let mut wait = Backoff::default();
+                let mut out = s.sample;
+                while let Err(rtrb::PushError::Full(back)) = to_master.push(out) {
+                    if to_master.is_abandoned() {
+                        // The master's thread has ended: it needs no more.
+                        break;
+                    }
+                    out = back;
+                    wait.snooze();
+                }
+                sink(&m, &s);
+            }
+        });
+    }
+}
+
+/// [`Simulation::run_on_two_threads`] pays off from this look-ahead (ticks).
+pub const TWO_THREAD_MIN_LOOK_AHEAD: u64 = 16;
+
+/// The most outputs in flight between the two threads of
+/// [`Simulation::run_on_two_threads`] (a ring of about 2 MB).
+const TWO_THREAD_RING_MAX: usize = 4096;
+
+/// Waiting for the other thread: spin a little, then give the core away.
+#[derive(Debug, Default)]
+struct Backoff(u32);
+
+impl Backoff {
+    fn snooze(&mut self) {
+        if self.0 < 64 {
+            std::hint::spin_loop();
+            self.0 += 1;
+        } else {
+            std::thread::yield_now();
         }
     }
 }

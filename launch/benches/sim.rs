@@ -1,7 +1,8 @@
 //! `teleop sim`'s work in-process, with its CSV and JSON output (issue 2 target
 //! for `--controller all`; the wall time of the real command is measured by
 //! `scripts/bench-sim-cli.sh`), and the simulation core alone (the paper's
-//! scenario, no output), the floor any output is measured against (issue 12).
+//! scenario, no output), the floor any output is measured against (issue 12),
+//! and with its CSVs on one thread or the sides on two.
 //!
 //! `cargo bench -p teleop-launch --bench sim`
 
@@ -37,8 +38,20 @@ fn sim_core(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_core");
     g.sample_size(20);
     g.bench_function("nftsm", |b| {
-        b.iter(|| teleop_launch::sim_cmd::simulate(&sc, None, None, false).expect("sim"));
+        b.iter(|| teleop_launch::sim_cmd::simulate(&sc, None, None, false, false).expect("sim"));
     });
+    // With both CSVs: the rows formatted on a second thread while one thread
+    // simulates both sides, against each side on its own thread writing its
+    // own rows (what `teleop sim` of one controller does).
+    let tmp = tempfile::tempdir().expect("tmp");
+    for (name, two_threads) in [("nftsm+csv/one_thread", false), ("nftsm+csv/two_threads", true)] {
+        let dir = tmp.path().join(name.replace('/', "-"));
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                teleop_launch::sim_cmd::simulate(&sc, None, Some(&dir), false, two_threads).expect("sim")
+            });
+        });
+    }
     g.finish();
 }
 

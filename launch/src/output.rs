@@ -51,9 +51,9 @@ pub struct RecordWriter {
 }
 
 impl RecordWriter {
-    /// Creates `path` and writes the header.
+    /// Creates `path` (replacing a file of that name) and writes the header.
     pub fn create<const N: usize>(path: &Path) -> Result<Self> {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = create_replacing(path)?;
         let mut hdr = csv::Writer::from_writer(Vec::new());
         hdr.write_record(header::<N>())?;
         let mut out = BufWriter::with_capacity(1 << 16, file);
@@ -89,6 +89,24 @@ impl RecordWriter {
     pub fn finish(mut self) -> Result<()> {
         self.out.flush().with_context(|| format!("writing {}", self.path.display()))
     }
+}
+
+/// Creates `path` as a new file, removing one of that name first (`--force`).
+/// Truncating a file instead would cost a flush: ext4 writes a truncated and
+/// rewritten file back when it is closed (`auto_da_alloc`), 4 ms for a
+/// 3 MB CSV or even a small `summary.json` on this machine.
+pub fn create_replacing(path: &Path) -> Result<File> {
+    match std::fs::remove_file(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(e).with_context(|| format!("replacing {}", path.display())),
+    }
+    File::create(path).with_context(|| format!("creating {}", path.display()))
+}
+
+/// Writes `bytes` to `path` as a new file ([`create_replacing`]).
+pub fn write_replacing(path: &Path, bytes: impl AsRef<[u8]>) -> Result<()> {
+    create_replacing(path)?.write_all(bytes.as_ref()).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Appends the shortest decimal that reads back to `x`, in ryu's layout

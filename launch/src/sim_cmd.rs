@@ -9,9 +9,9 @@ use teleop_common::metrics::RunMetrics;
 use teleop_common::metrics::SafetyTally;
 use teleop_common::plant::TwoLinkArm;
 use teleop_common::scenario::{N, Scenario};
-use teleop_common::sim::Simulation;
+use teleop_common::sim::{Simulation, TWO_THREAD_MIN_LOOK_AHEAD};
 use teleop_common::theorem::{predict, predict_side};
-use teleop_common::tick::TickRecord;
+use teleop_common::tick::{TickOutput, TickRecord};
 use teleop_common::vocab::PerRole;
 use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
@@ -21,11 +21,13 @@ use crate::figures::Traces;
 use crate::output::{RecordWriter, fresh_run_dir};
 use crate::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
 
+/// The simulation of the master crate's side and the slave crate's.
+pub type SimulationOf =
+    Simulation<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, ModelledEnvironment, DampedBrake, N>;
+
 /// Both sides of `sc` joined by its network, at tick 0: the master crate's side
 /// and the slave crate's, in one process in virtual time.
-pub fn simulation(
-    sc: &Scenario,
-) -> Simulation<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, ModelledEnvironment, DampedBrake, N> {
+pub fn simulation(sc: &Scenario) -> SimulationOf {
     sc.simulation_of(teleop_master::side(sc), teleop_slave::side(sc))
 }
 
@@ -45,18 +47,22 @@ pub fn controllers(arg: &str) -> Result<Vec<Option<ControllerKind>>> {
 /// Runs one simulation, streaming `master.csv`/`slave.csv` into `dir`, and returns
 /// its summary (also written as `summary.json`).
 pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) -> Result<Summary> {
-    Ok(simulate(sc, kind, Some(dir), false)?.0)
+    Ok(simulate(sc, kind, Some(dir), false, false)?.0)
 }
 
 /// Runs one simulation of `sc` (with `kind` on both sides, if given). With
 /// `dir`, streams `master.csv`/`slave.csv` there and writes `summary.json`;
 /// with `traces`, also keeps the [`Traces`] the figures are drawn from. A
-/// sweep point asks for neither: only the summary.
+/// sweep point asks for neither: only the summary. With `two_threads` (a run
+/// alone on the machine's cores) and `dir`, the two sides are simulated on two
+/// threads where the network allows it ([`Simulation::run_on_two_threads`]:
+/// the same results, bit for bit).
 pub fn simulate(
     sc: &Scenario,
     kind: Option<ControllerKind>,
     dir: Option<&Path>,
     traces: bool,
+    two_threads: bool,
 ) -> Result<(Summary, Option<Traces>)> {
     if let Some(dir) = dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -77,12 +83,85 @@ pub fn simulate(
     let mut valid_until_k = u64::MAX;
     let mut wall = crate::summary::WallWatch::new(&sc);
     let mut traces = traces.then(|| Traces::new(sc.ticks()));
-    // The CSV rows are formatted on a second thread while the simulation runs
-    // (formatting 370 000 floats costs as much as simulating them): batches of
-    // records go through a bounded channel, so memory stays flat.
+    // What the summary and the figures keep of each tick.
+    let mut observe = |m: &TickOutput<2>, s: &TickOutput<2>| {
+        wall.observe(&s.record);
+        safety.master.observe(&m.record, limit);
+        safety.slave.observe(&s.record, limit);
+        if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
+            valid_until_k = valid_until_k.min(m.record.k);
+        }
+        if m.record.k < valid_until_k {
+            metrics.observe(&m.record, &s.record);
+        }
+        if let Some(t) = traces.as_mut() {
+            t.master.observe(&m.record);
+            t.slave.observe(&s.record);
+        }
+    };
+    let written = match dir {
+        Some(dir) if two_threads && sim.look_ahead_ticks() >= TWO_THREAD_MIN_LOOK_AHEAD => {
+            // The master side on a second thread, each thread writing its own
+            // side's rows (formatting 370 000 floats costs as much as
+            // simulating them): the same bytes as one thread, in half the time.
+            let mut master_csv = RecordWriter::create::<2>(&dir.join("master.csv"))?;
+            let mut slave_csv = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
+            let (mut master_written, mut slave_written) = (Ok(()), Ok(()));
+            sim.run_on_two_threads(
+                sc.ticks(),
+                |m| {
+                    if master_written.is_ok() {
+                        master_written = master_csv.write(&m.record);
+                    }
+                },
+                |m, s| {
+                    observe(m, s);
+                    if slave_written.is_ok() {
+                        slave_written = slave_csv.write(&s.record);
+                    }
+                },
+            );
+            master_written
+                .and(slave_written)
+                .and_then(|()| master_csv.finish())
+                .and_then(|()| slave_csv.finish())
+        }
+        _ => run_writing_on_a_second_thread(&mut sim, sc.ticks(), dir, &mut observe),
+    };
+    written?;
+    if let Some(t) = traces.as_mut() {
+        t.finish();
+    }
+    metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
+    let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
+    let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
+    summary.notes.extend(wall.note());
+    let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
+    if !faults.is_empty() {
+        let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
+        let kind = if diverged { RunOutcome::Diverged } else { RunOutcome::Faulted };
+        summary.record_outcome(kind, faults, until);
+    }
+    if let Some(dir) = dir {
+        let json = serde_json::to_string_pretty(&summary)? + "\n";
+        let path = dir.join("summary.json");
+        crate::output::write_replacing(&path, json)?;
+    }
+    Ok((summary, traces))
+}
+
+/// [`Simulation::run`] with `observe` on each tick, the CSV rows (with `dir`)
+/// formatted on a second thread while the simulation runs: batches of records
+/// go through a bounded channel, so memory stays flat.
+fn run_writing_on_a_second_thread(
+    sim: &mut SimulationOf,
+    ticks: u64,
+    dir: Option<&Path>,
+    observe: &mut dyn FnMut(&TickOutput<2>, &TickOutput<2>),
+) -> Result<()> {
     const BATCH: usize = 512;
     type Batch = Vec<(TickRecord<2>, TickRecord<2>)>;
-    let written: Result<()> = std::thread::scope(|scope| {
+    std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
         let writer = dir.map(|d| {
             let (mp, sp) = (d.join("master.csv"), d.join("slave.csv"));
@@ -100,20 +179,8 @@ pub fn simulate(
         });
         let mut batch: Batch = Vec::with_capacity(BATCH);
         let mut sender = writer.is_some().then_some(tx);
-        sim.run(sc.ticks(), |m, s| {
-            wall.observe(&s.record);
-            safety.master.observe(&m.record, limit);
-            safety.slave.observe(&s.record, limit);
-            if [&m.record, &s.record].iter().any(|r| r.mode == teleop_common::safety::Mode::Faulted) {
-                valid_until_k = valid_until_k.min(m.record.k);
-            }
-            if m.record.k < valid_until_k {
-                metrics.observe(&m.record, &s.record);
-            }
-            if let Some(t) = traces.as_mut() {
-                t.master.observe(&m.record);
-                t.slave.observe(&s.record);
-            }
+        sim.run(ticks, |m, s| {
+            observe(m, s);
             if let Some(tx) = &sender {
                 batch.push((m.record, s.record));
                 if batch.len() == BATCH
@@ -133,27 +200,7 @@ pub fn simulate(
             Some(h) => h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the CSV writer thread panicked"))),
             None => Ok(()),
         }
-    });
-    written?;
-    if let Some(t) = traces.as_mut() {
-        t.finish();
-    }
-    metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
-    let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
-    let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
-    summary.notes.extend(wall.note());
-    let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
-    if !faults.is_empty() {
-        let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
-        let kind = if diverged { RunOutcome::Diverged } else { RunOutcome::Faulted };
-        summary.record_outcome(kind, faults, until);
-    }
-    if let Some(dir) = dir {
-        let json = serde_json::to_string_pretty(&summary)? + "\n";
-        let path = dir.join("summary.json");
-        std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
-    }
-    Ok((summary, traces))
+    })
 }
 
 /// Writes a simulation's figures and its `report.html` into `dir`.
@@ -327,11 +374,12 @@ pub fn simulate_config_traced(
 ) -> Result<Vec<(Summary, Option<Traces>)>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(SIM_CONFIG_FILE);
-    std::fs::write(&path, serde_json::to_string_pretty(config)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
+    crate::output::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
     let kinds = controllers(&config.controller)?;
     let one = |k: Option<ControllerKind>, dir: PathBuf| -> Result<(Summary, Option<Traces>)> {
-        let (summary, traces) = simulate(sc, k, Some(&dir), config.plots)?;
+        // One run alone has the cores to itself; the six of `all` share them.
+        let alone = config.controller != "all";
+        let (summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
         if let Some(t) = &traces {
             write_pages(&dir, config, &summary, t)?;
         }
@@ -384,4 +432,109 @@ pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
         vec![PathBuf::new()]
     };
     Ok(dirs.iter().flat_map(|d| ["master.csv", "slave.csv", "summary.json"].map(|f| d.join(f))).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's scenario with `extra` TOML appended.
+    fn scenario(extra: &str) -> Scenario {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let text = std::fs::read_to_string(dir.join("paper.toml")).expect("paper.toml") + extra;
+        Scenario::from_toml_str(&text, "test", &dir).expect("scenario")
+    }
+
+    /// Every tick's outputs of both sides (as `Debug`, so that NaN equals NaN
+    /// and every bit counts), then what each link did and the final states.
+    fn trace(sim: &mut SimulationOf, ticks: u64, two_threads: bool) -> Vec<String> {
+        let mut rows = Vec::new();
+        let mut master_rows = Vec::new();
+        if two_threads {
+            sim.run_on_two_threads(
+                ticks,
+                |m| master_rows.push(format!("{m:?}")),
+                |_, s| rows.push(format!("{s:?}")),
+            );
+        } else {
+            sim.run(ticks, |m, s| {
+                master_rows.push(format!("{m:?}"));
+                rows.push(format!("{s:?}"));
+            });
+        }
+        rows.extend(master_rows);
+        rows.push(format!("{:?}", sim.link_counts()));
+        for d in
+            [teleop_common::vocab::Direction::MasterToSlave, teleop_common::vocab::Direction::SlaveToMaster]
+        {
+            rows.extend(sim.link(d).segments().map(|s| format!("{s:?}")));
+        }
+        rows.push(format!("{:?} {:?}", sim.master().state(), sim.slave().state()));
+        rows
+    }
+
+    fn same_on_two_threads(sc: &Scenario, expected_look_ahead: u64) {
+        let mut one = simulation(sc);
+        let mut two = simulation(sc);
+        assert_eq!(two.look_ahead_ticks(), expected_look_ahead, "{}", sc.name);
+        let (a, b) = (trace(&mut one, sc.ticks(), false), trace(&mut two, sc.ticks(), true));
+        assert_eq!(a.len(), b.len());
+        if let Some(i) = a.iter().zip(&b).position(|(x, y)| x != y) {
+            panic!("{}: row {i} differs:\none thread:  {}\ntwo threads: {}", sc.name, a[i], b[i]);
+        }
+    }
+
+    #[test]
+    fn the_paper_scenario_on_two_threads_is_the_same_run() {
+        // 0.6 s each way: the sides may be 599 ticks apart.
+        same_on_two_threads(&scenario(""), 599);
+    }
+
+    /// Every drill, each on the thread of the side or link it hits.
+    const DRILLS: &str = r#"
+[[faults]]
+at_s = 1.0
+kind = "blackout"
+duration_s = 0.3
+target = "both"
+
+[[faults]]
+at_s = 1.5
+kind = "freeze"
+duration_s = 0.2
+target = "master"
+
+[[faults]]
+at_s = 2.0
+kind = "freeze"
+duration_s = 0.2
+target = "slave"
+
+[[faults]]
+at_s = 3.0
+kind = "freeze"
+duration_s = 0.25
+target = "channel"
+
+[[faults]]
+at_s = 5.0
+kind = "nan"
+target = "slave"
+"#;
+
+    #[test]
+    fn a_switch_and_every_drill_on_two_threads_are_the_same_run() {
+        // 50 ms slave -> master: the sides may be 49 ticks apart; the switch
+        // master -> slave keeps 0.6 s under a profile's name.
+        let mut sc = scenario(&format!("{DRILLS}\n[[channel.schedule]]\nat_s = 2.5\nm2s = \"paper\"\n"));
+        sc.network.ts_s = 0.05;
+        same_on_two_threads(&sc, 49);
+    }
+
+    #[test]
+    fn a_jittered_switch_on_two_threads_is_the_same_run_in_lockstep() {
+        // Jitter can release a sample in the next tick: the sides go in lockstep.
+        let sc = scenario(&format!("{DRILLS}\n[[channel.schedule]]\nat_s = 2.5\nm2s = \"lan\"\n"));
+        same_on_two_threads(&sc, 1);
+    }
 }

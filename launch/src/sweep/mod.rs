@@ -209,7 +209,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                     let p = spec.point(i)?;
                     let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
                     let (summary, traces) =
-                        crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), keep && plots)?;
+                        crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), keep && plots, false)?;
                     if let (Some(d), Some(t)) = (&dir, &traces) {
                         // A kept point is a simulation like any other: its figures and page.
                         let figures = crate::figures::write(d, &crate::figures::run_figures(t, false))?;
@@ -275,7 +275,7 @@ fn compare_kept(out: &Path, spec: &Spec, shard: Option<(usize, usize)>) -> Resul
             let mut summaries = Vec::new();
             for j in 0..k {
                 let p = spec.point(c * k + j)?;
-                let (summary, traces) = crate::sim_cmd::simulate(&p.scenario, None, None, true)?;
+                let (summary, traces) = crate::sim_cmd::simulate(&p.scenario, None, None, true, false)?;
                 if let Some(t) = traces {
                     runs.push((summary.controller_label(), t, p.index));
                 }
