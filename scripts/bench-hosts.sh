@@ -7,6 +7,12 @@
 #
 #   DURATION_S=600 scripts/bench-hosts.sh      # default 60
 #   ACROSS_ONLY=1 DURATION_S=600 scripts/bench-hosts.sh   # the soak across hosts alone
+#   FLOOR_ONLY=1 scripts/bench-hosts.sh        # Zenoh's own floor alone
+#
+# First, the floor (FLOOR_S seconds each, default 20): `zenoh_floor` (bridge/examples)
+# echoing a 113-byte sample at 1 kHz across the same veth over plain TCP, over
+# Zenoh with its default runtime and transport, and over Zenoh as the bridge
+# runs it (one runtime thread, the low-latency transport).
 #
 # Prints, per direction, the achieved delay (the sender's tick time to the
 # receiving channel's release, p50/p99/max, µs) on one host and across hosts,
@@ -36,6 +42,24 @@ ip -n "$M" addr add 10.201.15.1/24 dev bm$$; ip -n "$S" addr add 10.201.15.2/24 
 for ns in "$M" "$S"; do ip -n "$ns" link set lo up; done
 ip -n "$M" link set bm$$ up; ip -n "$S" link set bs$$ up
 
+FLOOR_S="${FLOOR_S:-20}"
+if [ -z "${ACROSS_ONLY:-}" ]; then
+  cargo build --release -q -p teleop-bridge --example zenoh_floor
+  F="$PWD/target/release/examples/zenoh_floor"
+  floor() { # label, echo command, ping command, extra flags, environment
+    echo "== floor: $1, ${FLOOR_S} s"
+    ip netns exec "$S" env $5 "$F" "$2" --listen tcp/10.201.15.2:7449 $4 > "$OUT/echo.log" 2>&1 &
+    local pe=$!
+    sleep 1
+    ip netns exec "$M" env $5 "$F" "$3" --connect tcp/10.201.15.2:7449 --seconds "$FLOOR_S" $4
+    wait $pe; cat "$OUT/echo.log"
+  }
+  floor "plain TCP" tcp-echo tcp-ping "" ""
+  floor "Zenoh, default runtime and transport" echo ping "" ""
+  floor "Zenoh as the bridge runs it" echo ping --lowlatency \
+    "ZENOH_RUNTIME=(rx:(handover:app),acc:(handover:app),tx:(handover:app),net:(handover:app),app:(worker_threads:1))"
+fi
+[ -n "${FLOOR_ONLY:-}" ] && exit 0
 if [ -z "${ACROSS_ONLY:-}" ]; then
   echo "== one host, zero delay, ${DURATION_S} s"
   "$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1

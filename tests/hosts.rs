@@ -162,7 +162,9 @@ fn merged(p: &Pair) -> Summary {
     let (code, err, dir) = &p.master;
     assert!(dir.join("summary.json").exists(), "no merged summary.json:\n{err}");
     let s = read_summary(&dir.join("summary.json"));
-    assert!(code.is_some(), "{err}");
+    // Each test asserts the exit code it expects; here only that there is one
+    // (the master host's launcher ended, not killed by a signal).
+    assert!(code.is_some(), "the master host's teleop was killed by a signal:\n{err}");
     s
 }
 

@@ -196,6 +196,18 @@ impl BridgeReport {
     }
 }
 
+/// The variable that configures Zenoh's runtime (its thread pools).
+pub const ZENOH_RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// The runtime the launcher gives a bridge in [`ZENOH_RUNTIME_ENV`] unless the
+/// user set one: every Zenoh task (receive, transmit, accept, network) handed
+/// over to one worker thread. With the low-latency transport this cut Zenoh's
+/// own one-way time on this machine from about 130 to 61 µs and its CPU per
+/// sample each way from 13 % to 7 % of a core (`zenoh_floor`, BENCHMARKS.md):
+/// a bridge carries one small sample each way a tick, and the thread hops of
+/// the default pools cost more than the work.
+pub const ZENOH_RUNTIME: &str = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app), app: (worker_threads: 1))";
+
 /// The Zenoh configuration of this host: the file's, if any (else peer mode,
 /// multicast scouting off), with the command line's endpoints on top.
 pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
@@ -211,6 +223,12 @@ pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
                 "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }",
             )
             .map_err(z("retry"))?;
+            // Zenoh's low-latency unicast transport: each message written at
+            // once, no transmission pipeline (which needs QoS off, and every
+            // message within one batch: the logs go in chunks). On this
+            // machine it halves what Zenoh costs (BENCHMARKS.md).
+            c.insert_json5("transport/unicast/lowlatency", "true").map_err(z("lowlatency"))?;
+            c.insert_json5("transport/unicast/qos/enabled", "false").map_err(z("qos"))?;
             c
         }
     };
@@ -327,7 +345,12 @@ fn measure_clock(
         let t1 = monotonic_ns();
         let replies =
             session.get(keys.clock()).timeout(QUERY_TIMEOUT).wait().map_err(z("asking the clock"))?;
-        let Ok(reply) = replies.recv() else { continue };
+        let Ok(reply) = replies.recv() else {
+            // No answer (the master host not reachable yet): ask again soon,
+            // not at once.
+            std::thread::sleep(PROBE_EVERY);
+            continue;
+        };
         let t4 = monotonic_ns();
         let Ok(sample) = reply.result() else {
             std::thread::sleep(PROBE_EVERY);
@@ -721,7 +744,7 @@ fn serve(
                     let t3 = monotonic_ns();
                     bytes.extend_from_slice(&t3.to_le_bytes());
                     bytes.extend_from_slice(&real.to_le_bytes());
-                    let _ = query.reply(query.key_expr().clone(), bytes).wait();
+                    answer(&query, Ok(bytes));
                 })
                 .wait()
                 .map_err(z("serving the clock"))?;
@@ -731,12 +754,13 @@ fn serve(
                 .declare_queryable(keys.start())
                 .callback(move |query| {
                     let epoch_ns = shared.master_epoch_ns.load(Ordering::Acquire);
-                    if epoch_ns == 0 {
-                        let _ = query.reply_err(b"not started yet".to_vec()).wait();
-                    } else {
-                        let body = serde_json::to_vec(&(Start { epoch_ns }, &hello)).unwrap_or_default();
-                        let _ = query.reply(query.key_expr().clone(), body).wait();
-                    }
+                    answer(
+                        &query,
+                        match epoch_ns {
+                            0 => Err("not started yet".into()),
+                            _ => Ok(serde_json::to_vec(&(Start { epoch_ns }, &hello)).unwrap_or_default()),
+                        },
+                    );
                 })
                 .wait()
                 .map_err(z("serving the start"))?;
@@ -748,16 +772,14 @@ fn serve(
                 .declare_queryable(keys.ready())
                 .callback(move |query| {
                     let clock = *s.clock.lock().unwrap_or_else(|e| e.into_inner());
-                    match clock.filter(|_| s.ready.load(Ordering::Acquire)) {
-                        Some(clock) => {
-                            let body = serde_json::to_vec(&Ready { hello: hello.clone(), clock })
-                                .unwrap_or_default();
-                            let _ = query.reply(query.key_expr().clone(), body).wait();
-                        }
-                        None => {
-                            let _ = query.reply_err(b"not ready yet".to_vec()).wait();
-                        }
-                    }
+                    answer(
+                        &query,
+                        match clock.filter(|_| s.ready.load(Ordering::Acquire)) {
+                            Some(clock) => Ok(serde_json::to_vec(&Ready { hello: hello.clone(), clock })
+                                .unwrap_or_default()),
+                            None => Err("not ready yet".into()),
+                        },
+                    );
                 })
                 .wait()
                 .map_err(z("serving the readiness"))?;
@@ -767,21 +789,24 @@ fn serve(
                 .declare_queryable(keys.files())
                 .callback(move |query| {
                     if !s.files_ready.load(Ordering::Acquire) {
-                        let _ = query.reply_err(b"the run has not ended here yet".to_vec()).wait();
+                        answer(&query, Err("the run has not ended here yet".into()));
                         return;
                     }
                     let list = served_files(&dir);
-                    let body = match query.parameters().get("name") {
-                        None => serde_json::to_vec(&FileList { files: list }).unwrap_or_default(),
-                        Some(name) if list.iter().any(|(n, _)| n == name) => {
-                            std::fs::read(dir.join(name)).unwrap_or_default()
-                        }
-                        Some(name) => {
-                            let _ = query.reply_err(format!("no file {name:?} served").into_bytes()).wait();
-                            return;
-                        }
-                    };
-                    let _ = query.reply(query.key_expr().clone(), body).wait();
+                    let params = query.parameters();
+                    answer(
+                        &query,
+                        match (params.get("name"), params.get("offset").map(str::parse::<u64>)) {
+                            (None, _) => {
+                                Ok(serde_json::to_vec(&FileList { files: list }).unwrap_or_default())
+                            }
+                            (Some(name), Some(Ok(offset))) if list.iter().any(|(n, _)| n == name) => {
+                                file_chunk(&dir.join(name), offset)
+                                    .map_err(|e| format!("reading {name}: {e}"))
+                            }
+                            (Some(name), _) => Err(format!("no file {name:?} served (or no offset=N)")),
+                        },
+                    );
                 })
                 .wait()
                 .map_err(z("serving the logs"))?;
@@ -796,6 +821,28 @@ fn serve(
         }
     }
     Ok(held)
+}
+
+/// Answers a query: a reply, or an error reply with the reason.
+fn answer(query: &zenoh::query::Query, body: Result<Vec<u8>, String>) {
+    let _ = match body {
+        Ok(bytes) => query.reply(query.key_expr().clone(), bytes).wait(),
+        Err(why) => query.reply_err(why.into_bytes()).wait(),
+    };
+}
+
+/// The logs travel in pieces of this size: every message of the low-latency
+/// transport must fit in one batch (64 KiB).
+pub const FILE_CHUNK_BYTES: u64 = 32 * 1024;
+
+/// `path`'s bytes from `offset`, at most [`FILE_CHUNK_BYTES`].
+fn file_chunk(path: &Path, offset: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path)?;
+    f.seek(SeekFrom::Start(offset))?;
+    let mut chunk = Vec::with_capacity(FILE_CHUNK_BYTES as usize);
+    f.take(FILE_CHUNK_BYTES).read_to_end(&mut chunk)?;
+    Ok(chunk)
 }
 
 /// The slave host's files the master host needs for the merged results: the
@@ -830,15 +877,22 @@ fn fetch_files(session: &zenoh::Session, keys: &Keys, dir: &Path) -> Result<Vec<
     };
     let mut fetched = Vec::new();
     for (name, size) in list.files {
-        let selector = format!("{}?name={name}", keys.files());
-        let replies =
-            session.get(selector.as_str()).timeout(FETCH_FOR).wait().map_err(z("fetching a log"))?;
-        let reply = replies.recv().map_err(z("fetching a log"))?;
-        let sample = reply.result().map_err(|e| BridgeError::Zenoh {
-            what: format!("fetching {name}"),
-            message: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
-        })?;
-        let bytes = sample.payload().to_bytes();
+        let mut bytes = Vec::with_capacity(size as usize);
+        while (bytes.len() as u64) < size {
+            let selector = format!("{}?name={name};offset={}", keys.files(), bytes.len());
+            let replies =
+                session.get(selector.as_str()).timeout(FETCH_FOR).wait().map_err(z("fetching a log"))?;
+            let reply = replies.recv().map_err(z("fetching a log"))?;
+            let sample = reply.result().map_err(|e| BridgeError::Zenoh {
+                what: format!("fetching {name}"),
+                message: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
+            })?;
+            let chunk = sample.payload().to_bytes();
+            if chunk.is_empty() {
+                break;
+            }
+            bytes.extend_from_slice(&chunk);
+        }
         if bytes.len() as u64 != size {
             return Err(BridgeError::Zenoh {
                 what: format!("fetching {name}"),

@@ -171,6 +171,9 @@ fn spawn(process: Part, config: &Path, restart: Option<(u32, u64)>) -> Result<Ru
     if let Some((count, epoch_ns)) = restart {
         cmd.arg("--restart").arg(count.to_string()).arg("--epoch-ns").arg(epoch_ns.to_string());
     }
+    if matches!(process, Part::Bridge) && std::env::var_os(teleop_bridge::ZENOH_RUNTIME_ENV).is_none() {
+        cmd.env(teleop_bridge::ZENOH_RUNTIME_ENV, teleop_bridge::ZENOH_RUNTIME);
+    }
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
