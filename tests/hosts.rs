@@ -348,3 +348,42 @@ fn a_killed_bridge_is_a_link_loss_and_its_restart_rejoins_without_restarting_the
     assert_eq!(bm.restarts, 1);
     assert_eq!(bm.remote_completed, Some(true));
 }
+
+/// Ctrl-C on one host stops the run on both: the master host's launcher is
+/// interrupted (exit 130, as on one host), its bridge relays the stop, the
+/// slave host's sides stop at once and its launcher ends interrupted too
+/// (exit 130), and the master host still fetches the slave host's logs for
+/// the merged results, whose outcome is the interruption without faults.
+#[test]
+fn a_stop_on_the_master_host_stops_the_slave_host_too() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(hosts) = Hosts::make("i") else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = tmp.path().join("stop.toml");
+    std::fs::write(&sc, "name = \"stop\"\nduration_s = 6.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n").unwrap();
+    let p = across(&hosts, "i", &[sc.to_str().unwrap()], |run| {
+        // START went out 1 s before tick 0: Ctrl-C at about 1.5 s into the run.
+        std::thread::sleep(Duration::from_millis(2500));
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(run.child.id() as i32),
+            nix::sys::signal::Signal::SIGINT,
+        )
+        .expect("SIGINT");
+    });
+    assert_eq!(p.master.0, Some(130), "master host:\n{}", p.master.1);
+    // Interrupted there too: no process of the slave host restarted as if it
+    // had failed (found by this test: they were, and ran on to the end).
+    assert_eq!(p.slave.0, Some(130), "slave host:\n{}", p.slave.1);
+    assert!(p.slave.1.contains("the master host stopped the run"), "slave host:\n{}", p.slave.1);
+    assert!(p.slave.1.contains("[launch] the other host stopped the run"), "slave host:\n{}", p.slave.1);
+    assert!(!p.slave.1.contains("restarting"), "slave host:\n{}", p.slave.1);
+    // The slave host's side stopped soon after the stop, far from the 6000th tick.
+    let rows = csv_table(&p.slave.2.join("slave.csv")).0.len();
+    assert!((1000..4000).contains(&rows), "the slave host's side ran {rows} ticks of 6000");
+    let s = merged(&p);
+    assert_eq!(s.outcome, RunOutcome::Interrupted, "{:?}", s.faults);
+    // The relayed stop is the interruption, not faults of the slave host's processes.
+    assert!(s.faults.is_empty(), "{:?}", s.faults);
+    // The merged slave.csv is the slave host's (its logs were fetched).
+    assert_eq!(csv_table(&p.master.2.join("slave.csv")).0.len(), rows);
+}

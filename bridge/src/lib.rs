@@ -81,7 +81,9 @@ const PROBE_EVERY: Duration = Duration::from_millis(20);
 /// How long a single question to the other host may take.
 const QUERY_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long the slave host serves its logs after its end, if nobody fetches them.
-const SERVE_FILES_FOR: Duration = Duration::from_secs(60);
+pub const SERVE_FILES_FOR: Duration = Duration::from_secs(60);
+/// A stopped slave host waits this long for the master host to begin fetching.
+const FIRST_FETCH_WITHIN: Duration = Duration::from_secs(10);
 /// How long the master host tries to fetch the slave host's logs.
 const FETCH_FOR: Duration = Duration::from_secs(30);
 /// Queue between Zenoh and the republishing thread (samples; 4 s at 1 kHz).
@@ -278,6 +280,8 @@ struct Shared {
     files_ready: AtomicBool,
     /// Master host: it fetched the files.
     fetched: AtomicBool,
+    /// Slave host: the master host asked for the files (list or a piece).
+    fetching: AtomicBool,
     /// Slave host: the clocks' offset, once measured (for `ready`).
     clock: std::sync::Mutex<Option<ClockOffset>>,
 }
@@ -597,7 +601,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         ENDED_STOPPED => Some(false),
         _ => None,
     };
-    hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report)?;
+    hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report, stop)?;
     report.write(&config.out)?;
     ports.announce(BRIDGE_CODE, Status::DONE);
     tracing::info!(
@@ -639,6 +643,9 @@ fn follow_run(
             && !stop_sent
         {
             tracing::warn!("the {} host stopped the run", remote.name());
+            // The launcher first (an interruption, not faults to restart),
+            // then this host's processes.
+            ports.announce(BRIDGE_CODE, Status::STOPPED);
             ports.command(Control::STOP, 0);
             stop_sent = true;
         }
@@ -695,13 +702,18 @@ fn hand_over_logs(
     shared: &Shared,
     out: &Path,
     report: &mut BridgeReport,
+    stop: &StopFlag,
 ) -> Result<(), BridgeError> {
     if role == Role::Slave {
         // Complete before it is served: the master host fetches it too.
         report.write(out)?;
         shared.files_ready.store(true, Ordering::Release);
         let t0 = Instant::now();
-        while !shared.fetched.load(Ordering::Acquire) && t0.elapsed() < SERVE_FILES_FOR {
+        // Stopped here (Ctrl-C), a master host that does not start fetching
+        // soon is gone: do not keep the user waiting for it.
+        let gone =
+            || stop.is_set() && !shared.fetching.load(Ordering::Acquire) && t0.elapsed() > FIRST_FETCH_WITHIN;
+        while !shared.fetched.load(Ordering::Acquire) && t0.elapsed() < SERVE_FILES_FOR && !gone() {
             std::thread::sleep(Duration::from_millis(10));
         }
         if !shared.fetched.load(Ordering::Acquire) {
@@ -788,6 +800,7 @@ fn serve(
             let files = session
                 .declare_queryable(keys.files())
                 .callback(move |query| {
+                    s.fetching.store(true, Ordering::Release);
                     if !s.files_ready.load(Ordering::Acquire) {
                         answer(&query, Err("the run has not ended here yet".into()));
                         return;

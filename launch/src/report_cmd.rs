@@ -170,12 +170,19 @@ pub fn truncated_logs(dir: &Path, sc: &Scenario) -> Result<Vec<String>> {
 /// wrote its end entry after running to the end, else the process was killed
 /// (no end entry) or stopped early, and the run stopped there.
 pub fn outcome_from_logs(dir: &Path, sc: &Scenario) -> Result<Outcome> {
-    outcome_from_logs_of(dir, sc, &Process::ALL)
+    outcome_from_logs_of(dir, sc, &Process::ALL, false)
 }
 
 /// [`outcome_from_logs`] of the logs of `processes` only (a host of a run
-/// across two hosts has its side's and its channel's).
-pub fn outcome_from_logs_of(dir: &Path, sc: &Scenario, processes: &[Process]) -> Result<Outcome> {
+/// across two hosts has its side's and its channel's). With `stop_asked` (the
+/// run was interrupted, and the stop reached these processes), a last log
+/// that stopped early is that stop, not a fault.
+pub fn outcome_from_logs_of(
+    dir: &Path,
+    sc: &Scenario,
+    processes: &[Process],
+    stop_asked: bool,
+) -> Result<Outcome> {
     let ticks = sc.ticks();
     let rate = sc.timing.rate_hz;
     let mut faults = Vec::new();
@@ -213,6 +220,7 @@ pub fn outcome_from_logs_of(dir: &Path, sc: &Scenario, processes: &[Process]) ->
                             + if truncated { ", inside a torn frame" } else { "" }
                     ),
                 }),
+                Some(e) if e.stopped_early && stop_asked && n == count => None,
                 Some(e) if e.stopped_early => Some(Fault {
                     t_s: at(last_k),
                     process: Some(process),

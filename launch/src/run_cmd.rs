@@ -269,8 +269,14 @@ fn stop_all(
     for c in children.iter().filter(|c| c.exit.is_none()) {
         let _ = kill(Pid::from_raw(c.child.id() as i32), Signal::SIGTERM);
     }
+    // A bridge hands over the logs before it exits (the slave host's until the
+    // master host fetched them): it gets that long.
+    let grace = |p: Part| match p {
+        Part::Bridge => teleop_bridge::SERVE_FILES_FOR + Duration::from_secs(5),
+        Part::Process(_) => STOP_GRACE,
+    };
     let t0 = Instant::now();
-    while t0.elapsed() < STOP_GRACE && children.iter().any(|c| c.exit.is_none()) {
+    while children.iter().any(|c| c.exit.is_none() && t0.elapsed() < grace(c.process)) {
         poll(children);
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -278,7 +284,7 @@ fn stop_all(
         crate::console::err(&format!(
             "[launch] {} did not stop within {:?}; killing it",
             c.process.name(),
-            STOP_GRACE
+            grace(c.process)
         ));
         let _ = c.child.kill();
         c.exit = c.child.wait().ok();
@@ -770,6 +776,13 @@ impl Supervisor {
                 list.push(p);
             }
         }
+        if self.stopped.contains(&Part::Bridge) {
+            // Across hosts: the other host stopped the run (its Ctrl-C, its
+            // fault), and the bridge stopped this host's processes: an
+            // interruption here too, not faults to restart.
+            crate::console::err("[launch] the other host stopped the run");
+            return Err(self.ended(Ending::Interrupted, None));
+        }
         poll(&mut self.children);
         let Some((process, cause, signalled)) = self.early_end() else { return Ok(()) };
         // A Ctrl-C reaches every process of the terminal at once: a child may
@@ -963,7 +976,11 @@ pub fn split_results(
 /// The supervisor's outcome on the master host with the slave host's own
 /// (read from its logs: a process there that died or stopped early).
 fn with_remote_outcome(outcome: &Outcome, remote: &Path, sc: &Scenario) -> Result<Outcome> {
-    let theirs = crate::report_cmd::outcome_from_logs_of(remote, sc, &[Process::Slave, Process::Channel])?;
+    // Interrupted on either host, the stop was relayed to the slave host:
+    // its processes' early ends are that stop.
+    let stop_asked = outcome.ending == Ending::Interrupted;
+    let theirs =
+        crate::report_cmd::outcome_from_logs_of(remote, sc, &[Process::Slave, Process::Channel], stop_asked)?;
     let mut merged = outcome.clone();
     for mut f in theirs.faults {
         f.cause = format!("on the slave host: {}", f.cause);
@@ -1016,8 +1033,12 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
     let Some(remote) = RemoteLogs::of(&args.master_dir, &link) else {
         bail!("{}: no slave.tlog: not the slave host's run directory", args.slave_dir.display());
     };
-    let local =
-        crate::report_cmd::outcome_from_logs_of(&args.master_dir, &sc, &[Process::Master, Process::Channel])?;
+    let local = crate::report_cmd::outcome_from_logs_of(
+        &args.master_dir,
+        &sc,
+        &[Process::Master, Process::Channel],
+        false,
+    )?;
     let outcome = with_remote_outcome(&local, &remote.dir, &sc)?;
     let pages = crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
     let report = convert_from(
