@@ -86,11 +86,15 @@ fn echo_in_callback(listen: &str) {
         .unwrap_or_else(|e| panic!("subscriber: {e}"));
     let _ = done_rx.recv();
     let started = report.0.lock().ok().and_then(|g| *g);
+    print_echo("echo (callback)", report.1.load(std::sync::atomic::Ordering::Relaxed), started);
+}
+
+/// What an echo did: how many it sent back, and its CPU from its first echo on.
+fn print_echo(what: &str, echoed: u64, started: Option<(Instant, u64)>) {
     if let Some((t, cpu)) = started {
         let wall = t.elapsed().as_nanos().max(1) as f64;
         println!(
-            "echo (callback): {} samples echoed, CPU {:.1} % of a core (one received and one sent per period)",
-            report.1.load(std::sync::atomic::Ordering::Relaxed),
+            "{what}: {echoed} samples echoed, CPU {:.1} % of a core (one received and one sent per period)",
             (cpu_ns() - cpu) as f64 / wall * 100.0
         );
     }
@@ -116,13 +120,7 @@ fn tcp_echo(listen: &str) {
             echoed += 1;
         }
     }
-    if let Some((t, cpu)) = started {
-        let wall = t.elapsed().as_nanos().max(1) as f64;
-        println!(
-            "echo (plain TCP): {echoed} samples echoed, CPU {:.1} % of a core",
-            (cpu_ns() - cpu) as f64 / wall * 100.0
-        );
-    }
+    print_echo("echo (plain TCP)", echoed, started);
 }
 
 fn tcp_ping(connect: &str, seconds: f64, rate_hz: f64) {
@@ -198,13 +196,7 @@ fn echo(listen: &str) {
             echoed += 1;
         }
     }
-    if let Some((t, cpu)) = started {
-        let wall = t.elapsed().as_nanos().max(1) as f64;
-        println!(
-            "echo: {echoed} samples echoed, CPU {:.1} % of a core (one received and one sent per period)",
-            (cpu_ns() - cpu) as f64 / wall * 100.0
-        );
-    }
+    print_echo("echo", echoed, started);
 }
 
 fn ping(connect: &str, seconds: f64, rate_hz: f64) {

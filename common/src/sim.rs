@@ -352,67 +352,16 @@ where
         // Master outputs not yet taken by the slave's thread: at most the
         // look-ahead (the master waits for the slave beyond it).
         let capacity = (look_s2m as usize + 2).min(TWO_THREAD_RING_MAX);
-        let (mut to_slave, mut from_master) = rtrb::RingBuffer::<TickOutput<N>>::new(capacity);
-        let (mut to_master, mut from_slave) = rtrb::RingBuffer::<Sample<N>>::new(capacity);
+        let (to_slave, mut from_master) = rtrb::RingBuffer::<TickOutput<N>>::new(capacity);
+        let (mut to_master, from_slave) = rtrb::RingBuffer::<Sample<N>>::new(capacity);
         let Self { master, slave, master_to_slave, slave_to_master, faults } = self;
         let faults: &FaultPlan = faults;
         let rate = master.timing().rate_hz;
         let timing = *master.timing();
         std::thread::scope(|scope| {
+            let inbox = SlaveSamples { from: from_slave, entered: 0, faults, timing };
             scope.spawn(move || {
-                // The slave's samples entered into the slave → master link,
-                // in send order, as many as have arrived.
-                let mut entered = 0u64;
-                let enter =
-                    |link: &mut ProfiledLink<N>, from: &mut rtrb::Consumer<Sample<N>>, entered: &mut u64| {
-                        while let Ok(s) = from.pop() {
-                            let t = timing.tick_time_s(s.seq);
-                            if !faults.frozen(Process::Slave, t) {
-                                link.push(s, t, faults.blackout(Direction::SlaveToMaster, t));
-                            }
-                            *entered += 1;
-                        }
-                    };
-                for _ in 0..ticks {
-                    let k = master.next_tick();
-                    let t = timing.tick_time_s(k);
-                    let needed = (k + 1).saturating_sub(look_s2m);
-                    let mut wait = Backoff::default();
-                    loop {
-                        enter(slave_to_master, &mut from_slave, &mut entered);
-                        if entered >= needed {
-                            break;
-                        }
-                        if from_slave.is_abandoned() {
-                            return;
-                        }
-                        wait.snooze();
-                    }
-                    if faults.non_finite(Role::Master, k, rate) {
-                        master.inject_non_finite();
-                    }
-                    let m = master.tick(slave_to_master.visible(k, faults.frozen(Process::Channel, t)));
-                    master_sink(&m);
-                    let mut wait = Backoff::default();
-                    let mut out = m;
-                    while let Err(rtrb::PushError::Full(back)) = to_slave.push(out) {
-                        out = back;
-                        // The slave may be waiting to hand over its samples.
-                        enter(slave_to_master, &mut from_slave, &mut entered);
-                        if to_slave.is_abandoned() {
-                            return;
-                        }
-                        wait.snooze();
-                    }
-                }
-                // The slave's last samples, due after the end, still count as
-                // sent (as in `run`).
-                let mut wait = Backoff::default();
-                while entered < ticks && !from_slave.is_abandoned() {
-                    enter(slave_to_master, &mut from_slave, &mut entered);
-                    wait.snooze();
-                }
-                enter(slave_to_master, &mut from_slave, &mut entered);
+                master_ahead(master, slave_to_master, inbox, to_slave, ticks, look_s2m, &mut master_sink)
             });
             for _ in 0..ticks {
                 let mut wait = Backoff::default();
@@ -446,6 +395,91 @@ where
             }
         });
     }
+}
+
+/// The slave's samples on the master's thread of
+/// [`Simulation::run_on_two_threads`], entered into the slave → master link
+/// in send order as they arrive, as [`Simulation::step`] enters them (a
+/// frozen slave's none, a blacked-out one dropped by the link).
+struct SlaveSamples<'a, const N: usize> {
+    from: rtrb::Consumer<Sample<N>>,
+    /// How many have arrived: the slave's ticks `0..entered`.
+    entered: u64,
+    faults: &'a FaultPlan,
+    timing: crate::tick::Timing,
+}
+
+impl<const N: usize> SlaveSamples<'_, N> {
+    /// Enters every sample that has arrived.
+    fn enter(&mut self, link: &mut ProfiledLink<N>) {
+        while let Ok(s) = self.from.pop() {
+            let t = self.timing.tick_time_s(s.seq);
+            if !self.faults.frozen(Process::Slave, t) {
+                link.push(s, t, self.faults.blackout(Direction::SlaveToMaster, t));
+            }
+            self.entered += 1;
+        }
+    }
+}
+
+/// The master's thread of [`Simulation::run_on_two_threads`]: each tick once
+/// the slave's samples up to `look_ahead` ticks back have entered the link,
+/// its output to `master_sink` and to the slave's thread; at the end, the
+/// slave's last samples (due after the end, but sent, as in
+/// [`Simulation::run`]). Returns early if the slave's thread is gone.
+fn master_ahead<A, L, R, FM, const N: usize>(
+    master: &mut Side<A, L, R, N>,
+    link: &mut ProfiledLink<N>,
+    mut inbox: SlaveSamples<'_, N>,
+    mut to_slave: rtrb::Producer<TickOutput<N>>,
+    ticks: u64,
+    look_ahead: u64,
+    master_sink: &mut FM,
+) where
+    A: Arm<N>,
+    L: ExternalTorque<N>,
+    R: SafeState<N>,
+    FM: FnMut(&TickOutput<N>),
+{
+    let (faults, timing) = (inbox.faults, inbox.timing);
+    for _ in 0..ticks {
+        let k = master.next_tick();
+        let t = timing.tick_time_s(k);
+        let needed = (k + 1).saturating_sub(look_ahead);
+        let mut wait = Backoff::default();
+        loop {
+            inbox.enter(link);
+            if inbox.entered >= needed {
+                break;
+            }
+            if inbox.from.is_abandoned() {
+                return;
+            }
+            wait.snooze();
+        }
+        if faults.non_finite(Role::Master, k, timing.rate_hz) {
+            master.inject_non_finite();
+        }
+        let m = master.tick(link.visible(k, faults.frozen(Process::Channel, t)));
+        master_sink(&m);
+        let mut wait = Backoff::default();
+        let mut out = m;
+        while let Err(rtrb::PushError::Full(back)) = to_slave.push(out) {
+            out = back;
+            // The slave may be waiting to hand over its samples.
+            inbox.enter(link);
+            if to_slave.is_abandoned() {
+                return;
+            }
+            wait.snooze();
+        }
+    }
+    let mut wait = Backoff::default();
+    while inbox.entered < ticks && !inbox.from.is_abandoned() {
+        inbox.enter(link);
+        wait.snooze();
+    }
+    inbox.enter(link);
 }
 
 /// [`Simulation::run_on_two_threads`] pays off from this look-ahead (ticks).
