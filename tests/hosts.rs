@@ -200,11 +200,22 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
         .max(max_abs_dq(&dm.join("slave.csv"), &same.join("slave.csv")));
     println!("max |q_across - q_same_host| = {dq:.5} rad");
     assert!(dq < 0.02, "max |dq| = {dq} rad");
-    // Every sample's delay measured per direction, in one clock.
-    for (d, seg) in [("m2s", &s.network.m2s), ("s2m", &s.network.s2m)] {
+    // Every sample's delay measured per direction, in one clock: each of the
+    // 6000 ticks either sent a sample whose delay was measured or was held by
+    // its sender (a missed deadline on a loaded machine: a CI run held 134),
+    // and none was lost between the hosts.
+    let channel = s.channel.as_ref().expect("channel");
+    for (d, seg, ch) in [("m2s", &s.network.m2s, &channel.m2s), ("s2m", &s.network.s2m, &channel.s2m)] {
         let achieved = seg.segments[0].achieved.delay_ms.as_ref().expect("achieved");
         assert!((achieved.p50 - 600.0).abs() < 1.5, "{d}: p50 {} ms", achieved.p50);
-        assert!(achieved.count > 5900, "{d}: {} samples", achieved.count);
+        assert_eq!(ch.lost_in_transport, 0, "{d}: lost between the hosts");
+        assert_eq!(achieved.count + ch.held_by_sender, 6000, "{d}: measured + held by the sender");
+        assert!(
+            achieved.count > 5400,
+            "{d}: only {} samples (the sender held {})",
+            achieved.count,
+            ch.held_by_sender
+        );
     }
     // The clocks: both namespaces read one kernel clock, so the true offset
     // is 0, and it must lie within the estimate's own bound.
@@ -224,7 +235,7 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
         hosts_summary.bridges.slave.as_ref().expect("slave bridge"),
     );
     assert_eq!((bm.received, bs.received), (bs.sent, bm.sent));
-    assert!(bm.sent > 5900 && bs.sent > 5900, "sent {} and {}", bm.sent, bs.sent);
+    assert!(bm.sent > 5400 && bs.sent > 5400, "sent {} and {}", bm.sent, bs.sent);
     assert_eq!((bm.remote_completed, bs.remote_completed), (Some(true), Some(true)));
     let lines = String::from_utf8_lossy(&std::fs::read(dm.join("launch.log")).unwrap()).into_owned();
     assert!(lines.contains("across hosts, link"), "{lines}");
