@@ -147,6 +147,14 @@ fn across(hosts: &Hosts, tag: &str, scenario: &[&str], act: impl FnOnce(&mut Bac
     Pair { master: (ms.code(), me, dm), slave: (ss.code(), se, ds) }
 }
 
+/// A scenario `name` of `duration_s` with 0.1 s each way, written into `dir`.
+fn short_scenario(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let text = format!("name = \"{name}\"\nduration_s = {duration_s:?}\n[network]\ntm_s = 0.1\nts_s = 0.1\n");
+    std::fs::write(&path, text).expect("scenario");
+    path
+}
+
 /// `q1, q2` of a CSV by tick.
 fn positions(path: &Path) -> Vec<[f64; 2]> {
     csv_table(path).0.iter().map(|r| [r[1], r[2]]).collect()
@@ -246,8 +254,7 @@ fn the_veth_down_for_a_second_is_a_link_loss_on_both_sides_and_resumed() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(hosts) = Hosts::make("c") else { return };
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = tmp.path().join("cut.toml");
-    std::fs::write(&sc, "name = \"cut\"\nduration_s = 5.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n").unwrap();
+    let sc = short_scenario(tmp.path(), "cut", 5.0);
     let p = across(&hosts, "c", &[sc.to_str().unwrap()], |_| {
         // START went out 1 s before tick 0; cut at about 1.5 s into the run.
         std::thread::sleep(Duration::from_millis(2500));
@@ -322,8 +329,7 @@ fn a_killed_bridge_is_a_link_loss_and_its_restart_rejoins_without_restarting_the
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(hosts) = Hosts::make("k") else { return };
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = tmp.path().join("kill.toml");
-    std::fs::write(&sc, "name = \"kill\"\nduration_s = 5.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n").unwrap();
+    let sc = short_scenario(tmp.path(), "kill", 5.0);
     let p = across(&hosts, "k", &[sc.to_str().unwrap()], |run| {
         let pid = run.pid_of("bridge");
         std::thread::sleep(Duration::from_millis(2500));
@@ -370,8 +376,7 @@ fn a_stop_on_the_master_host_stops_the_slave_host_too() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(hosts) = Hosts::make("i") else { return };
     let tmp = tempfile::tempdir().expect("tmp");
-    let sc = tmp.path().join("stop.toml");
-    std::fs::write(&sc, "name = \"stop\"\nduration_s = 6.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n").unwrap();
+    let sc = short_scenario(tmp.path(), "stop", 6.0);
     let p = across(&hosts, "i", &[sc.to_str().unwrap()], |run| {
         // START went out 1 s before tick 0: Ctrl-C at about 1.5 s into the run.
         std::thread::sleep(Duration::from_millis(2500));
