@@ -9,7 +9,8 @@
 //! - **the sample streams**: the local side's samples (its `*_to_channel`
 //!   service, which this host's channel does not read: it does not hold the
 //!   outgoing direction) are put on `data/<direction>` as they
-//!   are published, waking on `channel_wake` like the channel does; the other
+//!   are published, waking on `bridge_wake` (which the side notifies across
+//!   hosts instead of this host's channel's `channel_wake`); the other
 //!   host's samples arrive on the other key, their times moved into this
 //!   host's clock ([`clock::to_local_ns`]), and are published into this host's
 //!   `*_to_channel` service as if the remote side were here, so this host's
@@ -928,7 +929,8 @@ struct Sent {
 }
 
 /// This host's side's samples onto Zenoh, as they are published (woken by
-/// `channel_wake`, as the channel is), then the stream's end.
+/// `bridge_wake`, which the side notifies across hosts instead of
+/// `channel_wake`), then the stream's end.
 fn send_local(
     instance: &str,
     role: Role,
@@ -940,7 +942,7 @@ fn send_local(
     let run = || -> Result<Sent, BridgeError> {
         let ipc = Ipc::new(instance, "bridge")?;
         let samples = ipc.subscriber::<WireSample>(to_channel(role))?;
-        let wake = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE)?);
+        let wake = EventWaiter::new(ipc.listener(services::BRIDGE_WAKE)?);
         let publisher = session
             .declare_publisher(key.to_string())
             // Block, not drop: no sample is lost while the link is up (this

@@ -40,6 +40,15 @@ fn sim_core(c: &mut Criterion) {
     g.bench_function("nftsm", |b| {
         b.iter(|| teleop_launch::sim_cmd::simulate(&sc, None, None, false, false).expect("sim"));
     });
+    // The same on two threads (the master side on the second), nothing
+    // written: the floor of `teleop sim` of one controller before its CSVs.
+    g.bench_function("nftsm/two_threads", |b| {
+        b.iter(|| {
+            let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+            sim.run_on_two_threads(sc.ticks(), |_| {}, |_, _| {});
+            sim
+        });
+    });
     // With both CSVs: the rows formatted on a second thread while one thread
     // simulates both sides, against each side on its own thread writing its
     // own rows (what `teleop sim` of one controller does).

@@ -276,7 +276,7 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
     let sc = config.scenario()?;
     let process = Process::from(role);
     let ipc = Ipc::new(&config.instance, role.name())?;
-    let transport = ShmSideTransport::open(&ipc, role)?;
+    let transport = ShmSideTransport::open(&ipc, role, config.split.is_some())?;
     let control = ControlPorts::open(&ipc, process, stop)?;
     let virtual_pacer = match config.clock {
         ClockMode::Virtual => {

@@ -51,22 +51,27 @@ fn side_leaves(role: Role) -> (&'static str, &'static str) {
 }
 
 /// A side over iceoryx2: publisher into the channel, subscriber out of it,
-/// notifier on `channel_wake`.
+/// notifier on `channel_wake`; across two hosts, a publish notifies
+/// `bridge_wake` instead (the bridge carries the sample away; this host's
+/// channel, which holds only the incoming direction, is not woken for it).
 #[derive(Debug)]
 pub struct ShmSideTransport {
     publisher: Publisher<ipc::Service, WireSample, ()>,
     inbox: Subscriber<ipc::Service, WireSample, ()>,
     channel_wake: Notifier<ipc::Service>,
+    bridge_wake: Option<Notifier<ipc::Service>>,
 }
 
 impl ShmSideTransport {
-    /// Opens the ports of `role`.
-    pub fn open(ipc: &Ipc, role: Role) -> Result<Self, RuntimeError> {
+    /// Opens the ports of `role`; `across_hosts` for a side of a run across
+    /// two hosts (its samples leave through the bridge).
+    pub fn open(ipc: &Ipc, role: Role, across_hosts: bool) -> Result<Self, RuntimeError> {
         let (out_leaf, in_leaf) = side_leaves(role);
         Ok(Self {
             publisher: ipc.publisher::<WireSample>(out_leaf)?,
             inbox: ipc.subscriber::<WireSample>(in_leaf)?,
             channel_wake: ipc.notifier(services::CHANNEL_WAKE)?,
+            bridge_wake: across_hosts.then(|| ipc.notifier(services::BRIDGE_WAKE)).transpose()?,
         })
     }
 }
@@ -75,7 +80,7 @@ impl SideTransport for ShmSideTransport {
     #[inline]
     fn publish(&mut self, sample: &WireSample) -> bool {
         let sent = self.publisher.send_copy(*sample).is_ok();
-        let _ = self.channel_wake.notify();
+        let _ = self.bridge_wake.as_ref().unwrap_or(&self.channel_wake).notify();
         sent
     }
 
@@ -94,6 +99,9 @@ impl SideTransport for ShmSideTransport {
 
     fn wake_channel(&mut self) {
         let _ = self.channel_wake.notify();
+        if let Some(bridge) = &self.bridge_wake {
+            let _ = bridge.notify();
+        }
     }
 }
 

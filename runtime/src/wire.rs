@@ -360,8 +360,13 @@ pub mod services {
     pub const GRANT_TO_MASTER: &str = "grant_to_master";
     /// Virtual clock: grants to the slave.
     pub const GRANT_TO_SLAVE: &str = "grant_to_slave";
-    /// Event: a side published (wakes the channel).
+    /// Event: a side published (wakes the channel); across two hosts, the
+    /// bridge published a sample from the other host.
     pub const CHANNEL_WAKE: &str = "channel_wake";
+    /// Event: across two hosts, this host's side published (wakes the
+    /// bridge's sending thread, not the channel, which does not hold the
+    /// outgoing direction).
+    pub const BRIDGE_WAKE: &str = "bridge_wake";
     /// Event: the channel released or granted to the master (virtual clock).
     pub const MASTER_WAKE: &str = "master_wake";
     /// Event: the channel released or granted to the slave (virtual clock).
@@ -387,7 +392,7 @@ pub mod services {
     }
 
     /// Every service of an instance, with its pattern (docs/WIRE.md lists the same).
-    pub const ALL: [(&str, Pattern); 13] = [
+    pub const ALL: [(&str, Pattern); 14] = [
         (MASTER_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
         (SLAVE_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
         (CHANNEL_TO_SLAVE, Pattern::PublishSubscribe("teleop::WireSample")),
@@ -398,6 +403,7 @@ pub mod services {
         (STATUS, Pattern::PublishSubscribe("teleop::Status")),
         (PROFILES, Pattern::PublishSubscribe("teleop::ProfileState")),
         (CHANNEL_WAKE, Pattern::Event),
+        (BRIDGE_WAKE, Pattern::Event),
         (MASTER_WAKE, Pattern::Event),
         (SLAVE_WAKE, Pattern::Event),
         (PROFILE, Pattern::RequestResponse("teleop::ProfileRequest", "teleop::ProfileResponse")),

@@ -70,3 +70,33 @@ fn without_notifications_the_wait_lasts_until_the_deadline() {
     assert!(!notified);
     assert!(monotonic_ns() >= deadline, "woke before the deadline");
 }
+
+/// On one host a side's publish wakes the channel; across two hosts it wakes
+/// the bridge's sending thread instead (`bridge_wake`), since this host's
+/// channel does not hold the outgoing direction, and the bridge's own
+/// publishes into the channel no longer wake the sending thread. The side's
+/// last wake after its DONE reaches both.
+#[test]
+fn a_side_wakes_the_channel_on_one_host_and_the_bridge_across_hosts() {
+    use teleop_common::control::Role;
+    use teleop_runtime::transport::{ShmSideTransport, SideTransport};
+    use teleop_runtime::wire::WireSample;
+    for across_hosts in [false, true] {
+        let instance = format!("wakeside{}{}", std::process::id(), u8::from(across_hosts));
+        let ipc = Ipc::new(&instance, "test").expect("node");
+        let channel = EventWaiter::new(ipc.listener(services::CHANNEL_WAKE).expect("listener"));
+        let bridge = EventWaiter::new(ipc.listener(services::BRIDGE_WAKE).expect("listener"));
+        let mut side = ShmSideTransport::open(&ipc, Role::Master, across_hosts).expect("side ports");
+        assert!(side.publish(&WireSample::default()), "publish refused");
+        let wait = Duration::from_millis(50);
+        assert_eq!(bridge.wait_for(wait), across_hosts, "bridge woken (across hosts: {across_hosts})");
+        assert_eq!(channel.wait_for(wait), !across_hosts, "channel woken (across hosts: {across_hosts})");
+        side.wake_channel();
+        assert!(channel.wait_for(wait), "the last wake missed the channel (across hosts: {across_hosts})");
+        assert_eq!(
+            bridge.wait_for(wait),
+            across_hosts,
+            "the last wake and the bridge (across hosts: {across_hosts})"
+        );
+    }
+}
