@@ -403,3 +403,60 @@ fn a_stop_on_the_master_host_stops_the_slave_host_too() {
     // The merged slave.csv is the slave host's (its logs were fetched).
     assert_eq!(csv_table(&p.master.2.join("slave.csv")).0.len(), rows);
 }
+
+/// `teleop profile set` on one host changes the direction that host receives
+/// (its channel delays it) and says where the other is: a request for the
+/// other direction alone is refused, naming the other host's channel, and
+/// is on record in the merged summary; `--direction both` changes the held
+/// one and says so.
+#[test]
+fn a_host_swaps_the_profile_of_the_direction_it_receives_and_refuses_the_other() {
+    use teleop_common::network::SegmentSource;
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(hosts) = Hosts::make("w") else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = short_scenario(tmp.path(), "swap", 4.0);
+    let slower = tmp.path().join("slower.toml");
+    std::fs::write(
+        &slower,
+        "description = \"0.2 s each way\"\nseed = 0\n[delay]\nkind = \"constant\"\nms = 200.0\n",
+    )
+    .expect("profile");
+    // The slave host's instance, as `across` names it.
+    let slave_instance = format!("l{}ws", std::process::id());
+    let (mut refused, mut both) = (None, None);
+    let p = across(&hosts, "w", &[sc.to_str().unwrap()], |_| {
+        // START went out 1 s before tick 0: swaps at about 1 s into the run.
+        std::thread::sleep(Duration::from_millis(2000));
+        let set = |direction: &str| {
+            let mut c = teleop();
+            c.args(["profile", "set", "--instance", &slave_instance, "--direction", direction]).arg(&slower);
+            support::run_with_watchdog(c, Duration::from_secs(20))
+        };
+        refused = Some(set("s2m"));
+        both = Some(set("both"));
+    });
+    let (refused, both) = (refused.expect("asked"), both.expect("asked"));
+    let text = |o: &std::process::Output| {
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    };
+    assert!(!refused.status.success(), "s2m on the slave host was accepted: {}", text(&refused));
+    assert!(text(&refused).contains("s2m is delayed by the other host's channel"), "{}", text(&refused));
+    assert!(both.status.success(), "{}", text(&both));
+    assert!(
+        text(&both).contains("in force on m2s") && text(&both).contains("delays m2s only"),
+        "{}",
+        text(&both)
+    );
+    assert_eq!(p.master.0, Some(0), "master host:\n{}", p.master.1);
+    let s = merged(&p);
+    let m2s = &s.network.m2s.segments;
+    assert_eq!(m2s.len(), 2, "{m2s:?}");
+    assert_eq!((m2s[1].profile.as_str(), m2s[1].source), ("slower", SegmentSource::LiveSwap));
+    let p50 = |i: usize| m2s[i].achieved.delay_ms.as_ref().expect("p50").p50;
+    assert!(p50(0) > 95.0 && p50(0) < 150.0 && p50(1) > 195.0, "{m2s:?}");
+    assert_eq!(s.network.s2m.segments.len(), 1, "s2m must keep its profile: {:?}", s.network.s2m.segments);
+    assert_eq!(s.network.refused_swaps.len(), 1, "{:?}", s.network.refused_swaps);
+    let r = &s.network.refused_swaps[0];
+    assert!(r.error.contains("delayed by the other host") && (0.5..3.5).contains(&r.t_s), "{r:?}");
+}

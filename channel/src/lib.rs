@@ -420,8 +420,13 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     // over through a bounded lock-free queue.
     let (swap_tx, swaps) = rtrb::RingBuffer::<(Direction, Profile, u64)>::new(16);
     let control_stop = Arc::new(AtomicBool::new(false));
-    let control_thread =
-        swap_server::spawn(&config.instance, &config.out, swap_tx, Arc::clone(&control_stop))?;
+    let control_thread = swap_server::spawn(
+        &config.instance,
+        &config.out,
+        directions.clone(),
+        swap_tx,
+        Arc::clone(&control_stop),
+    )?;
     let rt = teleop_runtime::rt::apply(&config.rt.request(&sc, Process::Channel));
     let header = LogHeader {
         realtime: rt.describe(),

@@ -20,13 +20,41 @@ use teleop_runtime::wire::ProfileResponse;
 /// How often the control thread looks for requests.
 const POLL: Duration = Duration::from_millis(10);
 
+/// The requested directions this channel delays, and a note naming those it
+/// does not (across two hosts each host's channel delays the direction its
+/// host receives; the other is the other host's); an error when it delays
+/// none of them, saying where to ask instead.
+pub fn held_of(
+    requested: &[Direction],
+    held: &[Direction],
+) -> Result<(Vec<Direction>, Option<String>), String> {
+    let (here, elsewhere): (Vec<Direction>, Vec<Direction>) =
+        requested.iter().partition(|d| held.contains(d));
+    let names = |ds: &[Direction]| ds.iter().map(|d| d.name()).collect::<Vec<_>>().join(",");
+    let note = (!elsewhere.is_empty()).then(|| {
+        format!(
+            "this host's channel delays {} only, the direction this host receives; {} is delayed by the other host's channel: set it there (teleop profile set --instance <that host's instance>)",
+            names(held),
+            names(&elsewhere)
+        )
+    });
+    match note {
+        Some(n) if here.is_empty() => Err(n),
+        note => Ok((here, note)),
+    }
+}
+
 /// Starts the control thread (its own node: iceoryx2 ports are not `Send`).
 /// Every request, accepted or refused, is appended to `out/channel.swaps.jsonl`
 /// (one [`SwapRecord`] per line) before it is answered; an accepted swap's id
 /// reaches the loop with the profile and names it in the log's `Segment` entry.
+///
+/// `held` are the directions this channel delays: both on one host; across
+/// two hosts, the one its host receives ([`held_of`] decides a request).
 pub fn spawn(
     instance: &str,
     out: &Path,
+    held: Vec<Direction>,
     mut swaps: rtrb::Producer<(Direction, Profile, u64)>,
     stop: Arc<AtomicBool>,
 ) -> Result<JoinHandle<()>, RuntimeError> {
@@ -64,7 +92,11 @@ pub fn spawn(
                 while let Ok(Some(active)) = server.receive() {
                     let req = *active.payload();
                     let path = req.path();
-                    let directions: Vec<Direction> = req.directions().collect();
+                    let requested: Vec<Direction> = req.directions().collect();
+                    let (directions, not_here) = match held_of(&requested, &held) {
+                        Ok(split) => split,
+                        Err(refusal) => (Vec::new(), Some(refusal)),
+                    };
                     let id = teleop_runtime::clock::monotonic_ns();
                     let mut rec = SwapRecord {
                         id,
@@ -76,7 +108,9 @@ pub fn spawn(
                         error: None,
                     };
                     let response = match Profile::load(&path) {
-                        Ok(_) if directions.is_empty() => ProfileResponse::new(false, "no direction given"),
+                        Ok(_) if directions.is_empty() => {
+                            ProfileResponse::new(false, not_here.as_deref().unwrap_or("no direction given"))
+                        }
                         // Room for every direction's copy, or none is staged.
                         Ok(_) if swaps.slots() < directions.len() => {
                             ProfileResponse::new(false, "too many swaps in flight; try again")
@@ -97,9 +131,13 @@ pub fn spawn(
                                 directions = names.join(",").as_str(),
                                 "profile swap accepted"
                             );
+                            let note = not_here.as_ref().map_or_else(String::new, |n| format!(" ({n})"));
                             ProfileResponse::new(
                                 true,
-                                &format!("profile {name} in force from the next sample"),
+                                &format!(
+                                    "profile {name} in force on {} from the next sample{note}",
+                                    names.join(",")
+                                ),
                             )
                         }
                         Err(e) => {
@@ -121,5 +159,35 @@ pub fn spawn(
         Ok(Ok(())) => Ok(handle),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(RuntimeError::ThreadDied("profile server")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const M2S: Direction = Direction::MasterToSlave;
+    const S2M: Direction = Direction::SlaveToMaster;
+
+    #[test]
+    fn one_host_holds_every_direction_asked() {
+        assert_eq!(held_of(&[M2S, S2M], &[M2S, S2M]), Ok((vec![M2S, S2M], None)));
+        assert_eq!(held_of(&[S2M], &[M2S, S2M]), Ok((vec![S2M], None)));
+    }
+
+    #[test]
+    fn a_host_changes_only_the_direction_it_receives_and_says_so() {
+        // The slave host receives m2s: `--direction both` changes m2s and says
+        // where s2m is.
+        let (here, note) = held_of(&[M2S, S2M], &[M2S]).expect("m2s is held");
+        assert_eq!(here, vec![M2S]);
+        let note = note.expect("a note on s2m");
+        assert!(
+            note.contains("delays m2s only") && note.contains("s2m is delayed by the other host"),
+            "{note}"
+        );
+        // `--direction s2m` there changes nothing and is refused.
+        let refusal = held_of(&[S2M], &[M2S]).expect_err("s2m is not held");
+        assert!(refusal.contains("s2m is delayed by the other host's channel"), "{refusal}");
     }
 }

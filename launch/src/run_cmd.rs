@@ -1076,7 +1076,17 @@ fn convert_from(
         // The master → slave direction was held by the slave host's channel.
         let theirs = read_channel_logs(&r.dir)?.shifted(r.master_minus_slave_ns());
         channel = channel.with_direction_from(teleop_common::vocab::Direction::MasterToSlave, theirs);
-        swaps.extend(crate::network::read_swaps(&r.dir)?);
+        // The slave host's swap requests, for the direction it held. A swap's
+        // id is its host's clock at the request: an accepted one is matched
+        // by it against that host's channel log (ids stay as they are), a
+        // refused one gives the time of its refusal, moved into this clock.
+        let shift = r.master_minus_slave_ns();
+        swaps.extend(crate::network::read_swaps(&r.dir)?.into_iter().map(|mut w| {
+            if w.error.is_some() {
+                w.id = (i128::from(w.id) + i128::from(shift)).clamp(0, i128::from(u64::MAX)) as u64;
+            }
+            w
+        }));
     }
     let (mr, sr) = (master.records(), slave.records());
     let limit = sc.safety.max_torque_nm;
