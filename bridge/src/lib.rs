@@ -11,8 +11,9 @@
 //!   outgoing direction) are put on `data/<direction>` as they
 //!   are published, waking on `bridge_wake` (which the side notifies across
 //!   hosts instead of this host's channel's `channel_wake`); the other
-//!   host's samples arrive on the other key, their times moved into this
-//!   host's clock ([`clock::to_local_ns`]), and are published into this host's
+//!   host's samples arrive on the other key (a callback on Zenoh's thread),
+//!   their times moved into this host's clock ([`clock::to_local_ns`]), and
+//!   are published into this host's
 //!   `*_to_channel` service as if the remote side were here, so this host's
 //!   channel holds each until its send time plus the target delay (MODEL §2)
 //!   in this host's clock. The end of a stream follows its last sample on the
@@ -58,7 +59,7 @@ use teleop_common::vocab::Process;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::{ClockSync, ProcessConfig, Split};
 use teleop_runtime::clock::monotonic_ns;
-use teleop_runtime::ipc::Ipc;
+use teleop_runtime::ipc::{Ipc, ThreadSafeIpc};
 use teleop_runtime::signals::StopFlag;
 use teleop_runtime::wake::EventWaiter;
 use teleop_runtime::wire::{
@@ -87,8 +88,6 @@ pub const SERVE_FILES_FOR: Duration = Duration::from_secs(60);
 const FIRST_FETCH_WITHIN: Duration = Duration::from_secs(10);
 /// How long the master host tries to fetch the slave host's logs.
 const FETCH_FOR: Duration = Duration::from_secs(30);
-/// Queue between Zenoh and the republishing thread (samples; 4 s at 1 kHz).
-const INBOX: usize = 4096;
 
 /// What can end a bridge.
 #[derive(Debug, thiserror::Error)]
@@ -473,12 +472,9 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
 
     // What this host answers.
     let _queryables = serve(&session, &keys, role, &hello, &shared, &config.out)?;
-    // The other host's samples and stops, declared before anyone starts.
-    let inbox = session
-        .declare_subscriber(keys.data(split.incoming()))
-        .with(zenoh::handlers::FifoChannel::new(INBOX))
-        .wait()
-        .map_err(z("subscribing to the other host's samples"))?;
+    // The other host's stops, declared before anyone starts (its samples:
+    // below, once the clock offset is known, still before this host is READY
+    // and so before any START).
     let remote_stop = session
         .declare_subscriber(keys.stop(remote))
         .wait()
@@ -545,12 +541,14 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
             .spawn(move || send_local(&instance, role, &session, &keys.data(direction), &stop, &shared))
             .map_err(|source| BridgeError::Io { what: "starting the sending thread".into(), source })?
     };
-    let inbound = {
-        let (stop, shared, instance) = (stop.clone(), Arc::clone(&shared), config.instance.clone());
-        std::thread::Builder::new()
-            .name("bridge-in".into())
-            .spawn(move || receive_remote(&instance, remote, inbox, offset, &stop, &shared))
-            .map_err(|source| BridgeError::Io { what: "starting the receiving thread".into(), source })?
+    let inbound = Arc::new(Inbound::open(&config.instance, remote, offset, Arc::clone(&shared))?);
+    let inbox = {
+        let inbound = Arc::clone(&inbound);
+        session
+            .declare_subscriber(keys.data(split.incoming()))
+            .callback(move |sample| inbound.on_sample(&sample))
+            .wait()
+            .map_err(z("subscribing to the other host's samples"))?
     };
     ports.announce(BRIDGE_CODE, Status::READY);
     tracing::info!(role = role.name(), link = split.link.as_str(), restart, "ready");
@@ -587,7 +585,11 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     follow_run(&ports, role, &remote_stop, &stop_pub, &shared, stop);
     stop.set();
     let out = outbound.join().unwrap_or_default();
-    let inb = inbound.join().unwrap_or_default();
+    // No sample after this: the counts are final.
+    if let Err(e) = inbox.undeclare().wait() {
+        tracing::warn!("undeclaring the sample subscriber: {e}");
+    }
+    let inb = inbound.counts();
     report.sent += out.sent;
     report.send_failures += out.failures;
     report.received += inb.received;
@@ -665,7 +667,7 @@ fn follow_run(
         let remote_end = shared.remote_side.load(Ordering::Acquire);
         if remote_end != RUNNING && !remote_told {
             // The channel closes the direction on the sender's DONE (after its
-            // last sample, which the receiving thread published first).
+            // last sample, which the receiving callback published first).
             let state = if remote_end == ENDED_DONE { Status::DONE } else { Status::STOPPED };
             let process = match remote {
                 Role::Master => process_code(Process::Master),
@@ -983,7 +985,7 @@ fn send_local(
     })
 }
 
-/// What the receiving thread counted.
+/// What the receiving callback counted.
 #[derive(Debug)]
 struct Received {
     received: u64,
@@ -1005,59 +1007,92 @@ impl Default for Received {
 }
 
 /// The other host's samples into this host's shared memory, their times in
-/// this host's clock, as if the other side published them here.
-fn receive_remote(
-    instance: &str,
-    remote: Role,
-    inbox: zenoh::pubsub::Subscriber<FifoChannelHandler<zenoh::sample::Sample>>,
+/// this host's clock, as if the other side published them here: a Zenoh
+/// callback, on Zenoh's own thread as each sample arrives (no hop to a
+/// thread of the bridge's: about 25 µs and 3 % of a core less on the test
+/// machine, BENCHMARKS.md), through ports of a thread-safe iceoryx2 node.
+struct Inbound {
     remote_minus_local_ns: i64,
-    stop: &StopFlag,
-    shared: &Shared,
-) -> Received {
-    let mut counts = Received::default();
-    let mut run = || -> Result<(), BridgeError> {
-        let ipc = Ipc::new(instance, "bridge")?;
-        let publisher: Publisher<ipc::Service, WireSample, ()> =
-            ipc.publisher::<WireSample>(to_channel(remote))?;
-        let wake = ipc.notifier(services::CHANNEL_WAKE)?;
-        let mut last_seq: Option<u64> = None;
-        loop {
-            match inbox.recv_timeout(Duration::from_millis(20)) {
-                Ok(Some(sample)) => {
-                    let arrival = monotonic_ns();
-                    match DataMessage::decode(&sample.payload().to_bytes()) {
-                        Ok(DataMessage::Sample(mut w)) => {
-                            w.tick_mono_ns = to_local_ns(w.tick_mono_ns, remote_minus_local_ns);
-                            w.publish_ns = to_local_ns(w.publish_ns, remote_minus_local_ns);
-                            let _ = counts.one_way_ns.record(arrival.saturating_sub(w.publish_ns));
-                            if let Some(l) = last_seq
-                                && w.seq > l + 1
-                            {
-                                counts.missing += w.seq - l - 1;
-                            }
-                            last_seq = Some(last_seq.map_or(w.seq, |l| l.max(w.seq)));
-                            counts.received += 1;
-                            if publisher.send_copy(w).is_err() {
-                                counts.failures += 1;
-                            }
-                            let _ = wake.notify();
-                        }
-                        Ok(DataMessage::End { completed }) => {
-                            let code = if completed { ENDED_DONE } else { ENDED_STOPPED };
-                            shared.remote_side.store(code, Ordering::Release);
-                            return Ok(());
-                        }
-                        Err(e) => tracing::warn!("from the other host: {e}"),
-                    }
-                }
-                Ok(None) if stop.is_set() => return Ok(()),
-                Ok(None) => {}
-                Err(_) => return Ok(()),
-            }
-        }
-    };
-    if let Err(e) = run() {
-        tracing::error!("receiving the other host's samples: {e}");
+    shared: Arc<Shared>,
+    state: std::sync::Mutex<InboundState>,
+}
+
+/// What [`Inbound`] publishes with and counts.
+struct InboundState {
+    publisher: Publisher<ipc_threadsafe::Service, WireSample, ()>,
+    wake: iceoryx2::port::notifier::Notifier<ipc_threadsafe::Service>,
+    counts: Received,
+    last_seq: Option<u64>,
+    /// The other side's stream has ended: later samples are not its.
+    ended: bool,
+    /// Kept alive with its ports.
+    _node: ThreadSafeIpc,
+}
+
+impl Inbound {
+    /// Opens the ports into this host's `*_to_channel` of `remote` (its
+    /// channel's input, as if the remote side were here) and `channel_wake`.
+    fn open(
+        instance: &str,
+        remote: Role,
+        remote_minus_local_ns: i64,
+        shared: Arc<Shared>,
+    ) -> Result<Self, BridgeError> {
+        let node = ThreadSafeIpc::new(instance, "bridge-in")?;
+        let publisher = node.publisher::<WireSample>(to_channel(remote))?;
+        let wake = node.notifier(services::CHANNEL_WAKE)?;
+        Ok(Self {
+            remote_minus_local_ns,
+            shared,
+            state: std::sync::Mutex::new(InboundState {
+                publisher,
+                wake,
+                counts: Received::default(),
+                last_seq: None,
+                ended: false,
+                _node: node,
+            }),
+        })
     }
-    counts
+
+    /// One message from the other host: a sample (published here, the
+    /// channel woken) or the stream's end (told to the channel by
+    /// [`follow_run`]).
+    fn on_sample(&self, sample: &zenoh::sample::Sample) {
+        let arrival = monotonic_ns();
+        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        if st.ended {
+            return;
+        }
+        match DataMessage::decode(&sample.payload().to_bytes()) {
+            Ok(DataMessage::Sample(mut w)) => {
+                w.tick_mono_ns = to_local_ns(w.tick_mono_ns, self.remote_minus_local_ns);
+                w.publish_ns = to_local_ns(w.publish_ns, self.remote_minus_local_ns);
+                let _ = st.counts.one_way_ns.record(arrival.saturating_sub(w.publish_ns));
+                if let Some(l) = st.last_seq
+                    && w.seq > l + 1
+                {
+                    st.counts.missing += w.seq - l - 1;
+                }
+                st.last_seq = Some(st.last_seq.map_or(w.seq, |l| l.max(w.seq)));
+                st.counts.received += 1;
+                if st.publisher.send_copy(w).is_err() {
+                    st.counts.failures += 1;
+                }
+                let _ = st.wake.notify();
+            }
+            Ok(DataMessage::End { completed }) => {
+                let code = if completed { ENDED_DONE } else { ENDED_STOPPED };
+                self.shared.remote_side.store(code, Ordering::Release);
+                st.ended = true;
+            }
+            Err(e) => tracing::warn!("from the other host: {e}"),
+        }
+    }
+
+    /// What arrived so far.
+    fn counts(&self) -> Received {
+        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        std::mem::take(&mut st.counts)
+    }
 }

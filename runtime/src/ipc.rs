@@ -4,7 +4,9 @@
 //! with one set of settings wherever it is first opened. The instance's
 //! configuration uses the prefix `teleop_<instance>_`, which is what keeps two
 //! runs' shared-memory files apart. Ports of `ipc::Service` are not `Send`: they
-//! are created in the thread that uses them (the process's main thread).
+//! are created in the thread that uses them (the process's main thread); the
+//! one port used from a thread Teleop does not own (the bridge's, on Zenoh's)
+//! comes from a [`ThreadSafeIpc`].
 
 use std::fmt::Debug;
 
@@ -148,14 +150,25 @@ pub fn instance_config(instance: &str) -> Result<Config, RuntimeError> {
     Ok(cfg)
 }
 
-/// A node of one instance and the ports it opens.
+/// A node of one instance and the ports it opens, of the iceoryx2 service
+/// type `S`: [`Ipc`] (`ipc::Service`, ports not `Send`) everywhere but where
+/// a port is used from a thread it was not made in ([`ThreadSafeIpc`]: the
+/// bridge's receiving callback, on Zenoh's thread). Both open the same
+/// services with the same settings.
 #[derive(Debug)]
-pub struct Ipc {
-    node: Node<ipc::Service>,
+pub struct IpcOf<S: iceoryx2::service::Service> {
+    node: Node<S>,
     instance: String,
 }
 
-impl Ipc {
+/// The node of a Teleop process ([`IpcOf`] with `ipc::Service`).
+pub type Ipc = IpcOf<ipc::Service>;
+
+/// A node whose ports are `Send + Sync` (`ipc_threadsafe::Service`: each port
+/// behind a mutex).
+pub type ThreadSafeIpc = IpcOf<ipc_threadsafe::Service>;
+
+impl<S: iceoryx2::service::Service> IpcOf<S> {
     /// Creates Teleop's node `teleop.<name>` in `instance`. Dead nodes of earlier runs of the
     /// instance (a SIGKILLed run) are cleaned up by iceoryx2 on creation.
     pub fn new(instance: &str, name: &str) -> Result<Self, RuntimeError> {
@@ -171,13 +184,13 @@ impl Ipc {
             .name(&node_name)
             .config(&cfg)
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<S>()
             .map_err(|e| RuntimeError::ipc(format!("creating node {name}"), e))?;
         Ok(Self { node, instance: instance.to_string() })
     }
 
     /// The underlying node.
-    pub fn node(&self) -> &Node<ipc::Service> {
+    pub fn node(&self) -> &Node<S> {
         &self.node
     }
 
@@ -210,10 +223,7 @@ impl Ipc {
     fn pubsub<T: Debug + ZeroCopySend>(
         &self,
         leaf: &str,
-    ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
-        RuntimeError,
-    > {
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, RuntimeError> {
         let s = spec(leaf);
         let name = self.service_name(leaf)?;
         let verifier = layout_verifier()?;
@@ -235,7 +245,7 @@ impl Ipc {
     pub fn publisher<T: Debug + ZeroCopySend>(
         &self,
         leaf: &str,
-    ) -> Result<Publisher<ipc::Service, T, ()>, RuntimeError> {
+    ) -> Result<Publisher<S, T, ()>, RuntimeError> {
         self.pubsub::<T>(leaf)?
             .publisher_builder()
             .create()
@@ -246,7 +256,7 @@ impl Ipc {
     pub fn subscriber<T: Debug + ZeroCopySend>(
         &self,
         leaf: &str,
-    ) -> Result<Subscriber<ipc::Service, T, ()>, RuntimeError> {
+    ) -> Result<Subscriber<S, T, ()>, RuntimeError> {
         self.pubsub::<T>(leaf)?
             .subscriber_builder()
             .create()
@@ -256,7 +266,7 @@ impl Ipc {
     fn event(
         &self,
         leaf: &str,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, RuntimeError> {
         let name = self.service_name(leaf)?;
         let verifier = layout_verifier()?;
         self.check_layout(&name, MessagingPattern::Event)?;
@@ -271,7 +281,7 @@ impl Ipc {
     }
 
     /// A notifier on the event service `leaf`.
-    pub fn notifier(&self, leaf: &str) -> Result<Notifier<ipc::Service>, RuntimeError> {
+    pub fn notifier(&self, leaf: &str) -> Result<Notifier<S>, RuntimeError> {
         self.event(leaf)?
             .notifier_builder()
             .create()
@@ -279,7 +289,7 @@ impl Ipc {
     }
 
     /// A listener on the event service `leaf`.
-    pub fn listener(&self, leaf: &str) -> Result<Listener<ipc::Service>, RuntimeError> {
+    pub fn listener(&self, leaf: &str) -> Result<Listener<S>, RuntimeError> {
         self.event(leaf)?
             .listener_builder()
             .create()
