@@ -11,8 +11,9 @@
 #
 # First, the floor (FLOOR_S seconds each, default 20): `zenoh_floor` (bridge/examples)
 # echoing a 113-byte sample at 1 kHz across the same veth over plain TCP, over
-# Zenoh with its default runtime and transport, and over Zenoh as the bridge
-# runs it (one runtime thread, the low-latency transport).
+# Zenoh with its default runtime and transport, over Zenoh with one runtime
+# thread and the low-latency transport, and as the bridge runs it (the same,
+# receiving in a callback on Zenoh's thread).
 #
 # Prints, per direction, the achieved delay (the sender's tick time to the
 # receiving channel's release, p50/p99/max, µs) on one host and across hosts,
@@ -56,8 +57,10 @@ if [ -z "${ACROSS_ONLY:-}" ]; then
   }
   floor "plain TCP" tcp-echo tcp-ping "" ""
   floor "Zenoh, default runtime and transport" echo ping "" ""
-  floor "Zenoh as the bridge runs it" echo ping --lowlatency \
-    "ZENOH_RUNTIME=(rx:(handover:app),acc:(handover:app),tx:(handover:app),net:(handover:app),app:(worker_threads:1))"
+  RT1="ZENOH_RUNTIME=(rx:(handover:app),acc:(handover:app),tx:(handover:app),net:(handover:app),app:(worker_threads:1))"
+  floor "Zenoh, one runtime thread and the low-latency transport, FIFO receiver" echo ping --lowlatency "$RT1"
+  floor "Zenoh as the bridge runs it: the same, the echo receiving in a callback" echo ping \
+    "--lowlatency --callback" "$RT1"
 fi
 [ -n "${FLOOR_ONLY:-}" ] && exit 0
 if [ -z "${ACROSS_ONLY:-}" ]; then
