@@ -1009,8 +1009,9 @@ impl Default for Received {
 /// The other host's samples into this host's shared memory, their times in
 /// this host's clock, as if the other side published them here: a Zenoh
 /// callback, on Zenoh's own thread as each sample arrives (no hop to a
-/// thread of the bridge's: about 25 µs and 3 % of a core less on the test
-/// machine, BENCHMARKS.md), through ports of a thread-safe iceoryx2 node.
+/// thread of the bridge's: 15-20 µs one way and about 1 % of a core less per
+/// bridge on the test machine, BENCHMARKS.md), through ports of a thread-safe
+/// iceoryx2 node.
 struct Inbound {
     remote_minus_local_ns: i64,
     shared: Arc<Shared>,
