@@ -180,21 +180,28 @@ fn merged(p: &Pair) -> Summary {
 fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(hosts) = Hosts::make("p") else { return };
-    // The same scenario on one host, for comparison.
+    // The same scenario on one host, for comparison. Both runs with a link
+    // timeout of 300 ms: what is compared is the tracking under the enforced
+    // delay, and a stall of the shared 2-core machine long enough for the
+    // default 50 ms watchdog (a CI run: 60 ms, both sides of one run braked
+    // for 0.12 s, max |dq| 0.069 rad) would compare a braked run with a free
+    // one. The watchdog across hosts is the veth test's.
+    let timeout = ["--link-timeout-ms", "300"];
     let tmp = tempfile::tempdir().expect("tmp");
     let same = tmp.path().join("same-host");
     let o = support::run_with_watchdog(
         {
             let mut c = teleop();
             c.args(["run", "--instance", &support::instance("same"), "--quiet", "--no-plots", "--out"])
-                .arg(&same);
+                .arg(&same)
+                .args(timeout);
             c
         },
         Duration::from_secs(60),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
-    let p = across(&hosts, "p", &[], |_| {});
+    let p = across(&hosts, "p", &timeout, |_| {});
     assert_eq!(p.master.0, Some(0), "master host:\n{}", p.master.1);
     assert_eq!(p.slave.0, Some(0), "slave host:\n{}", p.slave.1);
     let s = merged(&p);
@@ -207,7 +214,13 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
     let dq = max_abs_dq(&dm.join("master.csv"), &same.join("master.csv"))
         .max(max_abs_dq(&dm.join("slave.csv"), &same.join("slave.csv")));
     println!("max |q_across - q_same_host| = {dq:.5} rad");
-    assert!(dq < 0.02, "max |dq| = {dq} rad");
+    let events = |s: &Summary| [&s.safety.master, &s.safety.slave].map(|side| side.events.len());
+    assert!(
+        dq < 0.02,
+        "max |dq| = {dq} rad (safety events master, slave: across {:?}, one host {:?})",
+        events(&s),
+        events(&read_summary(&same.join("summary.json")))
+    );
     // Every sample's delay measured per direction, in one clock: each of the
     // 6000 ticks either sent a sample whose delay was measured or was held by
     // its sender (a missed deadline on a loaded machine: a CI run held 134),
