@@ -17,14 +17,16 @@ use crate::wire::{ProfileState, WireSample, services};
 
 /// A side's end of the transport.
 pub trait SideTransport {
-    /// Publishes the local sample and wakes the channel; false if the transport
-    /// refused it (counted by the loop).
+    /// Publishes the local sample and wakes its reader (the channel; across
+    /// two hosts, the bridge); false if the transport refused it (counted by
+    /// the loop).
     fn publish(&mut self, sample: &WireSample) -> bool;
     /// Takes every remote sample delivered since the last call, keeping the
     /// freshest (highest sequence number) in `latest`; returns how many arrived
     /// older than the one already held (possible only if the channel reorders).
     fn drain_freshest(&mut self, latest: &mut Option<WireSample>) -> u64;
-    /// Wakes the channel once more (after the side's DONE).
+    /// Wakes the channel (and across two hosts the bridge) once more, after
+    /// the side's DONE.
     fn wake_channel(&mut self);
 }
 
