@@ -21,13 +21,10 @@ use teleop_runtime::wire::ProfileResponse;
 const POLL: Duration = Duration::from_millis(10);
 
 /// The requested directions this channel delays, and a note naming those it
-/// does not (across two hosts each host's channel delays the direction its
-/// host receives; the other is the other host's); an error when it delays
-/// none of them, saying where to ask instead.
-pub fn held_of(
-    requested: &[Direction],
-    held: &[Direction],
-) -> Result<(Vec<Direction>, Option<String>), String> {
+/// does not, saying where to ask instead (across two hosts each host's
+/// channel delays the direction its host receives; the other is the other
+/// host's). With none delayed here the request is refused with that note.
+pub fn held_of(requested: &[Direction], held: &[Direction]) -> (Vec<Direction>, Option<String>) {
     let (here, elsewhere): (Vec<Direction>, Vec<Direction>) =
         requested.iter().partition(|d| held.contains(d));
     let names = |ds: &[Direction]| ds.iter().map(|d| d.name()).collect::<Vec<_>>().join(",");
@@ -38,10 +35,7 @@ pub fn held_of(
             names(&elsewhere)
         )
     });
-    match note {
-        Some(n) if here.is_empty() => Err(n),
-        note => Ok((here, note)),
-    }
+    (here, note)
 }
 
 /// Starts the control thread (its own node: iceoryx2 ports are not `Send`).
@@ -93,10 +87,7 @@ pub fn spawn(
                     let req = *active.payload();
                     let path = req.path();
                     let requested: Vec<Direction> = req.directions().collect();
-                    let (directions, not_here) = match held_of(&requested, &held) {
-                        Ok(split) => split,
-                        Err(refusal) => (Vec::new(), Some(refusal)),
-                    };
+                    let (directions, not_here) = held_of(&requested, &held);
                     let id = teleop_runtime::clock::monotonic_ns();
                     let mut rec = SwapRecord {
                         id,
@@ -171,23 +162,25 @@ mod tests {
 
     #[test]
     fn one_host_holds_every_direction_asked() {
-        assert_eq!(held_of(&[M2S, S2M], &[M2S, S2M]), Ok((vec![M2S, S2M], None)));
-        assert_eq!(held_of(&[S2M], &[M2S, S2M]), Ok((vec![S2M], None)));
+        assert_eq!(held_of(&[M2S, S2M], &[M2S, S2M]), (vec![M2S, S2M], None));
+        assert_eq!(held_of(&[S2M], &[M2S, S2M]), (vec![S2M], None));
     }
 
     #[test]
     fn a_host_changes_only_the_direction_it_receives_and_says_so() {
         // The slave host receives m2s: `--direction both` changes m2s and says
         // where s2m is.
-        let (here, note) = held_of(&[M2S, S2M], &[M2S]).expect("m2s is held");
+        let (here, note) = held_of(&[M2S, S2M], &[M2S]);
         assert_eq!(here, vec![M2S]);
         let note = note.expect("a note on s2m");
         assert!(
             note.contains("delays m2s only") && note.contains("s2m is delayed by the other host"),
             "{note}"
         );
-        // `--direction s2m` there changes nothing and is refused.
-        let refusal = held_of(&[S2M], &[M2S]).expect_err("s2m is not held");
+        // `--direction s2m` there changes nothing and is refused with the note.
+        let (here, refusal) = held_of(&[S2M], &[M2S]);
+        assert!(here.is_empty(), "{here:?}");
+        let refusal = refusal.expect("a refusal naming s2m's host");
         assert!(refusal.contains("s2m is delayed by the other host's channel"), "{refusal}");
     }
 }
