@@ -230,9 +230,16 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
         let achieved = seg.segments[0].achieved.delay_ms.as_ref().expect("achieved");
         assert!((achieved.p50 - 600.0).abs() < 1.5, "{d}: p50 {} ms", achieved.p50);
         assert_eq!(ch.lost_in_transport, 0, "{d}: lost between the hosts");
-        assert_eq!(achieved.count + ch.held_by_sender, 6000, "{d}: measured + held by the sender");
+        // Samples due after the run's end are still held when both sides are
+        // done: undelivered, as in the simulator (600 ms of them here).
+        assert_eq!(
+            achieved.count + ch.held_by_sender + ch.undelivered_at_end,
+            6000,
+            "{d}: measured + held by the sender + undelivered at the end"
+        );
+        assert!(ch.undelivered_at_end <= 601, "{d}: {} undelivered", ch.undelivered_at_end);
         assert!(
-            achieved.count > 5400,
+            achieved.count > 4800,
             "{d}: only {} samples (the sender held {})",
             achieved.count,
             ch.held_by_sender

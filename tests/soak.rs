@@ -80,7 +80,10 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
     assert!(growth < 1024, "channel: RSS grew by {growth} KiB");
     for (d, s) in j.directions.iter() {
         assert_eq!((s.lost, s.duplicated), (0, 0), "{d}");
-        assert_eq!(s.samples_in, s.samples_out, "{d}");
+        // Every sample taken in was released, or was due after both sides
+        // had ended (at most the delay's worth: the paper's 600 ms).
+        assert_eq!(s.samples_in, s.samples_out + s.undelivered_at_end, "{d}");
+        assert!(s.undelivered_at_end <= 1000, "{d}: {} undelivered", s.undelivered_at_end);
         assert!(
             s.delay_error.quantiles.as_ref().map_or(0, |q| q.count) > 25_000,
             "{d} delay histogram empty"

@@ -21,8 +21,11 @@
 //!   lockstep and bit-identical to `teleop sim`.
 //!
 //! Samples cross through a [`ChannelTransport`] (iceoryx2 today). The queues are
-//! allocated at start-up for the longest delay at the scenario's rate, so the
-//! loop never allocates.
+//! allocated at start-up for the longest delay any profile of the run can give
+//! (the scenario's and every scheduled switch's, [`queue_capacity`]) at the
+//! scenario's rate, so the loop never allocates; a live swap to a profile that
+//! needs more room is refused, and a full queue (ruled out by the sizing) is
+//! logged as a drop, never silent.
 
 mod link;
 mod swap_server;
@@ -53,7 +56,7 @@ use teleop_runtime::transport::{ChannelTransport, ShmChannelTransport};
 use teleop_runtime::wake::EventWaiter;
 use teleop_runtime::wire::{Grant, ProfileState, Status, WireSample, process_from_code, services};
 
-pub use link::{Link, Released};
+pub use link::{Link, MAX_QUEUE_BYTES, QueueTooLarge, Released, in_flight_need, queue_capacity};
 
 /// Longest wait on the event with nothing queued.
 const IDLE_WAIT: Duration = Duration::from_millis(20);
@@ -150,7 +153,11 @@ impl ChannelClock for RealtimeRelease {
                 out.drain(link, |l, send| l.release_due(monotonic_ns(), send));
             }
         }
-        Ok(links.iter().all(|(_, l)| l.finished()))
+        // Both senders are done, and each is the other's receiver: nothing
+        // still held can reach a tick. It stays in the queue and is counted
+        // `undelivered` (released after the end, as in virtual time and the
+        // simulator), and a freeze longer than the run ends with the run.
+        Ok(links.iter().all(|(_, l)| l.closed()))
     }
 
     #[inline]
@@ -406,9 +413,17 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         ClockMode::Virtual => Some(VirtualRelease::open(&ipc, sc.ticks(), rate, sc.faults.clone())?),
         ClockMode::Realtime => None,
     };
-    let freeze_s = sc.faults.longest_channel_freeze_s();
+    // Room for whatever any profile of the run holds in flight (its own and
+    // every scheduled one's; a live swap needing more is refused).
+    let capacities = PerDirection::from_fn(|d| link::queue_capacity(&sc, d));
+    for (_, c) in capacities.iter() {
+        if let Err(e) = c {
+            return Err(RuntimeError::Refused(e.to_string()));
+        }
+    }
+    let capacities = PerDirection::from_fn(|d| capacities[d].clone().unwrap_or(0));
     let mut links = PerDirection::from_fn(|d| {
-        let mut link = Link::new(d, sc.network.profile(d), rate, freeze_s);
+        let mut link = Link::new(d, sc.network.profile(d), rate, capacities[d]);
         link.schedule(Network::direction_schedule(&sc.schedule, d));
         if !directions.contains(&d) {
             link.close();
@@ -424,6 +439,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         &config.instance,
         &config.out,
         directions.clone(),
+        swap_server::Room { capacities, rate_hz: rate },
         swap_tx,
         Arc::clone(&control_stop),
     )?;
@@ -436,6 +452,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         clock: config.clock,
         controller: sc.master.controller.kind.name().into(),
         scenario: sc.name.clone(),
+        run_id: config.run_id.clone(),
     };
     let restart = config.rejoin.map_or(0, |r| r.count);
     let mut sink = TelemetrySink::<ChannelEntry>::spawn(
@@ -447,7 +464,8 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     tracing::info!(
         m2s = links.m2s.profile().name.as_str(),
         s2m = links.s2m.profile().name.as_str(),
-        queue_capacity = links.m2s.capacity(),
+        queue_capacity_m2s = links.m2s.capacity(),
+        queue_capacity_s2m = links.s2m.capacity(),
         realtime = rt.describe().as_str(),
         clock = config.clock.name(),
         "ready"

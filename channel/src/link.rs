@@ -65,11 +65,86 @@ pub struct Link {
     segment_from_seq: u64,
 }
 
+/// The most memory one direction's queue may take (bytes): a run that would
+/// need more is refused before it starts ([`queue_capacity`]).
+pub const MAX_QUEUE_BYTES: usize = 512 << 20;
+
+/// The bytes one queued sample takes.
+pub const QUEUE_SAMPLE_BYTES: usize = std::mem::size_of::<Held>();
+
+/// The room a queue gives `profile` at `rate_hz`, with room for `extra_s`
+/// more (a channel `freeze` drill holds everything that long; -1 takes the
+/// reserve second away: what a live swap needs): everything sent during its
+/// longest delay plus one second of reserve (for a channel that wakes late),
+/// twice if it duplicates, and a margin of 64.
+pub fn in_flight_need(profile: &Profile, rate_hz: f64, extra_s: f64) -> usize {
+    let copies = if profile.duplicate > 0.0 { 2 } else { 1 };
+    ((profile.max_delay_s() + 1.0 + extra_s).max(0.0) * rate_hz).ceil() as usize * copies + 64
+}
+
+/// A run whose queue would be too large.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "the channel's {direction} queue would need room for {samples} samples ({mib:.0} MiB) to hold what \
+     profile {profile} has in flight (its longest delay {delay_s:.3} s{freeze} plus 1 s at {rate_hz} Hz); \
+     allowed: at most {max_mib} MiB a direction: shorten the delay or the freeze, or lower rate_hz"
+)]
+pub struct QueueTooLarge {
+    /// The direction.
+    pub direction: Direction,
+    /// The profile that needs the most room.
+    pub profile: String,
+    /// Its longest delay (s).
+    pub delay_s: f64,
+    /// ", a 30 s channel freeze" or "".
+    pub freeze: String,
+    /// The run's rate.
+    pub rate_hz: f64,
+    /// Samples needed.
+    pub samples: usize,
+    /// Their memory (MiB).
+    pub mib: f64,
+    /// The limit (MiB).
+    pub max_mib: usize,
+}
+
+/// The queue capacity of `direction` for a run of `sc`: room for whatever any
+/// profile the run can be in force holds in flight: the scenario's own and
+/// every `[[channel.schedule]]` entry's (a live swap to a profile that needs
+/// more is refused: `Link::room_for`). Refused when over [`MAX_QUEUE_BYTES`].
+pub fn queue_capacity(
+    sc: &teleop_common::scenario::Scenario,
+    direction: Direction,
+) -> Result<usize, QueueTooLarge> {
+    use teleop_common::scenario::Network;
+    let rate = sc.timing.rate_hz;
+    let extra_s = sc.faults.longest_channel_freeze_s();
+    let first = sc.network.profile(direction);
+    let scheduled = Network::direction_schedule(&sc.schedule, direction).into_iter().map(|(_, p)| p);
+    let (need, worst) = std::iter::once(first)
+        .chain(scheduled)
+        .map(|p| (in_flight_need(&p, rate, extra_s), p))
+        .max_by_key(|(n, _)| *n)
+        .unwrap_or_else(|| unreachable!("the scenario's own profile is always there"));
+    if need.saturating_mul(QUEUE_SAMPLE_BYTES) > MAX_QUEUE_BYTES {
+        return Err(QueueTooLarge {
+            direction,
+            profile: worst.name.clone(),
+            delay_s: worst.max_delay_s(),
+            freeze: if extra_s > 0.0 { format!(", a {extra_s} s channel freeze") } else { String::new() },
+            rate_hz: rate,
+            samples: need,
+            mib: (need * QUEUE_SAMPLE_BYTES) as f64 / f64::from(1u32 << 20),
+            max_mib: MAX_QUEUE_BYTES >> 20,
+        });
+    }
+    Ok(need)
+}
+
 impl Link {
-    /// A link following `profile` at `rate_hz`, with room for `extra_s` more of
-    /// samples (a channel `freeze` drill holds everything that long).
-    pub fn new(direction: Direction, profile: Profile, rate_hz: f64, extra_s: f64) -> Self {
-        let capacity = ((profile.max_delay_s() + 1.0 + extra_s) * rate_hz).ceil() as usize + 64;
+    /// A link following `profile` at `rate_hz`, its queue allocated once for
+    /// `capacity` samples ([`queue_capacity`]).
+    pub fn new(direction: Direction, profile: Profile, rate_hz: f64, capacity: usize) -> Self {
         let model = LinkModel::with_salt(profile, LinkModel::direction_salt(direction));
         let min_delay_ticks = model.min_delay_ticks(rate_hz);
         Self {
@@ -137,6 +212,13 @@ impl Link {
         self.pending.extend(switches.into_iter().enumerate().map(|(i, (at, p))| (at, p, i as u64)));
     }
 
+    /// Whether the queue has room for what `profile` holds in flight (a live
+    /// swap to it is refused otherwise: the queue never grows in the loop).
+    pub fn room_for(&self, profile: &Profile) -> bool {
+        // The second of reserve the queue was sized with is the swap's to use.
+        in_flight_need(profile, self.rate_hz, -1.0) <= self.capacity
+    }
+
     /// A live swap, `id` as `channel.swaps.jsonl` names it: the profile is in
     /// force from the next sample taken in. Samples already queued keep their
     /// release times. (The virtual clock's look-ahead drops to one tick: a
@@ -171,15 +253,17 @@ impl Link {
     /// this makes: a silent sender back, a gap if sequence numbers were skipped
     /// on the way in, a switch, a loss if the profile drops it or a drop if a
     /// drill does (`blackout`: the sample was sent during a blackout of this
-    /// direction; a withheld sample is a frozen sender's). A full queue (which
-    /// sizing rules out) drops its oldest sample, counted, rather than growing.
+    /// direction; a withheld sample is a frozen sender's), and a drop of the
+    /// oldest queued sample if the queue was full (which sizing rules out:
+    /// logged as `Dropped` with `QueueFull`, so that it is counted, never
+    /// silent, and the queue never grows).
     #[inline]
     pub fn arrive(
         &mut self,
         sample: WireSample,
         arrival_ns: u64,
         blackout: bool,
-    ) -> [Option<ChannelEntry>; 4] {
+    ) -> [Option<ChannelEntry>; 5] {
         self.last_arrival_ns = Some(arrival_ns);
         let back = self.silent.then(|| {
             self.silent = false;
@@ -195,6 +279,7 @@ impl Link {
                 None,
                 None,
                 Some(ChannelEntry::Dropped { direction: self.direction, seq: sample.seq, cause }),
+                None,
             ];
         }
         let gap = match self.last_seq {
@@ -244,6 +329,7 @@ impl Link {
                 gap,
                 switch,
                 Some(ChannelEntry::Lost { direction: self.direction, seq: sample.seq }),
+                None,
             ];
         }
         if blackout {
@@ -254,6 +340,7 @@ impl Link {
                 gap,
                 switch,
                 Some(ChannelEntry::Dropped { direction: self.direction, seq: sample.seq, cause }),
+                None,
             ];
         }
         let delay_ns = ((fate.release_s - t_s) * 1e9).round().max(0.0) as u64;
@@ -265,15 +352,22 @@ impl Link {
         };
         let copies = if fate.duplicate { 2 } else { 1 };
         self.duplicated += copies - 1;
+        let mut overflow = None;
         for _ in 0..copies {
-            if self.queue.len() == self.capacity {
-                self.queue.pop_front();
+            if self.queue.len() == self.capacity
+                && let Some(oldest) = self.queue.pop_front()
+            {
                 self.overflowed += 1;
+                overflow = Some(ChannelEntry::Dropped {
+                    direction: self.direction,
+                    seq: oldest.sample.seq,
+                    cause: DropCause::QueueFull,
+                });
             }
             let at = self.queue.partition_point(|h| h.due_ns <= held.due_ns);
             self.queue.insert(at, held);
         }
-        [back, gap, switch, None]
+        [back, gap, switch, None, overflow]
     }
 
     /// The sender said it is done.
@@ -411,9 +505,9 @@ mod tests {
 
     #[test]
     fn releases_in_order_exactly_once_at_the_due_time() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.003), 1000.0, 1064);
         for s in 0..5 {
-            assert_eq!(l.arrive(sample(s), s * 1_000_000, false), [None, None, None, None]);
+            assert_eq!(l.arrive(sample(s), s * 1_000_000, false), [None, None, None, None, None]);
         }
         assert_eq!(l.next_due_ns(), Some(3_000_000));
         assert!(l.release_due(2_999_999, |_| true).is_none());
@@ -429,7 +523,7 @@ mod tests {
 
     #[test]
     fn a_refused_delivery_is_reported_and_the_sample_still_leaves_the_queue() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0, 1064);
         l.arrive(sample(0), 0, false);
         let r = l.release_due(1_000_000, |_| false).expect("due");
         assert!(!r.delivered);
@@ -438,17 +532,17 @@ mod tests {
 
     #[test]
     fn gaps_are_reported() {
-        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 0.0);
-        assert_eq!(l.arrive(sample(0), 0, false), [None, None, None, None]);
+        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 1064);
+        assert_eq!(l.arrive(sample(0), 0, false), [None, None, None, None, None]);
         assert!(matches!(
             l.arrive(sample(4), 0, false),
-            [None, Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None, None]
+            [None, Some(ChannelEntry::Gap { missing: 3, seq: 4, .. }), None, None, None]
         ));
     }
 
     #[test]
     fn virtual_completeness_follows_the_delay() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 1064);
         // Nothing in yet: ticks 0 and 1 see only the initial history.
         assert!(l.complete_through_tick(1, 100));
         assert!(!l.complete_through_tick(2, 100));
@@ -459,10 +553,10 @@ mod tests {
 
     #[test]
     fn a_staged_swap_applies_from_the_next_sample_and_keeps_queued_releases() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.010), 1000.0, 1064);
         l.arrive(sample(0), 0, false);
         l.stage(constant(0.002), 7);
-        let [_, _, switch, _] = l.arrive(sample(1), 1_000_000, false);
+        let [_, _, switch, _, _] = l.arrive(sample(1), 1_000_000, false);
         assert!(matches!(
             switch,
             Some(ChannelEntry::Segment { from_seq: 1, source: SegmentSource::LiveSwap, id: 7, .. })
@@ -474,10 +568,10 @@ mod tests {
 
     #[test]
     fn a_blackout_drops_after_drawing_the_fate_and_the_release_carries_the_due_time() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.002), 1000.0, 1064);
         assert!(matches!(
             l.arrive(sample(0), 0, true),
-            [None, None, None, Some(ChannelEntry::Dropped { seq: 0, cause: DropCause::Blackout, .. })]
+            [None, None, None, Some(ChannelEntry::Dropped { seq: 0, cause: DropCause::Blackout, .. }), None]
         ));
         l.arrive(sample(1), 1_000_000, false);
         let mut due = None;
@@ -491,7 +585,7 @@ mod tests {
 
     #[test]
     fn a_silent_sender_is_reported_once_and_its_return_too() {
-        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 0.0);
+        let mut l = Link::new(Direction::SlaveToMaster, constant(0.0), 1000.0, 1064);
         let ms = 1_000_000;
         assert_eq!(l.watch(40 * ms, 0, 50 * ms), None);
         assert!(matches!(
@@ -508,11 +602,11 @@ mod tests {
 
     #[test]
     fn a_withheld_sample_counts_as_sent_and_is_dropped() {
-        let mut l = Link::new(Direction::MasterToSlave, constant(0.001), 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, constant(0.001), 1000.0, 1064);
         let w = WireSample { flags: WireSample::WITHHELD, ..sample(0) };
         assert!(matches!(
             l.arrive(w, 0, false),
-            [None, None, None, Some(ChannelEntry::Dropped { cause: DropCause::SenderFrozen, .. })]
+            [None, None, None, Some(ChannelEntry::Dropped { cause: DropCause::SenderFrozen, .. }), None]
         ));
         assert_eq!(l.last_seq(), Some(0));
         assert!(l.next_due_ns().is_none());
@@ -521,12 +615,50 @@ mod tests {
     #[test]
     fn a_lossy_profile_drops_and_counts() {
         let p = Profile { loss: teleop_common::network::Loss::Bernoulli { p: 1.0 }, ..constant(0.001) };
-        let mut l = Link::new(Direction::MasterToSlave, p, 1000.0, 0.0);
+        let mut l = Link::new(Direction::MasterToSlave, p, 1000.0, 1064);
         assert!(matches!(
             l.arrive(sample(0), 0, false),
-            [None, None, None, Some(ChannelEntry::Lost { seq: 0, .. })]
+            [None, None, None, Some(ChannelEntry::Lost { seq: 0, .. }), None]
         ));
         assert!(l.next_due_ns().is_none());
         assert!(matches!(l.counts(), ChannelEntry::Counts { lost: 1, received: 1, .. }));
+    }
+
+    #[test]
+    fn a_full_queue_drops_its_oldest_sample_and_says_so() {
+        let mut l = Link::new(Direction::MasterToSlave, constant(1.0), 1000.0, 2);
+        l.arrive(sample(0), 0, false);
+        l.arrive(sample(1), 1_000_000, false);
+        let out = l.arrive(sample(2), 2_000_000, false);
+        assert!(matches!(out[4], Some(ChannelEntry::Dropped { seq: 0, cause: DropCause::QueueFull, .. })));
+        assert_eq!(l.overflowed(), 1);
+    }
+
+    #[test]
+    fn the_queue_is_sized_for_every_profile_the_run_can_have_and_refuses_more() {
+        use teleop_common::scenario::{Scenario, Switch};
+        let mut sc = Scenario::paper();
+        sc.network.m2s = Some(constant(0.1));
+        sc.network.s2m = Some(constant(0.1));
+        let short = queue_capacity(&sc, Direction::MasterToSlave).expect("fits");
+        sc.schedule.push(Switch { at_s: 1.0, m2s: Some(constant(2.0)), s2m: None });
+        let long = queue_capacity(&sc, Direction::MasterToSlave).expect("fits");
+        assert!(long >= short + 1900, "{short} -> {long}");
+        assert_eq!(queue_capacity(&sc, Direction::SlaveToMaster), Ok(short));
+        let l = Link::new(Direction::MasterToSlave, constant(0.1), 1000.0, short);
+        assert!(l.room_for(&constant(0.1)));
+        assert!(l.room_for(&constant(1.0)));
+        assert!(!l.room_for(&constant(2.0)));
+        // A day-long run whose channel freezes for most of it.
+        let text = "duration_s = 86400\nrate_hz = 1000\n[[faults]]\nkind = \"freeze\"\ntarget = \"channel\"\n\
+                    at_s = 1\nduration_s = 80000\n";
+        let sc = Scenario::from_toml_str(text, "t", std::path::Path::new(".")).expect("valid");
+        let e = queue_capacity(&sc, Direction::MasterToSlave).expect_err("too large").to_string();
+        assert!(
+            e.contains("m2s queue would need room for 80001")
+                && e.contains("a 80000 s channel freeze")
+                && e.contains("at most 512 MiB"),
+            "{e}"
+        );
     }
 }

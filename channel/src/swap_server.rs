@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::Path;
 
 use teleop_common::network::{ConfiguredLink, Profile, SWAPS_FILE, SwapRecord};
-use teleop_common::vocab::Direction;
+use teleop_common::vocab::{Direction, PerDirection};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::ipc::Ipc;
 use teleop_runtime::wire::ProfileResponse;
@@ -38,6 +38,38 @@ pub fn held_of(requested: &[Direction], held: &[Direction]) -> (Vec<Direction>, 
     (here, note)
 }
 
+/// The room the channel's queues have, for refusing a swap they cannot hold.
+#[derive(Debug, Clone, Copy)]
+pub struct Room {
+    /// Each direction's queue capacity (samples).
+    pub capacities: PerDirection<usize>,
+    /// The run's rate (Hz).
+    pub rate_hz: f64,
+}
+
+impl Room {
+    /// Why `p` cannot be swapped in on `directions`, if it cannot.
+    pub fn refusal(&self, p: &Profile, directions: &[Direction]) -> Option<String> {
+        // A live swap may use the second of reserve the queues were sized
+        // with (`in_flight_need`): what it needs is its longest delay's worth.
+        let need = crate::link::in_flight_need(p, self.rate_hz, -1.0);
+        let d = directions.iter().copied().find(|d| need > self.capacities[*d])?;
+        let copies = if p.duplicate > 0.0 { 2.0 } else { 1.0 };
+        Some(format!(
+            "profile {} holds up to {need} samples in flight (its longest delay {:.3} s at {} Hz), more than \
+             the {} queue's {} sized at the start for this run's profiles; allowed: a profile whose longest delay \
+             is at most {:.3} s. To use it, start the run with it or name it in [[channel.schedule]] (the queues \
+             are sized for every scheduled profile)",
+            p.name,
+            p.max_delay_s(),
+            self.rate_hz,
+            d,
+            self.capacities[d],
+            ((self.capacities[d] as f64 - 64.0) / copies / self.rate_hz).max(0.0)
+        ))
+    }
+}
+
 /// Starts the control thread (its own node: iceoryx2 ports are not `Send`).
 /// Every request, accepted or refused, is appended to `out/channel.swaps.jsonl`
 /// (one [`SwapRecord`] per line) before it is answered; an accepted swap's id
@@ -49,6 +81,7 @@ pub fn spawn(
     instance: &str,
     out: &Path,
     held: Vec<Direction>,
+    room: Room,
     mut swaps: rtrb::Producer<(Direction, Profile, u64)>,
     stop: Arc<AtomicBool>,
 ) -> Result<JoinHandle<()>, RuntimeError> {
@@ -105,6 +138,14 @@ pub fn spawn(
                         // Room for every direction's copy, or none is staged.
                         Ok(_) if swaps.slots() < directions.len() => {
                             ProfileResponse::new(false, "too many swaps in flight; try again")
+                        }
+                        // The queues never grow in the loop: a profile that
+                        // holds more in flight than they were sized for would
+                        // lose samples, so it is refused.
+                        Ok(p) if room.refusal(&p, &directions).is_some() => {
+                            let why = room.refusal(&p, &directions).unwrap_or_default();
+                            tracing::warn!("profile swap refused: {why}");
+                            ProfileResponse::new(false, &why)
                         }
                         Ok(p) => {
                             let name = p.name.clone();
@@ -182,5 +223,21 @@ mod tests {
         assert!(here.is_empty(), "{here:?}");
         let refusal = refusal.expect("a refusal naming s2m's host");
         assert!(refusal.contains("s2m is delayed by the other host's channel"), "{refusal}");
+    }
+
+    #[test]
+    fn a_swap_the_queues_cannot_hold_is_refused_saying_how_much_they_hold() {
+        // Queues sized for 100 ms and for 2 s (plus the second of reserve).
+        let room = Room { capacities: PerDirection { m2s: 1164, s2m: 3064 }, rate_hz: 1000.0 };
+        let short = Profile::constant("short", 0.1);
+        // Within the reserve: 1 s fits a queue sized for 0.1 s + 1 s.
+        assert_eq!(room.refusal(&Profile::constant("second", 1.0), &[M2S]), None);
+        assert_eq!(room.refusal(&short, &[M2S]), None);
+        let long = Profile::constant("long", 2.0);
+        let why = room.refusal(&long, &[M2S, Direction::SlaveToMaster]).expect("refused");
+        assert!(why.contains("profile long holds up to 2064 samples in flight"), "{why}");
+        assert!(why.contains("more than the m2s queue's 1164"), "{why}");
+        assert!(why.contains("at most 1.100 s"), "{why}");
+        assert_eq!(room.refusal(&long, &[Direction::SlaveToMaster]), None);
     }
 }

@@ -29,6 +29,7 @@ pub mod forces;
 pub mod metrics;
 pub mod network;
 pub mod plant;
+pub mod run_id;
 pub mod safety;
 pub mod scenario;
 pub mod sig;

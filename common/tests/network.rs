@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use teleop_common::network::{
-    BaseDelay, Jitter, JitterDistribution, LinkModel, Loss, Ordering, Profile, TraceRow, library_names,
+    BaseDelay, Jitter, JitterDistribution, LinkModel, Loss, Ordering, Profile, Trace, TraceRow, library_names,
 };
 
 const N: u64 = 50_000;
@@ -114,16 +114,30 @@ fn fifo_never_reorders_and_free_does() {
 }
 
 #[test]
-fn a_trace_is_replayed_exactly_and_loops() {
+fn a_trace_is_replayed_in_time_not_per_sample_and_loops() {
+    // One row a second: at 1 kHz a thousand samples share each row's interval.
     let rows: Vec<TraceRow> = (0..7)
         .map(|i| TraceRow { t_s: f64::from(i), delay_s: 0.01 * f64::from(i + 1), lost: i == 3 })
         .collect();
     for looped in [true, false] {
-        let mut m = LinkModel::new(Profile { trace: Some((rows.clone(), looped)), ..base(0.0) });
-        for k in 0..30u64 {
-            let f = m.fate(k, k as f64 * 1e-3);
-            let row = if looped { rows[k as usize % 7] } else { rows[(k as usize).min(6)] };
-            assert_eq!((f.delay_s, f.lost), (row.delay_s, row.lost), "sample {k}, loop = {looped}");
+        let trace = Trace::new(rows.clone(), looped).expect("valid");
+        let mut m = LinkModel::new(Profile { trace: Some(trace), ..base(0.0) });
+        for k in (0..20_000u64).step_by(250) {
+            let t = k as f64 * 1e-3;
+            let f = m.fate(k, t);
+            // The rule of MODEL §2: the delay interpolated, the loss held.
+            let tau = if looped { t % 7.0 } else { t.min(6.0) };
+            let i = (tau.floor() as usize).min(6);
+            let next = if i < 6 {
+                rows[i + 1].delay_s
+            } else if looped {
+                rows[0].delay_s
+            } else {
+                rows[6].delay_s
+            };
+            let want = rows[i].delay_s + (next - rows[i].delay_s) * (tau - i as f64);
+            assert!((f.delay_s - want).abs() < 1e-12, "sample {k}, loop = {looped}: {} vs {want}", f.delay_s);
+            assert_eq!(f.lost, rows[i].lost, "sample {k}, loop = {looped}");
         }
     }
 }

@@ -169,9 +169,13 @@ pub struct MergeArgs {
 pub struct ExportArgs {
     /// A `teleop run` or `teleop sim` output directory.
     pub dir: PathBuf,
-    /// Write the recording as MCAP to this file.
+    /// Write the recording as MCAP to this file (a new one: an existing file
+    /// only with --force, and never one of the run's own files).
     #[arg(long, value_name = "FILE")]
     pub mcap: PathBuf,
+    /// Replace FILE if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `teleop watch`.
@@ -491,9 +495,13 @@ pub enum ProfileCmd {
         /// ping's interval (-i), used when lines carry no -D timestamp (s).
         #[arg(long, default_value_t = 1.0)]
         interval: f64,
-        /// Where to write the CSV; stdout when left out.
+        /// Where to write the CSV (a new file; an existing one only with
+        /// --force, never the input); stdout when left out.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace --out if it exists.
+        #[arg(long)]
+        force: bool,
     },
 }
 

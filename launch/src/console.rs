@@ -2,9 +2,10 @@
 //! broken stdout or stderr (`teleop run 2>&1 | head -3`) makes a write fail,
 //! and the failure is ignored, and every line also goes to `DIR/launch.log` once
 //! the run directory exists. (`println!` would panic on the first such write;
-//! `teleop run` and `teleop soak` also leave SIGPIPE ignored, so a closed pipe
-//! is an error to ignore, not a signal that kills the launcher and, through
-//! PDEATHSIG, its children before their logs are converted.)
+//! every command leaves SIGPIPE ignored, so a closed pipe is an error to
+//! ignore, not a signal that kills the launcher and, through PDEATHSIG, its
+//! children before their logs are converted, and the exit code stays the
+//! command's own.) Nothing in `teleop` prints any other way.
 
 use std::fs::File;
 use std::io::Write;
@@ -30,6 +31,14 @@ fn to_log(text: &str) {
     {
         let _ = writeln!(f, "{text}");
     }
+}
+
+/// Text to stdout as it is (a table, a file's text), never logged; a write
+/// error (a closed pipe, a full disk behind `>`) is ignored.
+pub fn print(text: &str) {
+    let mut o = std::io::stdout().lock();
+    let _ = o.write_all(text.as_bytes());
+    let _ = o.flush();
 }
 
 /// A line to stdout (results, tables), and to the log.

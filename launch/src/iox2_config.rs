@@ -28,7 +28,7 @@ pub fn run(args: &crate::cli::Iox2ConfigArgs) -> Result<ExitCode> {
     check_instance(&args.instance).map_err(|e| anyhow!(e))?;
     let text = config_text(&args.instance);
     if args.out == Path::new("-") {
-        print!("{text}");
+        crate::console::print(&text);
         return Ok(ExitCode::SUCCESS);
     }
     if args.out.exists() && !args.force {

@@ -167,9 +167,12 @@ impl LiveState {
     pub fn observe(&mut self, seen: Seen) {
         match seen {
             Seen::Control(c) if c.command == Control::START => {
-                // A new run: forget the last one (its channel announces its
-                // profiles anew).
-                *self = LiveState { epoch_ns: Some(c.epoch_ns), ..Default::default() };
+                // A new run: forget the last one, but not a profiles
+                // announcement that arrived just before this START (the two
+                // services are not ordered; a new run's channel announces
+                // its profiles anew in any case).
+                let profiles = std::mem::take(&mut self.profiles);
+                *self = LiveState { epoch_ns: Some(c.epoch_ns), profiles, ..Default::default() };
             }
             Seen::Control(_) => {}
             Seen::Status(s) => {

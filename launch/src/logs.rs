@@ -25,6 +25,9 @@ use crate::output::RecordWriter;
 pub struct SideLog {
     /// The header, if the file got that far.
     pub header: Option<LogHeader>,
+    /// Each file read and the run id its header names (empty before log
+    /// format 8), for [`teleop_common::run_id::check_one_run`].
+    pub run_ids: Vec<(String, String)>,
     /// Every complete tick entry.
     pub ticks: Vec<SideTick>,
     /// Timing-only tick entries (soak logs).
@@ -52,6 +55,8 @@ pub struct SideLog {
 pub struct ChannelLog {
     /// The header.
     pub header: Option<LogHeader>,
+    /// Each file read and the run id its header names.
+    pub run_ids: Vec<(String, String)>,
     /// Every released sample.
     pub samples: Vec<ChannelSample>,
     /// Sequence gaps on the way in: `(direction, missing)`.
@@ -125,19 +130,34 @@ pub fn read_side_log(path: &Path) -> Result<SideLog> {
     Ok(log)
 }
 
+/// The restart numbers `n` of `process`'s logs `<process>.r<n>.tlog` in `dir`,
+/// in order: every one there (a missing one in between does not hide the
+/// later ones).
+pub fn restart_numbers(dir: &Path, process: Process) -> Vec<u32> {
+    let prefix = format!("{}.r", process.name());
+    let mut ns: Vec<u32> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.flatten()
+                .filter_map(|e| {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    name.strip_prefix(&prefix)?.strip_suffix(".tlog")?.parse::<u32>().ok().filter(|n| *n > 0)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    ns.sort_unstable();
+    ns
+}
+
 /// Reads every log of a side in `dir`, its own and its restarts'
 /// (`<side>.tlog`, `<side>.r1.tlog`, …), as one log: ticks in order, the end
 /// entry of the last process.
 pub fn read_side_logs(dir: &Path, process: Process) -> Result<SideLog> {
     let mut log = SideLog::default();
     read_side_log_into(&dir.join(log_name(process, 0)), &mut log)?;
-    for n in 1.. {
-        let path = dir.join(log_name(process, n));
-        if !path.exists() {
-            break;
-        }
+    for n in restart_numbers(dir, process) {
         log.end = None;
-        read_side_log_into(&path, &mut log)?;
+        read_side_log_into(&dir.join(log_name(process, n)), &mut log)?;
     }
     Ok(log)
 }
@@ -146,6 +166,9 @@ fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
     let Ok(file) = File::open(path) else { return Ok(()) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
     let header = r.header().with_context(|| path.display().to_string())?;
+    if let Some(h) = &header {
+        log.run_ids.push((path.display().to_string(), h.run_id.clone()));
+    }
     if log.header.is_none() {
         log.header = header;
     }
@@ -261,11 +284,8 @@ pub fn read_channel_logs(dir: &Path) -> Result<ChannelLog> {
     let mut samples = Vec::new();
     let mut log = ChannelLog::default();
     scan_channel_log_into(&dir.join(log_name(Process::Channel, 0)), &mut log, &mut |s| samples.push(s))?;
-    for n in 1.. {
+    for n in restart_numbers(dir, Process::Channel) {
         let path = dir.join(log_name(Process::Channel, n));
-        if !path.exists() {
-            break;
-        }
         log.end = None;
         for (d, _) in Direction::ALL.iter().map(|d| (*d, ())) {
             log.restart_first_seq[d].push(u64::MAX);
@@ -336,6 +356,9 @@ fn scan_channel_log_into(
     let Ok(file) = File::open(path) else { return Ok(()) };
     let mut r = FrameReader::new(BufReader::new(file)).with_context(|| path.display().to_string())?;
     let header = r.header().with_context(|| path.display().to_string())?;
+    if let Some(h) = &header {
+        log.run_ids.push((path.display().to_string(), h.run_id.clone()));
+    }
     if log.header.is_none() {
         log.header = header;
     }
@@ -617,6 +640,10 @@ pub struct DirectionStats {
     /// Samples a `[[faults]]` drill dropped (a blackout; in virtual time also
     /// a frozen sender's, handed over marked withheld).
     pub dropped_by_drill: u64,
+    /// Samples the channel dropped to make room in a full queue (queues are
+    /// sized for every profile of the run: must be 0).
+    #[serde(default)]
+    pub dropped_queue_full: u64,
     /// Ticks a `freeze` drill of the sender kept in.
     pub withheld_by_sender: u64,
     /// Ticks the sender's process was down (between its death and its restart's
@@ -730,7 +757,9 @@ fn direction_stats(
         held_by_sender: held.min(gaps),
         lost_in_transport: gaps.saturating_sub(held + withheld_gaps + down),
         unpublished_while_down: down,
-        dropped_by_drill: log.dropped[dir].len() as u64,
+        dropped_by_drill: log.dropped[dir].iter().filter(|(_, c)| *c != DropCause::QueueFull).count() as u64,
+        dropped_queue_full: log.dropped[dir].iter().filter(|(_, c)| *c == DropCause::QueueFull).count()
+            as u64,
         withheld_by_sender: withheld,
         lost_to_channel_restart: lost_to_restart,
         delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
@@ -753,6 +782,7 @@ mod tests {
             controller: "nftsm".into(),
             scenario: "paper".into(),
             realtime: String::new(),
+            run_id: "r".into(),
         }
     }
 

@@ -11,12 +11,10 @@ use teleop_launch::cli::{Cli, Command};
 static ALLOC: teleop_common::alloc_count::CountingAllocator = teleop_common::alloc_count::CountingAllocator;
 
 fn main() -> ExitCode {
+    // SIGPIPE stays ignored (Rust's default): a closed or full stdout is a
+    // write error that `teleop_launch::console` ignores, so no command panics
+    // or dies of a signal on one, and each keeps its own exit code.
     let cli = Cli::parse();
-    // A run or a soak supervises processes and must outlive a closed pipe (see
-    // `teleop_launch::console`); the other commands end quietly on one.
-    if !matches!(cli.command, Command::Process(_) | Command::Run(_) | Command::Soak(_)) {
-        quiet_on_closed_pipe();
-    }
     match cli.command {
         Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args)),
         Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
@@ -31,17 +29,6 @@ fn main() -> ExitCode {
         Command::Merge(m) => report(teleop_launch::run_cmd::merge(&m)),
         Command::Process(p) => teleop_launch::process_cmd::run(&p),
     }
-}
-
-/// `teleop … | head` ends quietly, as Unix tools do, instead of panicking on the
-/// first write to the closed pipe (Rust ignores SIGPIPE by default). Not in the
-/// runtime processes: their loops must never die of a signal.
-#[allow(unsafe_code)]
-fn quiet_on_closed_pipe() {
-    use nix::sys::signal::{SigHandler, Signal, signal};
-    // SAFETY: SIG_DFL installs no handler code; called once at start-up on the
-    // main thread before any other thread exists.
-    let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
 }
 
 fn report(result: anyhow::Result<ExitCode>) -> ExitCode {

@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
+use teleop_common::telemetry::DropCause;
 use teleop_common::vocab::Direction;
 
 use crate::summary::Summary;
@@ -171,7 +172,7 @@ fn channel_schema() -> Value {
         "properties": {
             "seq": {"type": "integer", "description": "the sender's tick"},
             "sent_t_s": {"type": "number", "description": "its tick time (s)"},
-            "fate": {"type": "string", "enum": ["released", "lost_by_profile", "dropped_by_drill"]},
+            "fate": {"type": "string", "enum": ["released", "lost_by_profile", "dropped_by_drill", "dropped_queue_full"]},
             "delay_ms": {"type": ["number", "null"], "description": "release time minus tick time (ms)"},
             "late_us": {"type": ["number", "null"], "description": "release time minus due time (µs)"},
             "release_t_s": {"type": ["number", "null"], "description": "when the channel released it (s)"},
@@ -289,7 +290,9 @@ fn channel_messages(dir: &Path, rate_hz: f64) -> Result<Option<[Vec<Timed>; 2]>>
             )
         };
         let lost = log.lost[d].iter().map(|&q| fate(q, "lost_by_profile"));
-        let dropped = log.dropped[d].iter().map(|&(q, _)| fate(q, "dropped_by_drill"));
+        let dropped = log.dropped[d].iter().map(|&(q, cause)| {
+            fate(q, if cause == DropCause::QueueFull { "dropped_queue_full" } else { "dropped_by_drill" })
+        });
         out[idx(d)].extend(lost.chain(dropped).collect::<Vec<_>>());
     }
     for v in &mut out {
@@ -448,8 +451,37 @@ pub fn export_beside(dir: &Path) -> Result<PathBuf> {
     Ok(out)
 }
 
+/// Where `teleop export` may write: never over one of the run's own files
+/// (what it reads), and over another existing file only with `--force`.
+fn check_destination(dir: &Path, out: &Path, force: bool) -> Result<()> {
+    if !out.exists() {
+        return Ok(());
+    }
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let inside = match (parent.canonicalize(), dir.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if inside && out.extension().is_none_or(|e| e != "mcap") {
+        bail!(
+            "--mcap {}: is one of the run's own files, which export reads; allowed: a new file or an .mcap \
+             (e.g. --mcap {})",
+            out.display(),
+            dir.join(RECORDING).display()
+        );
+    }
+    if !force {
+        bail!(
+            "--mcap {}: exists; allowed: a file that does not exist yet, or --force to replace it",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 /// `teleop export DIR --mcap FILE`.
 pub fn run(args: &crate::cli::ExportArgs) -> Result<std::process::ExitCode> {
+    check_destination(&args.dir, &args.mcap, args.force)?;
     let stats = export(&args.dir, &args.mcap)?;
     for (topic, n) in &stats.messages {
         crate::console::out(&format!("{topic:<14} {n:>9} messages"));

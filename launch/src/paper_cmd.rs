@@ -27,8 +27,14 @@ below; the comparison table gives the figures (settle time, IAE) the claims rest
 /// `teleop paper --out DIR [--force]`.
 pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
     crate::output::check_out_dir(out, force)?;
-    let config =
-        SimConfig { scenario: None, overrides: Default::default(), controller: "all".into(), plots: true };
+    let config = SimConfig {
+        scenario: None,
+        overrides: Default::default(),
+        controller: "all".into(),
+        plots: true,
+        run_id: teleop_common::run_id::new_run_id(),
+        scenario_sha256: None,
+    };
     let sc = Scenario::paper();
     let runs = simulate_config_traced(&config, &sc, out)?;
     let summaries: Vec<_> = runs.iter().map(|(s, _)| s.clone()).collect();

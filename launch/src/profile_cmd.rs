@@ -1,6 +1,6 @@
 //! `teleop profile list|show|from-ping`.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use teleop_common::network::{BaseDelay, Profile, library_names, trace_from_ping};
 
 use teleop_common::vocab::Direction;
@@ -33,7 +33,7 @@ pub fn set(instance: &str, direction: SwapDirection, profile: &str) -> Result<()
         if let Ok(Some(r)) = pending.receive() {
             let msg = r.payload().message();
             if r.payload().accepted == 1 {
-                println!("{msg}");
+                crate::console::out(&msg);
                 return Ok(());
             }
             anyhow::bail!("the channel refused the profile, the old one stays in force: {msg}");
@@ -55,9 +55,12 @@ pub fn describe(p: &Profile) -> String {
         BaseDelay::Schedule(points) => format!("schedule of {} points", points.len()),
     };
     let mut parts = vec![match &p.trace {
-        Some((rows, looped)) => {
-            format!("trace of {} rows{}", rows.len(), if *looped { ", looped" } else { "" })
-        }
+        Some(trace) => format!(
+            "trace of {} rows over {:.1} s{}",
+            trace.rows().len(),
+            trace.period_s(),
+            if trace.looped() { ", looped" } else { "" }
+        ),
         None => delay,
     }];
     if let Some(j) = p.jitter {
@@ -81,39 +84,55 @@ pub fn describe(p: &Profile) -> String {
 pub fn run(cmd: &ProfileCmd) -> Result<()> {
     match cmd {
         ProfileCmd::List => {
-            println!("profiles in {}:", teleop_common::network::library());
+            crate::console::out(&format!("profiles in {}:", teleop_common::network::library()));
             for name in library_names() {
                 let p = Profile::load(&name)?;
-                println!("  {name:<16} {}", p.description);
-                println!("  {:<16} {}", "", describe(&p));
+                crate::console::out(&format!("  {name:<16} {}", p.description));
+                crate::console::out(&format!("  {:<16} {}", "", describe(&p)));
             }
         }
         ProfileCmd::Show { name } => {
             let p = Profile::load(name)?;
-            println!(
+            crate::console::out(&format!(
                 "# {}: {}\n# {}\n# seed {}, max delay ≈ {:.1} ms",
                 p.name,
                 p.description,
                 describe(&p),
                 p.seed,
                 p.max_delay_s() * 1e3
-            );
+            ));
             if let Some(b) = p.loss.expected_burst() {
-                println!(
+                crate::console::out(&format!(
                     "# expected loss rate {:.3}%, mean loss burst {b:.2} samples",
                     p.loss.expected_rate() * 100.0
-                );
+                ));
             }
-            print!("{}", Profile::text_of(name)?);
+            crate::console::print(&Profile::text_of(name)?);
         }
         ProfileCmd::Set { instance, direction, profile } => set(instance, *direction, profile)?,
-        ProfileCmd::FromPing { file, interval, out } => {
+        ProfileCmd::FromPing { file, interval, out, force } => {
+            if let Some(o) = out {
+                let same = matches!((o.canonicalize(), file.canonicalize()), (Ok(a), Ok(b)) if a == b);
+                if same {
+                    bail!("--out {}: is the input; allowed: another file", o.display());
+                }
+                if o.exists() && !force {
+                    bail!(
+                        "--out {}: exists; allowed: a file that does not exist yet, or --force",
+                        o.display()
+                    );
+                }
+            }
+            if !(interval.is_finite() && *interval > 0.0 && *interval <= 3600.0) {
+                bail!("--interval {interval}: allowed: a finite number of seconds > 0 and <= 3600");
+            }
             let text =
                 std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-            let csv = trace_from_ping(&text, *interval)?;
+            let csv = trace_from_ping(&text, *interval)
+                .with_context(|| format!("converting {}", file.display()))?;
             match out {
                 Some(o) => std::fs::write(o, csv).with_context(|| format!("writing {}", o.display()))?,
-                None => print!("{csv}"),
+                None => crate::console::print(&csv),
             }
         }
     }

@@ -9,7 +9,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use teleop_common::scenario::Scenario;
 use teleop_common::vocab::Process;
 use teleop_runtime::args::{CONFIG_FILE, ProcessConfig, log_name};
@@ -61,7 +61,12 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
     if config.overrides.soak_s.is_some() {
         return crate::soak::report(dir);
     }
-    let sc = config.scenario()?;
+    let sc = scenario_of_run(
+        dir,
+        config.scenario.as_deref(),
+        config.scenario_sha256.as_deref(),
+        &config.overrides,
+    )?;
     for line in truncated_logs(dir, &sc)? {
         crate::console::out(&line);
     }
@@ -90,13 +95,61 @@ fn digest(path: &Path) -> Option<u64> {
     }
 }
 
+/// The scenario a simulation or run ran: its copy in `dir` when it kept one
+/// (the file at the old path may have changed or gone; relative profile
+/// paths still resolve beside the original), checked against the SHA-256
+/// that `sim.json` or `process.json` recorded.
+pub fn scenario_of_run(
+    dir: &Path,
+    original: Option<&Path>,
+    sha256: Option<&str>,
+    overrides: &teleop_common::scenario::Overrides,
+) -> Result<teleop_common::scenario::Scenario> {
+    let copy = dir.join(crate::sim_cmd::SCENARIO_COPY);
+    let (Some(original), Some(want)) = (original, sha256) else {
+        return Ok(overrides.load(original)?);
+    };
+    let text = std::fs::read(&copy).with_context(|| {
+        format!(
+            "reading {} (the run's copy of {}; the run directory is incomplete)",
+            copy.display(),
+            original.display()
+        )
+    })?;
+    let got = crate::sim_cmd::sha256_hex(&text);
+    if got != want {
+        bail!(
+            "{}: sha256 {got}, but sim.json recorded {want} for the scenario this run ran: the copy was edited, \
+             or these files are of two runs",
+            copy.display()
+        );
+    }
+    if std::fs::read(original).map(|t| crate::sim_cmd::sha256_hex(&t)).ok().as_deref() != Some(want) {
+        crate::console::err(&format!(
+            "[report] {} changed or is gone since the run; re-simulating from the run's copy {}",
+            original.display(),
+            copy.display()
+        ));
+    }
+    let text = String::from_utf8(text).with_context(|| format!("{}: not UTF-8", copy.display()))?;
+    let base = original.parent().unwrap_or(Path::new("."));
+    let sc = teleop_common::scenario::Scenario::from_toml_str(&text, &copy.display().to_string(), base)
+        .map_err(teleop_common::scenario::LoadError::from)?;
+    Ok(overrides.apply(sc)?)
+}
+
 /// `teleop report` on a simulation: runs it again from its `sim.json` (the
 /// same scenario file, overrides and controllers) and says, per result file,
 /// whether it came out identical. The simulation is deterministic: with the
 /// same scenario file and the same teleop every file is identical.
 fn sim_report(dir: &Path) -> Result<ExitCode> {
     let config = SimConfig::read(dir)?;
-    let sc = config.overrides.load(config.scenario.as_deref())?;
+    let sc = scenario_of_run(
+        dir,
+        config.scenario.as_deref(),
+        config.scenario_sha256.as_deref(),
+        &config.overrides,
+    )?;
     let files = result_files(&config)?;
     let before: Vec<Option<u64>> = files.iter().map(|f| digest(&dir.join(f))).collect();
     let summaries = simulate_config(&config, &sc, dir)?;

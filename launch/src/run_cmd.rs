@@ -20,10 +20,11 @@ use anyhow::{Context, Result, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use teleop_common::run_id::check_one_run;
 use teleop_common::scenario::{OnFault, Scenario};
 use teleop_common::theorem::predict;
 use teleop_common::vocab::{ClockMode, PerProcess, PerRole, Process};
-use teleop_runtime::args::ProcessConfig;
+use teleop_runtime::args::{CONFIG_FILE, ProcessConfig};
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, live_nodes};
 use teleop_runtime::signals::StopFlag;
@@ -234,17 +235,24 @@ pub struct Verdict {
     pub faults: Vec<Fault>,
     /// Link losses (each side's `link_lost` events).
     pub link_losses: usize,
+    /// The sides that did not end tracking, in words (`SafetySummary::unresumed`).
+    pub unresumed: Vec<String>,
 }
 
 impl Verdict {
     /// The verdict of a supervision outcome alone (no logs read).
     pub fn of(outcome: &Outcome) -> Self {
-        Self { kind: outcome.kind(), faults: outcome.faults.clone(), link_losses: 0 }
+        Self { kind: outcome.kind(), faults: outcome.faults.clone(), link_losses: 0, unresumed: Vec::new() }
     }
 
     /// The verdict of a run's summary.
     pub fn of_summary(s: &Summary) -> Self {
-        Self { kind: s.outcome, faults: s.faults.clone(), link_losses: s.safety.link_losses() }
+        Self {
+            kind: s.outcome,
+            faults: s.faults.clone(),
+            link_losses: s.safety.link_losses(),
+            unresumed: s.safety.unresumed(),
+        }
     }
 }
 
@@ -473,6 +481,11 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let overrides = args.overrides();
     let sc = overrides.load(args.scenario.scenario.as_deref())?;
     check_runtime_args(args, &sc)?;
+    // The channel's queues hold what any profile of the run can have in
+    // flight; one that would be too large is refused before anything starts.
+    for d in teleop_common::vocab::Direction::ALL {
+        teleop_channel::queue_capacity(&sc, d).map_err(anyhow::Error::msg)?;
+    }
     let split = split_of(args)?;
     crate::output::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
@@ -493,10 +506,13 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let ipc = Ipc::new(&args.instance, "launch")?;
     let control = ipc.publisher::<Control>(services::CONTROL)?;
     let statuses = ipc.subscriber::<Status>(services::STATUS)?;
+    let scenario = args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into()));
     let config = ProcessConfig {
+        run_id: teleop_common::run_id::new_run_id(),
         instance: args.instance.clone(),
         out: std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone()),
-        scenario: args.scenario.scenario.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into())),
+        scenario_sha256: crate::sim_cmd::keep_scenario_copy(scenario.as_deref(), &out)?,
+        scenario,
         overrides,
         clock: args.clock,
         rt: args.rt.clone(),
@@ -573,10 +589,20 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
 
 /// The exit code of a run, with the line that says why: 0 completed (with a
 /// warning line after link losses that all resumed), 1 faulted, 3 diverged,
-/// 130 interrupted.
+/// 4 completed with a side in its safe state at the end (a link loss that
+/// never resumed), 130 interrupted.
 pub fn report_outcome(outcome: &Outcome, verdict: &Verdict, out: &Path) -> ExitCode {
     let causes = || verdict.faults.iter().map(|f| f.cause.clone()).collect::<Vec<_>>().join("; ");
     match verdict.kind {
+        RunOutcome::Completed if !verdict.unresumed.is_empty() => {
+            crate::console::err(&format!(
+                "teleop: warning: the run ran to its end after {} link loss(es), but {}; see safety in {}",
+                verdict.link_losses,
+                verdict.unresumed.join(" and "),
+                out.join("summary.json").display()
+            ));
+            ExitCode::from(crate::summary::UNRESUMED_EXIT)
+        }
         RunOutcome::Completed if verdict.link_losses > 0 => {
             crate::console::err(&format!(
                 "teleop: warning: the run completed after {} link loss(es), all resumed; see safety in {}",
@@ -1071,10 +1097,32 @@ fn convert_from(
     let master = read_side_logs(out, Process::Master)?;
     let slave = read_side_logs(remote.map_or(out, |r| &r.dir), Process::Slave)?;
     let mut channel = read_channel_logs(out)?;
+    // Files of two runs are never mixed: this host's process.json and logs
+    // (and, across hosts, the slave host's) each name one run.
+    let config = ProcessConfig::read(&out.join(CONFIG_FILE)).ok();
+    let this_host = config.iter().map(|c| (out.join(CONFIG_FILE).display().to_string(), c.run_id.as_str()));
+    let local_slave = if remote.is_none() { slave.run_ids.as_slice() } else { &[] };
+    let run_id = check_one_run(
+        this_host.chain(
+            [master.run_ids.as_slice(), local_slave, channel.run_ids.as_slice()]
+                .into_iter()
+                .flatten()
+                .map(|(f, id)| (f.clone(), id.as_str())),
+        ),
+    )
+    .map_err(anyhow::Error::msg)?;
     let mut swaps = crate::network::read_swaps(out)?;
     if let Some(r) = remote {
         // The master → slave direction was held by the slave host's channel.
-        let theirs = read_channel_logs(&r.dir)?.shifted(r.master_minus_slave_ns());
+        let theirs = read_channel_logs(&r.dir)?;
+        check_one_run(
+            [slave.run_ids.as_slice(), theirs.run_ids.as_slice()]
+                .into_iter()
+                .flatten()
+                .map(|(f, id)| (f.clone(), id.as_str())),
+        )
+        .map_err(anyhow::Error::msg)?;
+        let theirs = theirs.shifted(r.master_minus_slave_ns());
         channel = channel.with_direction_from(teleop_common::vocab::Direction::MasterToSlave, theirs);
         // The slave host's swap requests, for the direction it held. A swap's
         // id is its host's clock at the request: an accepted one is matched
@@ -1121,6 +1169,7 @@ fn convert_from(
     };
     summary.record_outcome(outcome_kind, faults, valid_until_s);
     summary.hosts = remote.map(|r| r.hosts.clone());
+    summary.run_id = run_id;
     if clock == ClockMode::Realtime {
         summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
         for (side, log, tally) in [

@@ -235,25 +235,26 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
 }
 
 /// Prints a simulation's results and returns its exit code: 1 if a run
-/// faulted, 3 if one diverged, 0 otherwise (a warning line after link losses
+/// faulted, 3 if one diverged, 4 if a side ended in its safe state (a link
+/// loss that never resumed), 0 otherwise (a warning line after link losses
 /// that all resumed).
 pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCode {
     let net = |p: Option<&teleop_common::network::Profile>, t: f64| {
         p.map_or_else(|| format!("{t} s"), |p| format!("profile {}", p.name))
     };
-    println!(
+    crate::console::out(&format!(
         "scenario {} — m2s {}, s2m {}, {} ticks at {} Hz",
         sc.name,
         net(sc.network.m2s.as_ref(), sc.network.tm_s),
         net(sc.network.s2m.as_ref(), sc.network.ts_s),
         sc.ticks(),
         sc.timing.rate_hz
-    );
-    print!("{}", comparison_table(summaries));
+    ));
+    crate::console::print(&comparison_table(summaries));
     // The network's fates do not depend on the controller: one run's segments
     // stand for all.
     if let Some(first) = summaries.first() {
-        print!("{}", first.network.lines());
+        crate::console::print(&first.network.lines());
     }
     for s in summaries {
         let sides = [&s.safety.master, &s.safety.slave];
@@ -262,11 +263,11 @@ pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCo
             || !s.notes.is_empty()
         {
             for line in safety_lines(s).lines() {
-                println!("{:<7} {line}", s.controller_label());
+                crate::console::out(&format!("{:<7} {line}", s.controller_label()));
             }
         }
     }
-    println!("results in {}", out.display());
+    crate::console::out(&format!("results in {}", out.display()));
     let faulted: Vec<String> = summaries
         .iter()
         .filter(|s| matches!(s.outcome, RunOutcome::Faulted | RunOutcome::Diverged))
@@ -279,13 +280,26 @@ pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCo
         })
         .collect();
     if !faulted.is_empty() {
-        eprintln!("teleop: error: {}", faulted.join("; "));
+        crate::console::err(&format!("teleop: error: {}", faulted.join("; ")));
         let diverged = summaries.iter().any(|s| s.outcome == RunOutcome::Diverged);
         return ExitCode::from(if diverged { 3 } else { 1 });
     }
     let losses: usize = summaries.iter().map(|s| s.safety.link_losses()).sum();
+    let unresumed: Vec<String> = summaries
+        .iter()
+        .flat_map(|s| s.safety.unresumed().into_iter().map(|u| format!("{}: {u}", s.controller_label())))
+        .collect();
+    if !unresumed.is_empty() {
+        crate::console::err(&format!(
+            "teleop: warning: {losses} link loss(es), not all resumed: {}; see safety in each summary.json",
+            unresumed.join("; ")
+        ));
+        return ExitCode::from(crate::summary::UNRESUMED_EXIT);
+    }
     if losses > 0 {
-        eprintln!("teleop: warning: {losses} link loss(es), all resumed; see safety in each summary.json");
+        crate::console::err(&format!(
+            "teleop: warning: {losses} link loss(es), all resumed; see safety in each summary.json"
+        ));
     }
     ExitCode::SUCCESS
 }
@@ -303,6 +317,37 @@ pub struct SimConfig {
     /// Figures and `report.html` (off with `--no-plots`).
     #[serde(default = "yes")]
     pub plots: bool,
+    /// The simulation's run id (`teleop_common::run_id`), in each
+    /// `summary.json` too; empty in a `sim.json` written before run ids.
+    #[serde(default)]
+    pub run_id: String,
+    /// SHA-256 of the scenario file's text as it ran; its copy is
+    /// `DIR/scenario.toml` ([`SCENARIO_COPY`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario_sha256: Option<String>,
+}
+
+/// The copy of the scenario a simulation or run ran, in its directory.
+pub const SCENARIO_COPY: &str = "scenario.toml";
+
+/// SHA-256 of `bytes`, in hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Copies the scenario file the run reads into `out/scenario.toml` (unless it
+/// is that file) and returns its text's SHA-256: a later `teleop report` runs
+/// from the copy, whatever sits at the old path then.
+pub fn keep_scenario_copy(scenario: Option<&Path>, out: &Path) -> Result<Option<String>> {
+    let Some(path) = scenario else { return Ok(None) };
+    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let copy = out.join(SCENARIO_COPY);
+    let same = matches!((path.canonicalize(), copy.canonicalize()), (Ok(a), Ok(b)) if a == b);
+    if !same {
+        crate::output::write_replacing(&copy, &text)?;
+    }
+    Ok(Some(sha256_hex(&text)))
 }
 
 fn yes() -> bool {
@@ -322,6 +367,8 @@ impl SimConfig {
             overrides: args.scenario.overrides(),
             controller: args.controller.clone(),
             plots: !args.no_plots,
+            run_id: teleop_common::run_id::new_run_id(),
+            scenario_sha256: None,
         }
     }
 
@@ -373,13 +420,26 @@ pub fn simulate_config_traced(
     out: &Path,
 ) -> Result<Vec<(Summary, Option<Traces>)>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut config = config.clone();
+    if config.run_id.is_empty() {
+        config.run_id = teleop_common::run_id::new_run_id();
+    }
+    if config.scenario_sha256.is_none() {
+        config.scenario_sha256 = keep_scenario_copy(config.scenario.as_deref(), out)?;
+    }
+    let config = &config;
     let path = out.join(SIM_CONFIG_FILE);
     crate::output::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
     let kinds = controllers(&config.controller)?;
     let one = |k: Option<ControllerKind>, dir: PathBuf| -> Result<(Summary, Option<Traces>)> {
         // One run alone has the cores to itself; the six of `all` share them.
         let alone = config.controller != "all";
-        let (summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
+        let (mut summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
+        summary.run_id = Some(config.run_id.clone());
+        crate::output::write_replacing(
+            &dir.join("summary.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
+        )?;
         if let Some(t) = &traces {
             write_pages(&dir, config, &summary, t)?;
         }

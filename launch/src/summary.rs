@@ -285,6 +285,10 @@ pub struct SideSafety {
     pub max_detection_latency_ms: Option<f64>,
     /// Ticks at which some joint's torque was clamped to the limit.
     pub torque_limited_ticks: u64,
+    /// The mode the side was in at the run's end: `tracking` unless a link
+    /// loss never resumed (`link_lost`, `resuming`) or the side faulted.
+    #[serde(default)]
+    pub ended_in: Mode,
 }
 
 impl SideSafety {
@@ -309,7 +313,14 @@ impl SideSafety {
             time_in_safe_state_s: t.safe_ticks as f64 / rate_hz,
             max_detection_latency_ms: t.max_detection_latency_ns.map(|ns| ns as f64 / 1e6),
             torque_limited_ticks: t.torque_limited_ticks,
+            ended_in: t.modes.last().map_or(Mode::Tracking, |(_, m)| *m),
         }
+    }
+
+    /// When the side entered the mode it ended in (s), if it did not end tracking.
+    pub fn unresumed_since_s(&self) -> Option<f64> {
+        (self.ended_in != Mode::Tracking)
+            .then(|| self.timeline.iter().rev().find(|s| s.mode == self.ended_in).map_or(0.0, |s| s.from_s))
     }
 
     /// The timeline in one line: `tracking 0.000 · link_lost 2.651 · …`.
@@ -321,6 +332,11 @@ impl SideSafety {
             .join(" · ")
     }
 }
+
+/// The exit code of a run that ran to its end with a side still in its safe
+/// state (`link_lost` or `resuming` at the end): not "completed" in the exit
+/// code, whatever `outcome` says of the processes.
+pub const UNRESUMED_EXIT: u8 = 4;
 
 /// `summary.json`'s `safety`: the limits in force and what they did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -345,6 +361,24 @@ pub struct SafetySummary {
 }
 
 impl SafetySummary {
+    /// The sides that did not end tracking, in words: `slave ended in link_lost
+    /// (from 2.651 s, never resumed)`; empty when both ended tracking.
+    pub fn unresumed(&self) -> Vec<String> {
+        [("master", &self.master), ("slave", &self.slave)]
+            .into_iter()
+            .filter_map(|(role, side)| {
+                side.unresumed_since_s().map(|t| {
+                    let how = match side.ended_in {
+                        Mode::Resuming => "still resuming at the end",
+                        Mode::Faulted => "faulted",
+                        _ => "never resumed",
+                    };
+                    format!("{role} ended in {} (from {t:.3} s, {how})", side.ended_in.name())
+                })
+            })
+            .collect()
+    }
+
     /// True if a side ever lost its link.
     pub fn link_losses(&self) -> usize {
         [&self.master, &self.slave]
@@ -359,6 +393,10 @@ impl SafetySummary {
 pub struct Summary {
     /// [`SUMMARY_SCHEMA_VERSION`].
     pub schema_version: u32,
+    /// The run these results are of (`teleop_common::run_id`), as every log
+    /// and `process.json`/`sim.json` of its directory names it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
     /// How the run ended (a simulation always completes).
     pub outcome: RunOutcome,
     /// What went wrong, in order; empty for a completed run.
@@ -524,6 +562,7 @@ impl Summary {
             hosts: None,
             timing: None,
             channel: None,
+            run_id: None,
         }
     }
 }

@@ -18,6 +18,7 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Sparkline};
 use teleop_common::vocab::Direction;
+use teleop_runtime::ipc::live_nodes;
 use teleop_runtime::tap::Tap;
 use teleop_runtime::wire::check_instance;
 
@@ -148,7 +149,7 @@ pub fn draw(frame: &mut Frame, st: &LiveState, view: &View) {
         .areas(body);
     let now = st.now_s().unwrap_or(0.0);
     for (name, side, area) in [("master", &st.master, left), ("slave", &st.slave, right)] {
-        draw_side(frame, name, side, area, now, view.window_s);
+        draw_side(frame, name, side_state(st, name), side, area, now, view.window_s);
     }
     let block = Block::default().borders(Borders::ALL).title("channel: achieved delay");
     let inner = block.inner(chan);
@@ -175,8 +176,15 @@ pub fn draw(frame: &mut Frame, st: &LiveState, view: &View) {
     frame.render_widget(Paragraph::new("p pause/resume · q quit"), keys);
 }
 
-fn draw_side(frame: &mut Frame, name: &str, side: &SideView, area: Rect, now: f64, window_s: f64) {
-    let state = side.state();
+fn draw_side(
+    frame: &mut Frame,
+    name: &str,
+    state: &'static str,
+    side: &SideView,
+    area: Rect,
+    now: f64,
+    window_s: f64,
+) {
     let block = Block::default().borders(Borders::ALL).title(Line::from(vec![
         Span::styled(format!("{name}: "), Style::default().add_modifier(Modifier::BOLD)),
         Span::styled(state, Style::default().fg(state_color(state)).add_modifier(Modifier::BOLD)),
@@ -206,13 +214,28 @@ fn draw_side(frame: &mut Frame, name: &str, side: &SideView, area: Rect, now: f6
     }
 }
 
+/// A side's state as shown: its last sample's, or how it ended once it did
+/// (a side that said DONE is no longer "tracking").
+fn side_state(st: &LiveState, name: &str) -> &'static str {
+    let (i, side) = if name == "master" { (0, &st.master) } else { (1, &st.slave) };
+    match st.ended[i] {
+        Some(true) => "done",
+        Some(false) => "stopped",
+        None => side.state(),
+    }
+}
+
 /// A text frame (headless mode).
 pub fn text_frame(st: &LiveState, view: &View) -> String {
     let mut out = format!("teleop watch — instance {} — {}\n", view.instance, phase(st));
     for (name, side) in [("master", &st.master), ("slave", &st.slave)] {
         let q = side.latest.map_or("-".into(), |s| format!("({:+.4}, {:+.4})", s.q[0], s.q[1]));
         let tau = side.latest.map_or("-".into(), |s| format!("({:+.3}, {:+.3})", s.tau[0], s.tau[1]));
-        out += &format!("{name:<6} {:<9} q {q} rad | tau {tau} N m | {}\n", side.state(), side_summary(side));
+        out += &format!(
+            "{name:<6} {:<9} q {q} rad | tau {tau} N m | {}\n",
+            side_state(st, name),
+            side_summary(side)
+        );
     }
     for d in Direction::ALL {
         out += &format!("{}\n", direction_summary(st, d));
@@ -237,6 +260,12 @@ fn check_args(args: &WatchArgs) -> Result<()> {
 /// `teleop watch`.
 pub fn run(args: &WatchArgs) -> Result<ExitCode> {
     check_args(args)?;
+    if !args.headless && !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+        bail!(
+            "teleop watch draws on a terminal, and stdout is not one; allowed: a terminal, or --headless \
+             for text frames (logs, pipes, tests)"
+        );
+    }
     let mut tap = Tap::new(&args.instance, "tap.watch")?;
     let view = View { instance: args.instance.clone(), window_s: args.window_s, paused: false };
     if args.headless { headless(&mut tap, args, view) } else { interactive(&mut tap, args, view) }
@@ -248,10 +277,14 @@ fn poll(tap: &mut Tap, st: &mut LiveState) -> Result<()> {
     Ok(())
 }
 
+/// How often a headless watch looks whether the run's processes still live.
+const DEAD_CHECK: Duration = Duration::from_millis(500);
+
 fn headless(tap: &mut Tap, args: &WatchArgs, view: View) -> Result<ExitCode> {
     let mut st = LiveState::default();
     let t0 = Instant::now();
     let mut last: Option<Instant> = None;
+    let mut gone: Option<Instant> = None;
     let mut out = std::io::stdout();
     loop {
         poll(tap, &mut st)?;
@@ -263,6 +296,23 @@ fn headless(tap: &mut Tap, args: &WatchArgs, view: View) -> Result<ExitCode> {
             let _ = write!(out, "{}", text_frame(&st, &view));
             let _ = out.flush();
             return Ok(ExitCode::SUCCESS);
+        }
+        // A run whose processes are all gone without ending (SIGKILL) ends
+        // the watch within a second, saying so.
+        if st.started() && gone.is_none_or(|g: Instant| g.elapsed() >= DEAD_CHECK) {
+            gone = Some(Instant::now());
+            let teleop_alive = live_nodes(&args.instance).map_or(true, |n| n.iter().any(|n| n.is_teleop()));
+            if !teleop_alive {
+                poll(tap, &mut st)?;
+                let _ = write!(out, "{}", text_frame(&st, &view));
+                let _ = out.flush();
+                bail!(
+                    "instance {:?}: the run's processes are gone without ending the run (killed?) at t = {:.3} s; \
+                     teleop report DIR rebuilds its results",
+                    args.instance,
+                    st.now_s().unwrap_or(0.0)
+                );
+            }
         }
         if st.started() && last.is_none_or(|l| l.elapsed().as_secs_f64() >= args.every) {
             last = Some(Instant::now());
@@ -380,7 +430,18 @@ mod tests {
         let s = screen(&st, false);
         assert!(s.contains("the run ended at t = 2.999 s (master done, slave done)"), "{s}");
         let text = text_frame(&st, &View { instance: "demo".into(), window_s: 5.0, paused: false });
-        assert!(text.contains("slave  link_lost") && text.contains("m2s: delay 600.0 ms"), "{text}");
+        // Ended, a side says how it ended, not the state of its last sample.
+        assert!(text.contains("slave  done") && text.contains("m2s: delay 600.0 ms"), "{text}");
+    }
+
+    #[test]
+    fn a_profiles_announcement_before_the_start_is_kept() {
+        let mut st = LiveState::default();
+        let p = teleop_runtime::wire::ProfileState::new((0, "lan"), (0, "paper"));
+        st.observe(Seen::Profiles(p));
+        st.observe(Seen::Control(Control { command: Control::START, reserved: 0, epoch_ns: 0 }));
+        assert_eq!(st.profiles[0].as_deref(), Some("lan (from tick 0)"));
+        assert_eq!(st.profiles[1].as_deref(), Some("paper (from tick 0)"));
     }
 
     #[test]

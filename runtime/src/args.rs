@@ -64,12 +64,20 @@ impl RtArgs {
 /// Everything a runtime process needs to know about its run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProcessConfig {
+    /// The run this process belongs to (`teleop_common::run_id`): written into
+    /// its log's header. Empty in a `process.json` written before run ids.
+    #[serde(default)]
+    pub run_id: String,
     /// The run instance (service names and shared-memory prefix).
     pub instance: String,
     /// The run directory (each process writes its telemetry log there).
     pub out: PathBuf,
     /// Scenario file (absolute); the paper's when `None`.
     pub scenario: Option<PathBuf>,
+    /// SHA-256 of the scenario file's text at the launch; the launcher keeps
+    /// a copy of it as `scenario.toml` in the run directory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario_sha256: Option<String>,
     /// The command line's changes to the scenario.
     pub overrides: Overrides,
     /// Tick pacing.
@@ -206,9 +214,11 @@ mod tests {
     fn a_configuration_reads_back_as_written() {
         let dir = tempfile::tempdir().unwrap();
         let c = ProcessConfig {
+            run_id: "20261216T163512Z-3f9a1c2b".into(),
             instance: "x".into(),
             out: dir.path().into(),
             scenario: None,
+            scenario_sha256: None,
             overrides: Overrides { tm_s: Some(0.25), profile: Some("lan".into()), ..Overrides::default() },
             clock: ClockMode::Virtual,
             rt: RtArgs { cpu: vec![0, 1, 1], cpu_dma_latency: Some(DmaLatency::Off), ..RtArgs::default() },

@@ -53,6 +53,10 @@ pub enum RuntimeError {
         /// What is wrong with it.
         message: String,
     },
+    /// A run this process refuses before it starts (the message names the
+    /// field, the value and what is allowed).
+    #[error("{0}")]
+    Refused(String),
     /// The launcher's start command did not come.
     #[error("no start command within {0} s (is the launcher alive?)")]
     StartTimeout(u64),

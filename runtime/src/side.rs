@@ -294,6 +294,7 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
         clock: config.clock,
         controller: sc.side_spec(role).controller.kind.name().into(),
         scenario: sc.name.clone(),
+        run_id: config.run_id.clone(),
     };
     let restart = config.rejoin.map_or(0, |r| r.count);
     let mut sink = TelemetrySink::<SideEntry>::spawn(

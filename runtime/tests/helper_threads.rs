@@ -48,6 +48,7 @@ fn the_writer_of_a_fifo_loop_runs_sched_other() {
                 controller: "nftsm".into(),
                 scenario: "t".into(),
                 realtime: rt.describe(),
+                run_id: String::new(),
             };
             let sink = TelemetrySink::<SideEntry>::spawn(&path, header, 64, None).expect("sink");
             // The writer demotes itself first thing; give it a moment to start.

@@ -14,11 +14,13 @@ mod model;
 mod ping;
 mod profile;
 mod segment;
+mod trace;
 
 pub use model::{Fate, LinkModel, release_tick};
 pub use ping::{PingError, trace_from_ping};
 pub use profile::{
-    BUILT_IN, BaseDelay, Jitter, JitterDistribution, Library, Loss, Ordering, Profile, ProfileError,
-    TraceRow, library, library_dir, library_names,
+    BUILT_IN, BaseDelay, Jitter, JitterDistribution, Library, Loss, Ordering, Profile, ProfileError, library,
+    library_dir, library_names,
 };
 pub use segment::{ConfiguredLink, SWAPS_FILE, SegmentSource, SwapRecord};
+pub use trace::{Trace, TraceRow};

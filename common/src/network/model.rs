@@ -116,17 +116,12 @@ impl LinkModel {
         self.jitter_state
     }
 
-    fn draw(&mut self, seq: u64, t_s: f64) -> Fate {
+    fn draw(&mut self, t_s: f64) -> Fate {
         let p = &self.profile;
-        if let Some((rows, looped)) = &p.trace {
-            let i = seq as usize;
-            let row = if *looped { rows[i % rows.len()] } else { rows[i.min(rows.len() - 1)] };
-            return Fate {
-                lost: row.lost,
-                delay_s: row.delay_s,
-                release_s: t_s + row.delay_s,
-                duplicate: false,
-            };
+        if let Some(trace) = &p.trace {
+            // A function of the send time, not of the sequence number (MODEL §2).
+            let (delay_s, lost) = trace.at(t_s);
+            return Fate { lost, delay_s, release_s: t_s + delay_s, duplicate: false };
         }
         let base = p.delay.at(t_s);
         let jitter = p.jitter;
@@ -155,8 +150,7 @@ impl LinkModel {
     /// (a restarted channel joining a run), as [`LinkModel::fate`] would.
     pub fn skip_to(&mut self, seq: u64) {
         while self.next_seq < seq {
-            let s = self.next_seq;
-            let _ = self.draw(s, 0.0);
+            let _ = self.draw(0.0);
             self.next_seq += 1;
         }
     }
@@ -167,11 +161,10 @@ impl LinkModel {
         // A skipped sample was never sent: it draws its numbers but holds no
         // place in the FIFO.
         while self.next_seq < seq {
-            let s = self.next_seq;
-            let _ = self.draw(s, t_s);
+            let _ = self.draw(t_s);
             self.next_seq += 1;
         }
-        let mut f = self.draw(seq, t_s);
+        let mut f = self.draw(t_s);
         self.next_seq = seq + 1;
         if self.profile.ordering == Ordering::Fifo && !f.lost {
             f.release_s = f.release_s.max(self.last_release_s);

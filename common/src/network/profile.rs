@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::trace::Trace;
 use crate::scenario::FieldError;
 
 /// The base delay before jitter.
@@ -155,17 +156,6 @@ pub enum Ordering {
     Free,
 }
 
-/// One row of a delay trace.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TraceRow {
-    /// When it was measured (s), for reference.
-    pub t_s: f64,
-    /// One-way delay (s).
-    pub delay_s: f64,
-    /// Whether that packet was lost.
-    pub lost: bool,
-}
-
 /// A validated delay profile for one direction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
@@ -183,8 +173,9 @@ pub struct Profile {
     pub duplicate: f64,
     /// Ordering.
     pub ordering: Ordering,
-    /// A replayed trace (replaces delay, jitter and loss), and whether it loops.
-    pub trace: Option<(Vec<TraceRow>, bool)>,
+    /// A replayed trace (replaces delay, jitter and loss), a function of the
+    /// send time (MODEL §2, "Traces").
+    pub trace: Option<Trace>,
     /// The seed of every random draw.
     pub seed: u64,
 }
@@ -208,8 +199,8 @@ impl Profile {
     /// An upper estimate of the delays this profile gives (s): the largest base
     /// delay plus six jitter deviations, or the trace's largest. Sizes queues.
     pub fn max_delay_s(&self) -> f64 {
-        if let Some((rows, _)) = &self.trace {
-            return rows.iter().map(|r| r.delay_s).fold(0.0, f64::max);
+        if let Some(trace) = &self.trace {
+            return trace.rows().iter().map(|r| r.delay_s).fold(0.0, f64::max);
         }
         let base = match &self.delay {
             BaseDelay::Constant(d) => *d,
@@ -606,7 +597,17 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     let trace = match raw.trace {
         None => None,
         Some(t) => match read_trace(base_dir, &t.path) {
-            Ok(rows) => Some((rows, t.looped.unwrap_or(false))),
+            Ok(text) => match Trace::parse(&text, t.looped.unwrap_or(false)) {
+                Ok(trace) => Some(trace),
+                Err(msg) => {
+                    errors.push(FieldError {
+                        path: "trace.path".into(),
+                        value: format!("{:?}", t.path),
+                        allowed: msg,
+                    });
+                    None
+                }
+            },
             Err(msg) => {
                 errors.push(FieldError {
                     path: "trace.path".into(),
@@ -634,50 +635,15 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     }
 }
 
-/// Reads a trace CSV: a header, then `t_s, delay_ms[, lost]` rows (`lost` is 0/1
-/// or true/false).
-fn read_trace(base_dir: &Path, relative: &str) -> Result<Vec<TraceRow>, String> {
-    let reader: Box<dyn std::io::Read> = if base_dir == Path::new(BUILT_IN_DIR) {
-        let text = BUILT_IN_TRACES
+/// The text of a trace file, relative to `base_dir` (or of the built-in library).
+fn read_trace(base_dir: &Path, relative: &str) -> Result<String, String> {
+    if base_dir == Path::new(BUILT_IN_DIR) {
+        return BUILT_IN_TRACES
             .iter()
             .find(|(p, _)| *p == relative)
-            .map(|(_, t)| *t)
-            .ok_or_else(|| format!("a trace of the built-in library ({relative} is not one)"))?;
-        Box::new(text.as_bytes())
-    } else {
-        let path = base_dir.join(relative);
-        Box::new(
-            std::fs::File::open(&path)
-                .map_err(|e| format!("a readable trace CSV ({}: {e})", path.display()))?,
-        )
-    };
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(true).from_reader(reader);
-    let mut rows = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let row = i + 1;
-        let rec = rec.map_err(|e| format!("a trace CSV; row {row}: {e}"))?;
-        let num = |j: usize| -> Result<f64, String> {
-            rec.get(j).and_then(|c| c.parse::<f64>().ok()).filter(|x| x.is_finite()).ok_or_else(|| {
-                format!(
-                    "rows of t_s,delay_ms[,lost]; row {row} column {} is {:?}",
-                    j + 1,
-                    rec.get(j).unwrap_or("")
-                )
-            })
-        };
-        let (t_s, delay_ms) = (num(0)?, num(1)?);
-        if !(0.0..=MAX_DELAY_MS).contains(&delay_ms) {
-            return Err(format!("delays from 0 to 60000 ms; row {row} has {delay_ms} ms"));
-        }
-        let lost = match rec.get(2) {
-            None | Some("" | "0" | "false") => false,
-            Some("1" | "true") => true,
-            Some(x) => return Err(format!("lost as 0/1 or true/false; row {row} has {x:?}")),
-        };
-        rows.push(TraceRow { t_s, delay_s: delay_ms * 1e-3, lost });
+            .map(|(_, t)| (*t).to_string())
+            .ok_or_else(|| format!("a trace of the built-in library ({relative} is not one)"));
     }
-    if rows.is_empty() {
-        return Err("a trace with at least one row".into());
-    }
-    Ok(rows)
+    let path = base_dir.join(relative);
+    std::fs::read_to_string(&path).map_err(|e| format!("a readable trace CSV ({}: {e})", path.display()))
 }

@@ -41,7 +41,7 @@ pub struct ConfiguredLink {
     pub base_delay_max_ms: f64,
     /// The jitter's standard deviation (ms); 0 without jitter.
     pub jitter_std_dev_ms: f64,
-    /// The stationary loss rate (a trace: its share of lost rows).
+    /// The stationary loss rate (a trace: the share of its time that lost rows hold).
     pub loss_rate: f64,
     /// The mean loss burst (samples), where it has a closed form.
     pub mean_loss_burst: Option<f64>,
@@ -57,10 +57,9 @@ impl ConfiguredLink {
     /// The figures of `p`.
     pub fn of(p: &Profile) -> Self {
         let (lo, hi, loss) = match &p.trace {
-            Some((rows, _)) => {
-                let d = rows.iter().map(|r| r.delay_s);
-                let lost = rows.iter().filter(|r| r.lost).count() as f64 / rows.len().max(1) as f64;
-                (d.clone().fold(f64::INFINITY, f64::min), d.fold(0.0, f64::max), lost)
+            Some(trace) => {
+                let d = trace.rows().iter().map(|r| r.delay_s);
+                (d.clone().fold(f64::INFINITY, f64::min), d.fold(0.0, f64::max), trace.lost_share())
             }
             None => {
                 let (lo, hi) = match &p.delay {

@@ -29,7 +29,35 @@ impl LogHeaderV3 {
             controller: self.controller,
             scenario: self.scenario,
             realtime: self.realtime,
+            run_id: String::new(),
         })
+    }
+}
+
+/// The header of a version 4 to 7 log: no run id.
+#[derive(Debug, Clone, Decode)]
+struct LogHeaderV7 {
+    process: crate::vocab::Process,
+    instance: String,
+    rate_hz: f64,
+    clock: crate::vocab::ClockMode,
+    controller: String,
+    scenario: String,
+    realtime: String,
+}
+
+impl LogHeaderV7 {
+    fn upgrade(self) -> LogHeader {
+        LogHeader {
+            process: self.process,
+            instance: self.instance,
+            rate_hz: self.rate_hz,
+            clock: self.clock,
+            controller: self.controller,
+            scenario: self.scenario,
+            realtime: self.realtime,
+            run_id: String::new(),
+        }
     }
 }
 
@@ -120,6 +148,9 @@ impl<R: Read> FrameReader<R> {
                 .transpose()
                 .map_err(|message| LogError::Decode { frame, message });
         }
+        if self.version < 8 {
+            return Ok(self.next_entry::<LogHeaderV7>()?.map(LogHeaderV7::upgrade));
+        }
         self.next_entry::<LogHeader>()
     }
 
@@ -198,6 +229,7 @@ mod tests {
             controller: "nftsm".into(),
             scenario: "paper".into(),
             realtime: "policy=SCHED_OTHER".into(),
+            run_id: "20261216T163512Z-3f9a1c2b".into(),
         }
     }
 
@@ -290,7 +322,7 @@ mod tests {
         encode_frame(&v3, &mut bytes).unwrap();
         let mut r = FrameReader::new(bytes.as_slice()).unwrap();
         assert_eq!(r.version(), 3);
-        assert_eq!(r.header().unwrap(), Some(h));
+        assert_eq!(r.header().unwrap(), Some(LogHeader { run_id: String::new(), ..h }));
     }
 
     use proptest::prelude::*;

@@ -33,8 +33,10 @@ pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// the `Held` entry; logs of versions 3 to 5 are read through
 /// [`legacy::SideEntryV5`]. Version 7 appended the channel's
 /// [`ChannelEntry::Segment`] (the source of each profile switch), written
-/// instead of `Switch`; older logs read as they are.
-pub const FORMAT_VERSION: u32 = 7;
+/// instead of `Switch`; older logs read as they are. Version 8 added the
+/// header's `run_id` (older headers read with an empty one) and the
+/// `QueueFull` drop cause.
+pub const FORMAT_VERSION: u32 = 8;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -60,6 +62,8 @@ pub struct LogHeader {
     pub scenario: String,
     /// The real-time settings actually in force (`policy=… cpu=… mlock=… …`).
     pub realtime: String,
+    /// The run this log belongs to (`run_id`; empty in logs before version 8).
+    pub run_id: String,
 }
 
 /// One tick of one side, with its timing.
@@ -482,7 +486,7 @@ pub enum ChannelEntry {
     },
 }
 
-/// Why a drill dropped a sample.
+/// Why the channel dropped a sample (a drill, or a full queue).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
 pub enum DropCause {
     /// A `blackout` of its direction.
@@ -490,6 +494,10 @@ pub enum DropCause {
     /// A `freeze` of its sender (virtual clock: the sender still hands the
     /// sample over, so that the clock can go on, and the channel drops it).
     SenderFrozen,
+    /// Not a drill: the channel's queue was full and its oldest sample made
+    /// room (queues are sized for every profile of the run, so this is a bug
+    /// or a profile's tail past its estimate; counted, never silent).
+    QueueFull,
 }
 
 impl ChannelEntry {

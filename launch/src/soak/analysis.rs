@@ -269,6 +269,7 @@ pub fn analyse(
         Ok(DirectionSoak {
             samples_in: counts.received,
             samples_out: a.out,
+            undelivered_at_end: counts.undelivered,
             sequence_gaps: gaps,
             lost: gaps.saturating_sub(held),
             duplicated: counts.duplicated,

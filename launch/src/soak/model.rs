@@ -153,6 +153,9 @@ pub struct DirectionSoak {
     pub samples_in: u64,
     /// Samples released.
     pub samples_out: u64,
+    /// Samples still held when both sides had ended (due after the end).
+    #[serde(default)]
+    pub undelivered_at_end: u64,
     /// Sequence numbers the sender never published (held ticks) or lost.
     pub sequence_gaps: u64,
     /// Gaps not explained by held ticks: lost.

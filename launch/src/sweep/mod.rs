@@ -55,6 +55,10 @@ pub struct PointResult {
     pub link_losses: usize,
     /// The longer of the two sides' time in the safe state (s).
     pub time_in_safe_state_s: f64,
+    /// The sweep it belongs to ([`Spec::identity`]); empty in points written
+    /// before sweeps had one.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub sweep: String,
 }
 
 impl PointResult {
@@ -82,6 +86,7 @@ impl PointResult {
                 .master
                 .time_in_safe_state_s
                 .max(s.safety.slave.time_in_safe_state_s),
+            sweep: String::new(),
         }
     }
 
@@ -114,22 +119,77 @@ fn save_point(dir: &Path, r: &PointResult) -> Result<()> {
     std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The results already in `dir/points`, by index.
-fn saved_points(dir: &Path) -> Result<Vec<PointResult>> {
+/// The results already in `dir/points`, by index; a point of another sweep
+/// than `identity` (a changed spec, base scenario or profile) is refused,
+/// naming both, and so is an index beyond the spec's `len`.
+fn saved_points(dir: &Path, identity: &str, len: usize) -> Result<Vec<PointResult>> {
     let mut out = Vec::new();
     let Ok(entries) = std::fs::read_dir(dir.join(POINTS_DIR)) else { return Ok(out) };
     for e in entries.flatten() {
         let p = e.path();
         if p.extension().is_some_and(|x| x == "json") {
             let text = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
-            out.push(
-                serde_json::from_str(&text)
-                    .with_context(|| format!("{}: not a point result", p.display()))?,
-            );
+            let r: PointResult = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a point result", p.display()))?;
+            if !r.sweep.is_empty() && r.sweep != identity {
+                bail!(
+                    "{} belongs to sweep {}, not to this one ({}): its spec, base scenario or profile has \
+                     changed since; files of two sweeps are never mixed (run into a new --out, or --force to \
+                     start over)",
+                    p.display(),
+                    short_id(&r.sweep),
+                    short_id(identity)
+                );
+            }
+            if r.index >= len {
+                bail!("{}: point {} of a sweep of {len} points: not this sweep's", p.display(), r.index);
+            }
+            out.push(r);
         }
     }
     out.sort_by_key(|r: &PointResult| r.index);
     Ok(out)
+}
+
+/// The first 12 hex digits of an identity, for messages.
+fn short_id(id: &str) -> &str {
+    &id[..id.len().min(12)]
+}
+
+/// Where a sweep directory records where its spec was, so that relative
+/// paths in it (`base`, `profile`) resolve when it is reported or merged
+/// from elsewhere.
+pub const SOURCE_FILE: &str = "sweep-source.json";
+
+/// `DIR/sweep-source.json`: the spec's directory and the sweep's identity.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Source {
+    spec_dir: PathBuf,
+    identity: String,
+}
+
+/// The spec a sweep directory ran, read back: its text from `SPEC_FILE`,
+/// relative paths resolved where the spec was.
+fn saved_spec(dir: &Path) -> Result<Spec> {
+    let text = std::fs::read_to_string(dir.join(SPEC_FILE))
+        .with_context(|| format!("{}: not a sweep directory (no {SPEC_FILE})", dir.display()))?;
+    let source: Option<Source> =
+        std::fs::read_to_string(dir.join(SOURCE_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let spec_dir = source.as_ref().map_or_else(|| dir.to_path_buf(), |s| s.spec_dir.clone());
+    let spec = Spec::parse(&text, &spec_dir).with_context(|| format!("{}", dir.join(SPEC_FILE).display()))?;
+    if let Some(s) = source
+        && s.identity != spec.identity()
+    {
+        bail!(
+            "{}: the sweep ran as {}, but its spec with today's base scenario and profile (in {}) is {}: \
+             one of them changed since the sweep ran",
+            dir.display(),
+            short_id(&s.identity),
+            spec_dir.display(),
+            short_id(&spec.identity())
+        );
+    }
+    Ok(spec)
 }
 
 /// `--shard I/N`.
@@ -171,14 +231,32 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         (_, false) => crate::output::check_out_dir(out, args.force)?,
         _ => {}
     }
+    if !args.resume && args.force {
+        // --force starts over: another sweep's points never mix with these.
+        for d in [POINTS_DIR, "traces"] {
+            let p = out.join(d);
+            if p.is_dir() {
+                std::fs::remove_dir_all(&p).with_context(|| format!("removing {}", p.display()))?;
+            }
+        }
+    }
+    let identity = spec.identity();
     std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
-    let done: std::collections::HashSet<usize> =
-        if args.resume { saved_points(out)?.iter().map(|r| r.index).collect() } else { Default::default() };
+    let source = Source { spec_dir: spec.dir().to_path_buf(), identity: identity.clone() };
+    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")
+        .with_context(|| format!("writing {}", out.join(SOURCE_FILE).display()))?;
+    let done: std::collections::HashSet<usize> = if args.resume {
+        saved_points(out, &identity, spec.len())?.iter().map(|r| r.index).collect()
+    } else {
+        Default::default()
+    };
     let todo: Vec<usize> = (0..spec.len())
         .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
         .filter(|i| !done.contains(i))
         .collect();
+    // Every point this run will run validates before any runs.
+    spec.validate(&todo)?;
     crate::console::out(&format!(
         "sweep: {} points ({} combinations × {} controllers){}, {} to run on {threads} thread(s){}",
         spec.len(),
@@ -232,7 +310,10 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                             figures,
                         )?;
                     }
-                    save_point(out, &PointResult::new(&p, &summary))
+                    save_point(
+                        out,
+                        &PointResult { sweep: identity.clone(), ..PointResult::new(&p, &summary) },
+                    )
                 })();
                 if r.is_err() {
                     stop.store(true, Ordering::Relaxed);
@@ -244,7 +325,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     });
     bar.finish_and_clear();
     results.into_iter().collect::<Result<Vec<()>>>()?;
-    let all = saved_points(out)?;
+    let all = saved_points(out, &identity, spec.len())?;
     let expected = shard.map_or(spec.len(), |(s, n)| (0..spec.len()).filter(|i| i % n == s).count());
     if all.len() != expected {
         bail!("{}: {} of {expected} points have results", out.display(), all.len());
@@ -305,10 +386,8 @@ fn compare_kept(out: &Path, spec: &Spec, shard: Option<(usize, usize)>) -> Resul
 /// `sweep.html` again from `DIR/points` (after a crash, or with a newer
 /// teleop). A sweep with points missing is refused, naming how many.
 pub fn report(dir: &Path) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(dir.join(SPEC_FILE))
-        .with_context(|| format!("reading {}", dir.join(SPEC_FILE).display()))?;
-    let spec = Spec::parse(&text, dir)?;
-    let all = saved_points(dir)?;
+    let spec = saved_spec(dir)?;
+    let all = saved_points(dir, &spec.identity(), spec.len())?;
     // A shard's directory holds every N-th point: its shard is in sweep.json.
     let shard = std::fs::read_to_string(dir.join("sweep.json"))
         .ok()
@@ -346,14 +425,21 @@ fn merge(out: &Path, dirs: &[PathBuf], force: bool, plots: bool) -> Result<ExitC
             bail!("{}: a different sweep than {} ({SPEC_FILE} differs)", d.display(), first.display());
         }
     }
-    let spec = Spec::parse(&text, first)?;
+    let spec = saved_spec(first)?;
+    let identity = spec.identity();
+    let out_abs = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    if dirs.iter().any(|d| std::path::absolute(d).is_ok_and(|d| d == out_abs)) {
+        bail!("--out {}: is one of the shards merged (an input); allowed: a new directory", out.display());
+    }
     crate::output::check_out_dir(out, force)?;
-    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join(SPEC_FILE), &text)?;
     let mut all: Vec<PointResult> = Vec::new();
     for d in dirs {
-        all.extend(saved_points(d)?);
+        all.extend(saved_points(d, &identity, spec.len())?);
     }
+    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SPEC_FILE), &text)?;
+    let source = Source { spec_dir: spec.dir().to_path_buf(), identity };
+    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")?;
     all.sort_by_key(|r| r.index);
     all.dedup_by_key(|r| r.index);
     let missing = spec.len() - all.len();

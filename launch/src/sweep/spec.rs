@@ -56,6 +56,8 @@ pub struct Axis {
 pub struct Spec {
     /// The spec file's text (kept with the results: a resume must match it).
     pub text: String,
+    /// Where it was (relative paths in it resolve here).
+    spec_dir: PathBuf,
     /// The base scenario's file (`None`: the paper's).
     pub base: Option<PathBuf>,
     base_text: String,
@@ -100,24 +102,37 @@ fn axis_values(path: &str, v: &toml::Value) -> Result<Vec<toml::Value>> {
             let (from, to) = (num(t, "from")?, num(t, "to")?);
             let integers = matches!(t.get("from"), Some(toml::Value::Integer(_)))
                 && matches!(t.get("to"), Some(toml::Value::Integer(_)));
-            let steps = if t.contains_key("steps") {
+            if t.contains_key("steps") && t.contains_key("step") {
+                bail!("axes.\"{path}\": step and steps together; allowed: one of them");
+            }
+            if let Some(k) = t.keys().find(|k| !["from", "to", "step", "steps"].contains(&k.as_str())) {
+                bail!("axes.\"{path}\".{k}: unknown; allowed: from, to, and step or steps");
+            }
+            // `steps`: that many values evenly spaced; `step`: from, from +
+            // step, … up to `to` (a value within 1e-9 steps of `to` counts:
+            // 0.1 to 0.3 by 0.1 is three values, whatever the rounding).
+            let (steps, step) = if t.contains_key("steps") {
                 let n = num(t, "steps")?;
                 if !((1.0..=10_000.0).contains(&n) && n.fract() == 0.0) {
                     bail!("axes.\"{path}\".steps = {n}: allowed: a whole number from 1 to 10000");
                 }
-                n as usize
+                (n as usize, None)
             } else {
                 let step = num(t, "step")?;
-                let n = ((to - from) / step).floor() + 1.0;
+                let n = ((to - from) / step + 1e-9).floor() + 1.0;
                 if !(step > 0.0 && n.is_finite() && (1.0..=10_000.0).contains(&n)) {
                     bail!(
                         "axes.\"{path}\".step = {step}: allowed: > 0, giving 1 to 10000 values from {from} to {to}"
                     );
                 }
-                n as usize
+                (n as usize, Some(step))
             };
             let value = |i: usize| {
-                let x = if steps == 1 { from } else { from + (to - from) * i as f64 / (steps - 1) as f64 };
+                let x = match step {
+                    Some(step) => from + step * i as f64,
+                    None if steps == 1 => from,
+                    None => from + (to - from) * i as f64 / (steps - 1) as f64,
+                };
                 if integers && x.fract() == 0.0 {
                     toml::Value::Integer(x as i64)
                 } else {
@@ -153,8 +168,32 @@ impl Spec {
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading sweep spec {}", path.display()))?;
+        // Absolute, so that a relative `base` still resolves when the
+        // results are reported or merged from elsewhere (their sweep.json
+        // and spec_dir name it).
+        let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         Self::parse(&text, &dir).with_context(|| format!("sweep spec {}", path.display()))
+    }
+
+    /// The directory relative paths of the spec resolve against.
+    pub fn dir(&self) -> &Path {
+        &self.spec_dir
+    }
+
+    /// The sweep's identity: SHA-256 of the spec's, the base scenario's and
+    /// the profile's texts. Every point file carries it, and `--resume` and
+    /// `sweep merge` refuse points of another (a changed spec, base or
+    /// profile is another sweep).
+    pub fn identity(&self) -> String {
+        let mut all = self.text.clone();
+        all.push('\0');
+        all.push_str(&self.base_text);
+        all.push('\0');
+        if let Some((t, _)) = &self.profile_text {
+            all.push_str(t);
+        }
+        crate::sim_cmd::sha256_hex(all.as_bytes())
     }
 
     /// Parses spec text; relative paths resolve against `dir`.
@@ -221,6 +260,7 @@ impl Spec {
         };
         let spec = Self {
             text: text.to_string(),
+            spec_dir: dir.to_path_buf(),
             base,
             base_text,
             base_dir,
@@ -230,15 +270,71 @@ impl Spec {
             profile_text,
             axes,
         };
-        // Every point validates before any runs.
         let n = spec.len();
         if n > 1_000_000 {
             bail!("{n} points: allowed: at most 1000000 (split the sweep, or use --shard)");
         }
-        for i in 0..spec.combinations() {
-            spec.scenario_of(i).with_context(|| format!("point {}", spec.describe(i)))?;
-        }
+        spec.check_axes_matter()?;
         Ok(spec)
+    }
+
+    /// Validates the points at `indices` (those a run will run, before any
+    /// runs): a bad one is refused naming it.
+    pub fn validate(&self, indices: &[usize]) -> Result<()> {
+        let k = self.controllers.len();
+        let mut last = None;
+        for &i in indices {
+            let c = i / k;
+            if last != Some(c) {
+                self.scenario_of(c).with_context(|| format!("point {}", self.describe(c)))?;
+                last = Some(c);
+            }
+        }
+        Ok(())
+    }
+
+    /// An axis that changes nothing is refused: its points would be labelled
+    /// by values that did not run (the spec's `profile =` replaces the base's
+    /// network delays; `controllers =` sets each side's controller kind).
+    /// In a grid each axis is moved alone from its first value to its second,
+    /// for the first controller; zip axes move together and are not told apart.
+    fn check_axes_matter(&self) -> Result<()> {
+        if self.mode == Mode::Zip || self.axes.is_empty() {
+            return self.validate(&[0]);
+        }
+        let first = self.point(0).with_context(|| format!("point {}", self.describe(0)))?;
+        let first = format!("{:?}", first.scenario);
+        let mut stride = 1;
+        let k = self.controllers.len();
+        for a in self.axes.iter().rev() {
+            if a.values.len() > 1 {
+                let moved =
+                    self.point(stride * k).with_context(|| format!("point {}", self.describe(stride)))?;
+                if format!("{:?}", moved.scenario) == first {
+                    let why = if self.profile.is_some() && a.path.starts_with("network.") {
+                        format!(
+                            ": the spec's profile = {:?} replaces the base's network delays; sweep the \
+                             profile's keys (profile.…, m2s.…, s2m.…) instead",
+                            self.profile.as_deref().unwrap_or("")
+                        )
+                    } else if a.path.ends_with(".controller.kind") || a.path.ends_with("controller") {
+                        ": the spec's controllers = … sets each side's controller; list them there"
+                            .to_string()
+                    } else {
+                        String::new()
+                    };
+                    bail!(
+                        "axes.\"{}\": moving it from {} to {} changes nothing in the scenario{why}; allowed: an \
+                         axis the points differ by",
+                        a.path,
+                        a.values[0],
+                        a.values[1]
+                    );
+                }
+            }
+            stride *= a.values.len();
+        }
+        Ok(())
     }
 
     /// Combinations of axis values (before controllers).
@@ -386,5 +482,41 @@ mod tests {
         assert_eq!(m2s.seed, 3);
         assert!((m2s.jitter.expect("jitter").jitter_s - 0.008).abs() < 1e-12);
         assert_eq!(p.scenario.network.s2m.as_ref().expect("s2m").seed, 3);
+    }
+
+    #[test]
+    fn a_step_range_reaches_its_end_and_keeps_its_step() {
+        let spec =
+            Spec::parse("[axes]\n\"network.tm_s\" = { from = 0.1, to = 0.3, step = 0.1 }\n", Path::new("."))
+                .expect("spec");
+        let v: Vec<f64> = spec.axes[0].values.iter().map(|v| v.as_float().expect("float")).collect();
+        assert_eq!(v.len(), 3, "{v:?}");
+        assert!((v[2] - 0.3).abs() < 1e-12, "{v:?}");
+        let spec =
+            Spec::parse("[axes]\n\"network.tm_s\" = { from = 0.0, to = 1.0, step = 0.3 }\n", Path::new("."))
+                .expect("spec");
+        let v: Vec<f64> = spec.axes[0].values.iter().map(|v| v.as_float().expect("float")).collect();
+        assert!((v[1] - 0.3).abs() < 1e-12 && v.len() == 4, "{v:?}");
+        let e = Spec::parse(
+            "[axes]\n\"network.tm_s\" = { from = 0.1, to = 0.3, step = 0.1, steps = 3 }\n",
+            Path::new("."),
+        )
+        .expect_err("both");
+        assert!(format!("{e:#}").contains("step and steps together"), "{e:#}");
+    }
+
+    #[test]
+    fn an_axis_the_spec_overrides_is_refused_naming_why() {
+        let e = Spec::parse("profile = \"lan\"\n[axes]\n\"network.tm_s\" = [0.1, 0.3]\n", Path::new("."))
+            .expect_err("overridden by the profile");
+        let msg = format!("{e:#}");
+        assert!(msg.contains("axes.\"network.tm_s\": moving it from 0.1 to 0.3 changes nothing"), "{msg}");
+        assert!(msg.contains("profile = \"lan\" replaces"), "{msg}");
+        let e = Spec::parse(
+            "controllers = [\"nftsm\", \"dff\"]\n[axes]\n\"master.controller.kind\" = [\"pd\", \"ntsm\"]\n",
+            Path::new("."),
+        )
+        .expect_err("overridden by controllers");
+        assert!(format!("{e:#}").contains("controllers = … sets"), "{e:#}");
     }
 }
