@@ -367,3 +367,266 @@ fn profiles_out_of_range_are_refused() {
     // A live swap is validated by the same `Profile::load` in the channel's
     // control thread (tests/runtime.rs swaps to a bad file and sees it refused).
 }
+
+// ---------------------------------------------------------------------------
+// Round two (issue 22): traces in time, no silent loss, runs that cannot be
+// spliced, no overwrites, no panics on closed or full pipes.
+
+/// `teleop ARGS` in `dir`: (exit code, stdout, stderr).
+fn teleop_in(dir: &std::path::Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let mut c = teleop();
+    c.current_dir(dir).args(args);
+    let o = run_with_watchdog(c, Duration::from_secs(120));
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!err.contains("panicked"), "teleop {args:?} panicked: {err}");
+    (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), err)
+}
+
+#[test]
+fn bad_traces_are_refused_naming_the_row() {
+    let dir = tmp();
+    for (csv, needle) in [
+        (
+            "0.0,38.2,0\n0.1,39.0,0\n",
+            "a header row t_s,delay_ms[,lost] first; the first row is \"0.0,38.2,0\"",
+        ),
+        ("t_s,delay_ms\n0.0,10\n0.2,10\n0.1,10\n", "row 3 has t_s = 0.1 after 0.2 in row 2"),
+        ("t_s,delay_ms\n0.0,10\n0.0,12\n", "row 2 has t_s = 0 after 0 in row 1"),
+        ("t_s,delay_ms\n-1.0,10\n", "t_s finite and >= 0; row 1 has t_s = -1"),
+    ] {
+        std::fs::write(dir.path().join("t.csv"), csv).expect("write");
+        std::fs::write(dir.path().join("p.toml"), "[trace]\npath = \"t.csv\"\n").expect("write");
+        let (code, _, err) =
+            teleop_in(dir.path(), &["sim", "--profile", "p.toml", "--out", "o", "--no-plots"]);
+        assert_eq!(code, Some(2), "{csv:?}: {err}");
+        assert!(err.contains("trace.path") && err.contains(needle), "{csv:?}: {err}");
+        assert!(!dir.path().join("o").exists());
+    }
+}
+
+#[test]
+fn a_trace_replays_at_its_recorded_pace() {
+    // One row a second, the delay stepping up only at 5 s. Replayed per
+    // sample (the old bug) the 1 kHz run met the step at its sixth tick.
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(d.join("t.csv"), "t_s,delay_ms\n0,10\n1,10\n2,10\n3,10\n4,10\n5,300\n").expect("write");
+    std::fs::write(d.join("p.toml"), "[trace]\npath = \"t.csv\"\n").expect("write");
+    let (code, _, err) = teleop_in(d, &["sim", "--profile", "p.toml", "--out", "o", "--no-plots"]);
+    assert!(matches!(code, Some(0 | 4)), "{err}");
+    let s = support::read_summary(&d.join("o/summary.json"));
+    let a = s.network.m2s.segments[0].achieved.delay_ms.as_ref().expect("achieved");
+    // Four seconds at 10 ms, one rising to 300 ms, the last second at 300.
+    assert!((a.p50 - 10.0).abs() < 1.0, "p50 {} ms: the trace ran faster than recorded", a.p50);
+    assert!(a.max > 250.0, "max {} ms: the step at 5 s never came", a.max);
+    // The shipped example: one row per 100 ms, 600 rows, a minute.
+    let (code, out, err) = teleop_in(d, &["profile", "show", "trace-replay"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("trace of 600 rows over 60.0 s, looped"), "{out}");
+}
+
+#[test]
+fn from_ping_writes_only_what_the_loader_takes_and_never_overwrites() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(
+        d.join("neg.txt"),
+        "64 bytes from h: icmp_seq=1 ttl=57 time=20 ms\n64 bytes from h: icmp_seq=2 ttl=57 time=-3 ms\n",
+    )
+    .expect("write");
+    let (code, _, err) = teleop_in(d, &["profile", "from-ping", "neg.txt", "--out", "t.csv"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("line 2: time=-3 ms"), "{err}");
+    assert!(!d.join("t.csv").exists());
+    std::fs::write(
+        d.join("ok.txt"),
+        "[10.0] 64 bytes from h: icmp_seq=1 ttl=57 time=20 ms\n[10.5] 64 bytes from h: icmp_seq=3 ttl=57 time=22 ms\n",
+    )
+    .expect("write");
+    std::fs::write(d.join("mine.csv"), "keep me").expect("write");
+    let (code, _, err) = teleop_in(d, &["profile", "from-ping", "ok.txt", "--out", "mine.csv"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--out mine.csv: exists") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("mine.csv")).expect("kept"), "keep me");
+    let (code, _, err) = teleop_in(d, &["profile", "from-ping", "ok.txt", "--out", "ok.txt", "--force"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("is the input"), "{err}");
+    let (code, _, err) = teleop_in(d, &["profile", "from-ping", "ok.txt", "--out", "t.csv"]);
+    assert_eq!(code, Some(0), "{err}");
+    // The trace it wrote loads as a profile.
+    std::fs::write(d.join("p.toml"), "[trace]\npath = \"t.csv\"\n").expect("write");
+    let (code, _, err) = teleop_in(d, &["profile", "show", "./p.toml"]);
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
+fn export_never_overwrites_without_force_nor_the_runs_own_files() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(d.join("short.toml"), "duration_s = 0.2\n").expect("write");
+    let (code, _, err) = teleop_in(d, &["sim", "short.toml", "--out", "s", "--no-plots"]);
+    assert_eq!(code, Some(0), "{err}");
+    let before = std::fs::read(d.join("s/master.csv")).expect("csv");
+    let (code, _, err) = teleop_in(d, &["export", "s", "--mcap", "s/master.csv", "--force"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("one of the run's own files"), "{err}");
+    assert_eq!(std::fs::read(d.join("s/master.csv")).expect("csv"), before, "the input was written over");
+    std::fs::write(d.join("old.mcap"), "mine").expect("write");
+    let (code, _, err) = teleop_in(d, &["export", "s", "--mcap", "old.mcap"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--mcap old.mcap: exists"), "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("old.mcap")).expect("kept"), "mine");
+    let (code, _, err) = teleop_in(d, &["export", "s", "--mcap", "old.mcap", "--force"]);
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
+fn a_full_stdout_never_panics_and_keeps_the_exit_code() {
+    let dir = tmp();
+    std::fs::write(dir.path().join("short.toml"), "duration_s = 0.2\n").expect("write");
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
+    for (args, code) in [
+        (&["sim", "short.toml", "--out", "a", "--no-plots"][..], 0),
+        (&["profile", "list"][..], 0),
+        (&["profile", "show", "lan"][..], 0),
+    ] {
+        let mut c = teleop();
+        c.current_dir(dir.path()).args(args).stdout(full.try_clone().expect("dup"));
+        let o = run_with_watchdog(c, Duration::from_secs(60));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    // The results still went to their files.
+    assert!(dir.path().join("a/summary.json").exists());
+}
+
+#[test]
+fn watch_without_a_terminal_refuses_pointing_at_headless() {
+    let dir = tmp();
+    let (code, _, err) = teleop_in(dir.path(), &["watch", "--instance", &support::instance("notty")]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("stdout is not one") && err.contains("--headless"), "{err}");
+}
+
+#[test]
+fn a_link_lost_to_the_end_is_not_all_resumed() {
+    let dir = tmp();
+    std::fs::write(
+        dir.path().join("dead.toml"),
+        "[delay]\nkind = \"constant\"\nms = 100\n[loss]\nmodel = \"bernoulli\"\np = 1.0\n",
+    )
+    .expect("write");
+    let (code, _, err) =
+        teleop_in(dir.path(), &["sim", "--profile", "dead.toml", "--out", "o", "--no-plots"]);
+    assert_eq!(code, Some(4), "{err}");
+    assert!(err.contains("not all resumed") && err.contains("slave ended in link_lost"), "{err}");
+    assert!(!err.contains("all resumed;"), "{err}");
+    let s = support::read_summary(&dir.path().join("o/summary.json"));
+    assert_eq!(s.safety.slave.ended_in, teleop_common::safety::Mode::LinkLost);
+}
+
+#[test]
+fn a_queue_that_would_not_fit_in_memory_is_refused_before_anything_starts() {
+    let toml = "duration_s = 86400\nrate_hz = 1000\n[[faults]]\nkind = \"freeze\"\ntarget = \"channel\"\nat_s = 1\nduration_s = 80000\n";
+    refused(&["run"], &("a freeze of most of a day", toml, &[], "m2s queue would need room for"), 2);
+}
+
+#[test]
+fn values_refused_in_a_scenario_are_refused_on_the_command_line() {
+    refused(
+        &["run"],
+        &(
+            "a spin of 20 ms",
+            "",
+            &["--spin-us", "20000"],
+            "--spin-us = 20000: allowed: a spin window from 0 to 10000 µs",
+        ),
+        2,
+    );
+    refused(&["run"], &("two CPUs", "", &["--cpu", "0,1"], "--cpu = 0,1: allowed: one CPU"), 2);
+    let dir = tmp();
+    std::fs::write(dir.path().join("push.csv"), "t_s,tau\n0,1e300\n1,0\n").expect("write");
+    std::fs::write(dir.path().join("s.toml"), "[master.human]\nkind = \"csv\"\npath = \"push.csv\"\n")
+        .expect("write");
+    let (code, _, err) = teleop_in(dir.path(), &["sim", "s.toml", "--out", "o"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("master.human.path") && err.contains("row 1 has 1e300"), "{err}");
+    let mut c = teleop();
+    c.current_dir(dir.path()).args(["profile", "list"]).env("TELEOP_PROFILES", dir.path().join("missing"));
+    let o = run_with_watchdog(c, Duration::from_secs(30));
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a directory"));
+}
+
+#[test]
+fn report_refuses_logs_of_two_runs_and_uses_the_runs_own_scenario() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(d.join("s.toml"), "duration_s = 0.3\n").expect("write");
+    for (out, inst) in [("r1", "splice1"), ("r2", "splice2")] {
+        let (code, _, err) = teleop_in(
+            d,
+            &[
+                "run",
+                "s.toml",
+                "--clock",
+                "virtual",
+                "--no-plots",
+                "--instance",
+                &support::instance(inst),
+                "--out",
+                out,
+            ],
+        );
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let a = support::read_summary(&d.join("r1/summary.json"));
+    let b = support::read_summary(&d.join("r2/summary.json"));
+    assert!(a.run_id.is_some() && a.run_id != b.run_id, "{:?} {:?}", a.run_id, b.run_id);
+    // The scenario changes after the run: report reads the run's copy.
+    std::fs::write(d.join("s.toml"), "duration_s = 0.8\n").expect("write");
+    let (code, _, err) = teleop_in(d, &["report", "r1"]);
+    assert_eq!(code, Some(0), "{err}");
+    let again = support::read_summary(&d.join("r1/summary.json"));
+    assert_eq!(again.ticks, 300, "report re-read the changed scenario");
+    // A slave log of the other run is refused, naming both.
+    std::fs::copy(d.join("r2/slave.tlog"), d.join("r1/slave.tlog")).expect("copy");
+    let (code, _, err) = teleop_in(d, &["report", "r1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("slave.tlog belongs to run") && err.contains("files of two runs are never mixed"),
+        "{err}"
+    );
+}
+
+#[test]
+fn sweeps_refuse_axes_that_change_nothing_and_points_of_another_sweep() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(d.join("over.toml"), "profile = \"lan\"\n[axes]\n\"network.tm_s\" = [0.1, 0.3]\n")
+        .expect("write");
+    let (code, _, err) = teleop_in(d, &["sweep", "over.toml", "--out", "o", "--no-plots"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("changes nothing") && err.contains("replaces the base's network delays"), "{err}");
+    std::fs::write(d.join("base.toml"), "duration_s = 0.2\n").expect("write");
+    std::fs::write(
+        d.join("a.toml"),
+        "base = \"base.toml\"\n[axes]\n\"network.tm_s\" = { from = 0.1, to = 0.3, step = 0.1 }\n",
+    )
+    .expect("write");
+    let (code, out, err) = teleop_in(d, &["sweep", "a.toml", "--out", "sw", "--no-plots", "--shard", "0/2"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("sweep: 3 points"), "step 0.1 from 0.1 to 0.3 is three values: {out}");
+    // The base changes: resuming it, or merging its shards, is another sweep.
+    std::fs::write(d.join("base.toml"), "duration_s = 0.3\n").expect("write");
+    let (code, _, err) =
+        teleop_in(d, &["sweep", "a.toml", "--out", "sw", "--no-plots", "--shard", "0/2", "--resume"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("belongs to sweep") && err.contains("never mixed"), "{err}");
+    // Reported from elsewhere, a relative base still resolves (and is found changed).
+    let (code, _, err) =
+        teleop_in(std::path::Path::new("/"), &["report", d.join("sw").to_str().expect("utf8")]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("changed since the sweep ran"), "{err}");
+}

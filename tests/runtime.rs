@@ -533,7 +533,16 @@ fn a_side_stopped_by_sigterm_is_a_fault_not_a_finish() {
     // figures stop there.
     let t = fault.t_s.expect("fault time");
     assert!(t > 0.5 && t < 25.0, "fault at {t} s");
-    assert_eq!(j.valid_until_s, t);
+    // The tracking figures stop at the fault, or where the stopped side's log
+    // ends if that is earlier (the supervisor notices a stop a little later).
+    let (slave, _) = support::csv_table(&out.join("slave.csv"));
+    let logged_s = slave.len() as f64 / 1000.0;
+    assert!(
+        j.valid_until_s <= t && j.valid_until_s > t - 0.5,
+        "valid until {} s, fault at {t} s",
+        j.valid_until_s
+    );
+    assert!((j.valid_until_s - t.min(logged_s)).abs() < 1e-9, "{} vs {t} / {logged_s}", j.valid_until_s);
     assert!(j.settle_time_s.is_none());
     assert!(j.timing.expect("timing").slave.end.ended_in_order, "the slave's log is complete to its stop");
 }
@@ -774,7 +783,7 @@ fn real_time_settings_are_applied_or_refused_and_recorded() {
     // Out-of-range values are refused before anything starts.
     for (args, needle) in [
         (vec!["--rt-priority", "150"], "--rt-priority = 150"),
-        (vec!["--cpu", "64"], "--cpu = [64]"),
+        (vec!["--cpu", "64"], "--cpu = 64: allowed"),
         (vec!["--cpu-dma-latency", "soon"], "--cpu-dma-latency = \"soon\""),
     ] {
         let mut a = vec![sc, "--instance", &inst];
@@ -839,4 +848,27 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
         assert!(released > 500, "{dir}: {released} released");
     }
     assert!(j.max_abs_err.iter().all(|e| *e < 0.5), "{:?}", j.max_abs_err);
+}
+
+#[test]
+fn a_delay_that_grows_loses_nothing_and_stays_bit_identical_to_sim() {
+    // Issue 22: the channel's queue used to be sized for the first profile
+    // only; a switch from 0.1 s to 2 s dropped ~2 400 samples no counter showed.
+    let tmp = tempfile::tempdir().expect("tmp");
+    std::fs::write(tmp.path().join("slow.toml"), "[delay]\nkind = \"constant\"\nms = 2000\n").expect("write");
+    let sc = tmp.path().join("grow.toml");
+    std::fs::write(
+        &sc,
+        "name = \"grow\"\nduration_s = 4.0\n[network]\ntm_s = 0.1\nts_s = 0.1\n\
+         [[channel.schedule]]\nat_s = 1.0\nm2s = \"slow.toml\"\n",
+    )
+    .expect("write");
+    let (_, jr, _) = sim_and_virtual_agree(&sc, "grow", 0);
+    let c = jr.channel.as_ref().expect("channel");
+    let m2s = &c.m2s;
+    assert_eq!(m2s.dropped_queue_full, 0, "a full queue dropped samples");
+    // Every sample taken in was released, or was due after the run's end.
+    assert_eq!(m2s.samples_in, 4000);
+    assert_eq!(m2s.samples_out + m2s.undelivered_at_end, 4000, "{m2s:?}");
+    assert!(m2s.undelivered_at_end >= 1990, "2 s of samples due after the end: {}", m2s.undelivered_at_end);
 }

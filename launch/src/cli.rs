@@ -8,10 +8,23 @@ use teleop_common::scenario::{OnFault, Overrides};
 use teleop_common::vocab::ClockMode;
 pub use teleop_runtime::args::RtArgs;
 
+/// What every command's exit code means (printed under `--help`).
+pub const EXIT_CODES: &str = "Exit codes: 0 completed (a warning line after link losses that all resumed); \
+1 faulted; 2 refused input or an error before anything ran; 3 diverged; 4 ran to the end with a side still \
+in its safe state (a link loss that never resumed); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP). A closed or \
+full stdout never changes the exit code.";
+
 /// Teleop: bilateral teleoperation with the adaptive fuzzy NFTSM controller over
 /// delayed links.
 #[derive(Debug, Parser)]
-#[command(name = "teleop", version, about, propagate_version = true)]
+#[command(
+    name = "teleop",
+    version,
+    about = "Teleop: bilateral teleoperation under delay (the adaptive fuzzy NFTSM of Yang, Hua and Guan): \
+             simulate, run the three processes, soak, sweep, report, export, watch",
+    after_help = EXIT_CODES,
+    propagate_version = true
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -22,14 +35,18 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run both sides in one process in virtual time (the reference run).
+    #[command(after_help = EXIT_CODES)]
     Sim(SimArgs),
     /// Run master, slave and channel as three processes over shared memory.
+    #[command(after_help = EXIT_CODES)]
     Run(RunArgs),
     /// Run the three processes for a long time and report loop timing.
+    #[command(after_help = EXIT_CODES)]
     Soak(SoakArgs),
     /// Rebuild a directory's outputs: a run's or a soak's from its logs (after a
     /// crash, or with a newer teleop); a simulation's by running it again and
-    /// comparing.
+    /// comparing; a sweep's from its points.
+    #[command(after_help = EXIT_CODES)]
     Report(ReportArgs),
     /// The paper's comparisons in one command: all six controllers on its
     /// scenario, its figures 2-22 under their numbers, and report.html.
@@ -301,10 +318,13 @@ pub struct SoakArgs {
 /// `teleop report`.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// A `teleop run` or `teleop soak` output directory (with master.tlog,
-    /// slave.tlog, channel.tlog and process.json). A run's CSVs and summary.json
-    /// are written again; a soak's soak.json, plots and soak.html (keeping the
-    /// resource samples and baseline already in its soak.json).
+    /// A `teleop run`, `soak`, `sim` or `sweep` output directory. A run's CSVs
+    /// and summary.json are written again from its logs (refused if they name
+    /// two runs); a soak's soak.json, plots and soak.html (keeping the resource
+    /// samples and baseline already in its soak.json); a simulation is run
+    /// again from its sim.json and its copy of the scenario, and each file
+    /// compared; a sweep's sweep.csv, sweep.json and figures are rebuilt from
+    /// its points.
     pub dir: PathBuf,
 }
 
@@ -404,7 +424,7 @@ pub struct SweepArgs {
     #[command(subcommand)]
     pub cmd: Option<SweepCmd>,
     /// The sweep spec (TOML): `base`, `controllers`, `mode`, `profile`, `[axes]`
-    /// (README "Sweeps").
+    /// (README "`teleop sweep`: where each controller stops working").
     pub spec: Option<PathBuf>,
     /// Output directory (refused if not empty, unless --force or --resume).
     #[arg(long)]

@@ -163,6 +163,20 @@ pub fn check_out_dir(dir: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
+/// A size in the unit that reads best: `812 B`, `3.4 MB`, `5806.08 GB`.
+pub fn bytes_words(b: u64) -> String {
+    let x = b as f64;
+    if x >= 1e9 {
+        format!("{:.2} GB", x / 1e9)
+    } else if x >= 1e6 {
+        format!("{:.1} MB", x / 1e6)
+    } else if x >= 1e3 {
+        format!("{:.1} kB", x / 1e3)
+    } else {
+        format!("{b} B")
+    }
+}
+
 /// Bytes of one CSV row, an upper estimate (the paper's NFTSM rows average 507).
 pub const CSV_ROW_BYTES: u64 = 560;
 /// Bytes of one side's full tick entry in its log, an upper estimate (about 256).
@@ -201,14 +215,13 @@ pub fn check_disk(dir: &Path, needs: &[DiskNeed]) -> Result<()> {
     };
     let Some(free) = free else { return Ok(()) };
     if total.saturating_add(total / 10) > free {
-        let gb = |b: u64| b as f64 / 1e9;
         let parts: Vec<String> =
-            needs.iter().map(|n| format!("{:.2} GB for {}", gb(n.bytes), n.what)).collect();
+            needs.iter().map(|n| format!("{} for {}", bytes_words(n.bytes), n.what)).collect();
         anyhow::bail!(
-            "needs {:.2} GB of disk ({}), {:.2} GB free in {}; shorten duration_s, lower rate_hz, or free space",
-            gb(total),
+            "needs {} of disk ({}), {} free in {}; shorten duration_s, lower rate_hz, or free space",
+            bytes_words(total),
             parts.join(", "),
-            gb(free),
+            bytes_words(free),
             dir.display()
         );
     }

@@ -41,6 +41,13 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
     let code = print_results(&sc, &summaries, out);
     let labelled: Vec<(String, &Traces)> =
         runs.iter().filter_map(|(s, t)| Some((s.controller_label(), t.as_ref()?))).collect();
+    // The paper's figures and page are written after the simulations: partial
+    // until the marker goes.
+    let marker = out.join(crate::sim_cmd::INCOMPLETE_MARKER);
+    crate::output::write_replacing(
+        &marker,
+        "teleop paper was writing its figures here and did not finish: run teleop paper again\n",
+    )?;
     let mut figures = write(out, &paper_figures(&labelled))?;
     // Then the comparisons `--controller all` draws: every law on one axis.
     figures.extend(write(out, &crate::figures::comparison_figures(&labelled))?);
@@ -56,6 +63,7 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
     ];
     let path = out.join(crate::pages::REPORT_HTML);
     std::fs::write(&path, page("Yang, Hua and Guan, reproduced by Teleop", &sections))?;
+    std::fs::remove_file(&marker)?;
     crate::console::out(&format!("the paper's figures 2-22 and report.html in {}", out.display()));
     Ok(code)
 }

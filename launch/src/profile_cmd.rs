@@ -84,8 +84,25 @@ pub fn describe(p: &Profile) -> String {
 pub fn run(cmd: &ProfileCmd) -> Result<()> {
     match cmd {
         ProfileCmd::List => {
+            if let Some(dir) = teleop_common::network::library_dir()
+                && !dir.is_dir()
+            {
+                bail!(
+                    "the profile library {} is not a directory (TELEOP_PROFILES = {:?}); allowed: a directory of \
+                     profile .toml files, or TELEOP_PROFILES unset for the shipped library",
+                    dir.display(),
+                    std::env::var("TELEOP_PROFILES").unwrap_or_default()
+                );
+            }
+            let names = library_names();
+            if names.is_empty() {
+                bail!(
+                    "the profile library {} holds no profile (.toml file)",
+                    teleop_common::network::library()
+                );
+            }
             crate::console::out(&format!("profiles in {}:", teleop_common::network::library()));
-            for name in library_names() {
+            for name in names {
                 let p = Profile::load(&name)?;
                 crate::console::out(&format!("  {name:<16} {}", p.description));
                 crate::console::out(&format!("  {:<16} {}", "", describe(&p)));

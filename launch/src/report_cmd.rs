@@ -151,6 +151,7 @@ fn sim_report(dir: &Path) -> Result<ExitCode> {
         &config.overrides,
     )?;
     let files = result_files(&config)?;
+    let interrupted = dir.join(crate::sim_cmd::INCOMPLETE_MARKER).exists();
     let before: Vec<Option<u64>> = files.iter().map(|f| digest(&dir.join(f))).collect();
     let summaries = simulate_config(&config, &sc, dir)?;
     let code = print_results(&sc, &summaries, dir);
@@ -159,6 +160,7 @@ fn sim_report(dir: &Path) -> Result<ExitCode> {
         let word = match (old, digest(&dir.join(f))) {
             (None, _) => "rebuilt (it was missing)",
             (Some(a), Some(b)) if a == b => "identical",
+            _ if interrupted => "rebuilt (the simulation had been interrupted while writing it)",
             _ => {
                 changed.push(f.display().to_string());
                 "changed"

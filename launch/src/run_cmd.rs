@@ -363,11 +363,21 @@ fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
         bail!("--rt-priority = {p}: allowed: a SCHED_FIFO priority from 1 to 99");
     }
     let ncpu = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if args.rt.cpu.len() > 3 || args.rt.cpu.iter().any(|c| *c >= ncpu) {
+    if !matches!(args.rt.cpu.len(), 0 | 1 | 3) || args.rt.cpu.iter().any(|c| *c >= ncpu) {
         bail!(
-            "--cpu = {:?}: allowed: one CPU or three (master,slave,channel), each from 0 to {}",
-            args.rt.cpu,
+            "--cpu = {}: allowed: one CPU (all three processes on it) or three (master,slave,channel), each \
+             from 0 to {}",
+            args.rt.cpu.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(","),
             ncpu - 1
+        );
+    }
+    // The same bound as `[realtime] spin_us` in a scenario.
+    if let Some(s) = args.rt.spin_us
+        && s > teleop_common::scenario::limits::MAX_SPIN_US
+    {
+        bail!(
+            "--spin-us = {s}: allowed: a spin window from 0 to {} µs",
+            teleop_common::scenario::limits::MAX_SPIN_US
         );
     }
     if sc.timing.rate_hz > MAX_RUNTIME_RATE_HZ {
@@ -1146,7 +1156,11 @@ fn convert_from(
     faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
     // The tracking figures cover the run up to its first fault (after it the
     // survivors acted on stale or missing data); the CSVs keep every tick.
-    let valid_until_s = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
+    // Nor past the end of what both sides logged (a run interrupted at 0.84 s
+    // is valid until 0.84 s, not the scenario's end).
+    let last = |r: &[teleop_common::tick::TickRecord<2>]| r.last().map_or(0, |t| t.k + 1);
+    let logged_s = last(&mr).min(last(&sr)) as f64 / sc.timing.rate_hz;
+    let valid_until_s = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s.min(logged_s), f64::min);
     write_side_csv(&out.join("master.csv"), &mr)?;
     write_side_csv(&out.join("slave.csv"), &sr)?;
     let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);

@@ -428,6 +428,15 @@ pub fn simulate_config_traced(
         config.scenario_sha256 = keep_scenario_copy(config.scenario.as_deref(), out)?;
     }
     let config = &config;
+    // Until every file is written the directory says it is partial: a sim
+    // interrupted (Ctrl-C) or failed midway leaves this marker beside its
+    // truncated files, and `teleop report` rebuilds them.
+    let marker = out.join(INCOMPLETE_MARKER);
+    crate::output::write_replacing(
+        &marker,
+        "teleop was writing this directory and did not finish (interrupted or failed): its files are \
+         partial; teleop report DIR runs the simulation again\n",
+    )?;
     let path = out.join(SIM_CONFIG_FILE);
     crate::output::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
     let kinds = controllers(&config.controller)?;
@@ -477,11 +486,17 @@ pub fn simulate_config_traced(
                 figures,
             )?;
         }
+        std::fs::remove_file(&marker).with_context(|| format!("removing {}", marker.display()))?;
         Ok(runs)
     } else {
-        Ok(vec![one(kinds[0], out.to_path_buf())?])
+        let run = one(kinds[0], out.to_path_buf())?;
+        std::fs::remove_file(&marker).with_context(|| format!("removing {}", marker.display()))?;
+        Ok(vec![run])
     }
 }
+
+/// The file a simulation's directory holds while it is being written.
+pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
 
 /// The result files of a simulation in `dir` (one directory per controller
 /// with `--controller all`), relative to `dir`.

@@ -16,6 +16,7 @@ import collections
 import ctypes
 import struct
 import time
+import warnings
 
 import iceoryx2 as iox2
 
@@ -34,6 +35,7 @@ __all__ = [
     "STREAMS",
     "Sample",
     "Tap",
+    "TapOverflowWarning",
     "WireLayoutError",
     "WIRE_LAYOUT_VERSION",
     "to_numpy",
@@ -46,6 +48,12 @@ STREAMS = ("master_to_channel", "slave_to_channel", "channel_to_slave", "channel
 
 class WireLayoutError(RuntimeError):
     """A service declares another wire layout than this package speaks."""
+
+
+class TapOverflowWarning(UserWarning):
+    """The tap fell behind: a stream's queue (1024 samples) was full when it
+    read, so it lost samples of its own (never the run's). ``Tap.missed``
+    counts the sequence numbers it never saw, per stream."""
 
 
 _SampleBase = collections.namedtuple(
@@ -74,6 +82,8 @@ class Sample(_SampleBase):
 # WireSample as one unpack (docs/WIRE.md): 5 u64, 2 u32, 4 × 2 f64. One C call
 # per sample instead of a ctypes attribute access per field.
 _WIRE = struct.Struct("<5Q2I8d")
+#: A data service's queue per subscriber (docs/WIRE.md).
+_QUEUE = 1024
 assert _WIRE.size == ctypes.sizeof(WireSample)
 
 
@@ -100,6 +110,11 @@ class Tap:
         self._factories = {}
         self.epoch_ns = None
         self.ended = {}
+        #: Per stream: sequence numbers this tap never saw between ones it did
+        #: (its queue overflowed, or a sender held ticks).
+        self.missed = {leaf: 0 for leaf in STREAMS}
+        self._last_seq = {}
+        self._warned = set()
 
     def __enter__(self):
         return self
@@ -208,12 +223,29 @@ class Tap:
         out = []
         for leaf in STREAMS:
             sub = self._subs.get(leaf)
+            n = 0
             while sub is not None:
                 got = sub.receive()
                 if got is None:
                     break
-                out.append(self._sample(leaf, ctypes.string_at(got.payload_ptr, _WIRE.size)))
+                s = self._sample(leaf, ctypes.string_at(got.payload_ptr, _WIRE.size))
                 got.delete()
+                last = self._last_seq.get(leaf)
+                if last is not None and s.seq > last + 1:
+                    self.missed[leaf] += s.seq - last - 1
+                if last is None or s.seq > last:
+                    self._last_seq[leaf] = s.seq
+                out.append(s)
+                n += 1
+            if n >= _QUEUE and leaf not in self._warned:
+                self._warned.add(leaf)
+                warnings.warn(
+                    TapOverflowWarning(
+                        f"tap on {self.instance!r} fell behind on {leaf}: its queue of {_QUEUE} samples was "
+                        f"full, so it lost samples of its own (tap.missed counts them; poll more often)"
+                    ),
+                    stacklevel=2,
+                )
         return out
 
     @property
@@ -241,27 +273,51 @@ class Tap:
 
 
 def to_numpy(samples):
-    """The samples as a numpy structured array with WireSample's fields
-    (``seq``, ``tick_mono_ns``, …, ``q`` of shape (n, 2), …)."""
+    """The samples as a numpy structured array, one row a sample, with every
+    field of ``Sample``: ``stream`` and ``state`` as names, ``t_s`` (NaN
+    before the tap saw START), the raw times (ns), ``state_code`` (the wire's
+    number), ``flags``, ``q``/``qd``/``qdd``/``tau`` of shape (n, 2), and
+    ``delay_ms`` (the achieved delay of a released sample; NaN on the way in)."""
     import numpy as np
 
-    dtype = np.dtype(WireSample)
-    rows = np.zeros(len(samples), dtype=dtype)
     codes = {v: k for k, v in STATES.items()}
+    dtype = np.dtype(
+        [
+            ("stream", "U20"),
+            ("seq", "u8"),
+            ("t_s", "f8"),
+            ("tick_mono_ns", "u8"),
+            ("publish_ns", "u8"),
+            ("release_ns", "u8"),
+            ("due_ns", "u8"),
+            ("state", "U12"),
+            ("state_code", "u4"),
+            ("flags", "u4"),
+            ("q", "f8", (2,)),
+            ("qd", "f8", (2,)),
+            ("qdd", "f8", (2,)),
+            ("tau", "f8", (2,)),
+            ("delay_ms", "f8"),
+        ]
+    )
+    rows = np.zeros(len(samples), dtype=dtype)
+    nan = float("nan")
     for i, s in enumerate(samples):
         rows[i] = (
+            s.stream,
             s.seq,
+            nan if s.t_s is None else s.t_s,
             s.tick_mono_ns,
             s.publish_ns,
             s.release_ns,
             s.due_ns,
+            s.state,
             codes.get(s.state, 0),
             s.flags,
             s.q,
             s.qd,
             s.qdd,
             s.tau,
+            nan if s.delay_ms is None else s.delay_ms,
         )
     return rows
-
-

@@ -166,6 +166,14 @@ class TapARealRun(unittest.TestCase):
         first = [s for s in self.samples if s.stream == "master_to_channel"][0]
         self.assertEqual(int(rows["seq"][0]), first.seq)
         self.assertEqual(tuple(rows["q"][0]), first.q)
+        self.assertEqual(rows["stream"][0], "master_to_channel")
+        self.assertEqual(rows["state"][0], first.state)
+        if first.t_s is not None:
+            self.assertAlmostEqual(float(rows["t_s"][0]), first.t_s)
+        self.assertTrue(all(d != d for d in rows["delay_ms"]), "samples on the way in have no delay")
+        released = [s for s in self.samples if s.stream == "channel_to_slave"]
+        rrows = teleop_tap.to_numpy(released)
+        self.assertAlmostEqual(float(rrows["delay_ms"][0]), released[0].delay_ms)
 
     def test_mcap_reads_back_with_the_python_reader(self):
         from mcap.reader import make_reader
@@ -182,6 +190,42 @@ class TapARealRun(unittest.TestCase):
         self.assertEqual(first["/master/tick"][1]["q"][0], float(rows[0][header.index("q1")]))
         self.assertIn("/channel/m2s", counts)
         self.assertEqual(first["/events"][0], "teleop.Event")
+
+
+class ATapThatFallsBehind(unittest.TestCase):
+    def test_it_is_warned_and_counts_what_it_missed(self):
+        # A virtual-time run goes as fast as the machine: a tap reading every
+        # 0.4 s overflows its 1024-sample queues and must say so.
+        import warnings
+
+        with tempfile.TemporaryDirectory() as d:
+            d = pathlib.Path(d)
+            scenario = d / "s.toml"
+            scenario.write_text('name = "behind"\nduration_s = 6.0\n')
+            instance = f"pyslow{os.getpid()}"
+            tap = teleop_tap.Tap(instance)
+            run = subprocess.Popen(
+                [TELEOP, "run", str(scenario), "--clock", "virtual", "--instance", instance, "--out", str(d / "r"),
+                 "--no-plots"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+            try:
+                tap.wait_attached(timeout_s=60)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    deadline = time.monotonic() + 60
+                    while not tap.run_ended and time.monotonic() < deadline:
+                        tap.poll()
+                        time.sleep(0.4)
+                    tap.poll()
+                self.assertEqual(run.wait(timeout=60), 0)
+                overflow = [w for w in caught if issubclass(w.category, teleop_tap.TapOverflowWarning)]
+                self.assertTrue(overflow, "no TapOverflowWarning from a tap that fell behind")
+                self.assertGreater(sum(tap.missed.values()), 0, tap.missed)
+            finally:
+                run.kill()
+                tap.close()
 
 
 class CommandLine(unittest.TestCase):

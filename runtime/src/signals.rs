@@ -1,18 +1,20 @@
-//! SIGINT/SIGTERM as a flag the loops poll once a tick (async-signal-safe).
+//! SIGINT/SIGTERM/SIGHUP as a flag the loops poll once a tick (async-signal-safe).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Set when SIGINT or SIGTERM arrives.
+/// Set when SIGINT, SIGTERM or SIGHUP arrives (a closed terminal stops a run
+/// as Ctrl-C does, keeping everything recorded so far).
 #[derive(Debug, Clone)]
 pub struct StopFlag(Arc<AtomicBool>);
 
 impl StopFlag {
-    /// Registers the flag for SIGINT and SIGTERM.
+    /// Registers the flag for SIGINT, SIGTERM and SIGHUP.
     pub fn install() -> std::io::Result<Self> {
         let flag = Arc::new(AtomicBool::new(false));
         signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&flag))?;
         signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&flag))?;
+        signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&flag))?;
         Ok(Self(flag))
     }
 

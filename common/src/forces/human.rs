@@ -132,6 +132,13 @@ impl<const N: usize> PiecewiseLinear<N> {
         Self::new(t_s, values)
     }
 
+    /// The first row (1-based) with a value beyond `±limit` (or not finite), and that value.
+    pub fn first_beyond(&self, limit: f64) -> Option<(usize, f64)> {
+        self.values.iter().enumerate().find_map(|(i, v)| {
+            v.iter().copied().find(|x| !(x.is_finite() && x.abs() <= limit)).map(|x| (i + 1, x))
+        })
+    }
+
     /// The interpolated value at `t` (binary search: bounded work, no allocation).
     #[inline]
     pub fn eval(&self, t: f64) -> Joints<N> {

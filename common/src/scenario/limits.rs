@@ -12,6 +12,8 @@ pub const MIN_RATE_HZ: f64 = 1.0;
 /// Fastest tick rate (Hz), in `sim` as in `run`: 10 kHz is the fastest servo
 /// loop of the systems Teleop is compared with (ros2_control, dVRK run 1-3 kHz).
 pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// The longest spin before a deadline (µs): `[realtime] spin_us`, `--spin-us`.
+pub const MAX_SPIN_US: u64 = 10_000;
 /// Longest delay of a direction (s): 60 s, beyond any terrestrial or LEO link
 /// (a geostationary hop is 0.25 s); the channel's queues hold that much.
 pub const MAX_DELAY_S: f64 = 60.0;

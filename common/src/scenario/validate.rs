@@ -203,7 +203,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
         ),
     }
     if let Some(s) = rt.spin_us {
-        if (0..=10_000).contains(&s) {
+        if (0..=super::limits::MAX_SPIN_US as i64).contains(&s) {
             realtime.spin_us = s as u64;
         } else {
             v.fail("realtime.spin_us", s, "a spin window from 0 to 10000 µs");
@@ -608,7 +608,21 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
                     HumanTorque::None
                 }
                 Ok(f) => match PiecewiseLinear::<N>::from_csv(f) {
-                    Ok(t) => HumanTorque::Table(t),
+                    Ok(t) => {
+                        // The same range as every other push's torques.
+                        if let Some((row, x)) = t.first_beyond(L::MAX_TORQUE_NM) {
+                            v.fail(
+                                &p("path"),
+                                format!("{path:?}"),
+                                format!(
+                                    "torques from -{0} to {0} N m; row {row} has {1}",
+                                    crate::scenario::short_number(L::MAX_TORQUE_NM),
+                                    crate::scenario::short_number(x)
+                                ),
+                            );
+                        }
+                        HumanTorque::Table(t)
+                    }
                     Err(e) => {
                         v.fail(
                             &p("path"),

@@ -241,16 +241,17 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         }
     }
     let identity = spec.identity();
-    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
-    let source = Source { spec_dir: spec.dir().to_path_buf(), identity: identity.clone() };
-    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")
-        .with_context(|| format!("writing {}", out.join(SOURCE_FILE).display()))?;
+    // Points of another sweep are refused before anything here is written.
     let done: std::collections::HashSet<usize> = if args.resume {
         saved_points(out, &identity, spec.len())?.iter().map(|r| r.index).collect()
     } else {
         Default::default()
     };
+    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
+    let source = Source { spec_dir: spec.dir().to_path_buf(), identity: identity.clone() };
+    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")
+        .with_context(|| format!("writing {}", out.join(SOURCE_FILE).display()))?;
     let todo: Vec<usize> = (0..spec.len())
         .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
         .filter(|i| !done.contains(i))
@@ -396,12 +397,21 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
         .map(|s| parse_shard(&s))
         .transpose()?;
     let expected = shard.map_or(spec.len(), |(s, n)| (0..spec.len()).filter(|i| i % n == s).count());
+    if let (Some((s, n)), Some(r)) =
+        (shard, all.iter().find(|r| shard.is_some_and(|(s, n)| r.index % n != s)))
+    {
+        bail!(
+            "{}: point {} is not of shard {s}/{n}: files of two sweeps are never mixed",
+            dir.display(),
+            r.index
+        );
+    }
     if all.len() != expected {
         bail!(
             "{}: {} of {expected} points have results ({} missing): finish it with teleop sweep --resume",
             dir.display(),
             all.len(),
-            expected - all.len()
+            expected.saturating_sub(all.len())
         );
     }
     output::write(dir, &spec, &all, shard, true)?;
