@@ -209,6 +209,35 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
     let (dm, ds) = (&p.master.2, &p.slave.2);
     // Each host wrote its own side; the master host the merged run.
     assert!(ds.join("slave.csv").exists() && !ds.join("master.csv").exists());
+    // The slave host's directory of another run is refused by `teleop merge`
+    // (a copy of this one under another run id), and nothing is copied.
+    let other = tmp.path().join("other-slave");
+    std::fs::create_dir_all(&other).expect("mkdir");
+    for e in std::fs::read_dir(ds).expect("slave dir").flatten() {
+        if e.path().is_file() {
+            std::fs::copy(e.path(), other.join(e.file_name())).expect("copy");
+        }
+    }
+    let config = std::fs::read_to_string(other.join("process.json")).expect("process.json");
+    let mut j: serde_json::Value = serde_json::from_str(&config).expect("json");
+    j["run_id"] = serde_json::Value::String("20000101T000000Z-00000000".into());
+    std::fs::write(other.join("process.json"), j.to_string()).expect("write");
+    let before = std::fs::read(dm.join("summary.json")).expect("summary");
+    let o = support::run_with_watchdog(
+        {
+            let mut c = teleop();
+            c.arg("merge").arg(dm).arg(&other);
+            c
+        },
+        Duration::from_secs(60),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("files of two runs are never mixed") && err.contains("20000101T000000Z-00000000"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(dm.join("summary.json")).expect("summary"), before, "merge wrote something");
     assert_eq!(std::fs::read(dm.join("slave.csv")).unwrap(), std::fs::read(ds.join("slave.csv")).unwrap());
     // Tracking as on one host: the 0.6 s target delay enforced on top of the real one.
     let dq = max_abs_dq(&dm.join("master.csv"), &same.join("master.csv"))

@@ -123,9 +123,17 @@ fn an_interrupted_soak_still_writes_its_report() {
     run.wait_for_all(&["[slave]", "ready ticks="], Duration::from_secs(30));
     std::thread::sleep(Duration::from_secs(4));
     kill(Pid::from_raw(run.child.id() as i32), Signal::SIGINT).expect("SIGINT");
-    let (status, log, _) = run.wait(Duration::from_secs(60));
+    let (status, log, stdout) = run.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(130), "{log}");
     let j = read_soak(&out.join("soak.json"));
+    // It says it stopped early, and how far it ran.
+    assert!(
+        j.stopped_early && j.ran_s > 2.0 && j.ran_s < 60.0,
+        "ran {} s, stopped early {}",
+        j.ran_s,
+        j.stopped_early
+    );
+    assert!(stdout.contains("STOPPED EARLY after"), "{stdout}");
     for (side, s) in j.sides.iter() {
         assert!(s.ticks > 2_000, "{side:?}: only {} ticks kept", s.ticks);
         assert!(s.process.end.ended_in_order, "{side:?}");

@@ -145,6 +145,12 @@ fn z<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
 pub struct BridgeReport {
     /// This host's side.
     pub role: Option<Role>,
+    /// This host's run id.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub run_id: String,
+    /// The other host's run id, from its `Hello`: its files must name it.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub peer_run_id: String,
     /// The link name (`teleop/<link>/…`).
     pub link: String,
     /// The clocks' offset.
@@ -294,6 +300,7 @@ fn hello(config: &ProcessConfig) -> Result<Hello, BridgeError> {
         rate_hz: sc.timing.rate_hz,
         ticks: sc.ticks(),
         controllers: [sc.master.controller.kind.name().into(), sc.slave.controller.kind.name().into()],
+        run_id: config.run_id.clone(),
     })
 }
 
@@ -458,6 +465,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     };
     report.role = Some(role);
     report.link = split.link.clone();
+    report.run_id = config.run_id.clone();
     report.restarts = restart;
 
     let session = zenoh::open(zenoh_config(&split)?).wait().map_err(z("opening the session"))?;
@@ -510,6 +518,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                     return Err(BridgeError::Mismatch { remote: remote.name(), why });
                 }
                 report.clock = Some(ready.clock);
+                report.peer_run_id = ready.hello.run_id.clone();
             }
         }
         report.write(&config.out)?;
@@ -569,6 +578,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                     if let Some(why) = hello.mismatch(&theirs) {
                         return Err(BridgeError::Mismatch { remote: remote.name(), why });
                     }
+                    report.peer_run_id = theirs.run_id.clone();
                     let epoch = to_local_ns(start.epoch_ns, offset);
                     report.epoch_ns = Some(epoch);
                     ports.command(Control::START, epoch);

@@ -183,6 +183,11 @@ pub struct Hello {
     pub ticks: u64,
     /// The controllers, master's and slave's.
     pub controllers: [String; 2],
+    /// This host's run id (each host's launcher makes its own): the other
+    /// host records it as its `peer_run_id`, so that the two hosts' files of
+    /// one run are told from another run's.
+    #[serde(default)]
+    pub run_id: String,
 }
 
 impl Hello {
@@ -273,8 +278,11 @@ mod tests {
             rate_hz: 1000.0,
             ticks: 20_000,
             controllers: ["nftsm".into(), "nftsm".into()],
+            run_id: "20261216T163512Z-3f9a1c2b".into(),
         };
         assert_eq!(a.mismatch(&a.clone()), None);
+        // Each host has its own run id: not a mismatch.
+        assert_eq!(a.mismatch(&Hello { run_id: "other".into(), ..a.clone() }), None);
         let b = Hello { rate_hz: 500.0, ticks: 10_000, ..a.clone() };
         let m = a.mismatch(&b).unwrap();
         assert!(m.contains("rate_hz 1000 here, 500 there") && m.contains("20000 ticks here"), "{m}");

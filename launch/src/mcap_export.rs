@@ -245,7 +245,7 @@ fn events(summary: &Summary) -> Vec<(f64, Value)> {
 /// A message to write: `(t_s, sequence, JSON)`.
 type Timed = (f64, u64, Value);
 
-fn channel_messages(dir: &Path, rate_hz: f64) -> Result<Option<[Vec<Timed>; 2]>> {
+fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Option<[Vec<Timed>; 2]>> {
     let has_log =
         std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?.flatten().any(|e| {
             e.file_name().to_string_lossy().starts_with("channel")
@@ -255,6 +255,15 @@ fn channel_messages(dir: &Path, rate_hz: f64) -> Result<Option<[Vec<Timed>; 2]>>
         return Ok(None);
     }
     let log = crate::logs::read_channel_logs(dir)?;
+    // The channel's logs must be of the run the summary is of.
+    let summary_file = dir.join("summary.json").display().to_string();
+    teleop_common::run_id::check_one_run(
+        run_id
+            .map(|id| (summary_file, id))
+            .into_iter()
+            .chain(log.run_ids.iter().map(|(f, id)| (f.clone(), id.as_str()))),
+    )
+    .map_err(anyhow::Error::msg)?;
     let period_ns = 1e9 / rate_hz;
     let mut out: [Vec<Timed>; 2] = [vec![], vec![]];
     let idx = |d: Direction| match d {
@@ -370,7 +379,7 @@ pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
         let channel = w.add_channel(schema, &topic, "json", &meta)?;
         sides.push((topic, channel, cols, reader.into_records(), path));
     }
-    let channel_topics = match channel_messages(dir, summary.rate_hz)? {
+    let channel_topics = match channel_messages(dir, summary.rate_hz, summary.run_id.as_deref())? {
         Some(msgs) => {
             let schema =
                 w.add_schema("teleop.ChannelSample", "jsonschema", channel_schema().to_string().as_bytes())?;

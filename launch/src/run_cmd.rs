@@ -1059,6 +1059,19 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
             theirs.split.as_ref().map(|s| s.link.clone()).unwrap_or_default()
         );
     }
+    // The slave host of this very run: its run id is the one the master
+    // host's bridge heard in its Hello (checked before anything is copied).
+    let peer = teleop_bridge::BridgeReport::read(&args.master_dir).map(|b| b.peer_run_id).unwrap_or_default();
+    if !peer.is_empty() && !theirs.run_id.is_empty() && peer != theirs.run_id {
+        bail!(
+            "{} is the slave host's directory of run {}, but {} ran with the slave host's run {peer} (its {}): \
+             files of two runs are never mixed",
+            args.slave_dir.display(),
+            theirs.run_id,
+            args.master_dir.display(),
+            teleop_bridge::REPORT_FILE
+        );
+    }
     let remote = args.master_dir.join(teleop_bridge::REMOTE_DIR);
     std::fs::create_dir_all(&remote).with_context(|| format!("creating {}", remote.display()))?;
     for (name, _) in teleop_bridge::served_files(&args.slave_dir) {
@@ -1125,13 +1138,26 @@ fn convert_from(
     if let Some(r) = remote {
         // The master → slave direction was held by the slave host's channel.
         let theirs = read_channel_logs(&r.dir)?;
-        check_one_run(
+        let remote_id = check_one_run(
             [slave.run_ids.as_slice(), theirs.run_ids.as_slice()]
                 .into_iter()
                 .flatten()
                 .map(|(f, id)| (f.clone(), id.as_str())),
         )
         .map_err(anyhow::Error::msg)?;
+        // The slave host's files are of the run this master host joined.
+        let peer = r.hosts.bridges.master.as_ref().map_or("", |b| b.peer_run_id.as_str());
+        if let Some(theirs_id) = &remote_id
+            && !peer.is_empty()
+            && peer != theirs_id
+        {
+            bail!(
+                "{}: the slave host's logs belong to run {theirs_id}, but this master host ran with the slave \
+                 host's run {peer} ({}): files of two runs are never mixed",
+                r.dir.display(),
+                out.join(teleop_bridge::REPORT_FILE).display()
+            );
+        }
         let theirs = theirs.shifted(r.master_minus_slave_ns());
         channel = channel.with_direction_from(teleop_common::vocab::Direction::MasterToSlave, theirs);
         // The slave host's swap requests, for the direction it held. A swap's

@@ -693,39 +693,48 @@ fn opt(x: Option<f64>, prec: usize) -> String {
 
 /// The comparison table of several runs, one row each.
 pub fn comparison_table(rows: &[Summary]) -> String {
+    // Every cell is right-aligned in its column with at least one space
+    // before it, so that a wide value (13.9947, 1.2e4) never runs into its
+    // neighbour.
+    let cell = |x: f64, prec: usize, w: usize| -> String {
+        let text = if x.is_finite() && x.abs() >= 10f64.powi((w as i32 - prec as i32 - 1).max(1)) {
+            format!("{x:.prec$e}", prec = prec.min(2))
+        } else {
+            format!("{x:.prec$}")
+        };
+        format!(" {text:>w$}")
+    };
+    let (w4, w1) = (7, 6);
     let mut out = String::new();
+    let group = |title: &str, w: usize| format!(" {title:>width$}", width = 4 * (w + 1) - 1);
     out.push_str(&format!(
-        "{:<7} {:>29} {:>29} {:>27} {:>8} {:>9}\n",
-        "", "max |e| (rad)", "IAE (rad s)", "max |tau| (N m)", "settle", "Thm 2"
+        "{:<7}{}{}{} {:>8} {:>9}\n",
+        "",
+        group("max |e| (rad)", w4),
+        group("IAE (rad s)", w4),
+        group("max |tau| (N m)", w1),
+        "settle",
+        "Thm 2"
     ));
+    let head = |names: [&str; 4], w: usize| names.iter().map(|n| format!(" {n:>w$}")).collect::<String>();
     out.push_str(&format!(
-        "{:<7} {:>7}{:>7}{:>7}{:>8} {:>7}{:>7}{:>7}{:>8} {:>7}{:>7}{:>7}{:>6} {:>8} {:>9}\n",
+        "{:<7}{}{}{} {:>8} {:>9}\n",
         "ctrl",
-        "em1",
-        "em2",
-        "es1",
-        "es2",
-        "em1",
-        "em2",
-        "es1",
-        "es2",
-        "tm1",
-        "tm2",
-        "ts1",
-        "ts2",
+        head(["em1", "em2", "es1", "es2"], w4),
+        head(["em1", "em2", "es1", "es2"], w4),
+        head(["tm1", "tm2", "ts1", "ts2"], w1),
         "(s)",
         "T (s)"
     ));
     for s in rows {
-        let e = &s.max_abs_err;
-        let i = &s.iae;
-        let t = &s.max_abs_tau;
+        let cells =
+            |v: &[f64], prec: usize, w: usize| v.iter().map(|x| cell(*x, prec, w)).collect::<String>();
         out.push_str(&format!(
-            "{:<7} {:>7.4}{:>7.4}{:>7.4}{:>8.4} {:>7.4}{:>7.4}{:>7.4}{:>8.4} {:>7.1}{:>7.1}{:>7.1}{:>6.1} {:>8} {:>9}\n",
+            "{:<7}{}{}{} {:>8} {:>9}\n",
             s.controller_label(),
-            e[0], e[1], e[2], e[3],
-            i[0], i[1], i[2], i[3],
-            t[0], t[1], t[2], t[3],
+            cells(&s.max_abs_err, 4, w4),
+            cells(&s.iae, 4, w4),
+            cells(&s.max_abs_tau, 1, w1),
             opt(s.settle_time_s, 3),
             theorem2_cell(s),
         ));
@@ -917,6 +926,32 @@ mod tests {
             cpu_percent: Some(cpu),
             log_truncated: false,
         }
+    }
+
+    #[test]
+    fn wide_values_of_the_comparison_table_never_run_into_each_other() {
+        let sc = Scenario::paper();
+        let m = RunMetrics::<2>::new(sc.timing.dt_s());
+        let network = NetworkSummary {
+            m2s: DirectionNetwork { segments: Vec::new() },
+            s2m: DirectionNetwork { segments: Vec::new() },
+            refused_swaps: Vec::new(),
+        };
+        let mut s = Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network);
+        s.max_abs_err = vec![0.0751, 13.9947, 123.456, 0.5];
+        s.iae = vec![1.0, 2.0, 99.9999, 1234.5];
+        s.max_abs_tau = vec![10_000.0, 65.0, 1.0, 2.0];
+        let table = comparison_table(&[s]);
+        let row = table.lines().nth(2).expect("a row");
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        // ctrl, 12 numbers, settle, Thm 2: every number its own word.
+        assert_eq!(cells.len(), 15, "{row}");
+        assert_eq!(&cells[1..3], ["0.0751", "13.9947"], "{row}");
+        for c in &cells[1..13] {
+            assert!(c.parse::<f64>().is_ok(), "{c:?} in {row}");
+        }
+        // The columns line up with the header's.
+        assert_eq!(row.len(), table.lines().nth(1).expect("header").len(), "{table}");
     }
 
     #[test]

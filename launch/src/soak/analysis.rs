@@ -290,6 +290,8 @@ pub fn analyse(
     Ok(SoakReport {
         schema_version: SOAK_SCHEMA_VERSION,
         duration_s,
+        ran_s,
+        stopped_early: ran_s + 0.5 / rate_hz < duration_s,
         rate_hz,
         instance: instance.to_string(),
         interval_s,

@@ -236,6 +236,14 @@ pub struct SoakReport {
     pub schema_version: u32,
     /// Requested duration (s).
     pub duration_s: f64,
+    /// What the sides ran (s, the later side's last tick): `duration_s` unless
+    /// the soak was stopped early (Ctrl-C) or a side died.
+    #[serde(default)]
+    pub ran_s: f64,
+    /// True when it ran less than `duration_s` (interrupted, or a side ended
+    /// early): every figure covers `ran_s` only.
+    #[serde(default)]
+    pub stopped_early: bool,
     /// Tick rate (Hz).
     pub rate_hz: f64,
     /// Instance.

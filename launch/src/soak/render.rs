@@ -302,7 +302,15 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
 }
 
 pub(crate) fn print_tables(r: &SoakReport) {
-    crate::console::out(&format!("soak of {} s at {} Hz", r.duration_s, r.rate_hz));
+    if r.stopped_early {
+        crate::console::out(&format!(
+            "soak of {} s at {} Hz, STOPPED EARLY after {:.3} s (interrupted, or a side ended): the figures \
+             cover what ran",
+            r.duration_s, r.rate_hz, r.ran_s
+        ));
+    } else {
+        crate::console::out(&format!("soak of {} s at {} Hz", r.duration_s, r.rate_hz));
+    }
     for (caption, rows) in tables(r) {
         crate::console::out(&caption);
         let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
