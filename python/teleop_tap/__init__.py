@@ -115,6 +115,7 @@ class Tap:
         self.missed = {leaf: 0 for leaf in STREAMS}
         self._last_seq = {}
         self._warned = set()
+        self._before_start = set()
 
     def __enter__(self):
         return self
@@ -165,6 +166,8 @@ class Tap:
             return False  # not created yet (or being created): try again later
         self._factories[leaf] = factory
         self._subs[leaf] = factory.subscriber_builder().create()
+        if leaf in STREAMS and self.epoch_ns is None:
+            self._before_start.add(leaf)
         return True
 
     def attach(self, streams=STREAMS):
@@ -212,6 +215,10 @@ class Tap:
                     break
                 p = got.payload().contents
                 if leaf == "control" and p.command == 1:
+                    if self.epoch_ns is not None and self.epoch_ns != p.epoch_ns:
+                        # The next run: its sequence numbers start again.
+                        self._last_seq.clear()
+                        self._before_start = set(self._subs) & set(STREAMS)
                     self.epoch_ns = p.epoch_ns
                 elif leaf == "status" and p.state in (2, 3):
                     self.ended[PROCESSES.get(p.process, str(p.process))] = STATUS_STATES[p.state]
@@ -233,6 +240,10 @@ class Tap:
                 last = self._last_seq.get(leaf)
                 if last is not None and s.seq > last + 1:
                     self.missed[leaf] += s.seq - last - 1
+                elif last is None and leaf in self._before_start and s.seq > 0:
+                    # Attached before the run started: everything before its
+                    # first sample went through its queue and was lost there.
+                    self.missed[leaf] += s.seq
                 if last is None or s.seq > last:
                     self._last_seq[leaf] = s.seq
                 out.append(s)
@@ -242,7 +253,8 @@ class Tap:
                 warnings.warn(
                     TapOverflowWarning(
                         f"tap on {self.instance!r} fell behind on {leaf}: its queue of {_QUEUE} samples was "
-                        f"full, so it lost samples of its own (tap.missed counts them; poll more often)"
+                        f"full when read, so samples beyond it were lost (tap.missed counts the sequence "
+                        f"numbers it never saw; poll more often)"
                     ),
                     stacklevel=2,
                 )

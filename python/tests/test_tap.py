@@ -195,7 +195,7 @@ class TapARealRun(unittest.TestCase):
 class ATapThatFallsBehind(unittest.TestCase):
     def test_it_is_warned_and_counts_what_it_missed(self):
         # A virtual-time run goes as fast as the machine: a tap reading every
-        # 0.4 s overflows its 1024-sample queues and must say so.
+        # 1.5 s overflows its 1024-sample queues and must say so.
         import warnings
 
         with tempfile.TemporaryDirectory() as d:
@@ -217,7 +217,7 @@ class ATapThatFallsBehind(unittest.TestCase):
                     deadline = time.monotonic() + 60
                     while not tap.run_ended and time.monotonic() < deadline:
                         tap.poll()
-                        time.sleep(0.4)
+                        time.sleep(1.5)
                     tap.poll()
                 self.assertEqual(run.wait(timeout=60), 0)
                 overflow = [w for w in caught if issubclass(w.category, teleop_tap.TapOverflowWarning)]
