@@ -10,7 +10,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Once;
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -141,7 +141,7 @@ where
     let Plot::Heatmap { title, x_label, y_label, x_ticks, y_ticks, cells } = plot else {
         return Ok(());
     };
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e:?}");
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e}");
     let (nx, ny) = (x_ticks.len().max(1), y_ticks.len().max(1));
     let values: Vec<f64> = cells.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
     let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
@@ -267,7 +267,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &Plot<'_>) -> R
 where
     DB::ErrorType: 'static,
 {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {}: {e:?}", plot.title());
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {}: {e}", plot.title());
     root.fill(&WHITE).map_err(e)?;
     match plot {
         Plot::Histogram { title, x_label, series } => {
@@ -356,7 +356,7 @@ where
     let Plot::Lines { title, x_label, y_label, series, references, .. } = plot else {
         return Ok(());
     };
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e:?}");
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e}");
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
@@ -411,9 +411,11 @@ where
 pub fn save(dir: &Path, stem: &str, plot: &Plot<'_>) -> Result<()> {
     register_font();
     let svg = dir.join(format!("{stem}.svg"));
-    draw(&SVGBackend::new(&svg, SIZE).into_drawing_area(), plot)?;
+    draw(&SVGBackend::new(&svg, SIZE).into_drawing_area(), plot)
+        .with_context(|| format!("writing the figure {}", svg.display()))?;
     let png = dir.join(format!("{stem}.png"));
-    draw(&BitMapBackend::new(&png, SIZE).into_drawing_area(), plot)?;
+    draw(&BitMapBackend::new(&png, SIZE).into_drawing_area(), plot)
+        .with_context(|| format!("writing the figure {}", png.display()))?;
     Ok(())
 }
 

@@ -144,6 +144,20 @@ struct Running {
     child: Child,
     exit: Option<ExitStatus>,
     forwarders: Vec<std::thread::JoinHandle<()>>,
+    /// The last error line the process printed (its own account of why it
+    /// ended: `telemetry: No space left on device`), for the fault's cause.
+    last_error: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+impl Running {
+    /// `exit status 1` with the process's own last error, if it printed one.
+    fn ended_with(&self, st: ExitStatus) -> String {
+        let last = self.last_error.lock().ok().and_then(|l| l.clone());
+        match last {
+            Some(e) => format!("ended with {}: {e}", describe(st)),
+            None => format!("ended with {}", describe(st)),
+        }
+    }
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -157,10 +171,20 @@ fn describe(status: ExitStatus) -> String {
     }
 }
 
-fn forward<R: std::io::Read + Send + 'static>(name: &'static str, r: R) -> std::thread::JoinHandle<()> {
+fn forward<R: std::io::Read + Send + 'static>(
+    name: &'static str,
+    r: R,
+    last_error: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(r).lines().map_while(Result::ok) {
             crate::console::err(&format!("[{name}] {line}"));
+            // The processes log as `ERROR message` (runtime::init_logging).
+            if let Some(msg) = line.trim_start().strip_prefix("ERROR ")
+                && let Ok(mut l) = last_error.lock()
+            {
+                *l = Some(msg.trim().to_string());
+            }
         }
     })
 }
@@ -178,14 +202,15 @@ fn spawn(process: Part, config: &Path, restart: Option<(u32, u64)>) -> Result<Ru
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting the {} process", process.name()))?;
     let mut forwarders = Vec::new();
+    let last_error = std::sync::Arc::new(std::sync::Mutex::new(None));
     if let Some(o) = child.stdout.take() {
-        forwarders.push(forward(process.name(), o));
+        forwarders.push(forward(process.name(), o, std::sync::Arc::clone(&last_error)));
     }
     if let Some(e) = child.stderr.take() {
-        forwarders.push(forward(process.name(), e));
+        forwarders.push(forward(process.name(), e, std::sync::Arc::clone(&last_error)));
     }
     crate::console::err(&format!("[launch] {} pid {}", process.name(), child.id()));
-    Ok(Running { process, child, exit: None, forwarders })
+    Ok(Running { process, child, exit: None, forwarders, last_error })
 }
 
 /// How supervision ended.
@@ -735,7 +760,17 @@ impl Supervisor {
                 return Outcome { ending: Ending::RanToEnd, faults: std::mem::take(&mut self.faults) };
             }
             if started.elapsed() > limit {
-                let mut o = run_fault(format!("the run did not end within {limit:?}"));
+                // Name what is still running (a stopped or frozen process).
+                let running: Vec<&Running> = self.children.iter().filter(|c| c.exit.is_none()).collect();
+                let names: Vec<&str> = running.iter().map(|c| c.process.name()).collect();
+                let mut o = run_fault(format!(
+                    "the run did not end within {limit:?}: {} still running (stopped with SIGSTOP, or hung)",
+                    names.join(", ")
+                ));
+                if let Some(f) = o.faults.first_mut() {
+                    f.process = running.first().and_then(|c| c.process.process());
+                    f.t_s = Some(sc.duration_s);
+                }
                 o.faults.splice(0..0, std::mem::take(&mut self.faults));
                 return o;
             }
@@ -897,9 +932,7 @@ impl Supervisor {
     /// The third value is true if a signal killed it.
     fn early_end(&self) -> Option<(Part, String, bool)> {
         self.children.iter().find_map(|c| match c.exit {
-            Some(st) if !st.success() => {
-                Some((c.process, format!("ended with {}", describe(st)), st.signal().is_some()))
-            }
+            Some(st) if !st.success() => Some((c.process, c.ended_with(st), st.signal().is_some())),
             Some(_) if self.stopped.contains(&c.process) => {
                 Some((c.process, "stopped before the end of the run (it was sent a signal)".into(), false))
             }
@@ -1266,4 +1299,21 @@ fn convert_from(
         )?;
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_process_s_last_error_line_is_kept_for_its_fault() {
+        let last = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let out: &'static [u8] =
+            b" INFO ready ticks=6000\nERROR telemetry writer: No space left on device (os error 28)\n INFO done\n";
+        forward("master", out, std::sync::Arc::clone(&last)).join().expect("forwarder");
+        assert_eq!(
+            last.lock().expect("lock").as_deref(),
+            Some("telemetry writer: No space left on device (os error 28)")
+        );
+    }
 }

@@ -175,8 +175,14 @@ impl NetworkSummary {
         for (name, d) in [("m2s", &self.m2s), ("s2m", &self.s2m)] {
             for g in &d.segments {
                 let a = &g.achieved;
+                // Figures of a few samples are said to be so (a segment of 3
+                // delays measured out of 2000 sent is no p50 of the profile).
+                let measured = a.delay_ms.as_ref().map_or(0, |q| q.count);
+                let few = (a.samples_in > 0 && measured * 10 < a.samples_in)
+                    .then(|| format!("  (delay of {measured} of {} samples)", a.samples_in))
+                    .unwrap_or_default();
                 out.push_str(&format!(
-                    "{name:<4} from {:>8.3} s  {:<14} {:<9}  delay {} → p50 {} max {}  loss {} → {}\n",
+                    "{name:<4} from {:>8.3} s  {:<14} {:<9}  delay {} → p50 {} max {}  loss {} → {}{few}\n",
                     g.from_t_s,
                     g.profile,
                     g.source.name(),
