@@ -178,9 +178,11 @@ impl NetworkSummary {
                 // Figures of a few samples are said to be so (a segment of 3
                 // delays measured out of 2000 sent is no p50 of the profile).
                 let measured = a.delay_ms.as_ref().map_or(0, |q| q.count);
-                let few = (a.samples_in > 0 && measured * 10 < a.samples_in)
-                    .then(|| format!("  (delay of {measured} of {} samples)", a.samples_in))
-                    .unwrap_or_default();
+                let few = if a.samples_in > 0 && measured * 10 < a.samples_in {
+                    format!("  (delay of {measured} of {} samples)", a.samples_in)
+                } else {
+                    String::new()
+                };
                 out.push_str(&format!(
                     "{name:<4} from {:>8.3} s  {:<14} {:<9}  delay {} → p50 {} max {}  loss {} → {}{few}\n",
                     g.from_t_s,
