@@ -590,6 +590,16 @@ fn report_refuses_logs_of_two_runs_and_uses_the_runs_own_scenario() {
     assert_eq!(code, Some(0), "{err}");
     let again = support::read_summary(&d.join("r1/summary.json"));
     assert_eq!(again.ticks, 300, "report re-read the changed scenario");
+    // Master and slave swapped: refused, naming what the header says.
+    std::fs::rename(d.join("r1/master.tlog"), d.join("r1/m.tlog")).expect("mv");
+    std::fs::rename(d.join("r1/slave.tlog"), d.join("r1/master.tlog")).expect("mv");
+    std::fs::rename(d.join("r1/m.tlog"), d.join("r1/slave.tlog")).expect("mv");
+    let (code, _, err) = teleop_in(d, &["report", "r1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("master.tlog: the slave's log (its header says process slave)"), "{err}");
+    std::fs::rename(d.join("r1/slave.tlog"), d.join("r1/m.tlog")).expect("mv");
+    std::fs::rename(d.join("r1/master.tlog"), d.join("r1/slave.tlog")).expect("mv");
+    std::fs::rename(d.join("r1/m.tlog"), d.join("r1/master.tlog")).expect("mv");
     // A slave log of the other run is refused, naming both.
     std::fs::copy(d.join("r2/slave.tlog"), d.join("r1/slave.tlog")).expect("copy");
     let (code, _, err) = teleop_in(d, &["report", "r1"]);

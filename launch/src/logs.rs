@@ -154,10 +154,30 @@ pub fn restart_numbers(dir: &Path, process: Process) -> Vec<u32> {
 /// entry of the last process.
 pub fn read_side_logs(dir: &Path, process: Process) -> Result<SideLog> {
     let mut log = SideLog::default();
-    read_side_log_into(&dir.join(log_name(process, 0)), &mut log)?;
+    let check = |path: &Path, log: &SideLog| -> Result<()> {
+        // A log under another side's name (master.tlog and slave.tlog
+        // swapped) is refused, naming what its header says.
+        if let Some(h) = &log.header
+            && h.process != process
+        {
+            anyhow::bail!(
+                "{}: the {}'s log (its header says process {}), not the {}'s",
+                path.display(),
+                h.process.name(),
+                h.process.name(),
+                process.name()
+            );
+        }
+        Ok(())
+    };
+    let first = dir.join(log_name(process, 0));
+    read_side_log_into(&first, &mut log)?;
+    check(&first, &log)?;
     for n in restart_numbers(dir, process) {
         log.end = None;
-        read_side_log_into(&dir.join(log_name(process, n)), &mut log)?;
+        let path = dir.join(log_name(process, n));
+        read_side_log_into(&path, &mut log)?;
+        check(&path, &log)?;
     }
     Ok(log)
 }
