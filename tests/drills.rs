@@ -413,3 +413,37 @@ fn a_late_first_tick_keeps_every_row() {
     assert_eq!(held.first(), Some(&1), "the slave's first tick ran late, the next ones were held");
     assert!((300..=500).contains(&held.len()), "{} held rows", held.len());
 }
+
+#[test]
+fn a_channel_frozen_past_the_end_ends_with_the_run_and_nothing_is_called_resumed() {
+    // Issue 22: a realtime freeze of the channel longer than the run made the
+    // run last until the freeze ended and claimed every sample delivered.
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let started = Instant::now();
+    let fault = "[[faults]]\nat_s = 3.0\nkind = \"freeze\"\nduration_s = 30.0\ntarget = \"channel\"\n";
+    let d = drill("frz-end", fault, |_| {});
+    let took = started.elapsed();
+    // The 5 s run, not the 30 s freeze (start-up and the drill's own waits
+    // included; a loaded machine takes longer, never 30 s).
+    assert!(took < Duration::from_secs(20), "the run lasted {took:?}:\n{}", d.stderr);
+    assert_eq!(d.code, Some(4), "both sides end in link_lost:\n{}", d.stderr);
+    assert!(d.stderr.contains("never resumed") && !d.stderr.contains("all resumed"), "{}", d.stderr);
+    let s = &d.summary;
+    assert_eq!(s.outcome, RunOutcome::Completed, "{:?}", s.faults);
+    for (name, side) in sides(s) {
+        assert_eq!(side.ended_in, teleop_common::safety::Mode::LinkLost, "{name}");
+    }
+    // Every sample accounted for: what the frozen channel held is undelivered.
+    for (dir, c) in s.channel.as_ref().expect("channel").iter() {
+        // Two seconds frozen at 1 kHz: what was sent then is held, less the
+        // ticks a loaded sender held (they publish nothing).
+        assert!(
+            c.undelivered_at_end + c.held_by_sender >= 1900,
+            "{dir}: {} undelivered, {} held by the sender",
+            c.undelivered_at_end,
+            c.held_by_sender
+        );
+        assert_eq!(c.samples_in, c.samples_out + c.undelivered_at_end, "{dir}: {c:?}");
+        assert_eq!(c.dropped_queue_full, 0, "{dir}");
+    }
+}

@@ -1067,8 +1067,12 @@ fn with_remote_outcome(outcome: &Outcome, remote: &Path, sc: &Scenario) -> Resul
 pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
     use teleop_common::control::Role;
     let read = |dir: &Path, role: Role| -> Result<ProcessConfig> {
+        if !dir.is_dir() {
+            bail!("{}: no such directory", dir.display());
+        }
         let path = dir.join(teleop_runtime::args::CONFIG_FILE);
-        let c = ProcessConfig::read(&path).map_err(|e| anyhow!("{e}"))?;
+        // The error keeps its cause (`No such file or directory`).
+        let c = ProcessConfig::read(&path).map_err(anyhow::Error::new)?;
         match &c.split {
             Some(s) if s.role == role => Ok(c),
             _ => bail!(

@@ -258,10 +258,17 @@ pub fn analyse(
     let timings: PerRole<Vec<TickTiming>> = PerRole::from_fn(|r| logs[r].tick_timings().collect());
     let side = |r: Role| side_soak(&logs[r], &timings[r], period_ns, interval_s, res(Process::from(r)));
     let mut sides = PerRole { master: side(Role::Master)?, slave: side(Role::Slave)? };
+    let run_ids: Vec<(String, String)> = logs.iter().flat_map(|(_, l)| l.run_ids.clone()).collect();
     drop(logs);
     let mut worst = PerRole::from_fn(|role| worst_beside_the_other_side(&timings, role, period_ns));
     drop(timings);
     let (ch, accs) = stream_channel(out, period_ns, interval_s, &mut worst)?;
+    // The three logs are of one soak.
+    let run_id = teleop_common::run_id::check_one_run(
+        run_ids.iter().chain(ch.run_ids.iter()).map(|(f, id)| (f.clone(), id.as_str())),
+    )
+    .map_err(anyhow::Error::msg)?
+    .unwrap_or_default();
     let direction = |dir: Direction, a: Acc| -> Result<DirectionSoak> {
         let gaps: u64 = ch.gaps.iter().filter(|(d, _)| *d == dir).map(|(_, n)| n).sum();
         let held = sides[dir.sender()].missed_ticks;
@@ -289,6 +296,7 @@ pub fn analyse(
     }
     Ok(SoakReport {
         schema_version: SOAK_SCHEMA_VERSION,
+        run_id,
         duration_s,
         ran_s,
         stopped_early: ran_s + 0.5 / rate_hz < duration_s,

@@ -234,6 +234,9 @@ pub struct SoakReport {
     /// [`SOAK_SCHEMA_VERSION`] (0 in files written before it existed).
     #[serde(default)]
     pub schema_version: u32,
+    /// The soak's run id (its logs' and `process.json`'s).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub run_id: String,
     /// Requested duration (s).
     pub duration_s: f64,
     /// What the sides ran (s, the later side's last tick): `duration_s` unless
