@@ -640,3 +640,25 @@ fn sweeps_refuse_axes_that_change_nothing_and_points_of_another_sweep() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("changed since the sweep ran"), "{err}");
 }
+
+#[test]
+fn report_says_when_a_profile_changed_since_the_run() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(d.join("p.toml"), "[delay]\nkind = \"constant\"\nms = 100\n").expect("write");
+    std::fs::write(d.join("s.toml"), "duration_s = 0.3\n[network]\nm2s = \"p.toml\"\n").expect("write");
+    let (code, _, err) = teleop_in(d, &["sim", "s.toml", "--out", "o", "--no-plots"]);
+    assert_eq!(code, Some(0), "{err}");
+    let record = std::fs::read_to_string(d.join("o/profiles.json")).expect("profiles.json");
+    assert!(record.contains("\"used\": \"m2s\"") && record.contains("\"fingerprint\""), "{record}");
+    let (code, out, err) = teleop_in(d, &["report", "o"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!err.contains("warning") && out.contains("every result reproduced"), "{err}\n{out}");
+    std::fs::write(d.join("p.toml"), "[delay]\nkind = \"constant\"\nms = 400\n").expect("write");
+    let (_, _, err) = teleop_in(d, &["report", "o"]);
+    assert!(
+        err.contains("the profiles the scenario names are not those the run ran")
+            && err.contains("m2s: p then, p (400 ms) now"),
+        "{err}"
+    );
+}

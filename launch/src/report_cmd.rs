@@ -107,7 +107,9 @@ pub fn scenario_of_run(
 ) -> Result<teleop_common::scenario::Scenario> {
     let copy = dir.join(crate::sim_cmd::SCENARIO_COPY);
     let (Some(original), Some(want)) = (original, sha256) else {
-        return Ok(overrides.load(original)?);
+        let sc = overrides.load(original)?;
+        warn_of_changed_profiles(dir, &sc);
+        return Ok(sc);
     };
     let text = std::fs::read(&copy).with_context(|| {
         format!(
@@ -135,7 +137,23 @@ pub fn scenario_of_run(
     let base = original.parent().unwrap_or(Path::new("."));
     let sc = teleop_common::scenario::Scenario::from_toml_str(&text, &copy.display().to_string(), base)
         .map_err(teleop_common::scenario::LoadError::from)?;
-    Ok(overrides.apply(sc)?)
+    let sc = overrides.apply(sc)?;
+    warn_of_changed_profiles(dir, &sc);
+    Ok(sc)
+}
+
+/// Says so when a profile the scenario names is not the one the run ran (the
+/// file or the library changed since): its figures are of today's profile.
+fn warn_of_changed_profiles(dir: &Path, sc: &teleop_common::scenario::Scenario) {
+    let changed = crate::sim_cmd::profiles_changed(sc, dir);
+    if !changed.is_empty() {
+        crate::console::err(&format!(
+            "teleop: warning: the profiles the scenario names are not those the run ran ({}; see {}): what \
+             depends on them is of today's",
+            changed.join("; "),
+            dir.join(crate::sim_cmd::PROFILES_RECORD).display()
+        ));
+    }
 }
 
 /// `teleop report` on a simulation: runs it again from its `sim.json` (the

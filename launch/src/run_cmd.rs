@@ -546,7 +546,10 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         run_id: teleop_common::run_id::new_run_id(),
         instance: args.instance.clone(),
         out: std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone()),
-        scenario_sha256: crate::sim_cmd::keep_scenario_copy(scenario.as_deref(), &out)?,
+        scenario_sha256: {
+            crate::sim_cmd::keep_profiles_record(&sc, &out)?;
+            crate::sim_cmd::keep_scenario_copy(scenario.as_deref(), &out)?
+        },
         scenario,
         overrides,
         clock: args.clock,
