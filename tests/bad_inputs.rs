@@ -608,6 +608,21 @@ fn report_refuses_logs_of_two_runs_and_uses_the_runs_own_scenario() {
         err.contains("slave.tlog belongs to run") && err.contains("files of two runs are never mixed"),
         "{err}"
     );
+    // So is a restart log of another run (a missing r1 does not hide an r2).
+    std::fs::copy(d.join("r2/master.tlog"), d.join("r1/master.r2.tlog")).expect("copy");
+    let (code, _, err) = teleop_in(d, &["report", "r1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("master.r2.tlog belongs to run"), "{err}");
+    // A new run with --force into that directory leaves no file of the old one.
+    let inst = support::instance("splice3");
+    let (code, _, err) = teleop_in(
+        d,
+        &["run", "s.toml", "--clock", "virtual", "--no-plots", "--instance", &inst, "--out", "r1", "--force"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!d.join("r1/master.r2.tlog").exists(), "a stale restart log survived --force");
+    let (code, _, err) = teleop_in(d, &["report", "r1"]);
+    assert_eq!(code, Some(0), "{err}");
 }
 
 #[test]

@@ -177,6 +177,27 @@ pub fn bytes_words(b: u64) -> String {
     }
 }
 
+/// With `--force` into a directory of an earlier run: removes what the log
+/// converter would read as this run's (every `*.tlog`, restarts included, the
+/// swap log, the bridge's report and the other host's files), so that files
+/// of two runs are never mixed; other files stay.
+pub fn remove_run_logs(dir: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let path = e.path();
+        let stale = name.ends_with(".tlog")
+            || name == teleop_common::network::SWAPS_FILE
+            || name == teleop_bridge::REPORT_FILE;
+        if stale && path.is_file() {
+            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+        } else if name == teleop_bridge::REMOTE_DIR && path.is_dir() {
+            std::fs::remove_dir_all(&path).with_context(|| format!("removing {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// Bytes of one CSV row, an upper estimate (the paper's NFTSM rows average 507).
 pub const CSV_ROW_BYTES: u64 = 560;
 /// Bytes of one side's full tick entry in its log, an upper estimate (about 256).

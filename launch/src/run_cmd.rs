@@ -530,6 +530,9 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     let out = match &args.out {
         Some(d) => {
             crate::output::check_out_dir(d, args.force)?;
+            if args.force {
+                crate::output::remove_run_logs(d)?;
+            }
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             d.clone()
         }
