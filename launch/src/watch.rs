@@ -16,7 +16,7 @@ use ratatui::Frame;
 use ratatui::layout::{Constraint, Direction as Axis, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Borders, Paragraph, Sparkline};
+use ratatui::widgets::{Block, Borders, Paragraph, Sparkline, Wrap};
 use teleop_common::vocab::Direction;
 use teleop_runtime::ipc::live_nodes;
 use teleop_runtime::tap::Tap;
@@ -131,8 +131,8 @@ pub fn draw(frame: &mut Frame, st: &LiveState, view: &View) {
     let [head, body, chan, keys] = Layout::default()
         .direction(Axis::Vertical)
         .constraints([
-            Constraint::Length(3),
-            Constraint::Min(14),
+            Constraint::Length(4),
+            Constraint::Min(10),
             Constraint::Length(8),
             Constraint::Length(1),
         ])
@@ -140,7 +140,9 @@ pub fn draw(frame: &mut Frame, st: &LiveState, view: &View) {
     let title =
         format!("teleop watch — instance {}{}", view.instance, if view.paused { " — PAUSED" } else { "" });
     frame.render_widget(
-        Paragraph::new(phase(st)).block(Block::default().borders(Borders::ALL).title(title)),
+        Paragraph::new(phase(st))
+            .wrap(Wrap { trim: true })
+            .block(Block::default().borders(Borders::ALL).title(title)),
         head,
     );
     let [left, right] = Layout::default()
@@ -156,15 +158,17 @@ pub fn draw(frame: &mut Frame, st: &LiveState, view: &View) {
     frame.render_widget(block, chan);
     let rows = Layout::default()
         .direction(Axis::Vertical)
+        // Each direction's line wraps on a narrow terminal (80 columns) instead
+        // of losing its last values.
         .constraints([
-            Constraint::Length(1),
             Constraint::Length(2),
             Constraint::Length(1),
             Constraint::Length(2),
+            Constraint::Length(1),
         ])
         .split(inner);
     for (i, d) in Direction::ALL.into_iter().enumerate() {
-        frame.render_widget(Paragraph::new(direction_summary(st, d)), rows[2 * i]);
+        frame.render_widget(Paragraph::new(direction_summary(st, d)).wrap(Wrap { trim: true }), rows[2 * i]);
         let delays: Vec<f64> =
             st.direction(d).delays.iter().filter(|x| x.0 >= now - view.window_s).map(|x| x.1).collect();
         let (points, _) = spark(&delays, rows[2 * i + 1].width as usize);
@@ -192,10 +196,11 @@ fn draw_side(
     let inner = block.inner(area);
     frame.render_widget(block, area);
     let series = side_series(side, now, window_s);
-    let mut constraints = vec![Constraint::Length(1)];
+    // The summary wraps onto a second line in a half-width panel.
+    let mut constraints = vec![Constraint::Length(2)];
     constraints.extend(series.iter().map(|_| Constraint::Ratio(1, series.len() as u32)));
     let rows = Layout::default().direction(Axis::Vertical).constraints(constraints).split(inner);
-    frame.render_widget(Paragraph::new(side_summary(side)), rows[0]);
+    frame.render_widget(Paragraph::new(side_summary(side)).wrap(Wrap { trim: true }), rows[0]);
     for (i, (label, unit, values)) in series.iter().enumerate() {
         let area = rows[i + 1];
         let [text, line] = Layout::default()
@@ -393,7 +398,11 @@ mod tests {
     }
 
     fn screen(st: &LiveState, paused: bool) -> String {
-        let mut term = Terminal::new(TestBackend::new(140, 40)).expect("terminal");
+        screen_of(st, paused, 140, 40)
+    }
+
+    fn screen_of(st: &LiveState, paused: bool, width: u16, height: u16) -> String {
+        let mut term = Terminal::new(TestBackend::new(width, height)).expect("terminal");
         let view = View { instance: "demo".into(), window_s: 5.0, paused };
         term.draw(|f| draw(f, st, &view)).expect("draw");
         let buf = term.backend().buffer().clone();
@@ -432,6 +441,19 @@ mod tests {
         let text = text_frame(&st, &View { instance: "demo".into(), window_s: 5.0, paused: false });
         // Ended, a side says how it ended, not the state of its last sample.
         assert!(text.contains("slave  done") && text.contains("m2s: delay 600.0 ms"), "{text}");
+    }
+
+    #[test]
+    fn an_80_by_24_terminal_shows_every_value() {
+        let mut st = LiveState::default();
+        feed(&mut st, 3000, 2500);
+        let p = teleop_runtime::wire::ProfileState::new((0, "lan"), (0, "paper"));
+        st.observe(Seen::Profiles(p));
+        let s = screen_of(&st, false, 80, 24);
+        // Wrapped, not cut: the last values of each summary are on screen.
+        for want in ["unpublished", "max|e|", "missing", "profile", "lan", "paper", "released"] {
+            assert!(s.contains(want), "{want:?} missing at 80x24:\n{s}");
+        }
     }
 
     #[test]
