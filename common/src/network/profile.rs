@@ -596,18 +596,10 @@ fn validate(raw: RawProfile, name: &str, base_dir: &Path) -> Result<Profile, Vec
     check(&mut errors, "duplicate", duplicate, (0.0..=1.0).contains(&duplicate), prob);
     let trace = match raw.trace {
         None => None,
-        Some(t) => match read_trace(base_dir, &t.path) {
-            Ok(text) => match Trace::parse(&text, t.looped.unwrap_or(false)) {
-                Ok(trace) => Some(trace),
-                Err(msg) => {
-                    errors.push(FieldError {
-                        path: "trace.path".into(),
-                        value: format!("{:?}", t.path),
-                        allowed: msg,
-                    });
-                    None
-                }
-            },
+        Some(t) => match read_trace(base_dir, &t.path)
+            .and_then(|text| Trace::parse(&text, t.looped.unwrap_or(false)))
+        {
+            Ok(trace) => Some(trace),
             Err(msg) => {
                 errors.push(FieldError {
                     path: "trace.path".into(),
