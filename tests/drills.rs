@@ -398,9 +398,13 @@ fn a_late_first_tick_keeps_every_row() {
     let pid = run.pid_of("slave");
     // START goes out with tick 0 due 100 ms later: stop the slave before it.
     run.wait_for_line("[launch] start: tick 0", Duration::from_secs(20));
+    let stopped = Instant::now();
     kill(Pid::from_raw(pid), Signal::SIGSTOP).expect("SIGSTOP");
     std::thread::sleep(Duration::from_millis(500));
     kill(Pid::from_raw(pid), Signal::SIGCONT).expect("SIGCONT");
+    // How long the slave was stopped, as this test saw it (a loaded machine
+    // makes the sleep longer).
+    let stop_ms = stopped.elapsed().as_secs_f64() * 1e3;
     let (status, stderr, _) = run.wait(Duration::from_secs(30));
     assert_eq!(status.code(), Some(0), "{stderr}");
     for side in ["master", "slave"] {
@@ -411,7 +415,14 @@ fn a_late_first_tick_keeps_every_row() {
     let (rows, _) = csv_table(&out.join("slave.csv"));
     let held: Vec<usize> = (0..rows.len()).filter(|&i| rows[i][rows[i].len() - 1] == 1.0).collect();
     assert_eq!(held.first(), Some(&1), "the slave's first tick ran late, the next ones were held");
-    assert!((300..=500).contains(&held.len()), "{} held rows", held.len());
+    // Tick 0 was due at most 100 ms after the stop (START's margin) and the
+    // slave resumed after the stop ended (plus its wake-up on a loaded CPU, at
+    // most 50 ms here): the held periods are the stop, less up to 100 ms.
+    let n = held.len() as f64;
+    assert!(n >= stop_ms - 102.0 && n <= stop_ms + 50.0, "{n} held rows for a stop of {stop_ms:.0} ms");
+    let j = read_summary(&out.join("summary.json"));
+    let logged = j.timing.as_ref().expect("timing").slave.ticks_held.expect("ticks held");
+    assert_eq!(logged as usize, held.len(), "the log's held count and the CSV's held rows");
 }
 
 #[test]

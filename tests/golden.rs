@@ -28,6 +28,10 @@
 //! scenario's figures, `tm_s: 0.6` even under `--profile wifi-lossy`) by
 //! `network`, the segments that ran: those four keys were deleted from the
 //! golden summaries, nothing else, and `check_sim` asserts the network instead.
+//! Issue 23 added the soak's `stalls` (the runs of held ticks of the golden
+//! logs) to the golden `soak.json`; every other value is unchanged. Its logs
+//! are of format 8: no `timeliness` (their soak ticks did not log the remote
+//! sample) and no verdict (the soak ran before verdicts).
 
 mod support;
 

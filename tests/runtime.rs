@@ -417,40 +417,109 @@ fn two_instances_run_side_by_side() {
     );
 }
 
-#[test]
-fn realtime_run_tracks_the_simulation_within_tolerance() {
-    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
-    let tmp = tempfile::tempdir().expect("tmp");
-    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
-    sim(&s, &[]);
-    let inst = instance("rt");
+/// One real-time run of `sc` into `r` for the bit-identity test: checks its
+/// summary and that its CSV rows before the first held or late tick (either
+/// side) are the simulation's in `s`, bit for bit; returns how many there were.
+fn identical_rows_before_the_first_held_or_late_tick(sc: &str, s: &Path, r: &Path, inst: &str) -> usize {
     let o = run_with_watchdog(
-        run_cmd(&["--instance", &inst, "--out", r.to_str().expect("utf8")]),
+        run_cmd(&[
+            sc,
+            "--instance",
+            inst,
+            "--rt-priority",
+            "50",
+            "--release-lead-us",
+            "9000",
+            "--force",
+            "--out",
+            r.to_str().expect("utf8"),
+        ]),
         Duration::from_secs(60),
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (a, b) = (csv_rows(&s.join("master.csv")), csv_rows(&r.join("master.csv")));
-    let (sa, sb) = (csv_rows(&s.join("slave.csv")), csv_rows(&r.join("slave.csv")));
-    // Rows are ticks; a held (missed) tick has no row, so match rows by time.
-    let mut worst: f64 = 0.0;
-    for (sim_rows, run_rows) in [(&a, &b), (&sa, &sb)] {
-        assert!(run_rows.len() > 5000, "too few ticks: {}", run_rows.len());
-        for row in run_rows {
-            let k = (row[0] * 1000.0).round() as usize;
-            for j in 1..=2 {
-                worst = worst.max((row[j] - sim_rows[k][j]).abs());
-            }
-        }
-    }
-    println!("max |q_run - q_sim| = {worst:.5} rad\n{stdout}");
-    assert!(worst < 0.02, "max |q_run - q_sim| = {worst} rad");
     let j = read_summary(&r.join("summary.json"));
-    for (p, t) in j.timing.as_ref().expect("timing").iter() {
+    let timing = j.timing.as_ref().expect("timing");
+    for (p, t) in timing.iter() {
         let latency = if p == Process::Channel { &t.release_latency_us } else { &t.wake_latency_us };
         assert!(latency.as_ref().map_or(0, |q| q.count) > 0, "{p} timing missing");
     }
     assert!(j.channel.as_ref().expect("channel").m2s.delay_error_us.is_some());
+    // The first tick, on either side, that held or was not on time.
+    let mut first = u64::MAX;
+    for t in [&timing.master, &timing.slave] {
+        let on = t.timeliness.as_ref().expect("timeliness in a real-time summary");
+        assert_eq!(on.early_ticks, 0, "a sample used before its due tick: {on:?}");
+        assert!(on.on_time_fraction >= 0.99, "on time {:.4}: {on:?}\n{stdout}", on.on_time_fraction);
+        first = first.min(on.first_late_tick.unwrap_or(u64::MAX));
+    }
+    let stalls = j.stalls.as_ref().expect("stalls in a real-time summary");
+    if let Some(e) = stalls.episodes.first() {
+        first = first.min((e.start_s * j.rate_hz).round() as u64);
+    }
+    let rows = |dir: &Path, side: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.join(format!("{side}.csv")))
+            .expect("csv")
+            .lines()
+            .map(String::from)
+            .collect()
+    };
+    let mut identical = usize::MAX;
+    for side in ["master", "slave"] {
+        let (a, b) = (rows(s, side), rows(r, side));
+        assert_eq!(a[0], b[0], "{side}.csv header");
+        // Row i + 1 is tick i.
+        let n = (first as usize).min(a.len() - 1).min(b.len() - 1);
+        for i in 1..=n {
+            assert_eq!(
+                a[i],
+                b[i],
+                "{side}.csv tick {} differs from the simulation's (first held or late tick {first})",
+                i - 1
+            );
+        }
+        identical = identical.min(n);
+    }
+    identical
+}
+
+/// MODEL §7 "Real time": a real-time run whose sides held no tick and were
+/// always on time is the virtual clock's experiment, so its CSVs are `teleop
+/// sim`'s bit for bit (they hold no timing column) up to the first tick that
+/// held or acted on a late sample, on either side (one such tick changes the
+/// other side a delay later). The rows compared are the text as written.
+///
+/// So that a loaded machine keeps up (this 2-core VM stalls a loop for 3-8 ms
+/// now and then under `stress-ng --cpu 2`, even at SCHED_FIFO), the loops run
+/// SCHED_FIFO (CI runs as root; elsewhere the request falls back with a
+/// warning) at 100 Hz with a 9 ms release lead: 1 400 ticks over 14 s, where
+/// such a stall neither holds a tick nor makes a sample late. A longer stall
+/// early in a run leaves fewer than 1 000 rows to compare: the run is then
+/// checked as far as it goes and done again, at most three times.
+#[test]
+fn a_realtime_run_is_the_simulation_bit_for_bit_until_its_first_held_or_late_tick() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (s, r) = (tmp.path().join("sim"), tmp.path().join("run"));
+    let sc = tmp.path().join("r100.toml");
+    std::fs::write(&sc, "name = \"r100\"\nduration_s = 14.0\nrate_hz = 100.0\n").expect("scenario");
+    let sc = sc.to_str().expect("utf8");
+    sim(&s, &[sc]);
+    let inst = instance("rt");
+    let mut compared = Vec::new();
+    for _ in 0..3 {
+        let n = identical_rows_before_the_first_held_or_late_tick(sc, &s, &r, &inst);
+        compared.push(n);
+        if n >= 1000 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    println!("rows identical to teleop sim's, per attempt: {compared:?}");
+    assert!(
+        compared.iter().any(|&n| n >= 1000),
+        "no run of three kept up for 1 000 ticks (rows before the first held or late tick: {compared:?})"
+    );
 }
 
 #[test]
@@ -617,6 +686,52 @@ fn the_same_profile_seed_gives_the_same_network_in_sim_and_runtime() {
     assert_eq!(
         j.network.m2s.segments[0].achieved.lost_by_profile,
         j.channel.as_ref().expect("c").m2s.lost_by_profile
+    );
+    // In virtual time every tick acts on the sample the virtual clock gives.
+    let timing = j.timing.as_ref().expect("timing");
+    for t in [&timing.master, &timing.slave] {
+        let on = t.timeliness.as_ref().expect("timeliness");
+        assert_eq!((on.on_time, on.early_ticks, on.late_samples.count), (on.ticks, 0, 0), "{on:?}");
+    }
+}
+
+/// MODEL §7 "Real time" under jitter, loss and reordering in real time: the
+/// channel hands samples over early and out of order, and no tick of either
+/// side ever acts on a sample before its due tick.
+#[test]
+fn under_jitter_and_loss_no_sample_is_used_before_its_due_tick() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().expect("tmp");
+    let sc = scenario(tmp.path(), "jitter", 3.0);
+    // 80 ms, 10 ms of normal jitter free to reorder, 2 % loss, 2 % duplicates.
+    let profile = tmp.path().join("reorder.toml");
+    std::fs::write(
+        &profile,
+        "name = \"reorder\"\nseed = 5\nordering = \"free\"\nduplicate = 0.02\n[delay]\nkind = \"constant\"\nms = 80.0\n\
+         [jitter]\ndistribution = \"normal\"\njitter_ms = 10.0\n[loss]\nmodel = \"bernoulli\"\np = 0.02\n",
+    )
+    .expect("profile");
+    let r = tmp.path().join("run");
+    let inst = instance("jitter");
+    let o = run_into(
+        &[sc.to_str().expect("utf8"), "--profile", profile.to_str().expect("utf8")],
+        &inst,
+        &r,
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_summary(&r.join("summary.json"));
+    let timing = j.timing.as_ref().expect("timing");
+    for t in [&timing.master, &timing.slave] {
+        let on = t.timeliness.as_ref().expect("timeliness");
+        assert_eq!(on.early_ticks, 0, "a sample used before its due tick: {on:?}");
+        assert!(on.ticks > 2_500 && on.on_time_fraction >= 0.99, "{on:?}");
+    }
+    let c = j.channel.as_ref().expect("channel");
+    assert!(
+        c.m2s.reordered > 0 && c.m2s.duplicated > 0,
+        "the profile reordered and duplicated nothing: {:?}",
+        c.m2s
     );
 }
 

@@ -43,7 +43,18 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
     let tmp = tempfile::tempdir().expect("tmp");
     let out = tmp.path().join("soak");
     let mut c = teleop();
-    c.args(["soak", "--duration", "30s", "--instance", &instance("soak"), "--out"]).arg(&out);
+    // The verdict's limit is out of the way here (this test is about what is
+    // kept; `a_soak_over_its_limit_fails_with_the_reason` judges).
+    c.args([
+        "soak",
+        "--duration",
+        "30s",
+        "--max-missed-per-million",
+        "1000000",
+        "--instance",
+        &instance("soak"),
+    ]);
+    c.arg("--out").arg(&out);
     let o = run_with_watchdog(c, Duration::from_secs(120));
     let stdout = String::from_utf8_lossy(&o.stdout);
     println!("{stdout}");
@@ -59,6 +70,17 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
     }
     let j = read_soak(&out.join("soak.json"));
     assert_eq!(j.schema_version, SOAK_SCHEMA_VERSION);
+    let v = j.verdict.as_ref().expect("a verdict");
+    assert!(v.pass && v.limit_from == "--max-missed-per-million", "{v:?}");
+    assert!(stdout.contains("verdict PASS"), "{stdout}");
+    let host = j.host.as_ref().expect("the host");
+    assert!(host.cores >= 1 && !host.kernel.is_empty(), "{host:?}");
+    // Every tick is judged against the virtual clock, and none used a sample early.
+    let t = j.timeliness.as_ref().expect("timeliness");
+    for (side, t) in [("master", &t.master), ("slave", &t.slave)] {
+        assert_eq!(t.early_ticks, 0, "{side}: {t:?}");
+        assert!(t.ticks > 25_000 && t.on_time_fraction >= 0.99, "{side}: {t:?}");
+    }
     for (side, s) in j.sides.iter() {
         assert!(s.process.end.ended_in_order, "{side:?} did not end in order");
         assert!(s.ticks > 25_000, "{side:?}: {}", s.ticks);
@@ -159,4 +181,60 @@ fn a_baseline_without_cyclictest_says_how_to_install_it_and_goes_on() {
     assert!(
         std::fs::read_to_string(out.join("soak.html")).expect("html").contains("apt-get install rt-tests")
     );
+}
+
+/// A soak whose master is stopped for 150 ms holds ~150 ticks, over 10 000 per
+/// million in 5 s: over a limit of 1 000 it fails, exit 1, naming the side and
+/// the limit; the stall shows as an episode of the master.
+#[test]
+fn a_soak_over_its_limit_fails_with_the_reason() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("soak");
+    let mut c = teleop();
+    c.args([
+        "soak",
+        "--duration",
+        "5s",
+        "--max-missed-per-million",
+        "1000",
+        "--instance",
+        &instance("verdict"),
+    ]);
+    c.arg("--out").arg(&out);
+    let mut run = Background::start(c);
+    run.wait_for_all(&["[launch] start:"], Duration::from_secs(30));
+    let master = run.pid_of("master");
+    std::thread::sleep(Duration::from_secs(2));
+    kill(Pid::from_raw(master), Signal::SIGSTOP).expect("SIGSTOP");
+    std::thread::sleep(Duration::from_millis(150));
+    kill(Pid::from_raw(master), Signal::SIGCONT).expect("SIGCONT");
+    let (status, log, stdout) = run.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(1), "{log}\n{stdout}");
+    let j = read_soak(&out.join("soak.json"));
+    let v = j.verdict.as_ref().expect("a verdict");
+    assert!(!v.pass && v.max_missed_per_million == 1000.0, "{v:?}");
+    assert!(v.reasons.iter().any(|r| r.starts_with("master held") && r.contains("1000.0")), "{v:?}");
+    assert!(stdout.contains("verdict FAIL: master held"), "{stdout}");
+    let longest = j.stalls.episodes.iter().map(|e| e.held.master).max().unwrap_or(0);
+    assert!(longest >= 100, "the stop is one episode of ~150 held master ticks: {:?}", j.stalls);
+}
+
+#[test]
+fn a_limit_that_is_no_rate_is_refused() {
+    for bad in ["-1", "NaN", "2000000"] {
+        let o = run_with_watchdog(
+            {
+                let mut c = teleop();
+                c.args(["soak", "--duration", "1s", &format!("--max-missed-per-million={bad}")]);
+                c
+            },
+            Duration::from_secs(30),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(
+            err.contains("--max-missed-per-million") && err.contains("from 0 to 1000000"),
+            "{bad}: {err}"
+        );
+    }
 }

@@ -122,6 +122,9 @@ pub struct RealtimeRelease {
     pub spin_ns: u64,
     /// Tick 0 (ns, CLOCK_MONOTONIC).
     pub epoch_ns: u64,
+    /// Hand each sample over this long before its due time (ns, MODEL §7 "Real
+    /// time"); the receiver holds it until its due tick.
+    pub lead_ns: u64,
     /// `[safety] link_timeout_ms` (ns): a sender silent this long is reported.
     pub link_timeout_ns: u64,
     /// The drills (a `freeze` of the channel releases nothing for a while).
@@ -150,7 +153,7 @@ impl ChannelClock for RealtimeRelease {
         }
         if !self.frozen(now) {
             for (_, link) in links.iter_mut() {
-                out.drain(link, |l, send| l.release_due(monotonic_ns(), send));
+                out.drain(link, |l, send| l.release_due(monotonic_ns(), self.lead_ns, send));
             }
         }
         // Both senders are done, and each is the other's receiver: nothing
@@ -166,7 +169,8 @@ impl ChannelClock for RealtimeRelease {
             wake.wait_for(FROZEN_WAIT);
             return;
         }
-        match links.iter().filter_map(|(_, l)| l.next_due_ns()).min() {
+        match links.iter().filter_map(|(_, l)| l.next_due_ns()).min().map(|d| d.saturating_sub(self.lead_ns))
+        {
             None => {
                 wake.wait_for(IDLE_WAIT);
             }
@@ -453,6 +457,10 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
         controller: sc.master.controller.kind.name().into(),
         scenario: sc.name.clone(),
         run_id: config.run_id.clone(),
+        release_lead_ns: match config.clock {
+            ClockMode::Realtime => rt.release_lead_us * 1000,
+            ClockMode::Virtual => 0,
+        },
     };
     let restart = config.rejoin.map_or(0, |r| r.count);
     let mut sink = TelemetrySink::<ChannelEntry>::spawn(
@@ -488,6 +496,13 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
     let result = match start {
         None => sink.finish(ChannelEntry::End(RunEnd::not_started(process_cpu_ns()))).map(|_| ()),
         Some(epoch_ns) => {
+            if virtual_release.is_none() {
+                // Each direction's due times lie on its receiver's tick grid
+                // (the slave's half a period later when staggered).
+                let period_ns = sc.timing.period_ns();
+                links.m2s.set_receiver_epoch(if rt.stagger { epoch_ns + period_ns / 2 } else { epoch_ns });
+                links.s2m.set_receiver_epoch(epoch_ns);
+            }
             let parts = (links, control, statuses, swaps, wake, sink);
             let faults = sc.faults.clone();
             match virtual_release {
@@ -495,6 +510,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
                 None => {
                     let clock = RealtimeRelease {
                         spin_ns: rt.spin_us * 1000,
+                        lead_ns: rt.release_lead_us * 1000,
                         epoch_ns,
                         link_timeout_ns: sc.safety.limits(&sc.timing).link_timeout_ns,
                         faults: faults.clone(),

@@ -22,7 +22,11 @@ pub struct Released {
 struct Held {
     sample: WireSample,
     arrival_ns: u64,
+    /// The receiver's tick time it is due at ([`Link::due_on_receiver_grid`]).
     due_ns: u64,
+    /// The sender's tick time plus the profile's delay (ns), unrounded: the
+    /// order among samples due at the same tick.
+    exact_due_ns: u64,
     /// Virtual clock: the receiver tick at which it becomes visible.
     due_tick: u64,
 }
@@ -63,6 +67,9 @@ pub struct Link {
     period_ns: u64,
     /// The first sequence number under the profile in force.
     segment_from_seq: u64,
+    /// Tick 0 of the receiver's grid (ns, CLOCK_MONOTONIC; 0 in virtual time;
+    /// half a period after the sender's when staggered).
+    receiver_epoch_ns: u64,
 }
 
 /// The most memory one direction's queue may take (bytes): a run that would
@@ -170,7 +177,27 @@ impl Link {
             silent: false,
             period_ns: (1e9 / rate_hz).round() as u64,
             segment_from_seq: 0,
+            receiver_epoch_ns: 0,
         }
+    }
+
+    /// Sets tick 0 of the receiver's grid (real time, once the run started).
+    pub fn set_receiver_epoch(&mut self, epoch_ns: u64) {
+        self.receiver_epoch_ns = epoch_ns;
+    }
+
+    /// The first tick time of the receiver's grid at or after `t_ns` (MODEL §7
+    /// "Real time"): the sender's tick plus the delay in whole ticks
+    /// (`release_tick`, as the virtual clock and the simulator count it) lies
+    /// on the grid of an unstaggered receiver, so its due time is exactly that
+    /// tick's; a staggered receiver takes it at its next tick, never sooner.
+    #[inline]
+    pub fn due_on_receiver_grid(&self, t_ns: u64) -> u64 {
+        let e = self.receiver_epoch_ns;
+        if t_ns <= e {
+            return e;
+        }
+        e + (t_ns - e).div_ceil(self.period_ns) * self.period_ns
     }
 
     /// A restarted channel: the sender is at sequence number `seq` already. The
@@ -344,11 +371,13 @@ impl Link {
             ];
         }
         let delay_ns = ((fate.release_s - t_s) * 1e9).round().max(0.0) as u64;
+        let due_tick = release_tick(sample.seq, t_s, &fate, self.rate_hz);
         let held = Held {
             sample,
             arrival_ns,
-            due_ns: sample.tick_mono_ns + delay_ns,
-            due_tick: release_tick(sample.seq, t_s, &fate, self.rate_hz),
+            due_ns: self.due_on_receiver_grid(sample.tick_mono_ns + (due_tick - sample.seq) * self.period_ns),
+            exact_due_ns: sample.tick_mono_ns + delay_ns,
+            due_tick,
         };
         let copies = if fate.duplicate { 2 } else { 1 };
         self.duplicated += copies - 1;
@@ -364,7 +393,9 @@ impl Link {
                     cause: DropCause::QueueFull,
                 });
             }
-            let at = self.queue.partition_point(|h| h.due_ns <= held.due_ns);
+            let at = self
+                .queue
+                .partition_point(|h| (h.due_ns, h.exact_due_ns) <= (held.due_ns, held.exact_due_ns));
             self.queue.insert(at, held);
         }
         [back, gap, switch, None, overflow]
@@ -455,11 +486,17 @@ impl Link {
         Some(Released { entry, delivered })
     }
 
-    /// Realtime: releases the earliest sample if it is due at `now_ns`, through
-    /// `send`, and returns its log entry.
+    /// Realtime: releases the earliest sample if it is due at `now_ns` less the
+    /// release lead `lead_ns` (MODEL §7 "Real time"), through `send`, and
+    /// returns its log entry.
     #[inline]
-    pub fn release_due(&mut self, now_ns: u64, send: impl FnOnce(&WireSample) -> bool) -> Option<Released> {
-        if self.queue.front().is_some_and(|h| h.due_ns <= now_ns) {
+    pub fn release_due(
+        &mut self,
+        now_ns: u64,
+        lead_ns: u64,
+        send: impl FnOnce(&WireSample) -> bool,
+    ) -> Option<Released> {
+        if self.queue.front().is_some_and(|h| h.due_ns.saturating_sub(lead_ns) <= now_ns) {
             self.release_front(now_ns, None, send)
         } else {
             None
@@ -510,10 +547,10 @@ mod tests {
             assert_eq!(l.arrive(sample(s), s * 1_000_000, false), [None, None, None, None, None]);
         }
         assert_eq!(l.next_due_ns(), Some(3_000_000));
-        assert!(l.release_due(2_999_999, |_| true).is_none());
+        assert!(l.release_due(2_999_999, 0, |_| true).is_none());
         let mut out = Vec::new();
         while let Some(Released { entry: ChannelEntry::Sample(s), delivered: true }) =
-            l.release_due(5_000_000, |_| true)
+            l.release_due(5_000_000, 0, |_| true)
         {
             out.push(s.seq);
         }
@@ -525,7 +562,7 @@ mod tests {
     fn a_refused_delivery_is_reported_and_the_sample_still_leaves_the_queue() {
         let mut l = Link::new(Direction::MasterToSlave, constant(0.0), 1000.0, 1064);
         l.arrive(sample(0), 0, false);
-        let r = l.release_due(1_000_000, |_| false).expect("due");
+        let r = l.release_due(1_000_000, 0, |_| false).expect("due");
         assert!(!r.delivered);
         assert!(l.next_due_ns().is_none());
     }
@@ -575,7 +612,7 @@ mod tests {
         ));
         l.arrive(sample(1), 1_000_000, false);
         let mut due = None;
-        l.release_due(3_000_000, |w| {
+        l.release_due(3_000_000, 0, |w| {
             due = Some(w.due_ns);
             true
         });

@@ -198,6 +198,7 @@ mod tests {
             mlock: true,
             spin_us: Some(30),
             stagger: true,
+            release_lead_us: Some(500),
             cpu_dma_latency: Some(teleop_runtime::rt::DmaLatency::Us(5)),
         };
         let a = arguments(600.0, 250, &rt).join(" ");

@@ -313,6 +313,12 @@ pub struct SoakArgs {
     /// the same duration and report Teleop's percentiles beside it as ratios.
     #[arg(long)]
     pub baseline: bool,
+    /// The verdict's limit on each side's held ticks per million ticks: the soak
+    /// fails (exit 1) above it, or when a sample was lost. Default: with
+    /// --baseline, cyclictest's own rate of wake-ups late by a period in the
+    /// same sitting; else 2000.
+    #[arg(long)]
+    pub max_missed_per_million: Option<f64>,
 }
 
 /// `teleop report`.

@@ -22,4 +22,5 @@ pub mod sim_cmd;
 pub mod soak;
 pub mod summary;
 pub mod sweep;
+pub mod timeliness;
 pub mod watch;

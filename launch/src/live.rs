@@ -229,7 +229,10 @@ impl LiveState {
                 }
                 dir.last_seq = Some(dir.last_seq.map_or(s.seq, |l| l.max(s.seq)));
                 dir.released += 1;
-                push_bounded(&mut dir.delays, (t, s.release_ns.saturating_sub(s.tick_mono_ns) as f64 / 1e6));
+                // Usable from its due tick (the channel hands it over early), or
+                // from its release if that came later.
+                let usable_ns = s.release_ns.max(s.due_ns);
+                push_bounded(&mut dir.delays, (t, usable_ns.saturating_sub(s.tick_mono_ns) as f64 / 1e6));
             }
         }
     }

@@ -25,6 +25,8 @@ use crate::output::RecordWriter;
 pub struct SideLog {
     /// The header, if the file got that far.
     pub header: Option<LogHeader>,
+    /// The log format version of its first file (0: none read).
+    pub format: u32,
     /// Each file read and the run id its header names (empty before log
     /// format 8), for [`teleop_common::run_id::check_one_run`].
     pub run_ids: Vec<(String, String)>,
@@ -55,6 +57,8 @@ pub struct SideLog {
 pub struct ChannelLog {
     /// The header.
     pub header: Option<LogHeader>,
+    /// The log format version of its first file (0: none read).
+    pub format: u32,
     /// Each file read and the run id its header names.
     pub run_ids: Vec<(String, String)>,
     /// Every released sample.
@@ -191,13 +195,15 @@ fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
     }
     if log.header.is_none() {
         log.header = header;
+        log.format = r.version();
     }
-    let legacy = r.version() < 6;
+    let version = r.version();
     loop {
-        let e = if legacy {
-            r.next_entry::<teleop_common::telemetry::legacy::SideEntryV5>().map(|e| e.map(SideEntry::from))
-        } else {
-            r.next_entry::<SideEntry>()
+        use teleop_common::telemetry::legacy::{SideEntryV5, SideEntryV8};
+        let e = match version {
+            ..6 => r.next_entry::<SideEntryV5>().map(|e| e.map(SideEntry::from)),
+            6..9 => r.next_entry::<SideEntryV8>().map(|e| e.map(SideEntry::from)),
+            _ => r.next_entry::<SideEntry>(),
         };
         let Some(e) = e.with_context(|| path.display().to_string())? else { break };
         match e {
@@ -362,6 +368,19 @@ impl ChannelLog {
 
 /// Reads the channel's log, handing each sample to `on_sample` instead of
 /// keeping it (`samples` stays empty): a soak's log of hours in constant memory.
+/// The header of the log at `path`, if it has one yet.
+pub fn read_header(path: &Path) -> Option<LogHeader> {
+    let file = File::open(path).ok()?;
+    FrameReader::new(BufReader::new(file)).ok()?.header().ok().flatten()
+}
+
+impl ChannelLog {
+    /// The channel's release lead (ns; 0 in virtual time and before format 9).
+    pub fn release_lead_ns(&self) -> u64 {
+        self.header.as_ref().map_or(0, |h| h.release_lead_ns)
+    }
+}
+
 pub fn scan_channel_log(path: &Path, mut on_sample: impl FnMut(ChannelSample)) -> Result<ChannelLog> {
     let mut log = ChannelLog::default();
     scan_channel_log_into(path, &mut log, &mut on_sample)?;
@@ -381,6 +400,7 @@ fn scan_channel_log_into(
     }
     if log.header.is_none() {
         log.header = header;
+        log.format = r.version();
     }
     let first = |log: &mut ChannelLog, d: Direction, seq: u64| {
         if let Some(f) = log.restart_first_seq[d].last_mut() {
@@ -541,7 +561,8 @@ pub struct ProcessTiming {
     pub late_releases: Option<u64>,
     /// Sides, real time: actual minus scheduled wake-up, µs.
     pub wake_latency_us: Option<Quantiles>,
-    /// Channel, real time: release minus due time, µs.
+    /// Channel, real time: the release error, release minus its target (the
+    /// due time less the release lead), µs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub release_latency_us: Option<Quantiles>,
     /// Wake-up to publish (sides), µs.
@@ -556,6 +577,10 @@ pub struct ProcessTiming {
     pub cpu_percent: Option<f64>,
     /// The log's last frame was torn.
     pub log_truncated: bool,
+    /// Sides, real time: did each tick act on the remote sample the virtual
+    /// clock gives it (MODEL §7 "Real time"); none for logs before format 9.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timeliness: Option<crate::timeliness::Timeliness>,
 }
 
 /// How a process's loop ended, from its log: what `summary.json` and
@@ -603,6 +628,7 @@ impl SideLog {
                 wake_latency_ns: t.wake_latency_ns,
                 compute_ns: t.compute_ns,
                 missed_before: t.missed_before,
+                remote_seq: t.remote_seq,
             })
             .chain(self.timings.iter().copied())
     }
@@ -622,6 +648,7 @@ pub fn side_timing(log: &SideLog) -> ProcessTiming {
         cpu_percent: log.end.and_then(|(e, _)| cpu_percent(&e)),
         publish_failures: log.publish_failures,
         log_truncated: log.truncated,
+        timeliness: None,
     }
 }
 
@@ -687,12 +714,12 @@ pub fn channel_stats(
     period_ns: u64,
 ) -> (PerDirection<DirectionStats>, ProcessTiming) {
     let realtime = log.header.as_ref().is_none_or(|h| h.clock == ClockMode::Realtime);
+    let lead_ns = log.release_lead_ns();
     let stats = PerDirection::from_fn(|dir| {
         direction_stats(log, dir, sides[dir.sender()], sides[dir.receiver()], realtime)
     });
-    let late = realtime.then(|| {
-        log.samples.iter().filter(|s| s.release_ns.saturating_sub(s.due_ns) > period_ns).count() as u64
-    });
+    let late =
+        realtime.then(|| log.samples.iter().filter(|s| s.usable_ns() - s.due_ns > period_ns).count() as u64);
     let timing = ProcessTiming {
         ticks_run: None,
         ticks_held: None,
@@ -700,7 +727,7 @@ pub fn channel_stats(
         late_releases: late,
         wake_latency_us: None,
         release_latency_us: if realtime {
-            quantiles_us(log.samples.iter().map(|s| s.release_ns as i64 - s.due_ns as i64))
+            quantiles_us(log.samples.iter().map(|s| s.release_error_ns(lead_ns)))
         } else {
             None
         },
@@ -709,6 +736,7 @@ pub fn channel_stats(
         cpu_percent: log.end.as_ref().and_then(cpu_percent),
         publish_failures: log.delivery_failures.m2s + log.delivery_failures.s2m,
         log_truncated: log.truncated,
+        timeliness: None,
     };
     (stats, timing)
 }
@@ -782,7 +810,7 @@ fn direction_stats(
             as u64,
         withheld_by_sender: withheld,
         lost_to_channel_restart: lost_to_restart,
-        delay_error_us: q(&|s| s.release_ns as i64 - s.due_ns as i64),
+        delay_error_us: q(&|s| s.release_error_ns(log.release_lead_ns())),
         publish_to_release_us: q(&|s| s.release_ns as i64 - s.publish_ns as i64),
     }
 }
@@ -803,6 +831,7 @@ mod tests {
             scenario: "paper".into(),
             realtime: String::new(),
             run_id: "r".into(),
+            release_lead_ns: 0,
         }
     }
 
@@ -836,6 +865,7 @@ mod tests {
             wake_latency_ns: 2_000_000,
             compute_ns: 0,
             missed_before: 2,
+            remote_seq: u64::MAX,
         });
         let slave = SideLog::default();
         let (stats, timing) = channel_stats(&log, PerRole { master: &master, slave: &slave }, 1_000_000);

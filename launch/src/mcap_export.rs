@@ -273,6 +273,7 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
     // The epoch: tick_mono_ns = epoch + seq · period.
     let epoch_ns =
         log.samples.first().map(|s| s.tick_mono_ns as f64 - s.seq as f64 * period_ns).unwrap_or(0.0);
+    let lead_ns = log.release_lead_ns();
     for s in &log.samples {
         let sent = s.seq as f64 / rate_hz;
         out[idx(s.direction)].push((
@@ -282,8 +283,8 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
                 "seq": s.seq,
                 "sent_t_s": sent,
                 "fate": "released",
-                "delay_ms": (s.release_ns as f64 - s.tick_mono_ns as f64) / 1e6,
-                "late_us": (s.release_ns as f64 - s.due_ns as f64) / 1e3,
+                "delay_ms": (s.usable_ns() as f64 - s.tick_mono_ns as f64) / 1e6,
+                "late_us": s.release_error_ns(lead_ns) as f64 / 1e3,
                 "release_t_s": (s.release_ns as f64 - epoch_ns) / 1e9,
                 "transit_us": (s.arrival_ns as f64 - s.publish_ns as f64) / 1e3,
             }),

@@ -118,7 +118,9 @@ pub fn run_network(log: &ChannelLog, sc: &Scenario, swaps: &[SwapRecord]) -> Net
                 let mut delay = DelayHistogram::new();
                 let mut released: Vec<u64> = Vec::new();
                 for x in samples.iter().filter(|x| inside(x.seq)) {
-                    delay.record(x.release_ns.saturating_sub(x.tick_mono_ns));
+                    // The achieved delay: from the sender's tick to when the receiver
+                    // may use it (its due tick, or a late release).
+                    delay.record(x.usable_ns().saturating_sub(x.tick_mono_ns));
                     released.push(x.seq);
                 }
                 let samples_out = released.len() as u64;

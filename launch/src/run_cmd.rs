@@ -405,6 +405,15 @@ fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
             teleop_common::scenario::limits::MAX_SPIN_US
         );
     }
+    // The receiver holds what comes early in a fixed number of slots: the lead
+    // is bounded in periods at the run's rate (the scenario's, or --rate's).
+    let (lead_us, what) = match args.rt.release_lead_us {
+        Some(l) => (l, "--release-lead-us"),
+        None => (sc.realtime.release_lead_us, "realtime.release_lead_us"),
+    };
+    if let Some(allowed) = teleop_common::scenario::release_lead_error(lead_us as i64, sc.timing.rate_hz) {
+        bail!("{what} = {lead_us}: allowed: {allowed}");
+    }
     if sc.timing.rate_hz > MAX_RUNTIME_RATE_HZ {
         bail!(
             "rate_hz = {}: allowed for teleop run: up to {MAX_RUNTIME_RATE_HZ} Hz (teleop sim takes any rate)",
@@ -1266,8 +1275,28 @@ fn convert_from(
     }
     let (directions, channel_timing) =
         channel_stats(&channel, PerRole { master: &master, slave: &slave }, sc.timing.period_ns());
-    let timing =
+    let mut timing =
         PerProcess { master: side_timing(&master), slave: side_timing(&slave), channel: channel_timing };
+    let realtime = clock == ClockMode::Realtime;
+    if let Some(t) = crate::timeliness::timeliness(
+        &channel.samples,
+        channel.header.as_ref(),
+        channel.format,
+        PerRole { master: &master, slave: &slave },
+        sc.timing.period_ns(),
+    ) {
+        timing.master.timeliness = Some(t.master);
+        timing.slave.timeliness = Some(t.slave);
+    }
+    summary.stalls = realtime.then(|| {
+        crate::timeliness::stall_episodes(
+            PerRole {
+                master: crate::timeliness::held_runs(&master),
+                slave: crate::timeliness::held_runs(&slave),
+            },
+            sc.timing.rate_hz,
+        )
+    });
     let report = RunReport::new(summary, clock, instance, timing, directions);
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";
     std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
@@ -1283,7 +1312,7 @@ fn convert_from(
                 .samples
                 .iter()
                 .filter(|s| s.direction == d)
-                .map(|s| (s.seq as f64 / rate, s.release_ns.saturating_sub(s.tick_mono_ns) as f64 / 1e6))
+                .map(|s| (s.seq as f64 / rate, s.usable_ns().saturating_sub(s.tick_mono_ns) as f64 / 1e6))
                 .collect()
         };
         figs.extend(crate::figures::channel_delay_figure(

@@ -461,6 +461,9 @@ pub struct Summary {
     /// `teleop run` only: the channel per direction, `m2s` and `s2m`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel: Option<PerDirection<DirectionStats>>,
+    /// `teleop run` in real time: the runs of held ticks (MODEL §7 "Real time").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stalls: Option<crate::timeliness::StallReport>,
     /// A run across two hosts: the link, the clocks and each host's bridge.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hosts: Option<HostsSummary>,
@@ -570,6 +573,7 @@ impl Summary {
             hosts: None,
             timing: None,
             channel: None,
+            stalls: None,
             run_id: None,
         }
     }
@@ -816,7 +820,7 @@ pub fn runtime_table(r: &RunReport) -> String {
         }
         let c = &t.channel;
         out.push_str(&format!(
-            "{:<8} released {}, late {}; release minus due p50 {} p99 {} p99.9 {} max {}; cpu {} %; allocs {}\n",
+            "{:<8} released {}, late {}; release error p50 {} p99 {} p99.9 {} max {}; cpu {} %; allocs {}\n",
             "channel",
             opt(c.samples_released),
             opt(c.late_releases),
@@ -828,6 +832,10 @@ pub fn runtime_table(r: &RunReport) -> String {
             opt(c.end.loop_allocations),
         ));
         out.push_str("(µs; held: ticks skipped after missed deadlines; late: releases > 1 period past due; allocs: Teleop's own in the loop)\n");
+        out.push_str(&timeliness_lines(&t.master, &t.slave));
+    }
+    if let Some(s) = &r.summary.stalls {
+        out.push_str(&stall_lines(s));
     }
     if let Some(c) = &r.summary.channel {
         out.push_str(&format!(
@@ -866,11 +874,57 @@ pub fn runtime_table(r: &RunReport) -> String {
         }
         out.push_str(
             "(seq gaps: sequence numbers that never reached the channel; held: of those, ticks the sender held; \
-             lost: of those, lost in transport; prof. loss: dropped by the profile on purpose; err: release minus due, µs)\n",
+             lost: of those, lost in transport; prof. loss: dropped by the profile on purpose; err: release error, µs: release minus due less the release lead)\n",
         );
     }
     out.push_str(&r.summary.network.lines());
     out.push_str(&safety_lines(&r.summary));
+    out
+}
+
+/// Each side's on-time line (MODEL §7 "Real time"), when known.
+pub fn timeliness_lines(master: &ProcessTiming, slave: &ProcessTiming) -> String {
+    let mut out = String::new();
+    for (name, p) in [("master", master), ("slave", slave)] {
+        let Some(t) = &p.timeliness else { continue };
+        let l = &t.late_samples;
+        out.push_str(&format!(
+            "{name:<7} on time {:.4} ({} of {} ticks acted on the sample the virtual clock gives); late samples {}{}; early {}\n",
+            t.on_time_fraction,
+            t.on_time,
+            t.ticks,
+            l.count,
+            if l.count > 0 {
+                format!(" (mean {:.2}, max {} periods)", l.mean_periods, l.max_periods)
+            } else {
+                String::new()
+            },
+            t.early_ticks,
+        ));
+    }
+    out
+}
+
+/// The stall episodes in a few lines: counts, a periodic pattern, the longest.
+pub fn stall_lines(s: &crate::timeliness::StallReport) -> String {
+    let mut out = format!(
+        "stalls  {} episode(s) of held ticks, {} shared by both sides (held: master {}, slave {})\n",
+        s.count, s.shared, s.held.master, s.held.slave
+    );
+    for p in &s.periodic {
+        out.push_str(&format!(
+            "stalls  PERIODIC: episodes gather at {:.1} ms of the run's {:.0} ms grid (resultant {:.2}, p = {:.1e})\n",
+            p.phase_ms, p.grid_ms, p.resultant, p.p_value
+        ));
+    }
+    let mut longest: Vec<&crate::timeliness::StallEpisode> = s.episodes.iter().collect();
+    longest.sort_by(|a, b| b.length_ms.total_cmp(&a.length_ms));
+    for e in longest.into_iter().take(5).filter(|e| e.length_ms > 0.0) {
+        out.push_str(&format!(
+            "stalls    at {:>9.3} s  {:>6.1} ms  {:<6}  phase {:>5.1} ms of 100 ms, {:>5.1} ms of 1 s\n",
+            e.start_s, e.length_ms, e.sides, e.phase_100ms_ms, e.phase_1s_ms
+        ));
+    }
     out
 }
 
@@ -933,6 +987,7 @@ mod tests {
             publish_failures: 0,
             cpu_percent: Some(cpu),
             log_truncated: false,
+            timeliness: None,
         }
     }
 

@@ -73,10 +73,13 @@ class Sample(_SampleBase):
 
     @property
     def delay_ms(self):
-        """The achieved delay of a released sample (ms); None on the way in."""
+        """The achieved delay of a released sample (ms): from the sender's tick
+        to when the receiver may use it, its due tick (``due_ns``; the channel
+        hands samples over up to its release lead early) or its release if that
+        came later. None on the way in."""
         if not self.release_ns:
             return None
-        return (self.release_ns - self.tick_mono_ns) / 1e6
+        return (max(self.release_ns, self.due_ns) - self.tick_mono_ns) / 1e6
 
 
 # WireSample as one unpack (docs/WIRE.md): 5 u64, 2 u32, 4 × 2 f64. One C call

@@ -39,6 +39,13 @@ pub struct RtArgs {
     /// was sent, instead of the delay or the delay plus a period by a race.
     #[arg(long)]
     pub stagger: bool,
+    /// How early the channel hands each sample over before its due tick (µs);
+    /// the receiver holds it until that tick, so the delay is exact and a late
+    /// channel wake-up does not make it a period late. 0 releases at the due
+    /// instant. Default: the scenario's `[realtime] release_lead_us` (1000).
+    #[arg(long)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_lead_us: Option<u64>,
     /// PM QoS bound each process holds on /dev/cpu_dma_latency (µs), or `off`.
     /// The default is the scenario's (0: idle CPUs poll instead of sleeping,
     /// what cyclictest does too); needs root, else one warning.
@@ -56,6 +63,7 @@ impl RtArgs {
             mlock: self.mlock || sc.realtime.mlock,
             spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
             stagger: self.stagger || sc.realtime.stagger,
+            release_lead_us: self.release_lead_us.unwrap_or(sc.realtime.release_lead_us),
             cpu_dma_latency_us: self.cpu_dma_latency.map_or(sc.realtime.cpu_dma_latency_us, DmaLatency::us),
         }
     }

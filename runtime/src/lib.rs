@@ -15,6 +15,7 @@ pub mod clock;
 pub mod control;
 pub mod counters;
 pub mod error;
+pub mod inbox;
 pub mod ipc;
 pub mod pacing;
 pub mod rt;

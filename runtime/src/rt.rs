@@ -92,6 +92,8 @@ pub struct RtRequest {
     pub spin_us: u64,
     /// The slave ticks half a period after the master.
     pub stagger: bool,
+    /// The channel's release lead (µs; MODEL §7 "Real time").
+    pub release_lead_us: u64,
     /// PM QoS bound on `/dev/cpu_dma_latency` (µs), if any.
     pub cpu_dma_latency_us: Option<u32>,
 }
@@ -111,6 +113,8 @@ pub struct RtInForce {
     pub spin_us: u64,
     /// The slave ticks half a period after the master.
     pub stagger: bool,
+    /// The channel's release lead (µs).
+    pub release_lead_us: u64,
     /// The PM QoS bound held (µs).
     pub cpu_dma_latency_us: Option<u32>,
     /// One line per request that could not be applied.
@@ -123,13 +127,14 @@ impl RtInForce {
         let mut s = String::new();
         let _ = write!(
             s,
-            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={} cpu_dma_latency={}",
+            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={} release_lead_us={} cpu_dma_latency={}",
             self.fifo_priority.map_or_else(|| "SCHED_OTHER".to_string(), |p| format!("SCHED_FIFO:{p}")),
             self.cpu.map_or_else(|| "any".to_string(), |c| c.to_string()),
             self.mlocked,
             if self.timer_slack_min { "1ns" } else { "default" },
             self.spin_us,
             if self.stagger { "half-period" } else { "off" },
+            self.release_lead_us,
             self.cpu_dma_latency_us.map_or_else(|| "off".to_string(), |us| format!("{us}us")),
         );
         s
@@ -141,6 +146,7 @@ pub fn apply(req: &RtRequest) -> RtInForce {
     let mut f = RtInForce {
         spin_us: req.spin_us,
         stagger: req.stagger,
+        release_lead_us: req.release_lead_us,
         timer_slack_min: minimise_timer_slack(),
         ..RtInForce::default()
     };

@@ -35,6 +35,7 @@ use crate::args::{ProcessConfig, log_name};
 use crate::clock::{monotonic_ns, process_cpu_ns};
 use crate::control::ControlPorts;
 use crate::counters::LoopCounters;
+use crate::inbox::Inbox;
 use crate::ipc::Ipc;
 use crate::pacing::{Paced, Pacer, RealtimePacer, VirtualPacer};
 use crate::signals::StopFlag;
@@ -71,8 +72,9 @@ pub struct SideLoop<P, T, L, R> {
     pub ticks: u64,
     /// Soak: log timing only.
     pub timing_only: bool,
-    /// The freshest remote sample so far (`None`: MODEL §2's history).
-    pub latest: Option<WireSample>,
+    /// The remote sample in use (the freshest due so far; `None`: MODEL §2's
+    /// history) and those delivered ahead of their due tick.
+    pub inbox: Inbox,
     /// What the loop counts.
     pub counters: LoopCounters,
     /// The scenario's `[[faults]]` drills.
@@ -111,8 +113,9 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
             if self.faults.non_finite(role, k, rate_hz) {
                 self.side.inject_non_finite();
             }
-            self.drain_inbox();
-            let out = match self.latest.map(|w| (w.sample(), w.due_ns.saturating_sub(self.epoch_ns))) {
+            self.drain_inbox(k);
+            let out = match self.inbox.latest().map(|w| (w.sample(), w.due_ns.saturating_sub(self.epoch_ns)))
+            {
                 Some((sample, due_ns)) => self.side.tick(Some(Remote { sample: &sample, due_ns })),
                 None => self.side.tick(None),
             };
@@ -174,10 +177,15 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
         Ok(Some(paced))
     }
 
-    /// Keeps the freshest remote sample delivered so far.
+    /// Takes what the channel delivered and puts in use the freshest remote
+    /// sample due by tick `k`'s time, never one due later (MODEL §7 "Real time").
     #[inline]
-    fn drain_inbox(&mut self) {
-        self.counters.stale_dropped += self.transport.drain_freshest(&mut self.latest);
+    fn drain_inbox(&mut self, k: u64) {
+        let tick_ns = self.epoch_ns + k * self.period_ns;
+        let inbox = &mut self.inbox;
+        inbox.promote_due(tick_ns);
+        self.transport.receive_all(|w| inbox.offer(w, tick_ns));
+        self.counters.stale_dropped = inbox.stale();
     }
 
     /// Publishes tick `k`'s sample stamped with its tick time (a `freeze` drill
@@ -222,11 +230,12 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
                 wake_latency_ns: paced.wake_latency_ns,
                 compute_ns,
                 missed_before: paced.missed,
+                remote_seq: self.inbox.latest().map_or(u64::MAX, |w| w.seq),
             })
         } else {
             let t = SideTick::new(
                 &out.record,
-                self.latest.map(|w| w.seq),
+                self.inbox.latest().map(|w| w.seq),
                 paced.wake_latency_ns,
                 compute_ns,
                 paced.missed,
@@ -295,6 +304,7 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
         controller: sc.side_spec(role).controller.kind.name().into(),
         scenario: sc.name.clone(),
         run_id: config.run_id.clone(),
+        release_lead_ns: 0,
     };
     let restart = config.rejoin.map_or(0, |r| r.count);
     let mut sink = TelemetrySink::<SideEntry>::spawn(
@@ -404,7 +414,7 @@ impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop
             period_ns,
             ticks,
             timing_only: config.overrides.soak_s.is_some(),
-            latest: None,
+            inbox: Inbox::default(),
             counters: LoopCounters::start(),
             faults: FaultPlan::default(),
             mark_withheld: config.clock == ClockMode::Virtual,

@@ -21,10 +21,9 @@ pub trait SideTransport {
     /// two hosts, the bridge); false if the transport refused it (counted by
     /// the loop).
     fn publish(&mut self, sample: &WireSample) -> bool;
-    /// Takes every remote sample delivered since the last call, keeping the
-    /// freshest (highest sequence number) in `latest`; returns how many arrived
-    /// older than the one already held (possible only if the channel reorders).
-    fn drain_freshest(&mut self, latest: &mut Option<WireSample>) -> u64;
+    /// Hands every remote sample delivered since the last call to `each`, in
+    /// the order they arrived.
+    fn receive_all(&mut self, each: impl FnMut(WireSample));
     /// Wakes the channel (and across two hosts the bridge) once more, after
     /// the side's DONE.
     fn wake_channel(&mut self);
@@ -87,16 +86,10 @@ impl SideTransport for ShmSideTransport {
     }
 
     #[inline]
-    fn drain_freshest(&mut self, latest: &mut Option<WireSample>) -> u64 {
-        let mut stale = 0;
+    fn receive_all(&mut self, mut each: impl FnMut(WireSample)) {
         while let Ok(Some(s)) = self.inbox.receive() {
-            let w = *s.payload();
-            match latest {
-                Some(l) if w.seq <= l.seq => stale += 1,
-                _ => *latest = Some(w),
-            }
+            each(*s.payload());
         }
-        stale
     }
 
     fn wake_channel(&mut self) {

@@ -60,9 +60,12 @@ pub struct WireSample {
     pub publish_ns: u64,
     /// When the channel released it (ns, CLOCK_MONOTONIC); 0 on the way in.
     pub release_ns: u64,
-    /// When it was due out of the channel (ns): `tick_mono_ns` plus the delay
-    /// its direction gave it (virtual clock: the due tick times the period);
-    /// 0 on the way in. The receiver's watchdog measures its age from this.
+    /// The receiver's tick time from which it may be used (ns, MODEL §7 "Real
+    /// time"): the first tick of the receiver's grid at or after the sender's
+    /// tick plus the delay its direction gave it in whole ticks (virtual clock:
+    /// the due tick times the period); 0 on the way in. The channel may hand it
+    /// over up to its release lead earlier; the receiver holds it until then.
+    /// The receiver's watchdog measures its age from this.
     pub due_ns: u64,
     /// The sender's state, a `SideState` code: 0 tracking, 1 link_lost,
     /// 2 faulted, 3 stopped.

@@ -49,6 +49,7 @@ fn the_writer_of_a_fifo_loop_runs_sched_other() {
                 scenario: "t".into(),
                 realtime: rt.describe(),
                 run_id: String::new(),
+                release_lead_ns: 0,
             };
             let sink = TelemetrySink::<SideEntry>::spawn(&path, header, 64, None).expect("sink");
             // The writer demotes itself first thing; give it a moment to start.

@@ -14,6 +14,18 @@ pub const MIN_RATE_HZ: f64 = 1.0;
 pub const MAX_RATE_HZ: f64 = 10_000.0;
 /// The longest spin before a deadline (µs): `[realtime] spin_us`, `--spin-us`.
 pub const MAX_SPIN_US: u64 = 10_000;
+/// The longest release lead (µs): `[realtime] release_lead_us`,
+/// `--release-lead-us`. A receiver holds what arrives early until its due
+/// tick, in a fixed number of slots: the lead is also at most
+/// [`MAX_RELEASE_LEAD_PERIODS`] periods.
+pub const MAX_RELEASE_LEAD_US: u64 = 20_000;
+/// The longest release lead in periods (see [`MAX_RELEASE_LEAD_US`]).
+pub const MAX_RELEASE_LEAD_PERIODS: u64 = 32;
+/// The release lead when none is set (µs): one period at 1 kHz, four at 4 kHz.
+/// On the 2-core reference machine the channel releases within it 99.9 % of
+/// the time (BENCHMARKS.md "On-time delivery"), so a receiver that wakes on
+/// time finds every sample due at its tick already there.
+pub const DEFAULT_RELEASE_LEAD_US: u64 = 1_000;
 /// Longest delay of a direction (s): 60 s, beyond any terrestrial or LEO link
 /// (a geostationary hop is 0.25 s); the channel's queues hold that much.
 pub const MAX_DELAY_S: f64 = 60.0;

@@ -143,6 +143,11 @@ pub struct Realtime {
     /// The slave ticks half a period after the master instead of at the same
     /// instants (see `runtime::side`).
     pub stagger: bool,
+    /// How early the channel hands a sample over before its due tick (µs;
+    /// MODEL §7 "Real time"): the receiver takes it from that tick on, never
+    /// before, so the lead only absorbs the channel's own wake-up latency.
+    /// 0 releases at the due instant (the receiver then races the release).
+    pub release_lead_us: u64,
     /// The PM QoS bound each process holds on `/dev/cpu_dma_latency` (µs):
     /// `Some(0)` (the default, as cyclictest) keeps idle CPUs out of sleep
     /// states a wake-up would have to leave; `None` leaves power management
@@ -158,6 +163,7 @@ impl Default for Realtime {
             mlock: false,
             spin_us: 0,
             stagger: false,
+            release_lead_us: limits::DEFAULT_RELEASE_LEAD_US,
             cpu_dma_latency_us: Some(0),
         }
     }
@@ -169,6 +175,25 @@ impl Realtime {
     pub fn cpu_of(&self, process: Process) -> Option<usize> {
         cpu_of(&self.cpu, process)
     }
+}
+
+/// The longest release lead allowed at `rate_hz` (µs): [`limits::MAX_RELEASE_LEAD_US`],
+/// and at most [`limits::MAX_RELEASE_LEAD_PERIODS`] periods.
+pub fn max_release_lead_us(rate_hz: f64) -> u64 {
+    let periods = (limits::MAX_RELEASE_LEAD_PERIODS as f64 * 1e6 / rate_hz).floor() as u64;
+    limits::MAX_RELEASE_LEAD_US.min(periods)
+}
+
+/// Why `lead_us` is not a release lead at `rate_hz` (what is allowed), if it is not.
+pub fn release_lead_error(lead_us: i64, rate_hz: f64) -> Option<String> {
+    let max = max_release_lead_us(rate_hz);
+    (!(0..=max as i64).contains(&lead_us)).then(|| {
+        format!(
+            "a release lead from 0 to {max} µs (at most {} µs, and {} periods at {rate_hz} Hz)",
+            limits::MAX_RELEASE_LEAD_US,
+            limits::MAX_RELEASE_LEAD_PERIODS
+        )
+    })
 }
 
 /// The CPU of `process` in a `--cpu`/`cpu` list: its one entry for all three, or

@@ -74,6 +74,7 @@ pub struct RawRealtime {
     pub mlock: Option<bool>,
     pub spin_us: Option<i64>,
     pub stagger: Option<bool>,
+    pub release_lead_us: Option<i64>,
     /// A PM QoS bound in µs, or "off".
     pub cpu_dma_latency: Option<RawDmaLatency>,
 }

@@ -202,6 +202,12 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             "a PM QoS bound from 0 to 1000000 µs, or \"off\"",
         ),
     }
+    if let Some(l) = rt.release_lead_us {
+        match super::release_lead_error(l, rate_hz) {
+            None => realtime.release_lead_us = l as u64,
+            Some(allowed) => v.fail("realtime.release_lead_us", l, &allowed),
+        }
+    }
     if let Some(s) = rt.spin_us {
         if (0..=super::limits::MAX_SPIN_US as i64).contains(&s) {
             realtime.spin_us = s as u64;

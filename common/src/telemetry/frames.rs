@@ -30,6 +30,7 @@ impl LogHeaderV3 {
             scenario: self.scenario,
             realtime: self.realtime,
             run_id: String::new(),
+            release_lead_ns: 0,
         })
     }
 }
@@ -57,6 +58,36 @@ impl LogHeaderV7 {
             scenario: self.scenario,
             realtime: self.realtime,
             run_id: String::new(),
+            release_lead_ns: 0,
+        }
+    }
+}
+
+/// The header of a version 8 log: no release lead.
+#[derive(Debug, Clone, Decode)]
+struct LogHeaderV8 {
+    process: crate::vocab::Process,
+    instance: String,
+    rate_hz: f64,
+    clock: crate::vocab::ClockMode,
+    controller: String,
+    scenario: String,
+    realtime: String,
+    run_id: String,
+}
+
+impl LogHeaderV8 {
+    fn upgrade(self) -> LogHeader {
+        LogHeader {
+            process: self.process,
+            instance: self.instance,
+            rate_hz: self.rate_hz,
+            clock: self.clock,
+            controller: self.controller,
+            scenario: self.scenario,
+            realtime: self.realtime,
+            run_id: self.run_id,
+            release_lead_ns: 0,
         }
     }
 }
@@ -151,6 +182,9 @@ impl<R: Read> FrameReader<R> {
         if self.version < 8 {
             return Ok(self.next_entry::<LogHeaderV7>()?.map(LogHeaderV7::upgrade));
         }
+        if self.version < 9 {
+            return Ok(self.next_entry::<LogHeaderV8>()?.map(LogHeaderV8::upgrade));
+        }
         self.next_entry::<LogHeader>()
     }
 
@@ -230,6 +264,7 @@ mod tests {
             scenario: "paper".into(),
             realtime: "policy=SCHED_OTHER".into(),
             run_id: "20261216T163512Z-3f9a1c2b".into(),
+            release_lead_ns: 1_000_000,
         }
     }
 
@@ -268,8 +303,13 @@ mod tests {
         let mut bytes = Vec::new();
         write_preamble(&mut bytes).unwrap();
         encode_frame(&header(), &mut bytes).unwrap();
-        let entry =
-            SideEntry::Timing(TickTiming { k: 4, wake_latency_ns: -3, compute_ns: 9, missed_before: 1 });
+        let entry = SideEntry::Timing(TickTiming {
+            k: 4,
+            wake_latency_ns: -3,
+            compute_ns: 9,
+            missed_before: 1,
+            remote_seq: 2,
+        });
         encode_frame(&entry, &mut bytes).unwrap();
         // The reader sees the file grow a few bytes at a time.
         let shared = std::rc::Rc::new(std::cell::RefCell::new((bytes, 0usize, 13usize)));
@@ -322,7 +362,7 @@ mod tests {
         encode_frame(&v3, &mut bytes).unwrap();
         let mut r = FrameReader::new(bytes.as_slice()).unwrap();
         assert_eq!(r.version(), 3);
-        assert_eq!(r.header().unwrap(), Some(LogHeader { run_id: String::new(), ..h }));
+        assert_eq!(r.header().unwrap(), Some(LogHeader { run_id: String::new(), release_lead_ns: 0, ..h }));
     }
 
     use proptest::prelude::*;

@@ -35,8 +35,11 @@ pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// [`ChannelEntry::Segment`] (the source of each profile switch), written
 /// instead of `Switch`; older logs read as they are. Version 8 added the
 /// header's `run_id` (older headers read with an empty one) and the
-/// `QueueFull` drop cause.
-pub const FORMAT_VERSION: u32 = 8;
+/// `QueueFull` drop cause. Version 9 added the header's `release_lead_ns` (older
+/// headers read with 0, the release at the due instant) and `remote_seq` to
+/// [`TickTiming`] (older soak logs read through [`legacy::SideEntryV8`], the
+/// remote sample unknown).
+pub const FORMAT_VERSION: u32 = 9;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -64,6 +67,11 @@ pub struct LogHeader {
     pub realtime: String,
     /// The run this log belongs to (`run_id`; empty in logs before version 8).
     pub run_id: String,
+    /// The channel's release lead (ns; MODEL §7 "Real time"): it hands a
+    /// sample over this long before its due time, and a logged sample's release
+    /// error is `release_ns - (due_ns - release_lead_ns)`. 0 for the sides, in
+    /// virtual time, and in logs before version 9.
+    pub release_lead_ns: u64,
 }
 
 /// One tick of one side, with its timing.
@@ -178,6 +186,9 @@ pub struct TickTiming {
     pub compute_ns: u64,
     /// Deadlines missed just before this tick.
     pub missed_before: u64,
+    /// Sequence number of the remote sample used; `u64::MAX` for MODEL §2's
+    /// history, and in logs before version 9 (unknown).
+    pub remote_seq: u64,
 }
 
 /// What a side's log holds.
@@ -228,12 +239,65 @@ pub enum SideEntry {
     },
 }
 
-/// The side entries of formats 3 to 5, read and converted (`f_ext` unknown:
-/// NaN; `remote_age_ms` unknown: NaN).
+/// The side entries of formats 3 to 8, read and converted (`f_ext` unknown:
+/// NaN; `remote_age_ms` unknown: NaN; a soak tick's remote sample unknown).
 pub mod legacy {
     use bincode::{Decode, Encode};
 
     use super::{N, RunEnd, SideEntry, SideTick, TickTiming};
+
+    /// [`TickTiming`] before format 9 (no remote sequence number).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Encode, Decode)]
+    #[allow(missing_docs)]
+    pub struct TickTimingV8 {
+        pub k: u64,
+        pub wake_latency_ns: i64,
+        pub compute_ns: u64,
+        pub missed_before: u64,
+    }
+
+    impl From<TickTimingV8> for TickTiming {
+        fn from(t: TickTimingV8) -> Self {
+            TickTiming {
+                k: t.k,
+                wake_latency_ns: t.wake_latency_ns,
+                compute_ns: t.compute_ns,
+                missed_before: t.missed_before,
+                remote_seq: u64::MAX,
+            }
+        }
+    }
+
+    /// [`SideEntry`] of formats 6 to 8 (a soak tick without its remote sample).
+    #[derive(Debug, Clone, Copy, PartialEq, Encode, Decode)]
+    #[allow(missing_docs)]
+    pub enum SideEntryV8 {
+        Tick(SideTick),
+        Timing(TickTimingV8),
+        End { end: RunEnd, final_q: [f64; N] },
+        PublishFailed { k: u64 },
+        Mode { k: u64, mode: Mode },
+        Safety(SafetyEvent),
+        Held(SideTick),
+        Withheld { k: u64 },
+        Rejoined { k: u64, count: u32 },
+    }
+
+    impl From<SideEntryV8> for SideEntry {
+        fn from(e: SideEntryV8) -> Self {
+            match e {
+                SideEntryV8::Tick(t) => SideEntry::Tick(t),
+                SideEntryV8::Timing(t) => SideEntry::Timing(t.into()),
+                SideEntryV8::End { end, final_q } => SideEntry::End { end, final_q },
+                SideEntryV8::PublishFailed { k } => SideEntry::PublishFailed { k },
+                SideEntryV8::Mode { k, mode } => SideEntry::Mode { k, mode },
+                SideEntryV8::Safety(e) => SideEntry::Safety(e),
+                SideEntryV8::Held(t) => SideEntry::Held(t),
+                SideEntryV8::Withheld { k } => SideEntry::Withheld { k },
+                SideEntryV8::Rejoined { k, count } => SideEntry::Rejoined { k, count },
+            }
+        }
+    }
     use crate::safety::{Mode, SafetyEvent};
 
     /// [`SideTick`] before format 6.
@@ -263,7 +327,7 @@ pub mod legacy {
     #[allow(missing_docs)]
     pub enum SideEntryV5 {
         Tick(SideTickV5),
-        Timing(TickTiming),
+        Timing(TickTimingV8),
         End { end: RunEnd, final_q: [f64; N] },
         PublishFailed { k: u64 },
         Mode { k: u64, mode: Mode },
@@ -294,7 +358,7 @@ pub mod legacy {
                     f_ext: [f64::NAN; N],
                     remote_age_ms: f64::NAN,
                 }),
-                SideEntryV5::Timing(t) => SideEntry::Timing(t),
+                SideEntryV5::Timing(t) => SideEntry::Timing(t.into()),
                 SideEntryV5::End { end, final_q } => SideEntry::End { end, final_q },
                 SideEntryV5::PublishFailed { k } => SideEntry::PublishFailed { k },
                 SideEntryV5::Mode { k, mode } => SideEntry::Mode { k, mode },
@@ -364,10 +428,36 @@ pub struct ChannelSample {
     pub publish_ns: u64,
     /// When the channel took it in (ns).
     pub arrival_ns: u64,
-    /// When it was due out: `tick_mono_ns + delay` (ns).
+    /// When the receiver may use it (ns): the receiver's tick at or after
+    /// `tick_mono_ns` plus the delay in whole ticks (format 9; before, the
+    /// unrounded `tick_mono_ns + delay`, released then).
     pub due_ns: u64,
-    /// When it went out (ns).
+    /// When it went out (ns): `release_lead_ns` (the log header's) before
+    /// `due_ns`, plus the channel's wake-up latency.
     pub release_ns: u64,
+}
+
+impl ChannelSample {
+    /// When the channel meant to hand it over (ns): its due time less the
+    /// release lead (MODEL §7 "Real time").
+    #[inline]
+    pub fn target_release_ns(&self, lead_ns: u64) -> u64 {
+        self.due_ns.saturating_sub(lead_ns)
+    }
+
+    /// The channel's release error (ns): how late it handed the sample over
+    /// against [`ChannelSample::target_release_ns`].
+    #[inline]
+    pub fn release_error_ns(&self, lead_ns: u64) -> i64 {
+        self.release_ns as i64 - self.target_release_ns(lead_ns) as i64
+    }
+
+    /// From when the receiver may use it (ns): its due time, or its release
+    /// if the channel was later than that.
+    #[inline]
+    pub fn usable_ns(&self) -> u64 {
+        self.release_ns.max(self.due_ns)
+    }
 }
 
 /// What the channel's log holds.

@@ -17,6 +17,7 @@ use super::model::{
 use super::resources::Resources;
 use crate::baseline::CyclictestResult;
 use crate::logs::{ChannelLog, Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
+use crate::timeliness::{OnTime, held_runs, staggered, stall_episodes};
 
 /// Cuts `(tick_mono_ns, value_ns, missed)` points, in time order, into intervals of a
 /// fixed width with their quantiles, one point at a time.
@@ -204,6 +205,7 @@ fn stream_channel(
     period_ns: u64,
     interval_s: f64,
     worst: &mut PerRole<Vec<(WorstWake, u64, u64)>>,
+    on_time: &mut Option<PerDirection<OnTime>>,
 ) -> Result<(ChannelLog, PerDirection<Acc>)> {
     let acc = || -> Result<Acc> {
         Ok(Acc {
@@ -214,16 +216,21 @@ fn stream_channel(
         })
     };
     let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
-    let ch = scan_channel_log(&out.join("channel.tlog"), |s| {
+    let path = out.join("channel.tlog");
+    let lead_ns = crate::logs::read_header(&path).map_or(0, |h| h.release_lead_ns);
+    let ch = scan_channel_log(&path, |s| {
         let a = &mut accs[s.direction];
         // A sample's `tick_mono_ns` is its sender's tick time on CLOCK_MONOTONIC,
         // `epoch + seq · period`: the run's epoch is one sample away.
         let epoch = *a.epoch_ns.get_or_insert(s.tick_mono_ns.saturating_sub(s.seq * period_ns));
-        let error = s.release_ns as i64 - s.due_ns as i64;
+        let error = s.release_error_ns(lead_ns);
         let _ = a.error.record(error.max(0) as u64);
         a.series.push(s.tick_mono_ns.saturating_sub(epoch), error, 0);
         a.out += 1;
-        let due = s.due_ns.saturating_sub(epoch);
+        if let Some(f) = on_time.as_mut() {
+            f[s.direction].sample(&s);
+        }
+        let due = s.target_release_ns(lead_ns).saturating_sub(epoch);
         for (w, from, to) in worst.master.iter_mut().chain(worst.slave.iter_mut()) {
             if (*from..=*to).contains(&due) {
                 w.channel_error_us = w.channel_error_us.max(error as f64 / 1e3);
@@ -259,10 +266,22 @@ pub fn analyse(
     let side = |r: Role| side_soak(&logs[r], &timings[r], period_ns, interval_s, res(Process::from(r)));
     let mut sides = PerRole { master: side(Role::Master)?, slave: side(Role::Slave)? };
     let run_ids: Vec<(String, String)> = logs.iter().flat_map(|(_, l)| l.run_ids.clone()).collect();
+    let stalls = stall_episodes(PerRole::from_fn(|r| held_runs(&logs[r])), rate_hz);
+    // What each side used against what the virtual clock gives it, followed
+    // while the channel's log streams by (logs of format 9 on).
+    let channel_path = out.join("channel.tlog");
+    let channel_header = crate::logs::read_header(&channel_path);
+    let mut on_time =
+        (logs.master.format >= 9 && logs.slave.format >= 9 && channel_header.is_some()).then(|| {
+            let stagger = staggered(channel_header.as_ref());
+            PerDirection::from_fn(|d: Direction| OnTime::new(d, &logs[d.receiver()], period_ns, stagger))
+        });
     drop(logs);
     let mut worst = PerRole::from_fn(|role| worst_beside_the_other_side(&timings, role, period_ns));
     drop(timings);
-    let (ch, accs) = stream_channel(out, period_ns, interval_s, &mut worst)?;
+    let (ch, accs) = stream_channel(out, period_ns, interval_s, &mut worst, &mut on_time)?;
+    let timeliness =
+        on_time.map(|PerDirection { m2s, s2m }| PerRole { master: s2m.finish(), slave: m2s.finish() });
     // The three logs are of one soak.
     let run_id = teleop_common::run_id::check_one_run(
         run_ids.iter().chain(ch.run_ids.iter()).map(|(f, id)| (f.clone(), id.as_str())),
@@ -310,6 +329,10 @@ pub fn analyse(
         },
         directions,
         baseline: None,
+        timeliness,
+        stalls,
+        host: None,
+        verdict: None,
     })
 }
 
@@ -341,7 +364,13 @@ mod tests {
     use super::*;
 
     fn tick(k: u64, late_us: i64, missed: u64) -> TickTiming {
-        TickTiming { k, wake_latency_ns: late_us * 1000, compute_ns: 5_000, missed_before: missed }
+        TickTiming {
+            k,
+            wake_latency_ns: late_us * 1000,
+            compute_ns: 5_000,
+            missed_before: missed,
+            remote_seq: u64::MAX,
+        }
     }
 
     #[test]

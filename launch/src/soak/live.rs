@@ -1,12 +1,13 @@
 //! The soak's live figures: the three logs followed while they grow.
 
 use std::fs::File;
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use hdrhistogram::Histogram;
 use teleop_common::control::Role;
-use teleop_common::telemetry::{ChannelEntry, FrameReader, SideEntry};
+use teleop_common::telemetry::{ChannelEntry, FrameReader, LogHeader, SideEntry};
 use teleop_common::vocab::{Direction, PerDirection, PerRole};
 
 /// Follows a log as it grows, handing each new complete entry on (the one
@@ -15,28 +16,41 @@ use teleop_common::vocab::{Direction, PerDirection, PerRole};
 #[derive(Debug)]
 struct Tail {
     path: PathBuf,
-    reader: Option<FrameReader<File>>,
-    header_read: bool,
+    reader: Option<FrameReader<BufReader<File>>>,
+    header: Option<LogHeader>,
 }
 
 impl Tail {
     fn new(path: PathBuf) -> Self {
-        Self { path, reader: None, header_read: false }
+        Self { path, reader: None, header: None }
+    }
+
+    /// Opens the log and reads its header, once both are there; true then.
+    fn open(&mut self) -> bool {
+        if self.reader.is_none() {
+            // Not there yet, or shorter than its preamble: try again next time.
+            // Buffered: the decoder reads a frame's length and then its body,
+            // two reads an entry; unbuffered that was two system calls an entry,
+            // thousands a second, in bursts that held a loop off its CPU.
+            self.reader = File::open(&self.path)
+                .ok()
+                .and_then(|f| FrameReader::new(BufReader::with_capacity(1 << 16, f)).ok());
+        }
+        let Some(r) = self.reader.as_mut() else { return false };
+        if self.header.is_none()
+            && let Ok(Some(h)) = r.header()
+        {
+            self.header = Some(h);
+        }
+        self.header.is_some()
     }
 
     /// Decodes what was appended since the last call.
     fn update<T: bincode::Decode<()>>(&mut self, mut on_entry: impl FnMut(T)) {
-        if self.reader.is_none() {
-            // Not there yet, or shorter than its preamble: try again next time.
-            self.reader = File::open(&self.path).ok().and_then(|f| FrameReader::new(f).ok());
+        if !self.open() {
+            return;
         }
         let Some(r) = self.reader.as_mut() else { return };
-        if !self.header_read {
-            match r.header() {
-                Ok(Some(_)) => self.header_read = true,
-                _ => return,
-            }
-        }
         while let Ok(Some(e)) = r.next_entry::<T>() {
             on_entry(e);
         }
@@ -87,9 +101,11 @@ impl Live {
             });
         }
         let (pending, error) = (&mut self.pending, &mut self.delay_error);
+        self.channel.open();
+        let lead_ns = self.channel.header.as_ref().map_or(0, |h| h.release_lead_ns);
         self.channel.update(|e: ChannelEntry| match e {
             ChannelEntry::Sample(s) => {
-                let _ = error.record(s.release_ns.saturating_sub(s.due_ns));
+                let _ = error.record(s.release_error_ns(lead_ns).max(0) as u64);
             }
             ChannelEntry::Gap { direction, seq, missing } => {
                 pending[direction].push_back((seq, missing));

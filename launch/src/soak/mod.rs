@@ -13,6 +13,7 @@
 //! this file holds the two commands.
 
 pub mod analysis;
+pub mod host;
 mod live;
 pub mod model;
 pub mod render;
@@ -29,7 +30,7 @@ use teleop_common::vocab::{ClockMode, PerProcess, Process};
 use analysis::baseline_of;
 pub use analysis::{analyse, interval_for};
 use live::Live;
-pub use model::{Baseline, SoakReport};
+pub use model::{Baseline, SoakReport, SoakVerdict};
 use render::print_tables;
 pub use render::write_outputs;
 pub use resources::Resources;
@@ -44,6 +45,13 @@ const SAMPLE_EVERY: Duration = Duration::from_secs(1);
 /// `teleop soak`.
 pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let duration_s = parse_duration_s(&args.duration).map_err(|e| anyhow!(e))?;
+    if let Some(l) = args.max_missed_per_million
+        && !(l.is_finite() && (0.0..=1e6).contains(&l))
+    {
+        anyhow::bail!(
+            "--max-missed-per-million = {l}: allowed: held ticks per million ticks, from 0 to 1000000"
+        );
+    }
     let run_args = RunArgs {
         scenario: args.scenario.clone(),
         controller: None,
@@ -98,6 +106,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             crate::console::err(&format!("[soak] {t:.0} s / {duration_s:.0} s: {msg}"));
         }
     };
+    let host_before = host::before();
     let done: RefCell<Option<(PathBuf, SoakReport)>> = RefCell::new(None);
     let mut finish = |out: &Path,
                       sc: &teleop_common::scenario::Scenario,
@@ -105,7 +114,8 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                       outcome: &crate::run_cmd::Outcome|
      -> Result<crate::run_cmd::Verdict> {
         bar.finish_and_clear();
-        let report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
+        let mut report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
+        report.host = Some(host::after(&host_before, &[std::process::id()]));
         write_outputs(out, &report)?;
         print_tables(&report);
         crate::console::out(&format!("report: {}", out.join("soak.html").display()));
@@ -113,7 +123,8 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         Ok(crate::run_cmd::Verdict::of(outcome))
     };
     let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
-    if let (true, Some((out, mut report))) = (args.baseline, done.into_inner()) {
+    let Some((out, mut report)) = done.into_inner() else { return Ok(code) };
+    if args.baseline {
         let period_us = (1e6 / report.rate_hz).round() as u64;
         crate::console::err(&format!(
             "[soak] baseline: {} for {duration_s} s",
@@ -137,9 +148,14 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                 Baseline::Skipped { skipped: why }
             }
         });
-        write_outputs(&out, &report)?;
     }
-    Ok(code)
+    let verdict = SoakVerdict::of(&report, args.max_missed_per_million);
+    render::print_verdict(&verdict);
+    let failed = !verdict.pass;
+    report.verdict = Some(verdict);
+    write_outputs(&out, &report)?;
+    // A run that already failed or was interrupted keeps its own code.
+    Ok(if failed && code == ExitCode::SUCCESS { ExitCode::from(1) } else { code })
 }
 
 /// `teleop report DIR`: rebuilds `soak.json`, the plots and `soak.html` of a soak
@@ -161,6 +177,15 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
         channel: j.channel.process.resources.clone(),
     });
     let duration_s = old.as_ref().map(|j| j.duration_s);
+    let host = old.as_ref().and_then(|j| j.host.clone());
+    // A limit given on the soak's command line stays; one taken from the
+    // baseline or the default is taken again.
+    let limit = old
+        .as_ref()
+        .and_then(|j| j.verdict.as_ref())
+        .filter(|v| v.limit_from == "--max-missed-per-million")
+        .map(|v| v.max_missed_per_million);
+    let judged = old.as_ref().is_some_and(|j| j.verdict.is_some());
     let baseline = old.and_then(|j| j.baseline).map(|b| match b {
         Baseline::Ran { cyclictest, .. } => Ok(cyclictest),
         Baseline::Skipped { skipped } => Err(skipped),
@@ -177,8 +202,17 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
         }
         Err(skipped) => Baseline::Skipped { skipped },
     });
+    report.host = host;
+    // A soak.json written before verdicts gets none (it would judge a soak by
+    // a rule it did not run under).
+    if judged {
+        report.verdict = Some(SoakVerdict::of(&report, limit));
+    }
     write_outputs(dir, &report)?;
     print_tables(&report);
+    if let Some(v) = &report.verdict {
+        render::print_verdict(v);
+    }
     crate::console::out(&format!("report: {}", dir.join("soak.html").display()));
     Ok(ExitCode::SUCCESS)
 }

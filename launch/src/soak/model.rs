@@ -262,4 +262,70 @@ pub struct SoakReport {
     /// cyclictest beside it (`--baseline`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub baseline: Option<Baseline>,
+    /// Per side: did each tick act on the remote sample the virtual clock
+    /// gives it (MODEL §7 "Real time"); none for logs before format 9.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timeliness: Option<PerRole<crate::timeliness::Timeliness>>,
+    /// The runs of held ticks, who held, their phases, a periodic pattern.
+    #[serde(default)]
+    pub stalls: crate::timeliness::StallReport,
+    /// The machine it ran on and what else kept it busy (none when rebuilt
+    /// from logs without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<super::host::HostInfo>,
+    /// Pass or fail, and why.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<SoakVerdict>,
+}
+
+/// A soak's verdict: it passes when every side's held ticks per million are
+/// within the limit and nothing was lost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SoakVerdict {
+    /// True when it passed.
+    pub pass: bool,
+    /// The limit on held ticks per million ticks, per side.
+    pub max_missed_per_million: f64,
+    /// Where the limit came from: `--max-missed-per-million`, `baseline`
+    /// (cyclictest's late-by-a-period rate in the same sitting) or `default`.
+    pub limit_from: String,
+    /// Why it failed (empty when it passed).
+    pub reasons: Vec<String>,
+}
+
+/// The held-tick limit when neither `--max-missed-per-million` nor a baseline
+/// gives one (per million ticks).
+pub const DEFAULT_MAX_MISSED_PER_MILLION: f64 = 2000.0;
+
+impl SoakVerdict {
+    /// Judges `report` against `limit` (given, or else the baseline's rate, or
+    /// else [`DEFAULT_MAX_MISSED_PER_MILLION`]).
+    pub fn of(report: &SoakReport, limit: Option<f64>) -> Self {
+        let baseline = match &report.baseline {
+            Some(Baseline::Ran { cyclictest, .. }) => Some(cyclictest.late_by_a_period_per_million),
+            _ => None,
+        };
+        let (max, from) = match (limit, baseline) {
+            (Some(l), _) => (l, "--max-missed-per-million"),
+            (None, Some(b)) => (b, "baseline"),
+            (None, None) => (DEFAULT_MAX_MISSED_PER_MILLION, "default"),
+        };
+        let mut reasons = Vec::new();
+        for (role, s) in report.sides.iter() {
+            if s.missed_per_million > max {
+                reasons.push(format!(
+                    "{} held {} ticks, {:.1} per million, over the limit of {max:.1} ({from})",
+                    role.name(),
+                    s.missed_ticks,
+                    s.missed_per_million
+                ));
+            }
+        }
+        for (d, x) in report.directions.iter() {
+            if x.lost > 0 {
+                reasons.push(format!("{}: {} sample(s) lost", d.name(), x.lost));
+            }
+        }
+        Self { pass: reasons.is_empty(), max_missed_per_million: max, limit_from: from.into(), reasons }
+    }
 }

@@ -330,4 +330,46 @@ pub(crate) fn print_tables(r: &SoakReport) {
             crate::console::out(&format!("  {}", line.trim_end()));
         }
     }
+    if let Some(t) = &r.timeliness {
+        for (name, t) in [("master", &t.master), ("slave", &t.slave)] {
+            let l = &t.late_samples;
+            crate::console::out(&format!(
+                "{name:<7} on time {:.4} ({} of {} ticks acted on the sample the virtual clock gives); late samples {} (max {} periods); early {}",
+                t.on_time_fraction, t.on_time, t.ticks, l.count, l.max_periods, t.early_ticks
+            ));
+        }
+    }
+    crate::console::out(crate::summary::stall_lines(&r.stalls).trim_end());
+    if let Some(h) = &r.host {
+        crate::console::out(&format!(
+            "host    {} ({} cores), kernel {}; load {:.2} before, {:.2} after; busy beside it: {}",
+            h.cpu_model,
+            h.cores,
+            h.kernel,
+            h.load_before[0],
+            h.load_after[0],
+            if h.busy_processes.is_empty() {
+                "none".to_string()
+            } else {
+                h.busy_processes
+                    .iter()
+                    .take(5)
+                    .map(|p| format!("{} {:.0}%", p.name, p.cpu_percent))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        ));
+    }
+}
+
+/// The verdict line.
+pub(crate) fn print_verdict(v: &super::model::SoakVerdict) {
+    if v.pass {
+        crate::console::out(&format!(
+            "verdict PASS: held ticks within {:.1} per million ({}) and nothing lost",
+            v.max_missed_per_million, v.limit_from
+        ));
+    } else {
+        crate::console::out(&format!("verdict FAIL: {}", v.reasons.join("; ")));
+    }
 }
