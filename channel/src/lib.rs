@@ -125,6 +125,8 @@ pub struct RealtimeRelease {
     /// Hand each sample over this long before its due time (ns, MODEL §7 "Real
     /// time"); the receiver holds it until its due tick.
     pub lead_ns: u64,
+    /// The tick period (ns).
+    pub period_ns: u64,
     /// `[safety] link_timeout_ms` (ns): a sender silent this long is reported.
     pub link_timeout_ns: u64,
     /// The drills (a `freeze` of the channel releases nothing for a while).
@@ -175,7 +177,29 @@ impl ChannelClock for RealtimeRelease {
                 wake.wait_for(IDLE_WAIT);
             }
             Some(due) if due > monotonic_ns() + self.spin_ns => {
-                wake.wait_until(due - self.spin_ns);
+                // No sample still to arrive can be due for release before `due`
+                // when the shortest delay less the lead (less a period for one
+                // published a moment ago and still on its way) ends after it:
+                // then the channel sleeps through the sides' notifications (an
+                // absolute sleep) to its release or the next instant halfway
+                // between two ticks, whichever is first, instead of waking at
+                // every tick beside both sides; it takes their samples in then
+                // (so a sample's logged arrival is up to a period late).
+                let now = monotonic_ns();
+                let arrivals_wait = links
+                    .iter()
+                    .filter(|(_, l)| !l.closed())
+                    .map(|(_, l)| l.min_tick_to_release_ns(self.lead_ns))
+                    .min()
+                    .is_none_or(|m| now + m.saturating_sub(self.period_ns) >= due);
+                if arrivals_wait {
+                    let p = self.period_ns.max(1);
+                    let between = self.epoch_ns + now.saturating_sub(self.epoch_ns) / p * p + p / 2;
+                    let between = if between <= now { between + p } else { between };
+                    teleop_runtime::clock::sleep_until_ns((due - self.spin_ns).min(between));
+                } else {
+                    wake.wait_until(due - self.spin_ns);
+                }
             }
             Some(due) => {
                 // Inside the spin window: spin to the release (arrivals are
@@ -511,6 +535,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> 
                     let clock = RealtimeRelease {
                         spin_ns: rt.spin_us * 1000,
                         lead_ns: rt.release_lead_us * 1000,
+                        period_ns: sc.timing.period_ns(),
                         epoch_ns,
                         link_timeout_ns: sc.safety.limits(&sc.timing).link_timeout_ns,
                         faults: faults.clone(),

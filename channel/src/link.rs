@@ -448,6 +448,14 @@ impl Link {
         self.overflowed
     }
 
+    /// The least time from a sample's send tick to its release (ns): the
+    /// shortest delay any profile of the run can give it (one tick after a live
+    /// swap) less the release lead. Real time: a sample arriving now cannot need
+    /// releasing sooner than this after its tick.
+    pub fn min_tick_to_release_ns(&self, lead_ns: u64) -> u64 {
+        (self.min_delay_ticks * self.period_ns).saturating_sub(lead_ns)
+    }
+
     /// When the earliest held sample is due (ns).
     pub fn next_due_ns(&self) -> Option<u64> {
         self.queue.front().map(|h| h.due_ns)

@@ -14,6 +14,13 @@ pub const EXIT_CODES: &str = "Exit codes: 0 completed (a warning line after link
 in its safe state (a link loss that never resumed); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP). A closed or \
 full stdout never changes the exit code.";
 
+/// `teleop soak`'s exit codes: [`EXIT_CODES`] and its verdict.
+pub const SOAK_EXIT_CODES: &str = "Exit codes: 0 completed and the verdict passed; 1 faulted, or the verdict \
+failed (held ticks per million over --max-missed-per-million, or a sample lost; the reason is printed); 2 refused \
+input or an error before anything ran; 3 diverged; 4 ran to the end with a side still in its safe state (a link \
+loss that never resumed); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP). A closed or full stdout never changes the \
+exit code.";
+
 /// Teleop: bilateral teleoperation with the adaptive fuzzy NFTSM controller over
 /// delayed links.
 #[derive(Debug, Parser)]
@@ -41,7 +48,7 @@ pub enum Command {
     #[command(after_help = EXIT_CODES)]
     Run(RunArgs),
     /// Run the three processes for a long time and report loop timing.
-    #[command(after_help = EXIT_CODES)]
+    #[command(after_help = SOAK_EXIT_CODES)]
     Soak(SoakArgs),
     /// Rebuild a directory's outputs: a run's or a soak's from its logs (after a
     /// crash, or with a newer teleop); a simulation's by running it again and

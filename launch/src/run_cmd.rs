@@ -407,9 +407,12 @@ fn check_runtime_args(args: &RunArgs, sc: &Scenario) -> Result<()> {
     }
     // The receiver holds what comes early in a fixed number of slots: the lead
     // is bounded in periods at the run's rate (the scenario's, or --rate's).
-    let (lead_us, what) = match args.rt.release_lead_us {
-        Some(l) => (l, "--release-lead-us"),
-        None => (sc.realtime.release_lead_us, "realtime.release_lead_us"),
+    let (lead_us, what) = match (args.rt.release_lead_us, sc.realtime.release_lead_us) {
+        (Some(l), _) => (l, "--release-lead-us"),
+        (None, Some(l)) => (l, "realtime.release_lead_us"),
+        (None, None) => {
+            (teleop_common::scenario::default_release_lead_us(sc.timing.rate_hz), "the default release lead")
+        }
     };
     if let Some(allowed) = teleop_common::scenario::release_lead_error(lead_us as i64, sc.timing.rate_hz) {
         bail!("{what} = {lead_us}: allowed: {allowed}");

@@ -33,16 +33,17 @@ pub struct RtArgs {
     /// Spin this many µs before each deadline instead of sleeping through it.
     #[arg(long)]
     pub spin_us: Option<u64>,
-    /// The slave ticks half a period after the master, so that the two sides and
-    /// the channel's releases do not all wake at the same instants; every sample
-    /// then reaches its receiver exactly the delay plus half a period after it
-    /// was sent, instead of the delay or the delay plus a period by a race.
+    /// The slave ticks half a period after the master, so that the two sides do
+    /// not wake at the same instants; every sample then reaches its receiver
+    /// exactly the delay plus half a period after it was sent, instead of
+    /// exactly the delay (no longer the experiment `teleop sim` defines).
     #[arg(long)]
     pub stagger: bool,
     /// How early the channel hands each sample over before its due tick (µs);
     /// the receiver holds it until that tick, so the delay is exact and a late
     /// channel wake-up does not make it a period late. 0 releases at the due
-    /// instant. Default: the scenario's `[realtime] release_lead_us` (1000).
+    /// instant. Default: the scenario's `[realtime] release_lead_us`, else one
+    /// and a half periods (1500 at 1 kHz), so that releases fall between ticks.
     #[arg(long)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub release_lead_us: Option<u64>,
@@ -63,7 +64,10 @@ impl RtArgs {
             mlock: self.mlock || sc.realtime.mlock,
             spin_us: self.spin_us.unwrap_or(sc.realtime.spin_us),
             stagger: self.stagger || sc.realtime.stagger,
-            release_lead_us: self.release_lead_us.unwrap_or(sc.realtime.release_lead_us),
+            release_lead_us: self
+                .release_lead_us
+                .or(sc.realtime.release_lead_us)
+                .unwrap_or_else(|| teleop_common::scenario::default_release_lead_us(sc.timing.rate_hz)),
             cpu_dma_latency_us: self.cpu_dma_latency.map_or(sc.realtime.cpu_dma_latency_us, DmaLatency::us),
         }
     }

@@ -5,17 +5,16 @@
 //! [`Pacer`]: the absolute deadline, or the channel's grant in virtual time; a
 //! wake a whole period or more late holds the plant over the missed periods with
 //! the last torque and never runs catch-up ticks), **drain** the inbox keeping the
-//! freshest remote sample (MODEL §2's history before the first), **tick**,
+//! freshest remote sample due by tick `k` (MODEL §2's history before the first;
+//! [`Inbox`]: the channel hands samples over up to its release lead early and
+//! none is used before its due tick, MODEL §7 "Real time"), **tick**,
 //! **publish** through the [`SideTransport`], and **record** the telemetry entry.
 //!
 //! Staggered (`--stagger`), the slave's epoch is half a period after the
-//! master's. In phase, master, slave and the channel's releases (due at the
-//! sender's tick time plus a delay of whole ticks) all wake at the same instants,
-//! contending for the cores, and whether a sample released at the receiver's
-//! tick instant is taken at that tick or the next is a race: the delay a
-//! receiver sees is `T` or `T + period`. Staggered, no two of them wake together
-//! on two cores and every sample is taken exactly `T + period/2` after it was
-//! sent.
+//! master's: the two sides never wake together, and every sample is taken
+//! exactly `T + period/2` after it was sent (the channel puts its due time on
+//! the receiver's grid). In phase (the default) it is taken exactly `T` after,
+//! as in virtual time.
 //!
 //! Nothing in a tick allocates, writes a file or takes a lock.
 

@@ -21,11 +21,11 @@ pub const MAX_SPIN_US: u64 = 10_000;
 pub const MAX_RELEASE_LEAD_US: u64 = 20_000;
 /// The longest release lead in periods (see [`MAX_RELEASE_LEAD_US`]).
 pub const MAX_RELEASE_LEAD_PERIODS: u64 = 32;
-/// The release lead when none is set (µs): one period at 1 kHz, four at 4 kHz.
-/// On the 2-core reference machine the channel releases within it 99.9 % of
-/// the time (BENCHMARKS.md "On-time delivery"), so a receiver that wakes on
-/// time finds every sample due at its tick already there.
-pub const DEFAULT_RELEASE_LEAD_US: u64 = 1_000;
+/// The release lead when none is set, in periods: one and a half, so that the
+/// channel's releases fall between the sides' ticks (it wakes alone, not with
+/// both loops) and a channel up to 1.5 periods late still delivers on time
+/// (BENCHMARKS.md "Exact real time"); at most [`MAX_RELEASE_LEAD_US`].
+pub const DEFAULT_RELEASE_LEAD_PERIODS: f64 = 1.5;
 /// Longest delay of a direction (s): 60 s, beyond any terrestrial or LEO link
 /// (a geostationary hop is 0.25 s); the channel's queues hold that much.
 pub const MAX_DELAY_S: f64 = 60.0;

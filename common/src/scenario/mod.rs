@@ -147,7 +147,8 @@ pub struct Realtime {
     /// MODEL §7 "Real time"): the receiver takes it from that tick on, never
     /// before, so the lead only absorbs the channel's own wake-up latency.
     /// 0 releases at the due instant (the receiver then races the release).
-    pub release_lead_us: u64,
+    /// `None`: [`default_release_lead_us`] at the run's rate.
+    pub release_lead_us: Option<u64>,
     /// The PM QoS bound each process holds on `/dev/cpu_dma_latency` (µs):
     /// `Some(0)` (the default, as cyclictest) keeps idle CPUs out of sleep
     /// states a wake-up would have to leave; `None` leaves power management
@@ -163,7 +164,7 @@ impl Default for Realtime {
             mlock: false,
             spin_us: 0,
             stagger: false,
-            release_lead_us: limits::DEFAULT_RELEASE_LEAD_US,
+            release_lead_us: None,
             cpu_dma_latency_us: Some(0),
         }
     }
@@ -175,6 +176,13 @@ impl Realtime {
     pub fn cpu_of(&self, process: Process) -> Option<usize> {
         cpu_of(&self.cpu, process)
     }
+}
+
+/// The release lead when none is set (µs): [`limits::DEFAULT_RELEASE_LEAD_PERIODS`]
+/// periods at `rate_hz`, at most [`limits::MAX_RELEASE_LEAD_US`] (1.5 ms at
+/// 1 kHz, 375 µs at 4 kHz).
+pub fn default_release_lead_us(rate_hz: f64) -> u64 {
+    ((limits::DEFAULT_RELEASE_LEAD_PERIODS * 1e6 / rate_hz).round() as u64).min(limits::MAX_RELEASE_LEAD_US)
 }
 
 /// The longest release lead allowed at `rate_hz` (µs): [`limits::MAX_RELEASE_LEAD_US`],

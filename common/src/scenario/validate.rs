@@ -204,7 +204,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
     }
     if let Some(l) = rt.release_lead_us {
         match super::release_lead_error(l, rate_hz) {
-            None => realtime.release_lead_us = l as u64,
+            None => realtime.release_lead_us = Some(l as u64),
             Some(allowed) => v.fail("realtime.release_lead_us", l, &allowed),
         }
     }

@@ -83,6 +83,16 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let mut live: Option<Live> = None;
     let resources: RefCell<PerProcess<Resources>> = RefCell::new(PerProcess::default());
     let mut poll = |pids: &[(Process, u32)], out: &Path| {
+        // The logs are followed at every poll (every 10 ms): a few dozen entries
+        // a time. Read once a second, a second's worth (12 000 entries at 4 kHz)
+        // took the launcher milliseconds at a stretch, and a loop that woke
+        // meanwhile on that CPU waited for it (BENCHMARKS.md "Exact real time").
+        if live.is_none() {
+            live = Live::new(out).ok();
+        }
+        if let Some(l) = live.as_mut() {
+            l.update();
+        }
         if last.elapsed() < SAMPLE_EVERY {
             return;
         }
@@ -93,13 +103,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                 resources.borrow_mut()[*p].samples.push((t, rss, cpu));
             }
         }
-        if live.is_none() {
-            live = Live::new(out).ok();
-        }
-        let msg = live.as_mut().map_or_else(String::new, |l| {
-            l.update();
-            l.message()
-        });
+        let msg = live.as_ref().map_or_else(String::new, Live::message);
         bar.set_position(t as u64);
         bar.set_message(msg.clone());
         if plain && (t as u64).is_multiple_of(10) {
