@@ -40,8 +40,8 @@ python3 - "$out" "$rounds" <<'EOF'
 import csv, json, statistics, sys, os
 out, rounds = sys.argv[1], int(sys.argv[2])
 rows = []
-print("| round | config | held / M (master, slave) | cyclictest late / M | ratio (worse side) | on time (master, slave) | channel error p99 (µs) | cyclictest p99 (µs) | stall episodes (shared) | periodic | verdict |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+print("| round | config | held / M (master, slave) | cyclictest late / M | ratio (worse side) | on time (master, slave) | channel error p99 (µs) | cyclictest p99 (µs) | stall episodes (shared) | cyclictest episodes (together) | periodic | verdict |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 for r in range(1, rounds + 1):
     for c in ["1000hz-other", "1000hz-fifo", "4000hz-other", "4000hz-fifo"]:
         p = os.path.join(out, f"r{r}-{c}", "soak.json")
@@ -58,17 +58,18 @@ for r in range(1, rounds + 1):
         st = j.get("stalls", {})
         per = ", ".join(f'{x["grid_ms"]:.0f} ms' for x in st.get("periodic", [])) or "none"
         v = j.get("verdict", {})
-        rows.append((c, max(held), late, ratio, min(on), err, b.get("p99", float("nan"))))
-        print(f"| {r} | {c} | {held[0]:.0f}, {held[1]:.0f} | {late:.0f} | {ratio:.2f} | {on[0]:.5f}, {on[1]:.5f} | {err:.0f} | {b.get('p99', float('nan')):.0f} | {st.get('count', 0)} ({st.get('shared', 0)}) | {per} | {'pass' if v.get('pass') else 'FAIL'} |")
+        ce = b.get("late_episodes") or {}
+        rows.append((c, max(held), late, ratio, min(on), err, b.get("p99", float("nan")), st.get("shared", 0), ce.get("together", float("nan"))))
+        print(f"| {r} | {c} | {held[0]:.0f}, {held[1]:.0f} | {late:.0f} | {ratio:.2f} | {on[0]:.5f}, {on[1]:.5f} | {err:.0f} | {b.get('p99', float('nan')):.0f} | {st.get('count', 0)} ({st.get('shared', 0)}) | {ce.get('count', '-')} ({ce.get('together', '-')}) | {per} | {'pass' if v.get('pass') else 'FAIL'} |")
 print()
-print("| config | median held / M (worse side) | median cyclictest late / M | median ratio | worst on time | median channel error p99 ÷ cyclictest p99 |")
-print("|---|---|---|---|---|---|")
+print("| config | median held / M (worse side) | median cyclictest late / M | median ratio | worst on time | median channel error p99 ÷ cyclictest p99 | shared stalls, cyclictest together (sums) |")
+print("|---|---|---|---|---|---|---|")
 for c in ["1000hz-other", "1000hz-fifo", "4000hz-other", "4000hz-fifo"]:
     x = [r for r in rows if r[0] == c]
     if not x:
         continue
     med = lambda i: statistics.median(r[i] for r in x)
-    print(f"| {c} | {med(1):.0f} | {med(2):.0f} | {med(3):.2f} | {min(r[4] for r in x):.5f} | {statistics.median(r[5] / r[6] for r in x):.2f} |")
+    print(f"| {c} | {med(1):.0f} | {med(2):.0f} | {med(3):.2f} | {min(r[4] for r in x):.5f} | {statistics.median(r[5] / r[6] for r in x):.2f} | {sum(r[7] for r in x)}, {sum(r[8] for r in x)} |")
 # Paper scenario: max |dq| against the simulation, and whether a tick held.
 def q(path):
     with open(path) as f:

@@ -6,8 +6,15 @@
 //! cyclictest runs one thread per Teleop loop (`-t3`), all waking at the same
 //! instants (`-d0`): the like-for-like of master, slave and channel sharing the
 //! machine's cores, which is the limit the three loops are held to.
+//!
+//! It also runs verbose (`-v`: one line per wake-up) so that its late wake-ups
+//! can be grouped into episodes exactly as Teleop's held ticks are
+//! ([`crate::timeliness::stall_episodes`]), and its threads' *late together*
+//! episodes compared with Teleop's stalls shared by both sides. The lines are
+//! read as they come, never held whole (a 10 min soak at 4 kHz is 7 M of them).
 
-use std::process::Command;
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Command, Stdio};
 
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +51,86 @@ pub struct CyclictestResult {
     /// The same per million wake-ups.
     #[serde(default)]
     pub late_by_a_period_per_million: f64,
+    /// Its late wake-ups grouped as Teleop's stall episodes are: `None` from a
+    /// cyclictest run without `-v` (a `soak.json` written before these counts).
+    #[serde(default)]
+    pub late_episodes: Option<LateEpisodes>,
+}
+
+/// cyclictest's wake-ups a period or more late, grouped into episodes the way
+/// [`crate::timeliness::stall_episodes`] groups held ticks: late wake-ups at most
+/// [`crate::timeliness::EPISODE_GAP_S`] apart, of any thread, are one episode.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct LateEpisodes {
+    /// Episodes.
+    pub count: u64,
+    /// Of those, episodes in which two or more of its threads were late: the
+    /// counterpart of Teleop's stalls shared by both sides.
+    pub together: u64,
+}
+
+/// Groups late wake-ups `(cycle, thread)` into [`LateEpisodes`]; cycles at most
+/// `gap_cycles` apart belong to one episode.
+pub fn late_episodes(mut late: Vec<(u64, u32)>, gap_cycles: u64) -> LateEpisodes {
+    late.sort_unstable();
+    let mut out = LateEpisodes::default();
+    // (last cycle, threads seen as a bit set) of the episode being built.
+    let mut open: Option<(u64, u64)> = None;
+    let close = |out: &mut LateEpisodes, threads: u64| {
+        out.count += 1;
+        out.together += u64::from(threads.count_ones() >= 2);
+    };
+    for (cycle, thread) in late {
+        let bit = 1u64 << thread.min(63);
+        open = match open {
+            Some((end, threads)) if cycle <= end + gap_cycles => Some((end.max(cycle), threads | bit)),
+            Some((_, threads)) => {
+                close(&mut out, threads);
+                Some((cycle, bit))
+            }
+            None => Some((cycle, bit)),
+        };
+    }
+    if let Some((_, threads)) = open {
+        close(&mut out, threads);
+    }
+    out
+}
+
+/// One `-v` line, `<thread>: <cycle>: <latency µs>`.
+fn verbose_line(line: &str) -> Option<(u32, u64, u64)> {
+    let mut parts = line.split(':').map(str::trim);
+    let thread = parts.next()?.parse().ok()?;
+    let cycle = parts.next()?.parse().ok()?;
+    let latency = parts.next()?.parse().ok()?;
+    parts.next().is_none().then_some((thread, cycle, latency))
+}
+
+/// Reads cyclictest's `-v -h` output as it comes: the late wake-ups of its
+/// verbose lines (latency ≥ `period_us`) and every other line, for
+/// [`parse_histogram`]. `None` for the late wake-ups when there was no verbose
+/// line at all.
+#[allow(clippy::type_complexity)]
+pub fn read_output(out: impl Read, period_us: u64) -> std::io::Result<(String, Option<Vec<(u64, u32)>>)> {
+    let mut rest = String::new();
+    let mut late = Vec::new();
+    let mut verbose = false;
+    for line in BufReader::with_capacity(1 << 16, out).lines() {
+        let line = line?;
+        match verbose_line(&line) {
+            Some((thread, cycle, latency)) => {
+                verbose = true;
+                if latency >= period_us {
+                    late.push((cycle, thread));
+                }
+            }
+            None => {
+                rest.push_str(&line);
+                rest.push('\n');
+            }
+        }
+    }
+    Ok((rest, verbose.then_some(late)))
 }
 
 /// Parses cyclictest's `-h` output: `#`-comment lines (with `# Max Latencies:`
@@ -97,6 +184,7 @@ pub fn parse_histogram(text: &str, command: &str) -> Option<CyclictestResult> {
         overflows,
         late_by_a_period: 0,
         late_by_a_period_per_million: 0.0,
+        late_episodes: None,
     })
 }
 
@@ -118,6 +206,7 @@ pub fn arguments(duration_s: f64, period_us: u64, rt: &RtArgs) -> Vec<String> {
         format!("-l{loops}"),
         "-q".into(),
         "-h20000".into(),
+        "-v".into(),
     ];
     match rt.rt_priority {
         Some(p) => args.extend(["--policy=fifo".to_string(), format!("-p{p}")]),
@@ -150,20 +239,39 @@ pub fn run(duration_s: f64, period_us: u64, rt: &RtArgs) -> Result<CyclictestRes
     // slack as Teleop's loops.
     let _ = teleop_runtime::clock::minimise_timer_slack();
     let command = format!("cyclictest {}", args.join(" "));
-    let out = Command::new("cyclictest").args(&args).output().map_err(|e| {
-        if e.kind() == std::io::ErrorKind::NotFound {
-            "cyclictest not found: install it with `apt-get install rt-tests` (Debian/Ubuntu); continuing without the baseline".to_string()
-        } else {
-            format!("cyclictest could not start ({e}); continuing without the baseline")
+    let mut child =
+        Command::new("cyclictest").args(&args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                "cyclictest not found: install it with `apt-get install rt-tests` (Debian/Ubuntu); continuing without the baseline".to_string()
+            } else {
+                format!("cyclictest could not start ({e}); continuing without the baseline")
+            }
+        })?;
+    let stderr = child.stderr.take().map(|mut e| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            let _ = e.read_to_string(&mut text);
+            text
+        })
+    });
+    let read = child.stdout.take().map(|o| read_output(o, period_us));
+    let _ = child.wait();
+    let stderr = stderr.and_then(|h| h.join().ok()).unwrap_or_default();
+    let (text, late) = match read {
+        Some(Ok(r)) => r,
+        Some(Err(e)) => {
+            return Err(format!(
+                "{command}: reading its output failed ({e}); continuing without the baseline"
+            ));
         }
-    })?;
-    let mut r = parse_histogram(&String::from_utf8_lossy(&out.stdout), &command).ok_or_else(|| {
-        format!(
-            "{command} produced no histogram ({}); continuing without the baseline",
-            String::from_utf8_lossy(&out.stderr).trim()
-        )
+        None => (String::new(), None),
+    };
+    let mut r = parse_histogram(&text, &command).ok_or_else(|| {
+        format!("{command} produced no histogram ({}); continuing without the baseline", stderr.trim())
     })?;
     r.count_late(period_us);
+    let gap_cycles = (crate::timeliness::EPISODE_GAP_S * 1e6 / period_us as f64).ceil() as u64;
+    r.late_episodes = late.map(|late| late_episodes(late, gap_cycles));
     Ok(r)
 }
 
@@ -202,9 +310,9 @@ mod tests {
             cpu_dma_latency: Some(teleop_runtime::rt::DmaLatency::Us(5)),
         };
         let a = arguments(600.0, 250, &rt).join(" ");
-        assert_eq!(a, "-t3 -d0 -A0 -i250 -l2400000 -q -h20000 --policy=fifo -p80 -a0,1 -m --latency=5");
+        assert_eq!(a, "-t3 -d0 -A0 -i250 -l2400000 -q -h20000 -v --policy=fifo -p80 -a0,1 -m --latency=5");
         let a = arguments(2.0, 1000, &RtArgs::default()).join(" ");
-        assert_eq!(a, "-t3 -d0 -A0 -i1000 -l2000 -q -h20000 --policy=other");
+        assert_eq!(a, "-t3 -d0 -A0 -i1000 -l2000 -q -h20000 -v --policy=other");
     }
 
     #[test]
@@ -224,5 +332,34 @@ mod tests {
         let r = parse_histogram(text, "c").expect("histogram");
         assert_eq!(r.histogram_us, vec![(10, 12), (20, 1)]);
         assert_eq!((r.count, r.max), (13, 20.0));
+    }
+
+    #[test]
+    fn verbose_lines_give_late_episodes_and_threads_late_together() {
+        // Period 1000 µs, gap 10 cycles. Thread 0 late at cycles 5-6 and thread 2
+        // at 8: one episode, together. Thread 1 alone at 40: another. Thread 0 at
+        // 100 and again at 111 (11 cycles on): two more, neither together.
+        let mut text =
+            String::from("Max CPUs = 2\n# /dev/cpu_dma_latency set to 0us\nThread 0 Interval: 1000\n");
+        for cycle in 0..200u64 {
+            for thread in 0..3u32 {
+                let late = matches!((thread, cycle), (0, 5 | 6 | 100 | 111) | (2, 8) | (1, 40));
+                text.push_str(&format!(
+                    "{thread:>8}:{cycle:>8}:{:>8}\n",
+                    if late { 1000 + cycle } else { 60 }
+                ));
+            }
+        }
+        text.push_str("000060 200 200 200\n001005 1 0 0\n# Max Latencies: 01111 01040 01008\n");
+        let (rest, late) = read_output(text.as_bytes(), 1000).expect("read");
+        let late = late.expect("verbose lines");
+        assert_eq!(late.len(), 6);
+        assert_eq!(late_episodes(late, 10), LateEpisodes { count: 4, together: 1 });
+        let h = parse_histogram(&rest, "c").expect("the histogram survives the verbose lines");
+        assert_eq!(h.max, 1111.0);
+        // Without -v there are no episodes to compare with.
+        let (_, late) = read_output("000060 3 3 3\n".as_bytes(), 1000).expect("read");
+        assert!(late.is_none());
+        assert_eq!(late_episodes(Vec::new(), 10), LateEpisodes::default());
     }
 }

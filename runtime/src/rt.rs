@@ -1,8 +1,9 @@
 //! Real-time setup of a process, every part optional with a graceful fallback:
-//! SCHED_FIFO priority, CPU affinity, `mlockall`, minimal timer slack, a PM QoS
-//! bound on `/dev/cpu_dma_latency`, and a spin window before each deadline. What could not be applied is warned about once
-//! and the run goes on; what is actually in force is recorded in the log header
-//! and so in the summary.
+//! SCHED_FIFO priority (or, under SCHED_OTHER, EEVDF's shortest slice), CPU
+//! affinity, `mlockall`, minimal timer slack, a PM QoS bound on
+//! `/dev/cpu_dma_latency`, and a spin window before each deadline. What could
+//! not be applied is warned about once and the run goes on; what is actually in
+//! force is recorded in the log header and so in the summary.
 #![allow(unsafe_code)]
 
 use std::fmt::Write as _;
@@ -79,6 +80,64 @@ fn hold_cpu_dma_latency(us: u32) -> Result<u32, String> {
     Ok(us)
 }
 
+/// The slice (ns) a SCHED_OTHER loop asks EEVDF for: the shortest the kernel
+/// accepts (Linux ≥ 6.12 clamps `sched_attr.sched_runtime` of a fair task to
+/// 0.1-100 ms; its default is 0.7 ms × (1 + log₂ CPUs)). A task whose slice is
+/// shorter than the running task's preempts it when it wakes (EEVDF's
+/// `PREEMPT_SHORT`) instead of waiting out the other's slice: a loop waking at
+/// its deadline no longer waits up to 1.4 ms behind a kernel thread or a helper
+/// that happened to be running (MODEL §7 "Real time").
+pub const FAIR_SLICE_NS: u64 = 100_000;
+
+/// `struct sched_attr` (`SCHED_ATTR_SIZE_VER0`, 48 bytes) of `sched_setattr(2)`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+struct SchedAttr {
+    size: u32,
+    sched_policy: u32,
+    sched_flags: u64,
+    sched_nice: i32,
+    sched_priority: u32,
+    sched_runtime: u64,
+    sched_deadline: u64,
+    sched_period: u64,
+}
+
+/// The calling thread's `sched_attr`.
+fn sched_getattr() -> std::io::Result<SchedAttr> {
+    let mut attr = SchedAttr::default();
+    let size = std::mem::size_of::<SchedAttr>() as u32;
+    // SAFETY: `attr` is a valid, writable sched_attr of `size` bytes that outlives
+    // the call; tid 0 is the calling thread; flags must be 0.
+    let rc =
+        unsafe { nix::libc::syscall(nix::libc::SYS_sched_getattr, 0, &mut attr as *mut SchedAttr, size, 0) };
+    if rc == 0 { Ok(attr) } else { Err(std::io::Error::last_os_error()) }
+}
+
+/// Sets the calling SCHED_OTHER thread's slice (`0`: the kernel's default),
+/// keeping its policy and nice value. Returns the slice asked for as the kernel
+/// reports it in force: `None` when asking for the default, or on a kernel that
+/// ignores `sched_runtime` for fair tasks (before 6.12), where nothing changed.
+pub fn set_fair_slice(ns: u64) -> std::io::Result<Option<u64>> {
+    let mut attr = sched_getattr()?;
+    if attr.sched_policy != nix::libc::SCHED_OTHER as u32 {
+        return Ok(None);
+    }
+    attr.size = std::mem::size_of::<SchedAttr>() as u32;
+    attr.sched_flags = 0;
+    attr.sched_runtime = ns;
+    // SAFETY: `attr` is a valid, initialised sched_attr that outlives the call;
+    // tid 0 is the calling thread; the call only reads it; flags must be 0.
+    let rc = unsafe { nix::libc::syscall(nix::libc::SYS_sched_setattr, 0, &attr as *const SchedAttr, 0) };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // Linux ≥ 6.12 reports a fair task's slice as its runtime (the default one
+    // too); an older kernel reports 0.
+    let now = sched_getattr()?.sched_runtime;
+    Ok((ns != 0 && now == ns.clamp(100_000, 100_000_000)).then_some(now))
+}
+
 /// What was asked for.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RtRequest {
@@ -103,6 +162,9 @@ pub struct RtRequest {
 pub struct RtInForce {
     /// SCHED_FIFO priority, if applied.
     pub fifo_priority: Option<i32>,
+    /// Under SCHED_OTHER, the EEVDF slice in force (ns; [`FAIR_SLICE_NS`]), if
+    /// the kernel took it.
+    pub fair_slice_ns: Option<u64>,
     /// The CPU the process is pinned to, if applied.
     pub cpu: Option<usize>,
     /// Memory locked.
@@ -127,8 +189,9 @@ impl RtInForce {
         let mut s = String::new();
         let _ = write!(
             s,
-            "policy={} cpu={} mlock={} timer_slack={} spin_us={} stagger={} release_lead_us={} cpu_dma_latency={}",
+            "policy={}{} cpu={} mlock={} timer_slack={} spin_us={} stagger={} release_lead_us={} cpu_dma_latency={}",
             self.fifo_priority.map_or_else(|| "SCHED_OTHER".to_string(), |p| format!("SCHED_FIFO:{p}")),
+            self.fair_slice_ns.map_or_else(String::new, |ns| format!(" slice={}us", ns / 1000)),
             self.cpu.map_or_else(|| "any".to_string(), |c| c.to_string()),
             self.mlocked,
             if self.timer_slack_min { "1ns" } else { "default" },
@@ -190,6 +253,11 @@ pub fn apply(req: &RtRequest) -> RtInForce {
             ));
         }
     }
+    if f.fifo_priority.is_none() {
+        // Best effort: an older kernel keeps its default slice, and says so by
+        // reporting none.
+        f.fair_slice_ns = set_fair_slice(FAIR_SLICE_NS).ok().flatten();
+    }
     for w in &f.warnings {
         tracing::warn!("{w}");
     }
@@ -214,13 +282,14 @@ pub fn fifo_permitted(priority: i32) -> bool {
 /// creator's policy and affinity: left at the loop's SCHED_FIFO priority a
 /// writer's encode-and-flush would hold off the loop sharing its CPU (a FIFO
 /// thread is not preempted by another of the same priority), and pinned beside
-/// the loop it could not move to a free CPU. Under SCHED_OTHER without `--cpu`
-/// this changes nothing.
+/// the loop it could not move to a free CPU. Under SCHED_OTHER it gets the
+/// kernel's default slice back, so that the loop's shorter one preempts it.
 pub fn demote_helper_thread() {
     let param = nix::libc::sched_param { sched_priority: 0 };
     // SAFETY: as in `apply`: a valid sched_param, pid 0 = the calling thread.
     // Leaving SCHED_FIFO for SCHED_OTHER is always permitted.
     let _ = unsafe { nix::libc::sched_setscheduler(0, nix::libc::SCHED_OTHER, &param) };
+    let _ = set_fair_slice(0);
     let n = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut set = CpuSet::new();
     for cpu in 0..n.min(CpuSet::count()) {
@@ -273,6 +342,44 @@ mod tests {
         }
         let off = apply(&RtRequest::default());
         assert!(off.describe().contains("cpu_dma_latency=off"));
+    }
+
+    /// `se.slice` of the calling thread, from `/proc/thread-self/sched`.
+    fn slice_in_proc() -> Option<u64> {
+        let text = std::fs::read_to_string("/proc/thread-self/sched").ok()?;
+        let line = text.lines().find(|l| l.starts_with("se.slice"))?;
+        line.split(':').nth(1)?.trim().parse().ok()
+    }
+
+    #[test]
+    fn a_sched_other_loop_gets_the_short_slice_and_a_helper_gives_it_back() {
+        std::thread::spawn(|| {
+            let default = slice_in_proc();
+            match set_fair_slice(FAIR_SLICE_NS).expect("sched_setattr") {
+                Some(ns) => {
+                    assert_eq!(ns, FAIR_SLICE_NS);
+                    if let Some(now) = slice_in_proc() {
+                        assert_eq!(now, FAIR_SLICE_NS, "the scheduler's own account");
+                    }
+                    demote_helper_thread();
+                    assert_eq!(slice_in_proc(), default, "the default slice is back");
+                    if let Some(d) = default {
+                        assert_eq!(sched_getattr().expect("getattr").sched_runtime, d);
+                    }
+                }
+                // A kernel before 6.12: nothing changed, and it says so.
+                None => assert_eq!(slice_in_proc(), default),
+            }
+            let f = apply(&RtRequest::default());
+            match f.fair_slice_ns {
+                Some(ns) => {
+                    assert!(f.describe().contains(&format!("policy=SCHED_OTHER slice={}us", ns / 1000)))
+                }
+                None => assert!(f.describe().contains("policy=SCHED_OTHER cpu=")),
+            }
+        })
+        .join()
+        .expect("thread");
     }
 
     #[test]

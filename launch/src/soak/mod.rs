@@ -153,6 +153,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             }
         });
     }
+    if report.baseline.is_some() {
+        render::print_baseline(&report);
+    }
     let verdict = SoakVerdict::of(&report, args.max_missed_per_million);
     render::print_verdict(&verdict);
     let failed = !verdict.pass;

@@ -267,6 +267,14 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
             worst,
         ),
     ];
+    out.extend(baseline_tables(r));
+    out
+}
+
+/// The baseline's tables: cyclictest's percentiles beside the sides', and the
+/// stall episodes beside cyclictest's late ones (none without `--baseline`).
+fn baseline_tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
+    let mut out = Vec::new();
     match &r.baseline {
         Some(Baseline::Ran { cyclictest, ratios }) => {
             let mut rows = vec![
@@ -292,6 +300,21 @@ fn tables(r: &SoakReport) -> Vec<(String, Vec<Vec<String>>)> {
                 ]);
             }
             out.push((format!("Baseline: {}", cyclictest.command), rows));
+            if let Some(e) = cyclictest.late_episodes {
+                let mut rows = vec![["", "episodes", "together"].map(String::from).to_vec()];
+                let s = &r.stalls;
+                rows.push(vec![
+                    "Teleop (held ticks; together: both sides)".into(),
+                    s.count.to_string(),
+                    s.shared.to_string(),
+                ]);
+                rows.push(vec![
+                    "cyclictest (a period late; together: 2+ threads)".into(),
+                    e.count.to_string(),
+                    e.together.to_string(),
+                ]);
+                out.push(("Stall episodes beside cyclictest's".into(), rows));
+            }
         }
         Some(Baseline::Skipped { skipped }) => {
             out.push(("Baseline skipped".into(), vec![vec![skipped.clone()]]))
@@ -312,23 +335,7 @@ pub(crate) fn print_tables(r: &SoakReport) {
         crate::console::out(&format!("soak of {} s at {} Hz", r.duration_s, r.rate_hz));
     }
     for (caption, rows) in tables(r) {
-        crate::console::out(&caption);
-        let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
-        // The settings column (last of the loops table) is left-aligned and unpadded.
-        let widths: Vec<usize> = (0..columns)
-            .map(|c| rows.iter().filter_map(|row| row.get(c)).map(|s| s.chars().count()).max().unwrap_or(0))
-            .collect();
-        for row in &rows {
-            let mut line = String::new();
-            for (c, cell) in row.iter().enumerate() {
-                if c == 0 || caption == "Loops" && c + 1 == columns {
-                    line.push_str(&format!("{cell:<w$}  ", w = if c == 0 { widths[c] } else { 0 }));
-                } else {
-                    line.push_str(&format!("{cell:>w$}  ", w = widths[c]));
-                }
-            }
-            crate::console::out(&format!("  {}", line.trim_end()));
-        }
+        print_table(&caption, &rows);
     }
     if let Some(t) = &r.timeliness {
         for (name, t) in [("master", &t.master), ("slave", &t.slave)] {
@@ -359,6 +366,34 @@ pub(crate) fn print_tables(r: &SoakReport) {
                     .join(", ")
             }
         ));
+    }
+}
+
+/// One table: its caption and its rows, columns aligned.
+fn print_table(caption: &str, rows: &[Vec<String>]) {
+    crate::console::out(caption);
+    let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+    // The settings column (last of the loops table) is left-aligned and unpadded.
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| rows.iter().filter_map(|row| row.get(c)).map(|s| s.chars().count()).max().unwrap_or(0))
+        .collect();
+    for row in rows {
+        let mut line = String::new();
+        for (c, cell) in row.iter().enumerate() {
+            if c == 0 || caption == "Loops" && c + 1 == columns {
+                line.push_str(&format!("{cell:<w$}  ", w = if c == 0 { widths[c] } else { 0 }));
+            } else {
+                line.push_str(&format!("{cell:>w$}  ", w = widths[c]));
+            }
+        }
+        crate::console::out(&format!("  {}", line.trim_end()));
+    }
+}
+
+/// The baseline's tables alone, printed once cyclictest has run.
+pub(crate) fn print_baseline(r: &SoakReport) {
+    for (caption, rows) in baseline_tables(r) {
+        print_table(&caption, &rows);
     }
 }
 
