@@ -13,6 +13,14 @@
 //! `teleop sim` of one controller (its sides on two threads) must give the
 //! same bytes as its entry in `sim-all.json` (one thread).
 //!
+//! Issue 24 (the run directory as a library; behaviour unchanged) added, before
+//! its first change: `paper.json` (every file `teleop paper` writes, by hash,
+//! and its summaries less the run id), `sweep/` (a four-point sweep's files)
+//! and `run-virtual/` (a 1.5 s run in virtual time under `wifi-lossy`: its logs,
+//! rebuilt by `teleop report`, and the same run made again, both to the same
+//! files and summary); `hosts/` (the two directories of a 1.5 s run across two
+//! network namespaces, before the merge, and what `teleop merge` makes of them).
+//!
 //! `scripts/update-goldens.sh` writes them again after a deliberate change.
 //! Changes so far: issue 10 appended the `state` column to the CSVs (their
 //! SHA-256 were rewritten; every other byte was checked identical to the
@@ -150,4 +158,161 @@ fn a_soak_report_rebuilt_from_the_golden_logs_is_unchanged() {
         new,
         "soak.json rebuilt from the golden logs changed"
     );
+}
+
+/// Issue 24's goldens (`scripts/update-goldens.sh`), taken before its
+/// restructuring: the SHA-256 of every file a command wrote, and its summaries
+/// less what names one run (`run_id`) or depends on the wall clock.
+fn hashes_of(dir: &Path) -> std::collections::BTreeMap<String, String> {
+    fn walk(root: &Path, d: &Path, out: &mut std::collections::BTreeMap<String, String>) {
+        for e in std::fs::read_dir(d).expect("read_dir").map(|e| e.expect("entry")) {
+            let p = e.path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                let rel = p.strip_prefix(root).expect("under root").to_string_lossy().into_owned();
+                out.insert(rel, sha256(&p));
+            }
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// Every file of the golden's `files` is there with the same bytes, and no
+/// file is there that the golden does not name (but those in `unhashed`).
+fn check_files(golden: &Value, dir: &Path, unhashed: &[&str]) {
+    let want = golden["files"].as_object().expect("files");
+    let have = hashes_of(dir);
+    for (name, hash) in want {
+        assert_eq!(have.get(name).map(String::as_str), hash.as_str(), "{name} changed or is missing");
+    }
+    for name in have.keys() {
+        let base = Path::new(name).file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        assert!(
+            want.contains_key(name) || unhashed.contains(&name.as_str()) || unhashed.contains(&base),
+            "{name} is new"
+        );
+    }
+}
+
+fn without(v: &Value, keys: &[&str]) -> Value {
+    let mut v = v.clone();
+    if let Some(o) = v.as_object_mut() {
+        for k in keys {
+            o.remove(*k);
+        }
+    }
+    v
+}
+
+#[test]
+fn the_paper_command_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut cmd = teleop();
+    cmd.args(["paper", "--out"]).arg(dir.path());
+    let out = run_with_watchdog(cmd, Duration::from_secs(180));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let g = read_json(&golden("paper.json"));
+    check_files(&g, dir.path(), &["summary.json", "sim.json"]);
+    let summaries = g["summaries"].as_object().expect("summaries");
+    assert_eq!(summaries.len(), 6, "six controllers");
+    for (controller, want) in summaries {
+        let new = read_json(&dir.path().join(controller).join("summary.json"));
+        assert_contains(want, &without(&new, &["run_id"]), controller);
+    }
+    assert_contains(&g["sim"], &read_json(&dir.path().join("sim.json")), "sim.json");
+}
+
+#[test]
+fn a_sweep_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = dir.path().join("spec.toml");
+    std::fs::copy(golden("sweep/spec.toml"), &spec).expect("copy spec");
+    let out_dir = dir.path().join("sweep");
+    let mut cmd = teleop();
+    cmd.arg("sweep").arg(&spec).arg("--out").arg(&out_dir);
+    let out = run_with_watchdog(cmd, Duration::from_secs(180));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let g = read_json(&golden("sweep/golden.json"));
+    check_files(&g, &out_dir, &["sweep-source.json"]);
+    assert_eq!(
+        read_json(&out_dir.join("sweep-source.json"))["identity"],
+        g["identity"],
+        "the sweep's identity"
+    );
+}
+
+/// The files of a run that name it or its wall clock: not hashed.
+const RUN_UNHASHED: &[&str] = &[
+    "summary.json",
+    "launch.log",
+    "process.json",
+    "master.tlog",
+    "slave.tlog",
+    "channel.tlog",
+    "report.html",
+];
+
+#[test]
+fn a_run_rebuilt_by_report_from_the_golden_logs_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for f in ["master.tlog", "slave.tlog", "channel.tlog", "process.json", "scenario.toml"] {
+        std::fs::copy(golden("run-virtual").join(f), dir.path().join(f)).expect("copy golden");
+    }
+    let mut cmd = teleop();
+    cmd.arg("report").arg(dir.path());
+    let out = run_with_watchdog(cmd, Duration::from_secs(120));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut g = read_json(&golden("run-virtual/golden.json"));
+    // The run's record of its profiles is the run's; report does not write it.
+    g["files"].as_object_mut().expect("files").remove("profiles.json");
+    check_files(&g, dir.path(), RUN_UNHASHED);
+    assert_contains(&g["summary"], &read_json(&dir.path().join("summary.json")), "summary");
+}
+
+#[test]
+fn a_run_in_virtual_time_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out_dir = dir.path().join("run");
+    let mut cmd = teleop();
+    cmd.arg("run")
+        .arg(golden("run-virtual/scenario.toml"))
+        .args(["--clock", "virtual", "--profile", "wifi-lossy", "--instance"])
+        .arg(format!("golden-run-{}", std::process::id()))
+        .arg("--out")
+        .arg(&out_dir);
+    let out = run_with_watchdog(cmd, Duration::from_secs(120));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let g = read_json(&golden("run-virtual/golden.json"));
+    check_files(&g, &out_dir, RUN_UNHASHED);
+    // Everything but the run's name, its instance and its processes' timing.
+    let want = without(&g["summary"], &["run_id", "instance", "timing"]);
+    assert_contains(&want, &read_json(&out_dir.join("summary.json")), "summary");
+}
+
+/// The files of a merged hosts run not hashed: the summary (compared whole),
+/// the launcher's log and the page.
+const MERGE_UNHASHED: &[&str] = &["summary.json", "launch.log", "report.html"];
+
+#[test]
+fn a_merge_of_the_golden_hosts_directories_is_unchanged() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for host in ["master-host", "slave-host"] {
+        let to = dir.path().join(host);
+        std::fs::create_dir(&to).expect("mkdir");
+        for e in std::fs::read_dir(golden("hosts").join(host)).expect("golden dir") {
+            let p = e.expect("entry").path();
+            std::fs::copy(&p, to.join(p.file_name().expect("name"))).expect("copy golden");
+        }
+    }
+    let (dm, ds) = (dir.path().join("master-host"), dir.path().join("slave-host"));
+    let mut cmd = teleop();
+    cmd.arg("merge").arg(&dm).arg(&ds);
+    let out = run_with_watchdog(cmd, Duration::from_secs(120));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let g = read_json(&golden("hosts/golden.json"));
+    check_files(&g, &dm, MERGE_UNHASHED);
+    assert_contains(&g["summary"], &read_json(&dm.join("summary.json")), "summary");
 }
