@@ -44,12 +44,6 @@ pub fn controllers(arg: &str) -> Result<Vec<Option<ControllerKind>>> {
     }
 }
 
-/// Runs one simulation, streaming `master.csv`/`slave.csv` into `dir`, and returns
-/// its summary (also written as `summary.json`).
-pub fn simulate_into(sc: &Scenario, kind: Option<ControllerKind>, dir: &Path) -> Result<Summary> {
-    Ok(simulate(sc, kind, Some(dir), false, false)?.0)
-}
-
 /// Runs one simulation of `sc` (with `kind` on both sides, if given). With
 /// `dir`, streams `master.csv`/`slave.csv` there and writes `summary.json`;
 /// with `traces`, also keeps the [`Traces`] the figures are drawn from. A
