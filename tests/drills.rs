@@ -19,7 +19,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use support::{Background, csv_table, instance, read_summary, teleop};
 use teleop_common::vocab::Process;
-use teleop_launch::summary::{RunOutcome, SideSafety, Summary};
+use teleop_record::summary::{RunOutcome, SideSafety, Summary};
 
 static REALTIME: Mutex<()> = Mutex::new(());
 

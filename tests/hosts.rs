@@ -14,7 +14,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use support::{Background, csv_table, read_summary, teleop};
-use teleop_launch::summary::{RunOutcome, Summary};
+use teleop_record::summary::{RunOutcome, Summary};
 
 static REALTIME: Mutex<()> = Mutex::new(());
 

@@ -13,7 +13,7 @@ use nix::unistd::Pid;
 use support::{Background, instance, read_summary, run_with_watchdog, teleop};
 use teleop_common::network::SegmentSource;
 use teleop_common::vocab::{ClockMode, Direction, Process};
-use teleop_launch::summary::{NetworkSegment, RunOutcome, Summary};
+use teleop_record::summary::{NetworkSegment, RunOutcome, Summary};
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -946,7 +946,7 @@ fn staggered_the_slave_ticks_half_a_period_after_the_master() {
     }
     // The tick times the sides stamped on their samples: epoch + k·period for the
     // master, epoch + k·period + period/2 for the slave.
-    let ch = teleop_launch::logs::read_channel_log(&out.join("channel.tlog")).expect("channel log");
+    let ch = teleop_record::logs::read_channel_log(&out.join("channel.tlog")).expect("channel log");
     let epoch = |dir: Direction| {
         let s = ch.samples.iter().find(|s| s.direction == dir).expect("a sample");
         s.tick_mono_ns - s.seq * 1_000_000

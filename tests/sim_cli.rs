@@ -104,7 +104,7 @@ fn without_out_a_fresh_directory_under_runs_is_used_and_printed() {
         assert!(dir.starts_with("runs/"), "{dir}");
         assert!(tmp.path().join(&dir).join("summary.json").exists());
         let s = read_summary(&tmp.path().join(&dir).join("summary.json"));
-        let delay = |d: &teleop_launch::summary::DirectionNetwork| {
+        let delay = |d: &teleop_record::summary::DirectionNetwork| {
             d.segments[0].configured.as_ref().expect("configured").base_delay_min_ms
         };
         assert_eq!((delay(&s.network.m2s), delay(&s.network.s2m)), (100.0, 100.0));

@@ -41,7 +41,8 @@
 //! bridge is not a real-time loop (Zenoh allocates per message); the sides'
 //! loops are untouched by it. What it saw is written to `bridge.json`.
 
-pub mod clock;
+/// The clocks of two hosts (the arithmetic lives in the runtime, beside [`teleop_runtime::args::ClockSync`]).
+pub use teleop_runtime::clock_offset as clock;
 pub mod message;
 
 use std::path::Path;
@@ -52,9 +53,7 @@ use std::time::{Duration, Instant};
 use hdrhistogram::Histogram;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use serde::{Deserialize, Serialize};
 use teleop_common::control::Role;
-use teleop_common::stats::Quantiles;
 use teleop_common::vocab::Process;
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::{ClockSync, ProcessConfig, Split};
@@ -73,9 +72,10 @@ use crate::clock::{ClockOffset, Exchange, realtime_minus_monotonic_ns, to_local_
 use crate::message::{DataMessage, FileList, Hello, Keys, Ready, SAMPLE_BYTES, Start};
 
 /// The bridge's report in the run directory.
-pub const REPORT_FILE: &str = "bridge.json";
+pub const REPORT_FILE: &str = teleop_record::dir::BRIDGE_REPORT;
 /// Where the master host's bridge puts the slave host's logs.
-pub const REMOTE_DIR: &str = "remote";
+pub const REMOTE_DIR: &str = teleop_record::dir::REMOTE;
+pub use teleop_record::hosts::BridgeReport;
 /// Clock exchanges at start-up (the one with the least round trip is kept).
 pub const CLOCK_EXCHANGES: usize = 200;
 /// How often start-up asks the other host again.
@@ -140,68 +140,12 @@ fn z<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
     move |e| BridgeError::Zenoh { what: what.to_string(), message: e.to_string() }
 }
 
-/// What a bridge saw, in `bridge.json` (times in this host's clock).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct BridgeReport {
-    /// This host's side.
-    pub role: Option<Role>,
-    /// This host's run id.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub run_id: String,
-    /// The other host's run id, from its `Hello`: its files must name it.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub peer_run_id: String,
-    /// The link name (`teleop/<link>/…`).
-    pub link: String,
-    /// The clocks' offset.
-    pub clock: Option<ClockOffset>,
-    /// Tick 0 in this host's clock (ns).
-    pub epoch_ns: Option<u64>,
-    /// Samples of this host's side put on Zenoh.
-    pub sent: u64,
-    /// Samples Zenoh refused to send.
-    pub send_failures: u64,
-    /// Samples of the other side received.
-    pub received: u64,
-    /// Sequence numbers of the other side that never arrived: ticks its
-    /// sender held (the channel's `held_by_sender`) and samples lost between
-    /// the hosts alike.
-    pub seq_gaps: u64,
-    /// Received samples shared memory refused.
-    pub republish_failures: u64,
-    /// The other side's sample from its publish to this bridge's receipt, in
-    /// this host's clock (µs): the network and both bridges, plus the error of
-    /// the clock offset.
-    pub one_way_us: Option<Quantiles>,
-    /// How the other side's stream ended: `Some(true)` it ran to its end,
-    /// `Some(false)` it stopped early, `None` no end arrived.
-    pub remote_completed: Option<bool>,
-    /// Master host: the slave host's files fetched into `remote/`.
-    pub fetched: Vec<String>,
-    /// Master host: why the slave host's files could not be fetched.
-    pub fetch_error: Option<String>,
-    /// This bridge's restarts.
-    pub restarts: u32,
-    /// CPU time of this bridge from START to its end, in % of one core
-    /// (of its last life, after a restart).
-    pub cpu_percent: Option<f64>,
-}
-
-impl BridgeReport {
-    /// Reads `dir/bridge.json`.
-    pub fn read(dir: &Path) -> Option<Self> {
-        let text = std::fs::read_to_string(dir.join(REPORT_FILE)).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-
-    fn write(&self, dir: &Path) -> Result<(), BridgeError> {
-        let path = dir.join(REPORT_FILE);
-        let tmp = dir.join(format!("{REPORT_FILE}.tmp"));
-        let text = serde_json::to_string_pretty(self).unwrap_or_default() + "\n";
-        std::fs::write(&tmp, text)
-            .and_then(|_| std::fs::rename(&tmp, &path))
-            .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })
-    }
+/// Writes a bridge's report to `dir/bridge.json` atomically.
+fn write_report(report: &BridgeReport, dir: &Path) -> Result<(), BridgeError> {
+    let path = dir.join(REPORT_FILE);
+    let text = serde_json::to_string_pretty(report).unwrap_or_default() + "\n";
+    teleop_record::dir::write_atomic(&path, text)
+        .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })
 }
 
 /// The variable that configures Zenoh's runtime (its thread pools).
@@ -521,7 +465,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 report.peer_run_id = ready.hello.run_id.clone();
             }
         }
-        report.write(&config.out)?;
+        write_report(&report, &config.out)?;
     }
     let Some(clock) = report.clock else {
         return Err(BridgeError::Io {
@@ -586,7 +530,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 }
             }
         }
-        report.write(&config.out)?;
+        write_report(&report, &config.out)?;
     }
 
     // The run: relay stops, tell the channel of the other side's end, wait
@@ -615,7 +559,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         _ => None,
     };
     hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report, stop)?;
-    report.write(&config.out)?;
+    write_report(&report, &config.out)?;
     ports.announce(BRIDGE_CODE, Status::DONE);
     tracing::info!(
         sent = report.sent,
@@ -719,7 +663,7 @@ fn hand_over_logs(
 ) -> Result<(), BridgeError> {
     if role == Role::Slave {
         // Complete before it is served: the master host fetches it too.
-        report.write(out)?;
+        write_report(report, out)?;
         shared.files_ready.store(true, Ordering::Release);
         let t0 = Instant::now();
         // Stopped here (Ctrl-C), a master host that does not start fetching

@@ -9,7 +9,7 @@
 //!
 //! It also runs verbose (`-v`: one line per wake-up) so that its late wake-ups
 //! can be grouped into episodes exactly as Teleop's held ticks are
-//! ([`crate::timeliness::stall_episodes`]), and its threads' *late together*
+//! ([`teleop_record::timeliness::stall_episodes`]), and its threads' *late together*
 //! episodes compared with Teleop's stalls shared by both sides. The lines are
 //! read as they come, never held whole (a 10 min soak at 4 kHz is 7 M of them).
 
@@ -58,8 +58,8 @@ pub struct CyclictestResult {
 }
 
 /// cyclictest's wake-ups a period or more late, grouped into episodes the way
-/// [`crate::timeliness::stall_episodes`] groups held ticks: late wake-ups at most
-/// [`crate::timeliness::EPISODE_GAP_S`] apart, of any thread, are one episode.
+/// [`teleop_record::timeliness::stall_episodes`] groups held ticks: late wake-ups at most
+/// [`teleop_record::timeliness::EPISODE_GAP_S`] apart, of any thread, are one episode.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
 pub struct LateEpisodes {
     /// Episodes.
@@ -270,7 +270,7 @@ pub fn run(duration_s: f64, period_us: u64, rt: &RtArgs) -> Result<CyclictestRes
         format!("{command} produced no histogram ({}); continuing without the baseline", stderr.trim())
     })?;
     r.count_late(period_us);
-    let gap_cycles = (crate::timeliness::EPISODE_GAP_S * 1e6 / period_us as f64).ceil() as u64;
+    let gap_cycles = (teleop_record::timeliness::EPISODE_GAP_S * 1e6 / period_us as f64).ceil() as u64;
     r.late_episodes = late.map(|late| late_episodes(late, gap_cycles));
     Ok(r)
 }

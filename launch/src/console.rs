@@ -16,7 +16,7 @@ use std::sync::{Mutex, OnceLock};
 static LOG: OnceLock<Mutex<File>> = OnceLock::new();
 
 /// The log file's name in a run directory.
-pub const LAUNCH_LOG: &str = "launch.log";
+pub const LAUNCH_LOG: &str = teleop_record::dir::LAUNCH_LOG;
 
 /// Starts copying every line to `dir/launch.log` (once per process).
 pub fn log_to(dir: &Path) -> std::io::Result<()> {

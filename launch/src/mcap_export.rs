@@ -28,7 +28,7 @@ use serde_json::{Value, json};
 use teleop_common::telemetry::DropCause;
 use teleop_common::vocab::Direction;
 
-use crate::summary::Summary;
+use teleop_record::summary::Summary;
 
 /// What an export wrote.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -249,14 +249,14 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
     let has_log =
         std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?.flatten().any(|e| {
             e.file_name().to_string_lossy().starts_with("channel")
-                && e.file_name().to_string_lossy().ends_with(".tlog")
+                && e.file_name().to_string_lossy().ends_with(teleop_record::dir::LOG_SUFFIX)
         });
     if !has_log {
         return Ok(None);
     }
-    let log = crate::logs::read_channel_logs(dir)?;
+    let log = teleop_record::logs::read_channel_logs(dir)?;
     // The channel's logs must be of the run the summary is of.
-    let summary_file = dir.join("summary.json").display().to_string();
+    let summary_file = dir.join(teleop_record::dir::SUMMARY).display().to_string();
     teleop_common::run_id::check_one_run(
         run_id
             .map(|id| (summary_file, id))
@@ -315,7 +315,9 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
 /// the runs of a `teleop sim --controller all`.
 pub fn run_dirs(dir: &Path) -> Vec<PathBuf> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|r| r.flatten().map(|e| e.path()).filter(|p| p.join("summary.json").exists()).collect())
+        .map(|r| {
+            r.flatten().map(|e| e.path()).filter(|p| p.join(teleop_record::dir::SUMMARY).exists()).collect()
+        })
         .unwrap_or_default();
     dirs.sort();
     dirs
@@ -324,7 +326,7 @@ pub fn run_dirs(dir: &Path) -> Vec<PathBuf> {
 /// The summary of the one run `dir` holds; a directory of several runs is
 /// refused naming them.
 fn read_one_summary(dir: &Path) -> Result<Summary> {
-    let summary_path = dir.join("summary.json");
+    let summary_path = dir.join(teleop_record::dir::SUMMARY);
     if !summary_path.exists() {
         let names: Vec<String> = run_dirs(dir)
             .iter()
@@ -450,7 +452,7 @@ pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
 }
 
 /// `--mcap` on `run` and `sim`: the recording beside the run's other outputs.
-pub const RECORDING: &str = "recording.mcap";
+pub const RECORDING: &str = teleop_record::dir::RECORDING;
 
 /// Writes `dir/recording.mcap` and says so on stderr.
 pub fn export_beside(dir: &Path) -> Result<PathBuf> {

@@ -9,10 +9,10 @@ use teleop_common::network::Profile;
 use teleop_common::scenario::{Overrides, PAPER_TOML};
 
 use crate::plots::{Section, page};
-use crate::summary::{Summary, comparison_table, safety_lines};
+use teleop_record::summary::{Summary, comparison_table, safety_lines};
 
 /// The page's file name in every output directory.
-pub const REPORT_HTML: &str = "report.html";
+pub const REPORT_HTML: &str = teleop_record::dir::REPORT_PAGE;
 
 /// The scenario as it ran: the file's text (the paper's when none) and the
 /// command line's overrides.
@@ -73,7 +73,7 @@ pub fn single(
     sections.push(Section::Figures(figures));
     sections.push(Section::Links(
         "Files".into(),
-        ["master.csv", "slave.csv", "summary.json"]
+        [teleop_record::dir::MASTER_CSV, teleop_record::dir::SLAVE_CSV, teleop_record::dir::SUMMARY]
             .iter()
             .filter(|f| dir.join(f).exists())
             .map(|f| (f.to_string(), f.to_string()))

@@ -13,7 +13,7 @@ use teleop_common::scenario::Scenario;
 use crate::figures::{Traces, paper_figures, write};
 use crate::plots::{Section, page};
 use crate::sim_cmd::{SimConfig, print_results, simulate_config_traced};
-use crate::summary::comparison_table;
+use teleop_record::summary::comparison_table;
 
 /// What the paper claims of each comparison (section IV), beside the figures.
 const CLAIMS: &str = "The paper (section IV) compares the adaptive fuzzy NFTSM controller with three \
@@ -26,7 +26,7 @@ below; the comparison table gives the figures (settle time, IAE) the claims rest
 
 /// `teleop paper --out DIR [--force]`.
 pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
-    crate::output::check_out_dir(out, force)?;
+    teleop_record::dir::check_out_dir(out, force)?;
     let config = SimConfig {
         scenario: None,
         overrides: Default::default(),
@@ -44,7 +44,7 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
     // The paper's figures and page are written after the simulations: partial
     // until the marker goes.
     let marker = out.join(crate::sim_cmd::INCOMPLETE_MARKER);
-    crate::output::write_replacing(
+    teleop_record::rows::write_replacing(
         &marker,
         "teleop paper was writing its figures here and did not finish: run teleop paper again\n",
     )?;

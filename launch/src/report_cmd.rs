@@ -10,57 +10,49 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use teleop_common::scenario::Scenario;
-use teleop_common::vocab::Process;
-use teleop_runtime::args::{CONFIG_FILE, ProcessConfig, log_name};
+use teleop_record::dir::{Kind, RunDir};
+use teleop_runtime::args::{CONFIG_FILE, ProcessConfig};
 
-use crate::logs::{read_channel_log, read_side_log};
-use crate::run_cmd::{Ending, Outcome, Verdict, convert, report_outcome};
+use crate::run_cmd::{convert, report_outcome};
 use crate::sim_cmd::{SIM_CONFIG_FILE, SimConfig, print_results, result_files, simulate_config};
-use crate::summary::{Fault, comparison_table, runtime_table};
+use teleop_record::outcome::{Verdict, outcome_from_logs, truncated_logs};
+use teleop_record::summary::{comparison_table, runtime_table};
 
 /// `teleop report DIR`.
 pub fn run(dir: &Path) -> Result<ExitCode> {
     if !dir.is_dir() {
         anyhow::bail!("{}: no such directory", dir.display());
     }
-    if dir.join(SIM_CONFIG_FILE).exists() {
-        return sim_report(dir);
-    }
-    if dir.join(crate::sweep::SPEC_FILE).exists() {
-        return crate::sweep::report(dir);
-    }
-    if !dir.join(CONFIG_FILE).exists() && !dir.join("master.tlog").exists() {
-        if dir.join("summary.json").exists() && dir.join("master.csv").exists() {
-            let parent = dir.parent().filter(|p| p.join(SIM_CONFIG_FILE).exists());
-            anyhow::bail!(
-                "{}: a simulation's results without its {SIM_CONFIG_FILE}: {}",
-                dir.display(),
-                parent.map_or_else(
-                    || "written by a teleop before sim.json existed; run teleop sim again".to_string(),
-                    |p| format!(
-                        "one controller of the simulation in {}; run teleop report {}",
-                        p.display(),
-                        p.display()
+    let run = RunDir::new(dir);
+    match run.kind()? {
+        Some(Kind::Sim | Kind::Paper) => return sim_report(dir),
+        Some(Kind::Sweep) => return crate::sweep::report(dir),
+        Some(Kind::Soak) => return crate::soak::report(dir),
+        Some(Kind::Run | Kind::Hosts) => {}
+        None => {
+            if run.summary().exists() && run.csv(teleop_common::control::Role::Master).exists() {
+                let parent = dir.parent().filter(|p| p.join(SIM_CONFIG_FILE).exists());
+                anyhow::bail!(
+                    "{}: a simulation's results without its {SIM_CONFIG_FILE}: {}",
+                    dir.display(),
+                    parent.map_or_else(
+                        || "written by a teleop before sim.json existed; run teleop sim again".to_string(),
+                        |p| format!(
+                            "one controller of the simulation in {}; run teleop report {}",
+                            p.display(),
+                            p.display()
+                        )
                     )
-                )
+                );
+            }
+            anyhow::bail!(
+                "{}: not a Teleop sim, run, soak or sweep directory (it has none of {SIM_CONFIG_FILE}, {CONFIG_FILE}, master.tlog, {})",
+                dir.display(),
+                crate::sweep::SPEC_FILE
             );
         }
-        anyhow::bail!(
-            "{}: not a Teleop sim, run, soak or sweep directory (it has none of {SIM_CONFIG_FILE}, {CONFIG_FILE}, master.tlog, {})",
-            dir.display(),
-            crate::sweep::SPEC_FILE
-        );
     }
-    let config_path = dir.join(CONFIG_FILE);
-    if !config_path.exists() {
-        // Soaks written before process.json existed.
-        return crate::soak::report(dir);
-    }
-    let config = ProcessConfig::read(&config_path)?;
-    if config.overrides.soak_s.is_some() {
-        return crate::soak::report(dir);
-    }
+    let config = ProcessConfig::read(&run.process_config())?;
     let sc = scenario_of_run(
         dir,
         config.scenario.as_deref(),
@@ -76,7 +68,7 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
     crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
     crate::console::out(&runtime_table(&report));
     crate::console::out(&format!("results in {}", dir.display()));
-    Ok(report_outcome(&outcome, &Verdict::of_summary(&report.summary), dir))
+    Ok(report_outcome(&Verdict::of_summary(&report.summary, outcome.ending), dir))
 }
 
 /// A digest of a file's bytes (none if it is missing), read in pieces.
@@ -197,118 +189,4 @@ fn sim_report(dir: &Path) -> Result<ExitCode> {
         }
     ));
     Ok(code)
-}
-
-/// One line per log that ends early: `master.tlog ends at tick 2496 of 5000:
-/// truncated` (no end entry; `torn` if its last frame was cut mid-write).
-pub fn truncated_logs(dir: &Path, sc: &Scenario) -> Result<Vec<String>> {
-    let ticks = sc.ticks();
-    let mut lines = Vec::new();
-    for process in Process::ALL {
-        for n in 0.. {
-            let name = log_name(process, n);
-            let path = dir.join(&name);
-            if !path.exists() {
-                if n > 0 {
-                    break;
-                }
-                lines.push(format!("{name}: missing"));
-                continue;
-            }
-            let (ended, last, torn) = match process.role() {
-                Some(_) => {
-                    let log = read_side_log(&path)?;
-                    (log.end.is_some(), log.tick_timings().last().map(|t| t.k), log.truncated)
-                }
-                None => {
-                    let log = read_channel_log(&path)?;
-                    (log.end.is_some(), log.samples.iter().map(|s| s.seq).max(), log.truncated)
-                }
-            };
-            if !ended || torn {
-                let unit = if process.role().is_some() { "tick" } else { "sample" };
-                lines.push(format!(
-                    "{name} ends at {unit} {} of {ticks}: truncated{}",
-                    last.map_or_else(|| "none".into(), |k| k.to_string()),
-                    if torn { " (its last frame is torn)" } else { " (no end entry)" }
-                ));
-            }
-        }
-    }
-    Ok(lines)
-}
-
-/// How the run ended, as its logs tell it. Every log of a process but its last
-/// is a process that died and was restarted; the last one completed if it
-/// wrote its end entry after running to the end, else the process was killed
-/// (no end entry) or stopped early, and the run stopped there.
-pub fn outcome_from_logs(dir: &Path, sc: &Scenario) -> Result<Outcome> {
-    outcome_from_logs_of(dir, sc, &Process::ALL, false)
-}
-
-/// [`outcome_from_logs`] of the logs of `processes` only (a host of a run
-/// across two hosts has its side's and its channel's). With `stop_asked` (the
-/// run was interrupted, and the stop reached these processes), a last log
-/// that stopped early is that stop, not a fault.
-pub fn outcome_from_logs_of(
-    dir: &Path,
-    sc: &Scenario,
-    processes: &[Process],
-    stop_asked: bool,
-) -> Result<Outcome> {
-    let ticks = sc.ticks();
-    let rate = sc.timing.rate_hz;
-    let mut faults = Vec::new();
-    let mut ending = Ending::RanToEnd;
-    for process in processes.iter().copied() {
-        let count = (1..).find(|n| !dir.join(log_name(process, *n)).exists()).unwrap_or(1) - 1;
-        for n in 0..=count {
-            let path = dir.join(log_name(process, n));
-            let (end, last_k, truncated) = match process.role() {
-                Some(_) => {
-                    let log = read_side_log(&path)?;
-                    let last_k = log.tick_timings().last().map(|t| t.k);
-                    (log.end.map(|(e, _)| e), last_k, log.truncated)
-                }
-                None => {
-                    let log = read_channel_log(&path)
-                        .with_context(|| format!("{}: reading {}", dir.display(), path.display()))?;
-                    let last = log.samples.last().map(|s| s.seq);
-                    (log.end, last, log.truncated)
-                }
-            };
-            let at = |k: Option<u64>| k.map(|k| (k + 1) as f64 / rate);
-            let restarted = if n < count {
-                format!("; restarted ({} of {})", n + 1, sc.safety.max_restarts)
-            } else {
-                String::new()
-            };
-            let fault = match end {
-                None => Some(Fault {
-                    t_s: at(last_k),
-                    process: Some(process),
-                    cause: format!(
-                        "the {process} process's log ends without its end entry{} (the process was killed){restarted}",
-                        last_k.map_or_else(String::new, |k| format!(" at tick {k} of {ticks}"))
-                            + if truncated { ", inside a torn frame" } else { "" }
-                    ),
-                }),
-                Some(e) if e.stopped_early && stop_asked && n == count => None,
-                Some(e) if e.stopped_early => Some(Fault {
-                    t_s: at(last_k),
-                    process: Some(process),
-                    cause: format!("the {process} process stopped before the end of the run{restarted}"),
-                }),
-                Some(_) => None,
-            };
-            if let Some(f) = fault {
-                faults.push(f);
-                if n == count {
-                    ending = Ending::Stopped;
-                }
-            }
-        }
-    }
-    faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
-    Ok(Outcome { ending, faults })
 }

@@ -20,22 +20,24 @@ use anyhow::{Context, Result, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use teleop_common::run_id::check_one_run;
 use teleop_common::scenario::{OnFault, Scenario};
 use teleop_common::theorem::predict;
 use teleop_common::vocab::{ClockMode, PerProcess, PerRole, Process};
-use teleop_runtime::args::{CONFIG_FILE, ProcessConfig};
+use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{Ipc, cleanup_dead_nodes, live_nodes};
 use teleop_runtime::signals::StopFlag;
 use teleop_runtime::wire::{BRIDGE_CODE, Control, Status, check_instance, process_from_code, services};
 
 use crate::cli::RunArgs;
-use crate::logs::{
-    channel_stats, channel_watch, metrics, read_channel_logs, read_side_logs, side_timing, write_side_csv,
-};
-use crate::output::fresh_run_dir;
-use crate::summary::{Fault, RunOutcome, RunReport, Summary, comparison_table, runtime_table, side_faults};
+use teleop_record::convert::{Converted, Predictions, RunInputs};
+use teleop_record::dir::fresh_run_dir;
+use teleop_record::hosts::RemoteLogs;
+use teleop_record::logs::read_side_logs;
+use teleop_record::outcome::outcome_from_logs_of;
+pub use teleop_record::outcome::{Ending, Outcome, Verdict};
+use teleop_record::rows::write_side_csv;
+use teleop_record::summary::{Fault, RunReport, comparison_table, runtime_table};
 
 /// The highest tick rate the runtime accepts (Hz).
 pub const MAX_RUNTIME_RATE_HZ: f64 = 10_000.0;
@@ -213,79 +215,6 @@ fn spawn(process: Part, config: &Path, restart: Option<(u32, u64)>) -> Result<Ru
     Ok(Running { process, child, exit: None, forwarders, last_error })
 }
 
-/// How supervision ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Ending {
-    /// Every process reached its end (some perhaps after a restart).
-    RanToEnd,
-    /// SIGINT/SIGTERM to the launcher.
-    Interrupted,
-    /// A fault ended the run (`on_fault = "stop"`, restarts used up, or the run
-    /// could not go on).
-    Stopped,
-}
-
-/// How supervision ended and the faults on the way, in order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outcome {
-    /// How it ended.
-    pub ending: Ending,
-    /// What went wrong (a process that died or ended early, restarted or not).
-    pub faults: Vec<Fault>,
-}
-
-impl Outcome {
-    /// Every process ran to the end without a fault.
-    pub const COMPLETED: Self = Self { ending: Ending::RanToEnd, faults: Vec::new() };
-
-    /// What `summary.json` says of it: interrupted, faulted (any fault, even one
-    /// a restart recovered from), or completed.
-    pub fn kind(&self) -> RunOutcome {
-        match self.ending {
-            Ending::Interrupted => RunOutcome::Interrupted,
-            Ending::Stopped => RunOutcome::Faulted,
-            Ending::RanToEnd if !self.faults.is_empty() => RunOutcome::Faulted,
-            Ending::RanToEnd => RunOutcome::Completed,
-        }
-    }
-}
-
-/// What a finished run says of itself, for the exit code: its outcome, its
-/// faults, and how many link losses its sides recovered from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Verdict {
-    /// The outcome `summary.json` records.
-    pub kind: RunOutcome,
-    /// Its faults.
-    pub faults: Vec<Fault>,
-    /// Link losses (each side's `link_lost` events).
-    pub link_losses: usize,
-    /// The sides that did not end tracking, in words (`SafetySummary::unresumed`).
-    pub unresumed: Vec<String>,
-}
-
-impl Verdict {
-    /// The verdict of a supervision outcome alone (no logs read).
-    pub fn of(outcome: &Outcome) -> Self {
-        Self { kind: outcome.kind(), faults: outcome.faults.clone(), link_losses: 0, unresumed: Vec::new() }
-    }
-
-    /// The verdict of a run's summary.
-    pub fn of_summary(s: &Summary) -> Self {
-        Self {
-            kind: s.outcome,
-            faults: s.faults.clone(),
-            link_losses: s.safety.link_losses(),
-            unresumed: s.safety.unresumed(),
-        }
-    }
-}
-
-/// A fault of the run as a whole, not of one process.
-fn run_fault(cause: String) -> Outcome {
-    Outcome { ending: Ending::Stopped, faults: vec![Fault { t_s: None, process: None, cause }] }
-}
-
 fn poll(children: &mut [Running]) {
     for c in children.iter_mut().filter(|c| c.exit.is_none()) {
         if let Ok(Some(st)) = c.child.try_wait() {
@@ -363,7 +292,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             for line in report.summary.hosts.iter().flat_map(|h| h.lines()) {
                 crate::console::out(&line);
             }
-            Ok(Verdict::of_summary(&report.summary))
+            Ok(Verdict::of_summary(&report.summary, outcome.ending))
         },
     );
     if let Some(l) = live.borrow_mut().as_mut() {
@@ -476,8 +405,8 @@ fn split_of(args: &RunArgs) -> Result<Option<teleop_runtime::args::Split>> {
 
 /// What a run writes: the sides' logs and CSVs (a soak: timing-only logs and
 /// no CSVs) and the channel's log.
-fn disk_needs(sc: &Scenario, soak: bool) -> Vec<crate::output::DiskNeed> {
-    use crate::output::{CHANNEL_LOG_BYTES, CSV_ROW_BYTES, DiskNeed, TICK_LOG_BYTES, TIMING_LOG_BYTES};
+fn disk_needs(sc: &Scenario, soak: bool) -> Vec<teleop_record::dir::DiskNeed> {
+    use teleop_record::dir::{CHANNEL_LOG_BYTES, CSV_ROW_BYTES, DiskNeed, TICK_LOG_BYTES, TIMING_LOG_BYTES};
     let ticks = sc.ticks() + 1;
     let mut needs = vec![DiskNeed {
         what: "master.tlog and slave.tlog".into(),
@@ -534,16 +463,16 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
         teleop_channel::queue_capacity(&sc, d).map_err(anyhow::Error::msg)?;
     }
     let split = split_of(args)?;
-    crate::output::check_disk(
+    teleop_record::dir::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
         &disk_needs(&sc, args.soak_s.is_some()),
     )?;
     let _lock = claim_instance(&args.instance)?;
     let out = match &args.out {
         Some(d) => {
-            crate::output::check_out_dir(d, args.force)?;
+            teleop_record::dir::check_out_dir(d, args.force)?;
             if args.force {
-                crate::output::remove_run_logs(d)?;
+                teleop_record::dir::remove_run_logs(d)?;
             }
             std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
             d.clone()
@@ -637,55 +566,16 @@ pub fn execute(args: &RunArgs, poll: &mut Poll<'_>, finish: &mut Finish<'_>) -> 
     }
     let verdict = finish(&out, &sc, args, &outcome)?;
     crate::console::out(&format!("results in {}", out.display()));
-    Ok(report_outcome(&outcome, &verdict, &out))
+    Ok(report_outcome(&verdict, &out))
 }
 
-/// The exit code of a run, with the line that says why: 0 completed (with a
-/// warning line after link losses that all resumed), 1 faulted, 3 diverged,
-/// 4 completed with a side in its safe state at the end (a link loss that
-/// never resumed), 130 interrupted.
-pub fn report_outcome(outcome: &Outcome, verdict: &Verdict, out: &Path) -> ExitCode {
-    let causes = || verdict.faults.iter().map(|f| f.cause.clone()).collect::<Vec<_>>().join("; ");
-    match verdict.kind {
-        RunOutcome::Completed if !verdict.unresumed.is_empty() => {
-            crate::console::err(&format!(
-                "teleop: warning: the run ran to its end after {} link loss(es), but {}; see safety in {}",
-                verdict.link_losses,
-                verdict.unresumed.join(" and "),
-                out.join("summary.json").display()
-            ));
-            ExitCode::from(crate::summary::UNRESUMED_EXIT)
-        }
-        RunOutcome::Completed if verdict.link_losses > 0 => {
-            crate::console::err(&format!(
-                "teleop: warning: the run completed after {} link loss(es), all resumed; see safety in {}",
-                verdict.link_losses,
-                out.join("summary.json").display()
-            ));
-            ExitCode::SUCCESS
-        }
-        RunOutcome::Completed => ExitCode::SUCCESS,
-        RunOutcome::Interrupted => {
-            crate::console::err(&format!(
-                "teleop: interrupted; every sample recorded so far is in {}",
-                out.display()
-            ));
-            ExitCode::from(130)
-        }
-        RunOutcome::Diverged => {
-            crate::console::err(&format!("teleop: error: {}; results in {}", causes(), out.display()));
-            ExitCode::from(3)
-        }
-        RunOutcome::Faulted => {
-            let how = if outcome.ending == Ending::Stopped {
-                "the other processes were stopped"
-            } else {
-                "the run went on to its end"
-            };
-            crate::console::err(&format!("teleop: error: {}; {how}; results in {}", causes(), out.display()));
-            ExitCode::from(1)
-        }
+/// The exit code of a run ([`Verdict::exit_code`]), with the line that says
+/// why ([`Verdict::message`]) on stderr.
+pub fn report_outcome(verdict: &Verdict, out: &Path) -> ExitCode {
+    if let Some(line) = verdict.message(out) {
+        crate::console::err(&line);
     }
+    ExitCode::from(verdict.exit_code())
 }
 
 /// What the supervisor calls about every 10 ms with the children's pids.
@@ -755,7 +645,7 @@ impl Supervisor {
                     ClockMode::Virtual => 0,
                 };
                 if control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_err() {
-                    return run_fault("cannot publish the start command".into());
+                    return Outcome::run_fault("cannot publish the start command".into());
                 }
                 epoch_ns
             }
@@ -781,7 +671,7 @@ impl Supervisor {
                 // Name what is still running (a stopped or frozen process).
                 let running: Vec<&Running> = self.children.iter().filter(|c| c.exit.is_none()).collect();
                 let names: Vec<&str> = running.iter().map(|c| c.process.name()).collect();
-                let mut o = run_fault(format!(
+                let mut o = Outcome::run_fault(format!(
                     "the run did not end within {limit:?}: {} still running (stopped with SIGSTOP, or hung)",
                     names.join(", ")
                 ));
@@ -808,7 +698,7 @@ impl Supervisor {
             self.check()?;
             if t0.elapsed() > timeout {
                 let ready: Vec<&str> = self.ready.iter().map(|p| p.name()).collect();
-                return Err(run_fault(format!(
+                return Err(Outcome::run_fault(format!(
                     "not every process was ready within {timeout:?} (ready: {ready:?})"
                 )));
             }
@@ -830,13 +720,15 @@ impl Supervisor {
                 match c.payload().command {
                     Control::START => return Ok(c.payload().epoch_ns),
                     Control::STOP => {
-                        return Err(run_fault("the master host stopped the run before it started".into()));
+                        return Err(Outcome::run_fault(
+                            "the master host stopped the run before it started".into(),
+                        ));
                     }
                     _ => {}
                 }
             }
             if t0.elapsed() > self.remote_wait {
-                return Err(run_fault(format!(
+                return Err(Outcome::run_fault(format!(
                     "the master host did not start the run within {:?}",
                     self.remote_wait
                 )));
@@ -976,40 +868,6 @@ pub fn convert(
     convert_from(out, None, sc, clock, instance, outcome, pages)
 }
 
-/// The slave host's logs on the master host of a run across two hosts.
-#[derive(Debug, Clone)]
-pub struct RemoteLogs {
-    /// Where they are (`remote/` of the master host's run directory).
-    pub dir: std::path::PathBuf,
-    /// The link, the clocks, the bridges.
-    pub hosts: crate::summary::HostsSummary,
-}
-
-impl RemoteLogs {
-    /// The slave host's logs fetched into `out/remote`, if they are there.
-    pub fn of(out: &Path, link: &str) -> Option<Self> {
-        let dir = out.join(teleop_bridge::REMOTE_DIR);
-        dir.join("slave.tlog").exists().then(|| {
-            let (master, slave) =
-                (teleop_bridge::BridgeReport::read(out), teleop_bridge::BridgeReport::read(&dir));
-            let clock =
-                master.as_ref().and_then(|b| b.clock).or_else(|| slave.as_ref().and_then(|b| b.clock));
-            Self {
-                dir,
-                hosts: crate::summary::HostsSummary {
-                    link: link.into(),
-                    clock,
-                    bridges: PerRole { master, slave },
-                },
-            }
-        })
-    }
-
-    fn master_minus_slave_ns(&self) -> i64 {
-        self.hosts.clock.map_or(0, |c| c.master_minus_slave_ns)
-    }
-}
-
 /// The results of one host of a run across two hosts. The master host with
 /// the slave host's logs (fetched by its bridge) writes the merged results of
 /// the run, as a same-host run does; otherwise a host writes its own side's
@@ -1035,7 +893,7 @@ pub fn split_results(
     let log = read_side_logs(out, process)?;
     let csv = out.join(format!("{}.csv", process.name()));
     write_side_csv(&csv, &log.records())?;
-    let bridge = teleop_bridge::BridgeReport::read(out);
+    let bridge = teleop_record::hosts::BridgeReport::read(out);
     crate::console::out(&format!("this host's side: {}", csv.display()));
     if let Some(b) = &bridge {
         crate::console::out(&format!(
@@ -1066,18 +924,8 @@ fn with_remote_outcome(outcome: &Outcome, remote: &Path, sc: &Scenario) -> Resul
     // Interrupted on either host, the stop was relayed to the slave host:
     // its processes' early ends are that stop.
     let stop_asked = outcome.ending == Ending::Interrupted;
-    let theirs =
-        crate::report_cmd::outcome_from_logs_of(remote, sc, &[Process::Slave, Process::Channel], stop_asked)?;
-    let mut merged = outcome.clone();
-    for mut f in theirs.faults {
-        f.cause = format!("on the slave host: {}", f.cause);
-        merged.faults.push(f);
-    }
-    if theirs.ending == Ending::Stopped && merged.ending == Ending::RanToEnd {
-        merged.ending = Ending::Stopped;
-    }
-    merged.faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
-    Ok(merged)
+    let theirs = outcome_from_logs_of(remote, sc, &[Process::Slave, Process::Channel], stop_asked)?;
+    Ok(outcome.with_remote(theirs))
 }
 
 /// `teleop merge MASTER_DIR SLAVE_DIR`: the merged results of a run across
@@ -1116,7 +964,8 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
     }
     // The slave host of this very run: its run id is the one the master
     // host's bridge heard in its Hello (checked before anything is copied).
-    let peer = teleop_bridge::BridgeReport::read(&args.master_dir).map(|b| b.peer_run_id).unwrap_or_default();
+    let peer =
+        teleop_record::hosts::BridgeReport::read(&args.master_dir).map(|b| b.peer_run_id).unwrap_or_default();
     if !peer.is_empty() && !theirs.run_id.is_empty() && peer != theirs.run_id {
         bail!(
             "{} is the slave host's directory of run {}, but {} ran with the slave host's run {peer} (its {}): \
@@ -1124,10 +973,10 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
             args.slave_dir.display(),
             theirs.run_id,
             args.master_dir.display(),
-            teleop_bridge::REPORT_FILE
+            teleop_record::dir::BRIDGE_REPORT
         );
     }
-    let remote = args.master_dir.join(teleop_bridge::REMOTE_DIR);
+    let remote = args.master_dir.join(teleop_record::dir::REMOTE);
     std::fs::create_dir_all(&remote).with_context(|| format!("creating {}", remote.display()))?;
     for (name, _) in teleop_bridge::served_files(&args.slave_dir) {
         std::fs::copy(args.slave_dir.join(&name), remote.join(&name))
@@ -1137,12 +986,7 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
     let Some(remote) = RemoteLogs::of(&args.master_dir, &link) else {
         bail!("{}: no slave.tlog: not the slave host's run directory", args.slave_dir.display());
     };
-    let local = crate::report_cmd::outcome_from_logs_of(
-        &args.master_dir,
-        &sc,
-        &[Process::Master, Process::Channel],
-        false,
-    )?;
+    let local = outcome_from_logs_of(&args.master_dir, &sc, &[Process::Master, Process::Channel], false)?;
     let outcome = with_remote_outcome(&local, &remote.dir, &sc)?;
     let pages = crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
     let report = convert_from(
@@ -1160,7 +1004,19 @@ pub fn merge(args: &crate::cli::MergeArgs) -> Result<ExitCode> {
         crate::console::out(&line);
     }
     crate::console::out(&format!("results in {}", args.master_dir.display()));
-    Ok(report_outcome(&outcome, &Verdict::of_summary(&report.summary), &args.master_dir))
+    Ok(report_outcome(&Verdict::of_summary(&report.summary, outcome.ending), &args.master_dir))
+}
+
+/// Theorem 2's predictions for the controllers `sc` builds (MODEL §9).
+pub fn predictions(sc: &Scenario) -> Predictions {
+    let sim = crate::sim_cmd::simulation(sc);
+    Predictions {
+        pair: predict(sim.master(), sim.slave()),
+        per_side: PerRole {
+            master: teleop_common::theorem::predict_side(sim.master()),
+            slave: teleop_common::theorem::predict_side(sim.slave()),
+        },
+    }
 }
 
 fn convert_from(
@@ -1172,137 +1028,11 @@ fn convert_from(
     outcome: &Outcome,
     pages: Option<Vec<crate::plots::Section>>,
 ) -> Result<RunReport> {
-    let master = read_side_logs(out, Process::Master)?;
-    let slave = read_side_logs(remote.map_or(out, |r| &r.dir), Process::Slave)?;
-    let mut channel = read_channel_logs(out)?;
-    // Files of two runs are never mixed: this host's process.json and logs
-    // (and, across hosts, the slave host's) each name one run.
-    let config = ProcessConfig::read(&out.join(CONFIG_FILE)).ok();
-    let this_host = config.iter().map(|c| (out.join(CONFIG_FILE).display().to_string(), c.run_id.as_str()));
-    let local_slave = if remote.is_none() { slave.run_ids.as_slice() } else { &[] };
-    let run_id = check_one_run(
-        this_host.chain(
-            [master.run_ids.as_slice(), local_slave, channel.run_ids.as_slice()]
-                .into_iter()
-                .flatten()
-                .map(|(f, id)| (f.clone(), id.as_str())),
-        ),
-    )
-    .map_err(anyhow::Error::msg)?;
-    let mut swaps = crate::network::read_swaps(out)?;
-    if let Some(r) = remote {
-        // The master → slave direction was held by the slave host's channel.
-        let theirs = read_channel_logs(&r.dir)?;
-        let remote_id = check_one_run(
-            [slave.run_ids.as_slice(), theirs.run_ids.as_slice()]
-                .into_iter()
-                .flatten()
-                .map(|(f, id)| (f.clone(), id.as_str())),
-        )
-        .map_err(anyhow::Error::msg)?;
-        // The slave host's files are of the run this master host joined.
-        let peer = r.hosts.bridges.master.as_ref().map_or("", |b| b.peer_run_id.as_str());
-        if let Some(theirs_id) = &remote_id
-            && !peer.is_empty()
-            && peer != theirs_id
-        {
-            bail!(
-                "{}: the slave host's logs belong to run {theirs_id}, but this master host ran with the slave \
-                 host's run {peer} ({}): files of two runs are never mixed",
-                r.dir.display(),
-                out.join(teleop_bridge::REPORT_FILE).display()
-            );
-        }
-        let theirs = theirs.shifted(r.master_minus_slave_ns());
-        channel = channel.with_direction_from(teleop_common::vocab::Direction::MasterToSlave, theirs);
-        // The slave host's swap requests, for the direction it held. A swap's
-        // id is its host's clock at the request: an accepted one is matched
-        // by it against that host's channel log (ids stay as they are), a
-        // refused one gives the time of its refusal, moved into this clock.
-        let shift = r.master_minus_slave_ns();
-        swaps.extend(crate::network::read_swaps(&r.dir)?.into_iter().map(|mut w| {
-            if w.error.is_some() {
-                w.id = (i128::from(w.id) + i128::from(shift)).clamp(0, i128::from(u64::MAX)) as u64;
-            }
-            w
-        }));
-    }
-    let (mr, sr) = (master.records(), slave.records());
-    let limit = sc.safety.max_torque_nm;
-    let safety = PerRole { master: master.safety(&mr, limit), slave: slave.safety(&sr, limit) };
-    // The faults: the supervisor's, then the sides' own (a non-finite value).
-    let mut faults = outcome.faults.clone();
-    let (own, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
-    faults.extend(own);
-    faults.sort_by(|a, b| a.t_s.unwrap_or(f64::INFINITY).total_cmp(&b.t_s.unwrap_or(f64::INFINITY)));
-    // The tracking figures cover the run up to its first fault (after it the
-    // survivors acted on stale or missing data); the CSVs keep every tick.
-    // Nor past the end of what both sides logged (a run interrupted at 0.84 s
-    // is valid until 0.84 s, not the scenario's end).
-    let last = |r: &[teleop_common::tick::TickRecord<2>]| r.last().map_or(0, |t| t.k + 1);
-    let logged_s = last(&mr).min(last(&sr)) as f64 / sc.timing.rate_hz;
-    let valid_until_s = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s.min(logged_s), f64::min);
-    write_side_csv(&out.join("master.csv"), &mr)?;
-    write_side_csv(&out.join("slave.csv"), &sr)?;
-    let m = metrics(sc.timing.dt_s(), (&master, &mr), (&slave, &sr), valid_until_s);
-    let sim = crate::sim_cmd::simulation(sc);
-    let prediction = predict(sim.master(), sim.slave());
-    let network = crate::network::run_network(&channel, sc, &swaps);
-    let per_side = PerRole {
-        master: teleop_common::theorem::predict_side(sim.master()),
-        slave: teleop_common::theorem::predict_side(sim.slave()),
-    };
-    let mut summary = Summary::new(sc, &m, &safety, prediction.as_ref(), per_side, network);
-    let mut wall = crate::summary::WallWatch::new(sc);
-    sr.iter().for_each(|r| wall.observe(r));
-    summary.notes.extend(wall.note());
-    let outcome_kind = match outcome.kind() {
-        RunOutcome::Interrupted => RunOutcome::Interrupted,
-        _ if diverged => RunOutcome::Diverged,
-        RunOutcome::Completed if !faults.is_empty() => RunOutcome::Faulted,
-        k => k,
-    };
-    summary.record_outcome(outcome_kind, faults, valid_until_s);
-    summary.hosts = remote.map(|r| r.hosts.clone());
-    summary.run_id = run_id;
-    if clock == ClockMode::Realtime {
-        summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
-        for (side, log, tally) in [
-            (&mut summary.safety.master, &master, &safety.master),
-            (&mut summary.safety.slave, &slave, &safety.slave),
-        ] {
-            for (e, wall) in side.events.iter_mut().zip(log.wall_detection_ms(tally)) {
-                e.wall_latency_ms = wall;
-            }
-        }
-    }
-    let (directions, channel_timing) =
-        channel_stats(&channel, PerRole { master: &master, slave: &slave }, sc.timing.period_ns());
-    let mut timing =
-        PerProcess { master: side_timing(&master), slave: side_timing(&slave), channel: channel_timing };
-    let realtime = clock == ClockMode::Realtime;
-    if let Some(t) = crate::timeliness::timeliness(
-        &channel.samples,
-        channel.header.as_ref(),
-        channel.format,
-        PerRole { master: &master, slave: &slave },
-        sc.timing.period_ns(),
-    ) {
-        timing.master.timeliness = Some(t.master);
-        timing.slave.timeliness = Some(t.slave);
-    }
-    summary.stalls = realtime.then(|| {
-        crate::timeliness::stall_episodes(
-            PerRole {
-                master: crate::timeliness::held_runs(&master),
-                slave: crate::timeliness::held_runs(&slave),
-            },
-            sc.timing.rate_hz,
-        )
-    });
-    let report = RunReport::new(summary, clock, instance, timing, directions);
-    let json = serde_json::to_string_pretty(&report.summary)? + "\n";
-    std::fs::write(out.join("summary.json"), json).context("writing summary.json")?;
+    let predictions = predictions(sc);
+    let inputs =
+        RunInputs { dir: out, remote, scenario: sc, clock, instance, outcome, predictions: &predictions };
+    let Converted { report, records, channel } = teleop_record::convert::convert(&inputs)?;
+    let (mr, sr) = (records.master, records.slave);
     if let Some(scenario) = pages {
         let mut traces = crate::figures::Traces::new(sc.ticks());
         mr.iter().for_each(|r| traces.master.observe(r));
@@ -1335,7 +1065,7 @@ fn convert_from(
                 clock.name()
             ),
             &report.summary,
-            Some(crate::summary::runtime_table(&report)),
+            Some(teleop_record::summary::runtime_table(&report)),
             scenario,
             figures,
         )?;

@@ -18,8 +18,9 @@ use teleop_slave::{DampedBrake, ModelledEnvironment};
 
 use crate::cli::SimArgs;
 use crate::figures::Traces;
-use crate::output::{RecordWriter, fresh_run_dir};
-use crate::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
+use teleop_record::dir::fresh_run_dir;
+use teleop_record::rows::RecordWriter;
+use teleop_record::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
 
 /// The simulation of the master crate's side and the slave crate's.
 pub type SimulationOf =
@@ -75,7 +76,7 @@ pub fn simulate(
     // The tracking figures stop at the first fault (a side that went
     // non-finite); the safety tally and the CSVs keep every tick.
     let mut valid_until_k = u64::MAX;
-    let mut wall = crate::summary::WallWatch::new(&sc);
+    let mut wall = teleop_record::summary::WallWatch::new(&sc);
     let mut traces = traces.then(|| Traces::new(sc.ticks()));
     // What the summary and the figures keep of each tick.
     let mut observe = |m: &TickOutput<2>, s: &TickOutput<2>| {
@@ -98,8 +99,8 @@ pub fn simulate(
             // The master side on a second thread, each thread writing its own
             // side's rows (formatting 370 000 floats costs as much as
             // simulating them): the same bytes as one thread, in half the time.
-            let mut master_csv = RecordWriter::create::<2>(&dir.join("master.csv"))?;
-            let mut slave_csv = RecordWriter::create::<2>(&dir.join("slave.csv"))?;
+            let mut master_csv = RecordWriter::create::<2>(&dir.join(teleop_record::dir::MASTER_CSV))?;
+            let mut slave_csv = RecordWriter::create::<2>(&dir.join(teleop_record::dir::SLAVE_CSV))?;
             let (mut master_written, mut slave_written) = (Ok(()), Ok(()));
             sim.run_on_two_threads(
                 sc.ticks(),
@@ -127,7 +128,7 @@ pub fn simulate(
         t.finish();
     }
     metrics.finish(sim.master().state().q.into(), sim.slave().state().q.into());
-    let network = crate::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
+    let network = teleop_record::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
     let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
     summary.notes.extend(wall.note());
     let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
@@ -138,8 +139,8 @@ pub fn simulate(
     }
     if let Some(dir) = dir {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
-        let path = dir.join("summary.json");
-        crate::output::write_replacing(&path, json)?;
+        let path = dir.join(teleop_record::dir::SUMMARY);
+        teleop_record::rows::write_replacing(&path, json)?;
     }
     Ok((summary, traces))
 }
@@ -158,7 +159,7 @@ fn run_writing_on_a_second_thread(
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
         let writer = dir.map(|d| {
-            let (mp, sp) = (d.join("master.csv"), d.join("slave.csv"));
+            let (mp, sp) = (d.join(teleop_record::dir::MASTER_CSV), d.join(teleop_record::dir::SLAVE_CSV));
             scope.spawn(move || -> Result<()> {
                 let (mut wm, mut ws) = (RecordWriter::create::<2>(&mp)?, RecordWriter::create::<2>(&sp)?);
                 for batch in rx {
@@ -217,7 +218,7 @@ fn write_pages(dir: &Path, config: &SimConfig, summary: &Summary, traces: &Trace
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let (sc, summaries, out) = run_quiet(args)?;
     if args.mcap {
-        if out.join("summary.json").exists() {
+        if out.join(teleop_record::dir::SUMMARY).exists() {
             crate::mcap_export::export_beside(&out)?;
         } else {
             for d in crate::mcap_export::run_dirs(&out) {
@@ -288,7 +289,7 @@ pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCo
             "teleop: warning: {losses} link loss(es), not all resumed: {}; see safety in each summary.json",
             unresumed.join("; ")
         ));
-        return ExitCode::from(crate::summary::UNRESUMED_EXIT);
+        return ExitCode::from(teleop_record::summary::UNRESUMED_EXIT);
     }
     if losses > 0 {
         crate::console::err(&format!(
@@ -322,10 +323,10 @@ pub struct SimConfig {
 }
 
 /// The copy of the scenario a simulation or run ran, in its directory.
-pub const SCENARIO_COPY: &str = "scenario.toml";
+pub const SCENARIO_COPY: &str = teleop_record::dir::SCENARIO_COPY;
 
 /// The record of the profiles a simulation or run ran, in its directory.
-pub const PROFILES_RECORD: &str = "profiles.json";
+pub const PROFILES_RECORD: &str = teleop_record::dir::PROFILES_RECORD;
 
 /// One profile a run had in force: where (`m2s`, or `m2s from 3 s`), its name,
 /// description and configured figures, and a fingerprint of everything it
@@ -370,7 +371,7 @@ pub fn profile_records(sc: &Scenario) -> Vec<ProfileRecord> {
 
 /// Writes `out/profiles.json`: the profiles the run has in force.
 pub fn keep_profiles_record(sc: &Scenario, out: &Path) -> Result<()> {
-    crate::output::write_replacing(
+    teleop_record::rows::write_replacing(
         &out.join(PROFILES_RECORD),
         serde_json::to_string_pretty(&profile_records(sc))? + "\n",
     )
@@ -409,7 +410,7 @@ pub fn keep_scenario_copy(scenario: Option<&Path>, out: &Path) -> Result<Option<
     let copy = out.join(SCENARIO_COPY);
     let same = matches!((path.canonicalize(), copy.canonicalize()), (Ok(a), Ok(b)) if a == b);
     if !same {
-        crate::output::write_replacing(&copy, &text)?;
+        teleop_record::rows::write_replacing(&copy, &text)?;
     }
     Ok(Some(sha256_hex(&text)))
 }
@@ -419,7 +420,7 @@ fn yes() -> bool {
 }
 
 /// The file [`SimConfig`] is written to in a simulation's directory.
-pub const SIM_CONFIG_FILE: &str = "sim.json";
+pub const SIM_CONFIG_FILE: &str = teleop_record::dir::SIM_CONFIG;
 
 impl SimConfig {
     /// The configuration of `teleop sim ARGS`.
@@ -452,16 +453,16 @@ pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
     let sc = config.overrides.load(config.scenario.as_deref())?;
     let kinds = controllers(&config.controller)?;
     let files = 2 * kinds.len() as u64;
-    crate::output::check_disk(
+    teleop_record::dir::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
-        &[crate::output::DiskNeed {
+        &[teleop_record::dir::DiskNeed {
             what: format!("{files} CSVs of {} rows", sc.ticks() + 1),
-            bytes: files * (sc.ticks() + 1) * crate::output::CSV_ROW_BYTES,
+            bytes: files * (sc.ticks() + 1) * teleop_record::dir::CSV_ROW_BYTES,
         }],
     )?;
     let out: PathBuf = match &args.out {
         Some(d) => {
-            crate::output::check_out_dir(d, args.force)?;
+            teleop_record::dir::check_out_dir(d, args.force)?;
             d.clone()
         }
         None => fresh_run_dir(&format!("sim-{}", sc.name))?,
@@ -499,21 +500,21 @@ pub fn simulate_config_traced(
     // interrupted (Ctrl-C) or failed midway leaves this marker beside its
     // truncated files, and `teleop report` rebuilds them.
     let marker = out.join(INCOMPLETE_MARKER);
-    crate::output::write_replacing(
+    teleop_record::rows::write_replacing(
         &marker,
         "teleop was writing this directory and did not finish (interrupted or failed): its files are \
          partial; teleop report DIR runs the simulation again\n",
     )?;
     let path = out.join(SIM_CONFIG_FILE);
-    crate::output::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
+    teleop_record::rows::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
     let kinds = controllers(&config.controller)?;
     let one = |k: Option<ControllerKind>, dir: PathBuf| -> Result<(Summary, Option<Traces>)> {
         // One run alone has the cores to itself; the six of `all` share them.
         let alone = config.controller != "all";
         let (mut summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
         summary.run_id = Some(config.run_id.clone());
-        crate::output::write_replacing(
-            &dir.join("summary.json"),
+        teleop_record::rows::write_replacing(
+            &dir.join(teleop_record::dir::SUMMARY),
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
         if let Some(t) = &traces {
@@ -563,7 +564,7 @@ pub fn simulate_config_traced(
 }
 
 /// The file a simulation's directory holds while it is being written.
-pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
+pub const INCOMPLETE_MARKER: &str = teleop_record::dir::INCOMPLETE_MARKER;
 
 /// The result files of a simulation in `dir` (one directory per controller
 /// with `--controller all`), relative to `dir`.
@@ -573,7 +574,13 @@ pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
     } else {
         vec![PathBuf::new()]
     };
-    Ok(dirs.iter().flat_map(|d| ["master.csv", "slave.csv", "summary.json"].map(|f| d.join(f))).collect())
+    Ok(dirs
+        .iter()
+        .flat_map(|d| {
+            [teleop_record::dir::MASTER_CSV, teleop_record::dir::SLAVE_CSV, teleop_record::dir::SUMMARY]
+                .map(|f| d.join(f))
+        })
+        .collect())
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod clock_offset;
 pub mod control;
 pub mod counters;
 pub mod error;

@@ -49,7 +49,7 @@ pub fn read_json(path: &Path) -> serde_json::Value {
 }
 
 /// Reads a `summary.json` as the type `teleop` writes.
-pub fn read_summary(path: &Path) -> teleop_launch::summary::Summary {
+pub fn read_summary(path: &Path) -> teleop_record::summary::Summary {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

@@ -16,8 +16,9 @@ use super::model::{
 };
 use super::resources::Resources;
 use crate::baseline::CyclictestResult;
-use crate::logs::{ChannelLog, Quantiles, SideLog, histogram_quantiles, read_side_log, scan_channel_log};
-use crate::timeliness::{OnTime, held_runs, staggered, stall_episodes};
+use teleop_record::logs::{ChannelLog, SideLog, read_side_log, scan_channel_log};
+use teleop_record::timeliness::{OnTime, held_runs, staggered, stall_episodes};
+use teleop_record::timing::{Quantiles, histogram_quantiles};
 
 /// Cuts `(tick_mono_ns, value_ns, missed)` points, in time order, into intervals of a
 /// fixed width with their quantiles, one point at a time.
@@ -115,7 +116,7 @@ fn max_latency_between(t: &[TickTiming], period_ns: u64, from: u64, to: u64) -> 
 }
 
 fn quantiles_of(values: &[i64]) -> Option<Quantiles> {
-    crate::logs::quantiles_us(values.iter().copied())
+    teleop_record::timing::quantiles_us(values.iter().copied())
 }
 
 fn side_soak(
@@ -216,8 +217,8 @@ fn stream_channel(
         })
     };
     let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
-    let path = out.join("channel.tlog");
-    let lead_ns = crate::logs::read_header(&path).map_or(0, |h| h.release_lead_ns);
+    let path = out.join(teleop_record::dir::log_name(teleop_common::vocab::Process::Channel, 0));
+    let lead_ns = teleop_record::logs::read_header(&path).map_or(0, |h| h.release_lead_ns);
     let ch = scan_channel_log(&path, |s| {
         let a = &mut accs[s.direction];
         // A sample's `tick_mono_ns` is its sender's tick time on CLOCK_MONOTONIC,
@@ -251,8 +252,12 @@ pub fn analyse(
 ) -> Result<SoakReport> {
     let period_ns = (1e9 / rate_hz).round() as u64;
     let logs = PerRole {
-        master: read_side_log(&out.join("master.tlog"))?,
-        slave: read_side_log(&out.join("slave.tlog"))?,
+        master: read_side_log(
+            &teleop_record::dir::RunDir::new(out).log(teleop_common::vocab::Process::Master, 0),
+        )?,
+        slave: read_side_log(
+            &teleop_record::dir::RunDir::new(out).log(teleop_common::vocab::Process::Slave, 0),
+        )?,
     };
     // A soak stopped early is cut into intervals of what it ran.
     let ran_s = logs
@@ -269,8 +274,8 @@ pub fn analyse(
     let stalls = stall_episodes(PerRole::from_fn(|r| held_runs(&logs[r])), rate_hz);
     // What each side used against what the virtual clock gives it, followed
     // while the channel's log streams by (logs of format 9 on).
-    let channel_path = out.join("channel.tlog");
-    let channel_header = crate::logs::read_header(&channel_path);
+    let channel_path = out.join(teleop_record::dir::log_name(teleop_common::vocab::Process::Channel, 0));
+    let channel_header = teleop_record::logs::read_header(&channel_path);
     let mut on_time =
         (logs.master.format >= 9 && logs.slave.format >= 9 && channel_header.is_some()).then(|| {
             let stagger = staggered(channel_header.as_ref());

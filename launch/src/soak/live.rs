@@ -78,7 +78,9 @@ impl Live {
     pub(crate) fn new(out: &Path) -> Result<Self> {
         Ok(Self {
             sides: PerRole::from_fn(|r| Tail::new(out.join(format!("{}.tlog", r.name())))),
-            channel: Tail::new(out.join("channel.tlog")),
+            channel: Tail::new(
+                teleop_record::dir::RunDir::new(out).log(teleop_common::vocab::Process::Channel, 0),
+            ),
             wake: PerRole { master: Histogram::new(3)?, slave: Histogram::new(3)? },
             missed: PerRole::default(),
             last_k: PerRole::default(),

@@ -37,7 +37,7 @@ pub use resources::Resources;
 use resources::proc_sample;
 
 use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
-use crate::logs::read_side_log;
+use teleop_record::logs::read_side_log;
 
 /// How often the live figures and the /proc samples are taken.
 const SAMPLE_EVERY: Duration = Duration::from_secs(1);
@@ -116,15 +116,15 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                       sc: &teleop_common::scenario::Scenario,
                       _: &RunArgs,
                       outcome: &crate::run_cmd::Outcome|
-     -> Result<crate::run_cmd::Verdict> {
+     -> Result<teleop_record::outcome::Verdict> {
         bar.finish_and_clear();
         let mut report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
         report.host = Some(host::after(&host_before, &[std::process::id()]));
         write_outputs(out, &report)?;
         print_tables(&report);
-        crate::console::out(&format!("report: {}", out.join("soak.html").display()));
+        crate::console::out(&format!("report: {}", out.join(teleop_record::dir::SOAK_PAGE).display()));
         *done.borrow_mut() = Some((out.to_path_buf(), report));
-        Ok(crate::run_cmd::Verdict::of(outcome))
+        Ok(teleop_record::outcome::Verdict::of(outcome))
     };
     let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
     let Some((out, mut report)) = done.into_inner() else { return Ok(code) };
@@ -169,12 +169,12 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
 /// directory from its logs — after a soak that was stopped or crashed, or with a
 /// newer `teleop`. Resource samples and a baseline already in `soak.json` are kept.
 pub fn report(dir: &Path) -> Result<ExitCode> {
-    let old: Option<SoakReport> = std::fs::read_to_string(dir.join("soak.json"))
+    let old: Option<SoakReport> = std::fs::read_to_string(dir.join(teleop_record::dir::SOAK))
         .ok()
         .map(|t| serde_json::from_str(&t))
         .transpose()
         .with_context(|| format!("{}: soak.json is not a soak report", dir.display()))?;
-    let header = read_side_log(&dir.join("master.tlog"))
+    let header = read_side_log(&teleop_record::dir::RunDir::new(dir).log(Process::Master, 0))
         .with_context(|| format!("{} is not a soak directory", dir.display()))?
         .header
         .ok_or_else(|| anyhow!("{}: master.tlog has no header", dir.display()))?;
@@ -199,7 +199,12 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     });
     let duration_s = match duration_s {
         Some(d) => d,
-        None => read_side_log(&dir.join("master.tlog"))?.tick_timings().count() as f64 / header.rate_hz,
+        None => {
+            read_side_log(&teleop_record::dir::RunDir::new(dir).log(Process::Master, 0))?
+                .tick_timings()
+                .count() as f64
+                / header.rate_hz
+        }
     };
     let mut report = analyse(dir, duration_s, header.rate_hz, &header.instance, &resources)?;
     report.baseline = baseline.map(|b| match b {
@@ -220,6 +225,6 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     if let Some(v) = &report.verdict {
         render::print_verdict(v);
     }
-    crate::console::out(&format!("report: {}", dir.join("soak.html").display()));
+    crate::console::out(&format!("report: {}", dir.join(teleop_record::dir::SOAK_PAGE).display()));
     Ok(ExitCode::SUCCESS)
 }

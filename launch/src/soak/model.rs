@@ -10,7 +10,7 @@ use teleop_common::vocab::{PerDirection, PerRole};
 
 use super::resources::Resources;
 use crate::baseline::CyclictestResult;
-use crate::logs::{LoopEnd, Quantiles, histogram_quantiles};
+use teleop_record::timing::{LoopEnd, Quantiles, histogram_quantiles};
 
 /// The version of `soak.json`'s layout; bump on any change a reader must know of.
 pub const SOAK_SCHEMA_VERSION: u32 = 1;
@@ -265,10 +265,10 @@ pub struct SoakReport {
     /// Per side: did each tick act on the remote sample the virtual clock
     /// gives it (MODEL §7 "Real time"); none for logs before format 9.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub timeliness: Option<PerRole<crate::timeliness::Timeliness>>,
+    pub timeliness: Option<PerRole<teleop_record::timeliness::Timeliness>>,
     /// The runs of held ticks, who held, their phases, a periodic pattern.
     #[serde(default)]
-    pub stalls: crate::timeliness::StallReport,
+    pub stalls: teleop_record::timeliness::StallReport,
     /// The machine it ran on and what else kept it busy (none when rebuilt
     /// from logs without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]

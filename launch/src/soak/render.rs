@@ -16,8 +16,11 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 
 /// Writes `soak.json`, the plots (SVG and PNG) and `soak.html` into `out`.
 pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
-    std::fs::write(out.join("soak.json"), serde_json::to_string_pretty(report)? + "\n")
-        .context("writing soak.json")?;
+    teleop_record::dir::write_atomic(
+        &out.join(teleop_record::dir::SOAK),
+        serde_json::to_string_pretty(report)? + "\n",
+    )
+    .context("writing soak.json")?;
     let cyclictest = match &report.baseline {
         Some(Baseline::Ran { cyclictest, .. }) => Some(cyclictest),
         _ => None,
@@ -115,7 +118,7 @@ pub fn write_outputs(out: &Path, report: &SoakReport) -> Result<()> {
     }
     let pictures: Vec<(&str, &str)> = plots.iter().map(|(stem, caption, _)| (*stem, *caption)).collect();
     std::fs::write(
-        out.join("soak.html"),
+        out.join(teleop_record::dir::SOAK_PAGE),
         crate::plots::html(&html_title(report), &tables(report), &pictures),
     )
     .context("writing soak.html")?;
@@ -346,7 +349,7 @@ pub(crate) fn print_tables(r: &SoakReport) {
             ));
         }
     }
-    crate::console::out(crate::summary::stall_lines(&r.stalls).trim_end());
+    crate::console::out(teleop_record::summary::stall_lines(&r.stalls).trim_end());
     if let Some(h) = &r.host {
         crate::console::out(&format!(
             "host    {} ({} cores), kernel {}; load {:.2} before, {:.2} after; busy beside it: {}",

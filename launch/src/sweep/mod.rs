@@ -21,13 +21,13 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::cli::{SweepArgs, SweepCmd};
-use crate::summary::{RunOutcome, Summary};
 pub use spec::{Point, Spec};
+use teleop_record::summary::{RunOutcome, Summary};
 
 /// The spec's copy in a sweep directory (a resume or a merge must match it).
-pub const SPEC_FILE: &str = "sweep-spec.toml";
+pub const SPEC_FILE: &str = teleop_record::dir::SWEEP_SPEC;
 /// The directory of per-point results.
-pub const POINTS_DIR: &str = "points";
+pub const POINTS_DIR: &str = teleop_record::dir::SWEEP_POINTS;
 
 /// One point's result: its parameters and the figures of its summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,10 +113,8 @@ fn point_path(dir: &Path, index: usize) -> PathBuf {
 /// Writes a point's result atomically (a temporary file renamed into place).
 fn save_point(dir: &Path, r: &PointResult) -> Result<()> {
     let path = point_path(dir, r.index);
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string(r)? + "\n")
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
+    teleop_record::dir::write_atomic(&path, serde_json::to_string(r)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The results already in `dir/points`, by index; a point of another sweep
@@ -159,7 +157,7 @@ fn short_id(id: &str) -> &str {
 /// Where a sweep directory records where its spec was, so that relative
 /// paths in it (`base`, `profile`) resolve when it is reported or merged
 /// from elsewhere.
-pub const SOURCE_FILE: &str = "sweep-source.json";
+pub const SOURCE_FILE: &str = teleop_record::dir::SWEEP_SOURCE;
 
 /// `DIR/sweep-source.json`: the spec's directory and the sweep's identity.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -228,7 +226,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         (None, true) if out.exists() && std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) => {
             bail!("--resume {}: not a sweep directory (no {SPEC_FILE})", out.display())
         }
-        (_, false) => crate::output::check_out_dir(out, args.force)?,
+        (_, false) => teleop_record::dir::check_out_dir(out, args.force)?,
         _ => {}
     }
     if !args.resume && args.force {
@@ -390,7 +388,7 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
     let spec = saved_spec(dir)?;
     let all = saved_points(dir, &spec.identity(), spec.len())?;
     // A shard's directory holds every N-th point: its shard is in sweep.json.
-    let shard = std::fs::read_to_string(dir.join("sweep.json"))
+    let shard = std::fs::read_to_string(dir.join(teleop_record::dir::SWEEP_JSON))
         .ok()
         .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
         .and_then(|j| j["shard"].as_str().map(String::from))
@@ -441,7 +439,7 @@ fn merge(out: &Path, dirs: &[PathBuf], force: bool, plots: bool) -> Result<ExitC
     if dirs.iter().any(|d| std::path::absolute(d).is_ok_and(|d| d == out_abs)) {
         bail!("--out {}: is one of the shards merged (an input); allowed: a new directory", out.display());
     }
-    crate::output::check_out_dir(out, force)?;
+    teleop_record::dir::check_out_dir(out, force)?;
     let mut all: Vec<PointResult> = Vec::new();
     for d in dirs {
         all.extend(saved_points(d, &identity, spec.len())?);

@@ -330,7 +330,7 @@ pub fn write(
     shard: Option<(usize, usize)>,
     plots: bool,
 ) -> Result<()> {
-    let path = out.join("sweep.csv");
+    let path = out.join(teleop_record::dir::SWEEP_CSV);
     let mut w = csv::Writer::from_path(&path).with_context(|| format!("writing {}", path.display()))?;
     w.write_record(csv_header(spec))?;
     for r in results {
@@ -357,7 +357,7 @@ pub fn write(
         shard: shard.map(|(i, n)| format!("{i}/{n}")),
         points: results,
     };
-    let path = out.join("sweep.json");
+    let path = out.join(teleop_record::dir::SWEEP_JSON);
     std::fs::write(&path, serde_json::to_string_pretty(&json)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
     if !plots {
@@ -387,6 +387,6 @@ pub fn write(
         results.len(),
         shard.map_or_else(String::new, |(i, n)| format!(" (shard {i}/{n})"))
     );
-    let path = out.join("sweep.html");
+    let path = out.join(teleop_record::dir::SWEEP_PAGE);
     std::fs::write(&path, page(&title, &sections)).with_context(|| format!("writing {}", path.display()))
 }

@@ -1,5 +1,5 @@
 //! `master.csv` / `slave.csv`: a header, then one row a tick (MODEL §7 step 3's
-//! values at `t_k`), and run directories.
+//! values at `t_k`).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -128,125 +128,13 @@ fn push_shortest(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
     }
 }
 
-/// A fresh directory `runs/<UTC timestamp>-<label>` (suffixed `-2`, `-3`, … if taken).
-pub fn fresh_run_dir(label: &str) -> Result<PathBuf> {
-    let fmt = time::macros::format_description!("[year][month][day]-[hour][minute][second]");
-    let stamp = time::OffsetDateTime::now_utc().format(&fmt).context("formatting the time")?;
-    let base = PathBuf::from("runs").join(format!("{stamp}-{label}"));
-    let mut dir = base.clone();
-    let mut n = 2;
-    while dir.exists() {
-        dir = PathBuf::from(format!("{}-{n}", base.display()));
-        n += 1;
+/// Writes `path` as CSV from a side's tick records.
+pub fn write_side_csv(path: &Path, records: &[TickRecord<2>]) -> Result<()> {
+    let mut w = RecordWriter::create::<2>(path)?;
+    for r in records {
+        w.write(r)?;
     }
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    Ok(dir)
-}
-
-/// Refuses `--out DIR` if `DIR` holds anything, unless `force`: outputs never
-/// land beside an earlier run's by surprise.
-pub fn check_out_dir(dir: &Path, force: bool) -> Result<()> {
-    if force {
-        return Ok(());
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
-    let names: Vec<String> =
-        entries.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
-    if let Some(first) = names.iter().min() {
-        anyhow::bail!(
-            "--out {}: the directory is not empty ({} entr{}, e.g. {first:?}); pass --force to write into it, or name another",
-            dir.display(),
-            names.len(),
-            if names.len() == 1 { "y" } else { "ies" }
-        );
-    }
-    Ok(())
-}
-
-/// A size in the unit that reads best: `812 B`, `3.4 MB`, `5806.08 GB`.
-pub fn bytes_words(b: u64) -> String {
-    let x = b as f64;
-    if x >= 1e9 {
-        format!("{:.2} GB", x / 1e9)
-    } else if x >= 1e6 {
-        format!("{:.1} MB", x / 1e6)
-    } else if x >= 1e3 {
-        format!("{:.1} kB", x / 1e3)
-    } else {
-        format!("{b} B")
-    }
-}
-
-/// With `--force` into a directory of an earlier run: removes what the log
-/// converter would read as this run's (every `*.tlog`, restarts included, the
-/// swap log, the bridge's report and the other host's files), so that files
-/// of two runs are never mixed; other files stay.
-pub fn remove_run_logs(dir: &Path) -> Result<()> {
-    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let path = e.path();
-        let stale = name.ends_with(".tlog")
-            || name == teleop_common::network::SWAPS_FILE
-            || name == teleop_bridge::REPORT_FILE;
-        if stale && path.is_file() {
-            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
-        } else if name == teleop_bridge::REMOTE_DIR && path.is_dir() {
-            std::fs::remove_dir_all(&path).with_context(|| format!("removing {}", path.display()))?;
-        }
-    }
-    Ok(())
-}
-
-/// Bytes of one CSV row, an upper estimate (the paper's NFTSM rows average 507).
-pub const CSV_ROW_BYTES: u64 = 560;
-/// Bytes of one side's full tick entry in its log, an upper estimate (about 256).
-pub const TICK_LOG_BYTES: u64 = 280;
-/// Bytes of one side's timing-only tick entry (soaks), an upper estimate.
-pub const TIMING_LOG_BYTES: u64 = 48;
-/// Bytes of one channel sample entry, an upper estimate (about 60).
-pub const CHANNEL_LOG_BYTES: u64 = 72;
-
-/// What a run will write, per file kind, for a disk check.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DiskNeed {
-    /// What it is for (`master.csv and slave.csv`, …).
-    pub what: String,
-    /// Bytes.
-    pub bytes: u64,
-}
-
-/// Refuses a run whose outputs would not fit in the free space of `dir`'s file
-/// system (with a 10% margin), naming the numbers.
-pub fn check_disk(dir: &Path, needs: &[DiskNeed]) -> Result<()> {
-    let total: u64 = needs.iter().map(|n| n.bytes).sum();
-    let mut at = dir;
-    let free = loop {
-        match nix::sys::statvfs::statvfs(at) {
-            Ok(v) => break Some(v.blocks_available() * v.fragment_size()),
-            Err(_) => match at.parent() {
-                Some(p) if !p.as_os_str().is_empty() => at = p,
-                _ => {
-                    break nix::sys::statvfs::statvfs(".")
-                        .ok()
-                        .map(|v| v.blocks_available() * v.fragment_size());
-                }
-            },
-        }
-    };
-    let Some(free) = free else { return Ok(()) };
-    if total.saturating_add(total / 10) > free {
-        let parts: Vec<String> =
-            needs.iter().map(|n| format!("{} for {}", bytes_words(n.bytes), n.what)).collect();
-        anyhow::bail!(
-            "needs {} of disk ({}), {} free in {}; shorten duration_s, lower rate_hz, or free space",
-            bytes_words(total),
-            parts.join(", "),
-            bytes_words(free),
-            dir.display()
-        );
-    }
-    Ok(())
+    w.finish()
 }
 
 #[cfg(test)]

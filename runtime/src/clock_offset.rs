@@ -8,8 +8,8 @@
 //! within `δ / 2` of the estimate; the exchange with the least `δ` is kept
 //! (NTP's minimum filter), so that bound is as tight as the network allows.
 
+use crate::args::ClockSync;
 use serde::{Deserialize, Serialize};
-use teleop_runtime::args::ClockSync;
 
 /// One request and its answer: four timestamps (ns), `t1` and `t4` in the
 /// client's clock, `t2` and `t3` in the server's.
@@ -104,7 +104,7 @@ pub fn to_local_ns(remote_ns: u64, remote_minus_local_ns: i64) -> u64 {
 
 /// CLOCK_REALTIME minus CLOCK_MONOTONIC on this host (ns).
 pub fn realtime_minus_monotonic_ns() -> i64 {
-    let mono = teleop_runtime::clock::monotonic_ns() as i128;
+    let mono = crate::clock::monotonic_ns() as i128;
     let real = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as i128);
