@@ -19,7 +19,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use support::{Background, csv_table, instance, read_summary, teleop};
 use teleop_common::vocab::Process;
-use teleop_record::summary::{RunOutcome, SideSafety, Summary};
+use teleop_record::summary::{EventKind, RunOutcome, SideSafety, Summary};
 
 static REALTIME: Mutex<()> = Mutex::new(());
 
@@ -105,7 +105,7 @@ fn assert_rows(path: &Path) {
 }
 
 fn kinds(s: &SideSafety) -> Vec<&str> {
-    s.events.iter().map(|e| e.kind.as_str()).collect()
+    s.events.iter().map(|e| e.kind.name()).collect()
 }
 
 /// A survivor's link loss was declared within the timeout plus two periods of
@@ -355,7 +355,7 @@ fn a_nan_in_each_side_faults_it_and_nothing_non_finite_leaves_it() {
             } else {
                 // The peer sees faulted samples 100 ms later and stops following.
                 assert!(
-                    side.events.iter().any(|e| e.kind == "link_lost" && e.detail.contains("faulted")),
+                    side.events.iter().any(|e| e.kind == EventKind::LinkLost && e.detail.contains("faulted")),
                     "{target}'s peer: {:?}",
                     side.events
                 );

@@ -316,7 +316,7 @@ fn the_veth_down_for_a_second_is_a_link_loss_on_both_sides_and_resumed() {
     assert!(p.master.1.contains("link loss"), "{}", p.master.1);
     assert_eq!(s.outcome, RunOutcome::Completed, "{:?}", s.faults);
     for (name, side) in [("master", &s.safety.master), ("slave", &s.safety.slave)] {
-        let kinds: Vec<&str> = side.events.iter().map(|e| e.kind.as_str()).collect();
+        let kinds: Vec<&str> = side.events.iter().map(|e| e.kind.name()).collect();
         assert!(kinds.contains(&"link_lost") && kinds.contains(&"resumed"), "{name}: {kinds:?}");
         assert!(side.time_in_safe_state_s > 0.5, "{name}: safe {} s", side.time_in_safe_state_s);
     }
@@ -406,7 +406,7 @@ fn a_killed_bridge_is_a_link_loss_and_its_restart_rejoins_without_restarting_the
         assert!(!dir.join("master.r1.tlog").exists() && !dir.join("slave.r1.tlog").exists());
     }
     for (name, side) in [("master", &s.safety.master), ("slave", &s.safety.slave)] {
-        let kinds: Vec<&str> = side.events.iter().map(|e| e.kind.as_str()).collect();
+        let kinds: Vec<&str> = side.events.iter().map(|e| e.kind.name()).collect();
         assert!(kinds.contains(&"link_lost") && kinds.contains(&"resumed"), "{name}: {kinds:?}");
         assert_eq!(csv_table(&p.master.2.join(format!("{name}.csv"))).0.len(), 5000, "{name}.csv rows");
     }

@@ -13,7 +13,7 @@ use nix::unistd::Pid;
 use support::{Background, instance, read_summary, run_with_watchdog, teleop};
 use teleop_common::network::SegmentSource;
 use teleop_common::vocab::{ClockMode, Direction, Process};
-use teleop_record::summary::{NetworkSegment, RunOutcome, Summary};
+use teleop_record::summary::{EventKind, NetworkSegment, RunOutcome, Summary};
 
 /// One realtime run at a time.
 static REALTIME: Mutex<()> = Mutex::new(());
@@ -197,7 +197,11 @@ fn virtual_clock_drills_are_bit_identical_to_sim() {
     assert_eq!(js.safety.master, jr.safety.master);
     assert_eq!(js.safety.slave, jr.safety.slave);
     assert_eq!((js.outcome, jr.outcome), (RunOutcome::Faulted, RunOutcome::Faulted));
-    assert!(js.safety.slave.events.iter().any(|e| e.kind == "non_finite"), "{:?}", js.safety.slave.events);
+    assert!(
+        js.safety.slave.events.iter().any(|e| e.kind == EventKind::NonFinite),
+        "{:?}",
+        js.safety.slave.events
+    );
     let (_, states) = support::csv_table(&s.join("slave.csv"));
     for want in ["tracking", "link_lost", "resuming", "faulted"] {
         assert!(states.iter().any(|s| s == want), "no {want} row in slave.csv");

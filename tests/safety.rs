@@ -18,7 +18,7 @@ const MS: u64 = 1_000_000;
 /// Every tick of both sides of `toml` (the paper's scenario plus these keys).
 fn run(toml: &str) -> (Scenario, Vec<(TickOutput<2>, TickOutput<2>)>) {
     let sc = Scenario::from_toml_str(toml, "<test>", Path::new(".")).expect("valid scenario");
-    let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+    let mut sim = teleop_launch::simulate::simulation(&sc);
     let mut out = Vec::with_capacity(sc.ticks() as usize);
     sim.run(sc.ticks(), |m, s| out.push((*m, *s)));
     (sc, out)

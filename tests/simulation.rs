@@ -6,7 +6,7 @@ use teleop_common::scenario::Scenario;
 use teleop_common::tick::TickRecord;
 
 fn run(sc: &Scenario) -> (Vec<TickRecord<2>>, Vec<TickRecord<2>>, RunMetrics<2>) {
-    let mut sim = teleop_launch::sim_cmd::simulation(sc);
+    let mut sim = teleop_launch::simulate::simulation(sc);
     let mut metrics = RunMetrics::<2>::new(sc.timing.dt_s());
     let (mut ms, mut ss) = (Vec::new(), Vec::new());
     sim.run(sc.ticks(), |m, s| {

@@ -11,8 +11,8 @@ use std::time::Duration;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use support::{Background, instance, run_with_watchdog, teleop};
-use teleop_launch::soak::model::SOAK_SCHEMA_VERSION;
 use teleop_launch::soak::{Baseline, SoakReport};
+use teleop_record::soak::SOAK_SCHEMA_VERSION;
 
 /// Reads a `soak.json` as the type `teleop soak` writes.
 fn read_soak(path: &Path) -> SoakReport {

@@ -20,7 +20,7 @@ fn the_allocator_counts() {
 fn ten_thousand_ticks_of_every_controller_allocate_nothing() {
     for kind in ControllerKind::ALL {
         let sc = Scenario::paper().with_controller(kind);
-        let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+        let mut sim = teleop_launch::simulate::simulation(&sc);
         // Start-up: the first ticks may touch lazily initialised state.
         for _ in 0..10 {
             sim.step();
@@ -49,7 +49,7 @@ fn the_watchdog_safe_states_and_guards_allocate_nothing() {
         [[faults]]\nat_s = 7.0\nkind = \"freeze\"\nduration_s = 0.3\ntarget = \"slave\"\n\
         [[faults]]\nat_s = 9.0\nkind = \"nan\"\ntarget = \"master\"\n";
     let sc = Scenario::from_toml_str(toml, "<test>", std::path::Path::new(".")).expect("scenario");
-    let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+    let mut sim = teleop_launch::simulate::simulation(&sc);
     for _ in 0..10 {
         sim.step();
     }

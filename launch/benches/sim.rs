@@ -25,7 +25,7 @@ fn sim_with_output(c: &mut Criterion) {
                 no_plots: !plots,
                 mcap: false,
             };
-            b.iter(|| teleop_launch::sim_cmd::run_quiet(&args).expect("sim"));
+            b.iter(|| teleop_launch::simulate::run_quiet(&args).expect("sim"));
         });
     }
     g.finish();
@@ -38,13 +38,13 @@ fn sim_core(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_core");
     g.sample_size(20);
     g.bench_function("nftsm", |b| {
-        b.iter(|| teleop_launch::sim_cmd::simulate(&sc, None, None, false, false).expect("sim"));
+        b.iter(|| teleop_launch::simulate::simulate(&sc, None, None, false, false).expect("sim"));
     });
     // The same on two threads (the master side on the second), nothing
     // written: the floor of `teleop sim` of one controller before its CSVs.
     g.bench_function("nftsm/two_threads", |b| {
         b.iter(|| {
-            let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+            let mut sim = teleop_launch::simulate::simulation(&sc);
             sim.run_on_two_threads(sc.ticks(), |_| {}, |_, _| {});
             sim
         });
@@ -57,7 +57,7 @@ fn sim_core(c: &mut Criterion) {
         let dir = tmp.path().join(name.replace('/', "-"));
         g.bench_function(name, |b| {
             b.iter(|| {
-                teleop_launch::sim_cmd::simulate(&sc, None, Some(&dir), false, two_threads).expect("sim")
+                teleop_launch::simulate::simulate(&sc, None, Some(&dir), false, two_threads).expect("sim")
             });
         });
     }

@@ -36,7 +36,7 @@ fn paper_scenario(c: &mut Criterion) {
         let sc = Scenario::paper().with_controller(kind);
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
             b.iter(|| {
-                let mut sim = teleop_launch::sim_cmd::simulation(&sc);
+                let mut sim = teleop_launch::simulate::simulation(&sc);
                 let mut acc = 0.0;
                 sim.run(sc.ticks(), |m, s| acc += m.record.e[0] + s.record.e[0]);
                 black_box(acc)

@@ -113,12 +113,6 @@ pub struct RunArgs {
     /// Real-time setup of the three processes.
     #[command(flatten)]
     pub rt: RtArgs,
-    /// Set by `teleop soak`: run this long with timing-only logs.
-    #[arg(skip)]
-    pub soak_s: Option<f64>,
-    /// Set by `teleop soak`: tick rate override.
-    #[arg(skip)]
-    pub rate: Option<f64>,
     /// When a process dies or ends early: hold (keep the survivors in their
     /// safe states and restart it, at most `[safety] max_restarts` times) or
     /// stop (stop all, exit 1). Overrides `[safety] on_fault`.
@@ -243,8 +237,6 @@ impl RunArgs {
     pub fn overrides(&self) -> Overrides {
         Overrides {
             controller: self.controller.clone(),
-            rate_hz: self.rate,
-            soak_s: self.soak_s,
             on_fault: self.on_fault,
             ..self.scenario.overrides()
         }
@@ -380,7 +372,7 @@ fn delay_arg(text: &str) -> Result<f64, String> {
 #[derive(Debug, Args)]
 pub struct ProcessCmd {
     /// Which process: master, slave, channel, or (across hosts) bridge.
-    pub process: crate::run_cmd::Part,
+    pub process: crate::part::Part,
     /// The configuration the launcher wrote into the run directory.
     #[arg(long)]
     pub config: PathBuf,

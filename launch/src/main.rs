@@ -14,20 +14,21 @@ fn main() -> ExitCode {
     // SIGPIPE stays ignored (Rust's default): a closed or full stdout is a
     // write error that `teleop_launch::console` ignores, so no command panics
     // or dies of a signal on one, and each keeps its own exit code.
+    teleop_viz::set_warning_sink(teleop_launch::console::err);
     let cli = Cli::parse();
     match cli.command {
-        Command::Sim(args) => report(teleop_launch::sim_cmd::run(&args)),
-        Command::Run(args) => report(teleop_launch::run_cmd::run(&args)),
-        Command::Soak(args) => report(teleop_launch::soak::run(&args)),
-        Command::Report(r) => report(teleop_launch::report_cmd::run(&r.dir)),
-        Command::Sweep(s) => report(teleop_launch::sweep::run(&s)),
-        Command::Paper(p) => report(teleop_launch::paper_cmd::run(&p.out, p.force)),
-        Command::Profile(p) => report(teleop_launch::profile_cmd::run(&p).map(|()| ExitCode::SUCCESS)),
-        Command::Export(e) => report(teleop_launch::mcap_export::run(&e)),
-        Command::Watch(w) => report(teleop_launch::watch::run(&w)),
-        Command::Iox2Config(c) => report(teleop_launch::iox2_config::run(&c)),
-        Command::Merge(m) => report(teleop_launch::run_cmd::merge(&m)),
-        Command::Process(p) => teleop_launch::process_cmd::run(&p),
+        Command::Sim(args) => report(teleop_launch::commands::sim::run(&args)),
+        Command::Run(args) => report(teleop_launch::commands::run::run(&args)),
+        Command::Soak(args) => report(teleop_launch::commands::soak::run(&args)),
+        Command::Report(r) => report(teleop_launch::commands::report::run(&r.dir)),
+        Command::Sweep(s) => report(teleop_launch::commands::sweep::run(&s)),
+        Command::Paper(p) => report(teleop_launch::commands::paper::run(&p.out, p.force)),
+        Command::Profile(p) => report(teleop_launch::commands::profile::run(&p).map(|()| ExitCode::SUCCESS)),
+        Command::Export(e) => report(teleop_launch::commands::export::run(&e)),
+        Command::Watch(w) => report(teleop_launch::commands::watch::run(&w)),
+        Command::Iox2Config(c) => report(teleop_launch::commands::iox2_config::run(&c)),
+        Command::Merge(m) => report(teleop_launch::commands::merge::run(&m)),
+        Command::Process(p) => teleop_launch::commands::process::run(&p),
     }
 }
 

@@ -11,14 +11,21 @@
 //! - [`summary`]: the summary model (`summary.json`) and its text tables.
 //! - [`hosts`]: `bridge.json`, a host's bridge's report.
 //! - [`rows`]: `master.csv` and `slave.csv`.
+//! - [`mcap`]: a run's or a simulation's recording as MCAP.
+//! - [`soak`]: `soak.json`, the soak's analysis of its logs, cyclictest's
+//!   results beside it, and its tables.
+//! - [`outcome`]: how a run ended and its exit code.
+//! - [`convert`]: the summary builder.
 
 pub mod convert;
 pub mod dir;
 pub mod hosts;
 pub mod logs;
+pub mod mcap;
 pub mod network;
 pub mod outcome;
 pub mod rows;
+pub mod soak;
 pub mod summary;
 pub mod timeliness;
 pub mod timing;

@@ -1,7 +1,11 @@
 //! How a side's ticks are paced (MODEL §7, step 7): the one seam between the
 //! loop and time. [`RealtimePacer`] sleeps to absolute CLOCK_MONOTONIC deadlines
 //! `epoch + k · period`; [`VirtualPacer`] waits for the channel's grant of tick
-//! `k`, which makes the run lockstep and bit-identical to `teleop sim`.
+//! `k`, which makes the run lockstep and bit-identical to `teleop sim`;
+//! [`SteppedPacer`] is an in-memory one (a clock of its own that each tick
+//! steps to its deadline, late by what a test asks), for tests. One
+//! conformance suite (`runtime/tests/pacer_conformance.rs`) holds all three to
+//! the same contract.
 
 use std::time::{Duration, Instant};
 
@@ -95,6 +99,41 @@ impl Pacer for VirtualPacer {
             }
             self.wake.wait_for(Duration::from_millis(20));
         }
+    }
+}
+
+/// In memory: a clock of its own, stepped to each deadline `epoch + k ·
+/// period` at once and past it by `late_ns(k)`, so that a test drives a loop's
+/// pacing (and its held ticks) without sleeping.
+#[derive(Debug, Clone)]
+pub struct SteppedPacer<F: FnMut(u64) -> u64> {
+    /// Tick 0 (ns).
+    pub epoch_ns: u64,
+    /// The period (ns).
+    pub period_ns: u64,
+    /// How late the wake-up for tick `k` is (ns).
+    pub late_ns: F,
+    /// The clock (ns): where the last wake-up left it.
+    pub now_ns: u64,
+}
+
+impl<F: FnMut(u64) -> u64> SteppedPacer<F> {
+    /// Tick 0 at `epoch_ns`, every `period_ns`, each wake-up `late_ns(k)` late.
+    pub fn new(epoch_ns: u64, period_ns: u64, late_ns: F) -> Self {
+        Self { epoch_ns, period_ns, late_ns, now_ns: epoch_ns }
+    }
+}
+
+impl<F: FnMut(u64) -> u64> Pacer for SteppedPacer<F> {
+    fn pace(&mut self, k: u64, ticks: u64, stop: &dyn Fn() -> bool) -> Result<Option<Paced>, RuntimeError> {
+        if stop() {
+            return Ok(None);
+        }
+        let deadline = self.epoch_ns + k * self.period_ns;
+        self.now_ns = self.now_ns.max(deadline + (self.late_ns)(k));
+        let late = self.now_ns.saturating_sub(deadline);
+        let missed = (late / self.period_ns).min(ticks.saturating_sub(1 + k));
+        Ok(Some(Paced { woke_ns: self.now_ns, wake_latency_ns: late as i64, missed }))
     }
 }
 

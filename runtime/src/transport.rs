@@ -1,8 +1,11 @@
 //! The sample transport seam: how a side's samples leave it and the remote
 //! side's samples reach it, and how the channel takes them in and lets them
 //! out. iceoryx2 shared memory ([`ShmSideTransport`], [`ShmChannelTransport`])
-//! is the transport today; a network bridge can carry the same [`WireSample`]s
-//! later by implementing the same two traits, without touching the loops.
+//! is the transport of the processes; [`mem`] is an in-memory one (one
+//! process, for tests and for loops driven without iceoryx2). One conformance
+//! suite (`runtime/tests/transport_conformance.rs`) holds both to the same
+//! contract. Across two hosts the bridge carries the same [`WireSample`]s on
+//! the same iceoryx2 services, so the loops are unchanged there too.
 
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -159,5 +162,114 @@ impl ChannelTransport for ShmChannelTransport {
     #[inline]
     fn announce_profiles(&mut self, state: &ProfileState) -> bool {
         self.profiles.send_copy(*state).is_ok()
+    }
+}
+
+/// An in-memory transport: a run's two side ends and the channel's end in one
+/// process, joined by bounded queues (for tests and for driving the loops
+/// without iceoryx2). It takes a lock per call: not for a real-time tick.
+pub mod mem {
+    use std::collections::VecDeque;
+    use std::sync::{Arc, Mutex};
+
+    use teleop_common::control::Role;
+    use teleop_common::vocab::{Direction, PerDirection};
+
+    use super::{ChannelTransport, SideTransport};
+    use crate::wire::{ProfileState, WireSample};
+
+    #[derive(Debug, Default)]
+    struct Queues {
+        /// Each direction's samples on their way into the channel.
+        into_channel: PerDirection<VecDeque<WireSample>>,
+        /// Each direction's released samples on their way to the receiver.
+        out_of_channel: PerDirection<VecDeque<WireSample>>,
+        /// Wake-ups of the channel (publishes and `wake_channel`).
+        wakes: u64,
+        /// The profiles announced, last first.
+        profiles: Option<ProfileState>,
+    }
+
+    /// One side's end.
+    #[derive(Debug, Clone)]
+    pub struct MemSide {
+        role: Role,
+        capacity: usize,
+        queues: Arc<Mutex<Queues>>,
+    }
+
+    /// The channel's end.
+    #[derive(Debug, Clone)]
+    pub struct MemChannel {
+        capacity: usize,
+        queues: Arc<Mutex<Queues>>,
+    }
+
+    /// The three ends of one run; each queue holds `capacity` samples, and a
+    /// publish or a delivery beyond it is refused (false).
+    pub fn link(capacity: usize) -> (MemSide, MemSide, MemChannel) {
+        let queues = Arc::new(Mutex::new(Queues::default()));
+        let side = |role| MemSide { role, capacity, queues: Arc::clone(&queues) };
+        (side(Role::Master), side(Role::Slave), MemChannel { capacity, queues: Arc::clone(&queues) })
+    }
+
+    fn push(q: &mut VecDeque<WireSample>, capacity: usize, s: &WireSample) -> bool {
+        if q.len() >= capacity {
+            return false;
+        }
+        q.push_back(*s);
+        true
+    }
+
+    impl MemChannel {
+        /// How often the channel was woken so far.
+        pub fn wakes(&self) -> u64 {
+            self.queues.lock().map_or(0, |q| q.wakes)
+        }
+
+        /// The profiles last announced.
+        pub fn announced(&self) -> Option<ProfileState> {
+            self.queues.lock().ok().and_then(|q| q.profiles)
+        }
+    }
+
+    impl SideTransport for MemSide {
+        fn publish(&mut self, sample: &WireSample) -> bool {
+            let Ok(mut q) = self.queues.lock() else { return false };
+            q.wakes += 1;
+            let d = Direction::from_sender(self.role);
+            push(&mut q.into_channel[d], self.capacity, sample)
+        }
+
+        fn receive_all(&mut self, mut each: impl FnMut(WireSample)) {
+            let d = Direction::to_receiver(self.role);
+            // Taken out first, so that `each` may publish.
+            let taken: Vec<WireSample> =
+                self.queues.lock().map(|mut q| q.out_of_channel[d].drain(..).collect()).unwrap_or_default();
+            taken.into_iter().for_each(&mut each);
+        }
+
+        fn wake_channel(&mut self) {
+            if let Ok(mut q) = self.queues.lock() {
+                q.wakes += 1;
+            }
+        }
+    }
+
+    impl ChannelTransport for MemChannel {
+        fn receive(&mut self, direction: Direction) -> Option<WireSample> {
+            self.queues.lock().ok()?.into_channel[direction].pop_front()
+        }
+
+        fn deliver(&mut self, direction: Direction, sample: &WireSample) -> bool {
+            let Ok(mut q) = self.queues.lock() else { return false };
+            push(&mut q.out_of_channel[direction], self.capacity, sample)
+        }
+
+        fn announce_profiles(&mut self, state: &ProfileState) -> bool {
+            let Ok(mut q) = self.queues.lock() else { return false };
+            q.profiles = Some(*state);
+            true
+        }
     }
 }

@@ -7,162 +7,166 @@
 //! CPU time from `/proc` once a second.
 
 //!
-//! The module is the soak's parts: `live` (the progress line from the growing
-//! logs), [`resources`] (`/proc` samples), [`analysis`] (logs to report),
-//! [`model`] (the typed `soak.json`), [`render`] (files, plots, page, tables);
-//! this file holds the two commands.
+//! The soak's parts: `live` (the progress line from the growing logs) and
+//! [`render`] (the terminal's tables, the files written) here; the typed
+//! `soak.json`, the analysis of the logs, `/proc` samples and cyclictest's
+//! results in `teleop_record::soak`; the plots and page in
+//! `teleop_viz::soak`. This file holds the two commands.
 
-pub mod analysis;
-pub mod host;
 mod live;
-pub mod model;
 pub mod render;
-pub mod resources;
 
-use std::cell::RefCell;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
-use teleop_common::vocab::{ClockMode, PerProcess, Process};
+use teleop_common::vocab::{PerProcess, Process};
+use teleop_record::outcome::Verdict;
 
-use analysis::baseline_of;
-pub use analysis::{analyse, interval_for};
 use live::Live;
-pub use model::{Baseline, SoakReport, SoakVerdict};
 use render::print_tables;
 pub use render::write_outputs;
-pub use resources::Resources;
-use resources::proc_sample;
+use teleop_record::soak::analysis::baseline_of;
+pub use teleop_record::soak::analysis::{analyse, interval_for};
+pub use teleop_record::soak::resources::Resources;
+use teleop_record::soak::resources::proc_sample;
+pub use teleop_record::soak::{Baseline, SoakReport, SoakVerdict};
 
-use crate::cli::{RunArgs, SoakArgs, parse_duration_s};
+use crate::plan::RunPlan;
+use crate::supervise::{Observer, execute};
 use teleop_record::logs::read_side_log;
 
 /// How often the live figures and the /proc samples are taken.
 const SAMPLE_EVERY: Duration = Duration::from_secs(1);
 
-/// `teleop soak`.
-pub fn run(args: &SoakArgs) -> Result<ExitCode> {
-    let duration_s = parse_duration_s(&args.duration).map_err(|e| anyhow!(e))?;
-    if let Some(l) = args.max_missed_per_million
-        && !(l.is_finite() && (0.0..=1e6).contains(&l))
-    {
-        anyhow::bail!(
-            "--max-missed-per-million = {l}: allowed: held ticks per million ticks, from 0 to 1000000"
-        );
+/// What a soak is asked for beyond its run's plan.
+#[derive(Debug, Clone)]
+pub struct SoakSettings {
+    /// How long (s).
+    pub duration_s: f64,
+    /// `--max-missed-per-million` (`None`: from the baseline, else the default).
+    pub max_missed_per_million: Option<f64>,
+    /// `--baseline`: cyclictest after the soak.
+    pub baseline: bool,
+}
+
+/// The soak's eyes on the run: the live figures from the growing logs, the
+/// `/proc` samples once a second, the progress bar.
+struct Watcher {
+    duration_s: f64,
+    bar: indicatif::ProgressBar,
+    plain: bool,
+    started: Instant,
+    last: Instant,
+    live: Option<Live>,
+    resources: PerProcess<Resources>,
+}
+
+impl Observer for Watcher {
+    fn on_poll(&mut self, pids: &[(Process, u32)], out: &Path) {
+        // The logs are followed at every poll (every 10 ms): a few dozen entries
+        // a time. Read once a second, a second's worth (12 000 entries at 4 kHz)
+        // took the launcher milliseconds at a stretch, and a loop that woke
+        // meanwhile on that CPU waited for it (BENCHMARKS.md "Exact real time").
+        if self.live.is_none() {
+            self.live = Live::new(out).ok();
+        }
+        if let Some(l) = self.live.as_mut() {
+            l.update();
+        }
+        if self.last.elapsed() < SAMPLE_EVERY {
+            return;
+        }
+        self.last = Instant::now();
+        let t = self.started.elapsed().as_secs_f64();
+        for (p, pid) in pids {
+            if let Some((rss, cpu)) = proc_sample(*pid) {
+                self.resources[*p].samples.push((t, rss, cpu));
+            }
+        }
+        let msg = self.live.as_ref().map_or_else(String::new, Live::message);
+        self.bar.set_position(t as u64);
+        self.bar.set_message(msg.clone());
+        if self.plain && (t as u64).is_multiple_of(10) {
+            crate::console::err(&format!("[soak] {t:.0} s / {:.0} s: {msg}", self.duration_s));
+        }
     }
-    let run_args = RunArgs {
-        scenario: args.scenario.clone(),
-        controller: None,
-        instance: args.instance.clone(),
-        out: args.out.clone(),
-        clock: ClockMode::Realtime,
-        rt: args.rt.clone(),
-        soak_s: Some(duration_s),
-        rate: args.rate,
-        split: crate::cli::SplitArgs::default(),
-        // A soak measures loop timing: a dead process ends it (a restart would
-        // splice two processes' timing into one).
-        on_fault: Some(teleop_common::scenario::OnFault::Stop),
-        force: args.force,
-        // A soak draws its own figures (timing), not a run's.
-        no_plots: true,
-        mcap: false,
-        // A soak has its own progress line.
-        quiet: true,
-    };
+}
+
+/// `teleop soak`: the run `plan` describes (a soak's: timing-only logs,
+/// `on_fault = stop`), watched, analysed, judged, and with `--baseline`
+/// compared with cyclictest.
+pub fn soak(plan: &RunPlan, settings: &SoakSettings) -> Result<ExitCode> {
+    let duration_s = settings.duration_s;
     let bar = indicatif::ProgressBar::new(duration_s.ceil() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{elapsed_precise} / {len}s [{bar:24}] {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let plain = bar.is_hidden();
-    let started = Instant::now();
-    let mut last = Instant::now() - SAMPLE_EVERY;
-    let mut live: Option<Live> = None;
-    let resources: RefCell<PerProcess<Resources>> = RefCell::new(PerProcess::default());
-    let mut poll = |pids: &[(Process, u32)], out: &Path| {
-        // The logs are followed at every poll (every 10 ms): a few dozen entries
-        // a time. Read once a second, a second's worth (12 000 entries at 4 kHz)
-        // took the launcher milliseconds at a stretch, and a loop that woke
-        // meanwhile on that CPU waited for it (BENCHMARKS.md "Exact real time").
-        if live.is_none() {
-            live = Live::new(out).ok();
-        }
-        if let Some(l) = live.as_mut() {
-            l.update();
-        }
-        if last.elapsed() < SAMPLE_EVERY {
-            return;
-        }
-        last = Instant::now();
-        let t = started.elapsed().as_secs_f64();
-        for (p, pid) in pids {
-            if let Some((rss, cpu)) = proc_sample(*pid) {
-                resources.borrow_mut()[*p].samples.push((t, rss, cpu));
-            }
-        }
-        let msg = live.as_ref().map_or_else(String::new, Live::message);
-        bar.set_position(t as u64);
-        bar.set_message(msg.clone());
-        if plain && (t as u64).is_multiple_of(10) {
-            crate::console::err(&format!("[soak] {t:.0} s / {duration_s:.0} s: {msg}"));
-        }
+    let mut watcher = Watcher {
+        duration_s,
+        bar,
+        plain,
+        started: Instant::now(),
+        last: Instant::now() - SAMPLE_EVERY,
+        live: None,
+        resources: PerProcess::default(),
     };
-    let host_before = host::before();
-    let done: RefCell<Option<(PathBuf, SoakReport)>> = RefCell::new(None);
-    let mut finish = |out: &Path,
-                      sc: &teleop_common::scenario::Scenario,
-                      _: &RunArgs,
-                      outcome: &crate::run_cmd::Outcome|
-     -> Result<teleop_record::outcome::Verdict> {
-        bar.finish_and_clear();
-        let mut report = analyse(out, duration_s, sc.timing.rate_hz, &args.instance, &resources.borrow())?;
-        report.host = Some(host::after(&host_before, &[std::process::id()]));
-        write_outputs(out, &report)?;
-        print_tables(&report);
-        crate::console::out(&format!("report: {}", out.join(teleop_record::dir::SOAK_PAGE).display()));
-        *done.borrow_mut() = Some((out.to_path_buf(), report));
-        Ok(teleop_record::outcome::Verdict::of(outcome))
-    };
-    let code = crate::run_cmd::execute(&run_args, &mut poll, &mut finish)?;
-    let Some((out, mut report)) = done.into_inner() else { return Ok(code) };
-    if args.baseline {
-        let period_us = (1e6 / report.rate_hz).round() as u64;
-        crate::console::err(&format!(
-            "[soak] baseline: {} for {duration_s} s",
-            crate::baseline::arguments(duration_s, period_us, &args.rt).join(" ")
-        ));
-        report.baseline = Some(match crate::baseline::run(duration_s, period_us, &args.rt) {
-            Ok(c) => {
-                for (side, s) in report.sides.iter() {
-                    let p99 = s.wake_latency.quantiles.as_ref().map_or(f64::NAN, |q| q.p99);
-                    crate::console::out(&format!(
-                        "{}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
-                        side.name(),
-                        p99 / c.p99.max(1.0),
-                        c.p99
-                    ));
-                }
-                baseline_of(&report, c)
-            }
-            Err(why) => {
-                crate::console::err(&format!("[soak] {why}"));
-                Baseline::Skipped { skipped: why }
-            }
-        });
+    let host_before = teleop_record::soak::host::before();
+    // The instance is let go once the processes ended (before cyclictest).
+    let crate::supervise::Executed { out, outcome, .. } = execute(plan, &mut watcher)?;
+    let (out, outcome) = (&out, &outcome);
+    watcher.bar.finish_and_clear();
+    let mut report =
+        analyse(out, duration_s, plan.scenario.timing.rate_hz, &plan.instance, &watcher.resources)?;
+    report.host = Some(teleop_record::soak::host::after(&host_before, &[std::process::id()]));
+    write_outputs(out, &report)?;
+    print_tables(&report);
+    crate::console::out(&format!("report: {}", out.join(teleop_record::dir::SOAK_PAGE).display()));
+    crate::console::out(&format!("results in {}", out.display()));
+    let code = crate::results::report_outcome(&Verdict::of(outcome), out);
+    if settings.baseline {
+        report.baseline = Some(baseline(&report, duration_s, &plan.rt));
     }
     if report.baseline.is_some() {
         render::print_baseline(&report);
     }
-    let verdict = SoakVerdict::of(&report, args.max_missed_per_million);
+    let verdict = SoakVerdict::of(&report, settings.max_missed_per_million);
     render::print_verdict(&verdict);
     let failed = !verdict.pass;
     report.verdict = Some(verdict);
-    write_outputs(&out, &report)?;
+    write_outputs(out, &report)?;
     // A run that already failed or was interrupted keeps its own code.
     Ok(if failed && code == ExitCode::SUCCESS { ExitCode::from(1) } else { code })
+}
+
+/// cyclictest with the soak's period and real-time settings for as long.
+fn baseline(report: &SoakReport, duration_s: f64, rt: &teleop_runtime::args::RtArgs) -> Baseline {
+    let period_us = (1e6 / report.rate_hz).round() as u64;
+    crate::console::err(&format!(
+        "[soak] baseline: {} for {duration_s} s",
+        crate::baseline::arguments(duration_s, period_us, rt).join(" ")
+    ));
+    match crate::baseline::run(duration_s, period_us, rt) {
+        Ok(c) => {
+            for (side, s) in report.sides.iter() {
+                let p99 = s.wake_latency.quantiles.as_ref().map_or(f64::NAN, |q| q.p99);
+                crate::console::out(&format!(
+                    "{}: p99 {p99:.1} µs = {:.2} × cyclictest's {:.1} µs",
+                    side.name(),
+                    p99 / c.p99.max(1.0),
+                    c.p99
+                ));
+            }
+            baseline_of(report, c)
+        }
+        Err(why) => {
+            crate::console::err(&format!("[soak] {why}"));
+            Baseline::Skipped { skipped: why }
+        }
+    }
 }
 
 /// `teleop report DIR`: rebuilds `soak.json`, the plots and `soak.html` of a soak

@@ -286,17 +286,18 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                     let p = spec.point(i)?;
                     let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
                     let (summary, traces) =
-                        crate::sim_cmd::simulate(&p.scenario, None, dir.as_deref(), keep && plots, false)?;
+                        crate::simulate::simulate(&p.scenario, None, dir.as_deref(), keep && plots, false)?;
                     if let (Some(d), Some(t)) = (&dir, &traces) {
                         // A kept point is a simulation like any other: its figures and page.
-                        let figures = crate::figures::write(d, &crate::figures::run_figures(t, false))?;
+                        let figures =
+                            teleop_viz::figures::write(d, &teleop_viz::figures::run_figures(t, false))?;
                         let values: Vec<String> = spec
                             .axes
                             .iter()
                             .zip(&p.values)
                             .map(|(a, v)| format!("{} = {v}", a.path))
                             .collect();
-                        crate::pages::single(
+                        teleop_viz::pages::single(
                             d,
                             &format!(
                                 "sweep point {i}: {} ({})",
@@ -305,7 +306,10 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                             ),
                             &summary,
                             None,
-                            vec![crate::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
+                            vec![teleop_viz::plots::Section::Pre(
+                                "The sweep's spec".into(),
+                                spec.text.clone(),
+                            )],
                             figures,
                         )?;
                     }
@@ -351,11 +355,11 @@ fn compare_kept(out: &Path, spec: &Spec, shard: Option<(usize, usize)>) -> Resul
     combos
         .par_iter()
         .map(|&c| -> Result<()> {
-            let mut runs: Vec<(String, crate::figures::Traces, usize)> = Vec::new();
+            let mut runs: Vec<(String, teleop_viz::figures::Traces, usize)> = Vec::new();
             let mut summaries = Vec::new();
             for j in 0..k {
                 let p = spec.point(c * k + j)?;
-                let (summary, traces) = crate::sim_cmd::simulate(&p.scenario, None, None, true, false)?;
+                let (summary, traces) = crate::simulate::simulate(&p.scenario, None, None, true, false)?;
                 if let Some(t) = traces {
                     runs.push((summary.controller_label(), t, p.index));
                 }
@@ -363,18 +367,19 @@ fn compare_kept(out: &Path, spec: &Spec, shard: Option<(usize, usize)>) -> Resul
             }
             let dir = out.join("traces").join(format!("combo-{c:07}"));
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            let labelled: Vec<(String, &crate::figures::Traces)> =
+            let labelled: Vec<(String, &teleop_viz::figures::Traces)> =
                 runs.iter().map(|(l, t, _)| (l.clone(), t)).collect();
-            let figures = crate::figures::write(&dir, &crate::figures::comparison_figures(&labelled))?;
+            let figures =
+                teleop_viz::figures::write(&dir, &teleop_viz::figures::comparison_figures(&labelled))?;
             let values: Vec<String> =
                 spec.axes.iter().zip(spec.values(c)).map(|(a, v)| format!("{} = {v}", a.path)).collect();
             let links: Vec<String> = runs.iter().map(|(_, _, i)| format!("../{i:07}")).collect();
-            crate::pages::comparison(
+            teleop_viz::pages::comparison(
                 &dir,
                 &format!("sweep: {}, every controller", values.join(", ")),
                 &summaries,
                 &links,
-                vec![crate::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
+                vec![teleop_viz::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
                 figures,
             )
         })

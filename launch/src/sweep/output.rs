@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::PointResult;
 use super::spec::Spec;
-use crate::plots::{Plot, Section, Series, page, save};
+use teleop_viz::plots::{Plot, Section, Series, page, save};
 
 /// The version of `sweep.json`'s layout.
 pub const SWEEP_SCHEMA_VERSION: u32 = 1;

@@ -265,9 +265,8 @@ pub struct Fault {
 pub struct EventRecord {
     /// When (s, the tick's time).
     pub t_s: f64,
-    /// `link_lost`, `resumed`, `non_finite`, `torque_limited`, `faulted` or
-    /// `restarted`; the channel's `sender_silent` and `sender_back`.
-    pub kind: String,
+    /// What kind of event (serialised as `link_lost`, `resumed`, …).
+    pub kind: EventKind,
     /// What happened, in words.
     pub detail: String,
     /// Real time, a timeout's `link_lost` only: from the freshest sample's due
@@ -275,6 +274,64 @@ pub struct EventRecord {
     /// tick's wake-up latency and compute time), ms.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_latency_ms: Option<f64>,
+}
+
+/// The kinds of event `summary.json` records: a side's (MODEL §7a) and the
+/// channel's watch of its senders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The link was declared lost.
+    LinkLost,
+    /// Back to tracking.
+    Resumed,
+    /// A non-finite quantity was caught.
+    NonFinite,
+    /// A joint's torque reached the limit.
+    TorqueLimited,
+    /// The side entered `faulted` for good.
+    Faulted,
+    /// The process (a side, or the channel) was restarted.
+    Restarted,
+    /// The channel: a sender sent nothing for `link_timeout_ms`.
+    SenderSilent,
+    /// The channel: the sender is back.
+    SenderBack,
+}
+
+impl EventKind {
+    /// Its name in `summary.json`, MCAP and the printed table.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::LinkLost => "link_lost",
+            Self::Resumed => "resumed",
+            Self::NonFinite => "non_finite",
+            Self::TorqueLimited => "torque_limited",
+            Self::Faulted => "faulted",
+            Self::Restarted => "restarted",
+            Self::SenderSilent => "sender_silent",
+            Self::SenderBack => "sender_back",
+        }
+    }
+
+    /// The kind of a side's safety event.
+    pub fn of(e: &teleop_common::safety::EventKind) -> Self {
+        use teleop_common::safety::EventKind as K;
+        match e {
+            K::LinkLost { .. } => Self::LinkLost,
+            K::Resumed { .. } => Self::Resumed,
+            K::NonFinite { .. } => Self::NonFinite,
+            K::TorqueLimited { .. } => Self::TorqueLimited,
+            K::Faulted => Self::Faulted,
+            K::Restarted { .. } => Self::Restarted,
+        }
+    }
+}
+
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// One change of a side's mode.
@@ -315,7 +372,7 @@ impl SideSafety {
                 .iter()
                 .map(|e| EventRecord {
                     t_s: e.k as f64 / rate_hz,
-                    kind: e.kind.name().into(),
+                    kind: EventKind::of(&e.kind),
                     detail: e.kind.detail(),
                     wall_latency_ms: None,
                 })
@@ -398,7 +455,7 @@ impl SafetySummary {
     pub fn link_losses(&self) -> usize {
         [&self.master, &self.slave]
             .iter()
-            .map(|s| s.events.iter().filter(|e| e.kind == "link_lost").count())
+            .map(|s| s.events.iter().filter(|e| e.kind == EventKind::LinkLost).count())
             .sum()
     }
 }
@@ -675,7 +732,7 @@ pub fn channel_watch(log: &ChannelLog, period_ns: u64) -> Vec<EventRecord> {
         .map(|(d, silent, seq, at_ns)| EventRecord {
             wall_latency_ms: None,
             t_s: t(*at_ns),
-            kind: if *silent { "sender_silent" } else { "sender_back" }.into(),
+            kind: if *silent { EventKind::SenderSilent } else { EventKind::SenderBack },
             detail: if *silent {
                 format!(
                     "the {} sender sent nothing for link_timeout_ms (last sequence {})",
@@ -690,7 +747,7 @@ pub fn channel_watch(log: &ChannelLog, period_ns: u64) -> Vec<EventRecord> {
     events.extend(log.restarts.iter().map(|(count, at_ns)| EventRecord {
         wall_latency_ms: None,
         t_s: t(*at_ns),
-        kind: "restarted".into(),
+        kind: EventKind::Restarted,
         detail: format!("channel restarted (restart {count}) with empty queues"),
     }));
     events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));

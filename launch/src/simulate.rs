@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::metrics::SafetyTally;
@@ -17,10 +17,10 @@ use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
 
 use crate::cli::SimArgs;
-use crate::figures::Traces;
 use teleop_record::dir::fresh_run_dir;
 use teleop_record::rows::RecordWriter;
 use teleop_record::summary::{RunOutcome, Summary, comparison_table, safety_lines, side_faults};
+use teleop_viz::figures::Traces;
 
 /// The simulation of the master crate's side and the slave crate's.
 pub type SimulationOf =
@@ -200,33 +200,15 @@ fn run_writing_on_a_second_thread(
 
 /// Writes a simulation's figures and its `report.html` into `dir`.
 fn write_pages(dir: &Path, config: &SimConfig, summary: &Summary, traces: &Traces) -> Result<()> {
-    let figures = crate::figures::write(dir, &crate::figures::run_figures(traces, false))?;
-    crate::pages::single(
+    let figures = teleop_viz::figures::write(dir, &teleop_viz::figures::run_figures(traces, false))?;
+    teleop_viz::pages::single(
         dir,
         &format!("teleop sim: {} ({})", summary.scenario, summary.controller_label()),
         summary,
         None,
-        crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
+        teleop_viz::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
         figures,
     )
-}
-
-/// `teleop sim`: runs, then prints the comparison table, each side's state time
-/// line where it left tracking, and where the results are. Exit code 1 if a run
-/// faulted (a side caught a non-finite value), 0 with a warning line after link
-/// losses that all resumed.
-pub fn run(args: &SimArgs) -> Result<ExitCode> {
-    let (sc, summaries, out) = run_quiet(args)?;
-    if args.mcap {
-        if out.join(teleop_record::dir::SUMMARY).exists() {
-            crate::mcap_export::export_beside(&out)?;
-        } else {
-            for d in crate::mcap_export::run_dirs(&out) {
-                crate::mcap_export::export_beside(&d)?;
-            }
-        }
-    }
-    Ok(print_results(&sc, &summaries, &out))
 }
 
 /// Prints a simulation's results and returns its exit code: 1 if a run
@@ -542,15 +524,16 @@ pub fn simulate_config_traced(
         if config.plots {
             let labelled: Vec<(String, &Traces)> =
                 runs.iter().filter_map(|(s, t)| Some((s.controller_label(), t.as_ref()?))).collect();
-            let figures = crate::figures::write(out, &crate::figures::comparison_figures(&labelled))?;
+            let figures =
+                teleop_viz::figures::write(out, &teleop_viz::figures::comparison_figures(&labelled))?;
             let subdirs: Vec<String> =
                 kinds.iter().map(|k| k.map_or("scenario", |k| k.name()).to_string()).collect();
-            crate::pages::comparison(
+            teleop_viz::pages::comparison(
                 out,
                 &format!("teleop sim: {}, every controller", sc.name),
                 &summaries,
                 &subdirs,
-                crate::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
+                teleop_viz::pages::scenario_sections(config.scenario.as_deref(), &config.overrides),
                 figures,
             )?;
         }
@@ -581,6 +564,126 @@ pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
                 .map(|f| d.join(f))
         })
         .collect())
+}
+
+/// A digest of a file's bytes (none if it is missing), read in pieces.
+fn digest(path: &Path) -> Option<u64> {
+    use std::hash::Hasher;
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).ok()?;
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf).ok()?;
+        if n == 0 {
+            return Some(h.finish());
+        }
+        h.write(&buf[..n]);
+    }
+}
+
+/// The scenario a simulation or run ran: its copy in `dir` when it kept one
+/// (the file at the old path may have changed or gone; relative profile
+/// paths still resolve beside the original), checked against the SHA-256
+/// that `sim.json` or `process.json` recorded.
+pub fn scenario_of_run(
+    dir: &Path,
+    original: Option<&Path>,
+    sha256: Option<&str>,
+    overrides: &teleop_common::scenario::Overrides,
+) -> Result<teleop_common::scenario::Scenario> {
+    let copy = dir.join(SCENARIO_COPY);
+    let (Some(original), Some(want)) = (original, sha256) else {
+        let sc = overrides.load(original)?;
+        warn_of_changed_profiles(dir, &sc);
+        return Ok(sc);
+    };
+    let text = std::fs::read(&copy).with_context(|| {
+        format!(
+            "reading {} (the run's copy of {}; the run directory is incomplete)",
+            copy.display(),
+            original.display()
+        )
+    })?;
+    let got = sha256_hex(&text);
+    if got != want {
+        bail!(
+            "{}: sha256 {got}, but sim.json recorded {want} for the scenario this run ran: the copy was edited, \
+             or these files are of two runs",
+            copy.display()
+        );
+    }
+    if std::fs::read(original).map(|t| sha256_hex(&t)).ok().as_deref() != Some(want) {
+        crate::console::err(&format!(
+            "[report] {} changed or is gone since the run; re-simulating from the run's copy {}",
+            original.display(),
+            copy.display()
+        ));
+    }
+    let text = String::from_utf8(text).with_context(|| format!("{}: not UTF-8", copy.display()))?;
+    let base = original.parent().unwrap_or(Path::new("."));
+    let sc = teleop_common::scenario::Scenario::from_toml_str(&text, &copy.display().to_string(), base)
+        .map_err(teleop_common::scenario::LoadError::from)?;
+    let sc = overrides.apply(sc)?;
+    warn_of_changed_profiles(dir, &sc);
+    Ok(sc)
+}
+
+/// Says so when a profile the scenario names is not the one the run ran (the
+/// file or the library changed since): its figures are of today's profile.
+fn warn_of_changed_profiles(dir: &Path, sc: &teleop_common::scenario::Scenario) {
+    let changed = profiles_changed(sc, dir);
+    if !changed.is_empty() {
+        crate::console::err(&format!(
+            "teleop: warning: the profiles the scenario names are not those the run ran ({}; see {}): what \
+             depends on them is of today's",
+            changed.join("; "),
+            dir.join(PROFILES_RECORD).display()
+        ));
+    }
+}
+
+/// `teleop report` on a simulation: runs it again from its `sim.json` (the
+/// same scenario file, overrides and controllers) and says, per result file,
+/// whether it came out identical. The simulation is deterministic: with the
+/// same scenario file and the same teleop every file is identical.
+pub fn resimulate(dir: &Path) -> Result<ExitCode> {
+    let config = SimConfig::read(dir)?;
+    let sc = scenario_of_run(
+        dir,
+        config.scenario.as_deref(),
+        config.scenario_sha256.as_deref(),
+        &config.overrides,
+    )?;
+    let files = result_files(&config)?;
+    let interrupted = dir.join(INCOMPLETE_MARKER).exists();
+    let before: Vec<Option<u64>> = files.iter().map(|f| digest(&dir.join(f))).collect();
+    let summaries = simulate_config(&config, &sc, dir)?;
+    let code = print_results(&sc, &summaries, dir);
+    let mut changed = Vec::new();
+    for (f, old) in files.iter().zip(before) {
+        let word = match (old, digest(&dir.join(f))) {
+            (None, _) => "rebuilt (it was missing)",
+            (Some(a), Some(b)) if a == b => "identical",
+            _ if interrupted => "rebuilt (the simulation had been interrupted while writing it)",
+            _ => {
+                changed.push(f.display().to_string());
+                "changed"
+            }
+        };
+        crate::console::out(&format!("{}: {word}", f.display()));
+    }
+    crate::console::out(&format!(
+        "re-simulated {} from {}: {}",
+        dir.display(),
+        config.scenario.as_ref().map_or_else(|| "the paper's scenario".into(), |p| p.display().to_string()),
+        if changed.is_empty() {
+            "every result reproduced".to_string()
+        } else {
+            format!("{} changed (a different scenario file or teleop)", changed.join(", "))
+        }
+    ));
+    Ok(code)
 }
 
 #[cfg(test)]

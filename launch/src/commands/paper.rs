@@ -10,10 +10,10 @@ use std::process::ExitCode;
 use anyhow::Result;
 use teleop_common::scenario::Scenario;
 
-use crate::figures::{Traces, paper_figures, write};
-use crate::plots::{Section, page};
-use crate::sim_cmd::{SimConfig, print_results, simulate_config_traced};
+use crate::simulate::{SimConfig, print_results, simulate_config_traced};
 use teleop_record::summary::comparison_table;
+use teleop_viz::figures::{Traces, paper_figures, write};
+use teleop_viz::plots::{Section, page};
 
 /// What the paper claims of each comparison (section IV), beside the figures.
 const CLAIMS: &str = "The paper (section IV) compares the adaptive fuzzy NFTSM controller with three \
@@ -43,14 +43,14 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
         runs.iter().filter_map(|(s, t)| Some((s.controller_label(), t.as_ref()?))).collect();
     // The paper's figures and page are written after the simulations: partial
     // until the marker goes.
-    let marker = out.join(crate::sim_cmd::INCOMPLETE_MARKER);
+    let marker = out.join(crate::simulate::INCOMPLETE_MARKER);
     teleop_record::rows::write_replacing(
         &marker,
         "teleop paper was writing its figures here and did not finish: run teleop paper again\n",
     )?;
     let mut figures = write(out, &paper_figures(&labelled))?;
     // Then the comparisons `--controller all` draws: every law on one axis.
-    figures.extend(write(out, &crate::figures::comparison_figures(&labelled))?);
+    figures.extend(write(out, &teleop_viz::figures::comparison_figures(&labelled))?);
     let subdirs: Vec<(String, String)> = summaries
         .iter()
         .map(|s| (format!("{}/report.html", s.controller_label()), s.controller_label()))
@@ -61,7 +61,7 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
         Section::Links("Each controller's own page (all its figures)".into(), subdirs),
         Section::Figures(figures),
     ];
-    let path = out.join(crate::pages::REPORT_HTML);
+    let path = out.join(teleop_viz::pages::REPORT_HTML);
     std::fs::write(&path, page("Yang, Hua and Guan, reproduced by Teleop", &sections))?;
     std::fs::remove_file(&marker)?;
     crate::console::out(&format!("the paper's figures 2-22 and report.html in {}", out.display()));

@@ -1,4 +1,13 @@
-//! `soak.json`: the typed report a soak writes and `teleop report` reads back.
+//! `soak.json`: the typed report a soak writes and `teleop report` reads back,
+//! and the soak's analysis of its logs ([`analysis`]), cyclictest's results
+//! beside it ([`cyclictest`]), the host it ran on ([`host`]), each process's
+//! resources ([`resources`]) and the report's text tables ([`tables`]).
+
+pub mod analysis;
+pub mod cyclictest;
+pub mod host;
+pub mod resources;
+pub mod tables;
 
 use anyhow::{Result, anyhow};
 use base64::Engine;
@@ -8,9 +17,9 @@ use serde::{Deserialize, Serialize};
 use teleop_common::telemetry::{LogHeader, RunEnd};
 use teleop_common::vocab::{PerDirection, PerRole};
 
-use super::resources::Resources;
-use crate::baseline::CyclictestResult;
-use teleop_record::timing::{LoopEnd, Quantiles, histogram_quantiles};
+use crate::timing::{LoopEnd, Quantiles, histogram_quantiles};
+use cyclictest::CyclictestResult;
+use resources::Resources;
 
 /// The version of `soak.json`'s layout; bump on any change a reader must know of.
 pub const SOAK_SCHEMA_VERSION: u32 = 1;
@@ -48,7 +57,7 @@ impl TryFrom<HistJson> for Hist {
     }
 }
 
-pub(crate) fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
+pub fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
     let mut h = Histogram::<u64>::new(3)?;
     for v in values_ns {
         let _ = h.record(v.max(0) as u64);
@@ -56,7 +65,7 @@ pub(crate) fn hist(values_ns: impl Iterator<Item = i64>) -> Result<Hist> {
     hist_of(h)
 }
 
-pub(crate) fn hist_of(h: Histogram<u64>) -> Result<Hist> {
+pub fn hist_of(h: Histogram<u64>) -> Result<Hist> {
     let mut bytes = Vec::new();
     V2DeflateSerializer::new()
         .serialize(&h, &mut bytes)
@@ -265,14 +274,14 @@ pub struct SoakReport {
     /// Per side: did each tick act on the remote sample the virtual clock
     /// gives it (MODEL §7 "Real time"); none for logs before format 9.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub timeliness: Option<PerRole<teleop_record::timeliness::Timeliness>>,
+    pub timeliness: Option<PerRole<crate::timeliness::Timeliness>>,
     /// The runs of held ticks, who held, their phases, a periodic pattern.
     #[serde(default)]
-    pub stalls: teleop_record::timeliness::StallReport,
+    pub stalls: crate::timeliness::StallReport,
     /// The machine it ran on and what else kept it busy (none when rebuilt
     /// from logs without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub host: Option<super::host::HostInfo>,
+    pub host: Option<host::HostInfo>,
     /// Pass or fail, and why.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub verdict: Option<SoakVerdict>,
@@ -328,4 +337,11 @@ impl SoakVerdict {
         }
         Self { pass: reasons.is_empty(), max_missed_per_million: max, limit_from: from.into(), reasons }
     }
+}
+
+/// Writes `dir/soak.json` atomically.
+pub fn write(dir: &std::path::Path, report: &SoakReport) -> Result<()> {
+    use anyhow::Context as _;
+    crate::dir::write_atomic(&dir.join(crate::dir::SOAK), serde_json::to_string_pretty(report)? + "\n")
+        .context("writing soak.json")
 }

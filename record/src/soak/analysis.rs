@@ -10,15 +10,15 @@ use teleop_common::control::Role;
 use teleop_common::telemetry::TickTiming;
 use teleop_common::vocab::{Direction, PerDirection, PerProcess, PerRole, Process};
 
-use super::model::{
+use super::cyclictest::CyclictestResult;
+use super::resources::Resources;
+use super::{
     Baseline, ChannelSoak, DirectionSoak, Drift, Interval, ProcessSoak, Ratios, SOAK_SCHEMA_VERSION,
     SideSoak, SoakReport, WorstWake, hist, hist_of,
 };
-use super::resources::Resources;
-use crate::baseline::CyclictestResult;
-use teleop_record::logs::{ChannelLog, SideLog, read_side_log, scan_channel_log};
-use teleop_record::timeliness::{OnTime, held_runs, staggered, stall_episodes};
-use teleop_record::timing::{Quantiles, histogram_quantiles};
+use crate::logs::{ChannelLog, SideLog, read_side_log, scan_channel_log};
+use crate::timeliness::{OnTime, held_runs, staggered, stall_episodes};
+use crate::timing::{Quantiles, histogram_quantiles};
 
 /// Cuts `(tick_mono_ns, value_ns, missed)` points, in time order, into intervals of a
 /// fixed width with their quantiles, one point at a time.
@@ -116,7 +116,7 @@ fn max_latency_between(t: &[TickTiming], period_ns: u64, from: u64, to: u64) -> 
 }
 
 fn quantiles_of(values: &[i64]) -> Option<Quantiles> {
-    teleop_record::timing::quantiles_us(values.iter().copied())
+    crate::timing::quantiles_us(values.iter().copied())
 }
 
 fn side_soak(
@@ -217,8 +217,8 @@ fn stream_channel(
         })
     };
     let mut accs = PerDirection { m2s: acc()?, s2m: acc()? };
-    let path = out.join(teleop_record::dir::log_name(teleop_common::vocab::Process::Channel, 0));
-    let lead_ns = teleop_record::logs::read_header(&path).map_or(0, |h| h.release_lead_ns);
+    let path = out.join(crate::dir::log_name(teleop_common::vocab::Process::Channel, 0));
+    let lead_ns = crate::logs::read_header(&path).map_or(0, |h| h.release_lead_ns);
     let ch = scan_channel_log(&path, |s| {
         let a = &mut accs[s.direction];
         // A sample's `tick_mono_ns` is its sender's tick time on CLOCK_MONOTONIC,
@@ -252,12 +252,8 @@ pub fn analyse(
 ) -> Result<SoakReport> {
     let period_ns = (1e9 / rate_hz).round() as u64;
     let logs = PerRole {
-        master: read_side_log(
-            &teleop_record::dir::RunDir::new(out).log(teleop_common::vocab::Process::Master, 0),
-        )?,
-        slave: read_side_log(
-            &teleop_record::dir::RunDir::new(out).log(teleop_common::vocab::Process::Slave, 0),
-        )?,
+        master: read_side_log(&crate::dir::RunDir::new(out).log(teleop_common::vocab::Process::Master, 0))?,
+        slave: read_side_log(&crate::dir::RunDir::new(out).log(teleop_common::vocab::Process::Slave, 0))?,
     };
     // A soak stopped early is cut into intervals of what it ran.
     let ran_s = logs
@@ -274,8 +270,8 @@ pub fn analyse(
     let stalls = stall_episodes(PerRole::from_fn(|r| held_runs(&logs[r])), rate_hz);
     // What each side used against what the virtual clock gives it, followed
     // while the channel's log streams by (logs of format 9 on).
-    let channel_path = out.join(teleop_record::dir::log_name(teleop_common::vocab::Process::Channel, 0));
-    let channel_header = teleop_record::logs::read_header(&channel_path);
+    let channel_path = out.join(crate::dir::log_name(teleop_common::vocab::Process::Channel, 0));
+    let channel_header = crate::logs::read_header(&channel_path);
     let mut on_time =
         (logs.master.format >= 9 && logs.slave.format >= 9 && channel_header.is_some()).then(|| {
             let stagger = staggered(channel_header.as_ref());
@@ -342,7 +338,7 @@ pub fn analyse(
 }
 
 /// The ratios of the sides' wake latency to cyclictest's.
-pub(crate) fn baseline_of(report: &SoakReport, c: CyclictestResult) -> Baseline {
+pub fn baseline_of(report: &SoakReport, c: CyclictestResult) -> Baseline {
     let ratios = PerRole::from_fn(|role| {
         let q = report.sides[role].wake_latency.quantiles.as_ref();
         let r = |v: Option<f64>, base: f64| v.map(|v| v / base.max(1.0));

@@ -9,7 +9,7 @@ use teleop_runtime::chain;
 use teleop_runtime::signals::{StopFlag, die_with_parent};
 
 use crate::cli::ProcessCmd;
-use crate::run_cmd::Part;
+use crate::part::Part;
 
 /// Runs the process; exit code 0 on a normal end or a requested stop, 1 on error.
 pub fn run(cmd: &ProcessCmd) -> ExitCode {

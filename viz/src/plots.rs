@@ -223,9 +223,7 @@ fn register_font() {
         // without text, which the caller's check on the file would not catch, so
         // say it.
         if plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular()).is_err() {
-            crate::console::err(
-                "teleop: the embedded DejaVu Sans font did not load; PNG plots will have no text",
-            );
+            crate::warn("teleop: the embedded DejaVu Sans font did not load; PNG plots will have no text");
         }
     });
 }

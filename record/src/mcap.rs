@@ -28,7 +28,7 @@ use serde_json::{Value, json};
 use teleop_common::telemetry::DropCause;
 use teleop_common::vocab::Direction;
 
-use teleop_record::summary::Summary;
+use crate::summary::Summary;
 
 /// What an export wrote.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -225,11 +225,11 @@ fn events(summary: &Summary) -> Vec<(f64, Value)> {
     }
     for (side, s) in [("master", &summary.safety.master), ("slave", &summary.safety.slave)] {
         for e in &s.events {
-            push(e.t_s, side, &e.kind, e.detail.clone());
+            push(e.t_s, side, e.kind.name(), e.detail.clone());
         }
     }
     for e in summary.safety.channel.iter().flatten() {
-        push(e.t_s, "channel", &e.kind, e.detail.clone());
+        push(e.t_s, "channel", e.kind.name(), e.detail.clone());
     }
     for f in &summary.faults {
         let source = f.process.map_or("run".to_string(), |p| p.name().to_string());
@@ -249,14 +249,14 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
     let has_log =
         std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?.flatten().any(|e| {
             e.file_name().to_string_lossy().starts_with("channel")
-                && e.file_name().to_string_lossy().ends_with(teleop_record::dir::LOG_SUFFIX)
+                && e.file_name().to_string_lossy().ends_with(crate::dir::LOG_SUFFIX)
         });
     if !has_log {
         return Ok(None);
     }
-    let log = teleop_record::logs::read_channel_logs(dir)?;
+    let log = crate::logs::read_channel_logs(dir)?;
     // The channel's logs must be of the run the summary is of.
-    let summary_file = dir.join(teleop_record::dir::SUMMARY).display().to_string();
+    let summary_file = dir.join(crate::dir::SUMMARY).display().to_string();
     teleop_common::run_id::check_one_run(
         run_id
             .map(|id| (summary_file, id))
@@ -315,9 +315,7 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
 /// the runs of a `teleop sim --controller all`.
 pub fn run_dirs(dir: &Path) -> Vec<PathBuf> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|r| {
-            r.flatten().map(|e| e.path()).filter(|p| p.join(teleop_record::dir::SUMMARY).exists()).collect()
-        })
+        .map(|r| r.flatten().map(|e| e.path()).filter(|p| p.join(crate::dir::SUMMARY).exists()).collect())
         .unwrap_or_default();
     dirs.sort();
     dirs
@@ -326,7 +324,7 @@ pub fn run_dirs(dir: &Path) -> Vec<PathBuf> {
 /// The summary of the one run `dir` holds; a directory of several runs is
 /// refused naming them.
 fn read_one_summary(dir: &Path) -> Result<Summary> {
-    let summary_path = dir.join(teleop_record::dir::SUMMARY);
+    let summary_path = dir.join(crate::dir::SUMMARY);
     if !summary_path.exists() {
         let names: Vec<String> = run_dirs(dir)
             .iter()
@@ -451,21 +449,17 @@ pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
     Ok(stats)
 }
 
-/// `--mcap` on `run` and `sim`: the recording beside the run's other outputs.
-pub const RECORDING: &str = teleop_record::dir::RECORDING;
-
-/// Writes `dir/recording.mcap` and says so on stderr.
-pub fn export_beside(dir: &Path) -> Result<PathBuf> {
-    let out = dir.join(RECORDING);
+/// `--mcap` on `run` and `sim`: writes `dir/recording.mcap`; returns its path
+/// and what went in.
+pub fn export_beside(dir: &Path) -> Result<(PathBuf, McapStats)> {
+    let out = dir.join(crate::dir::RECORDING);
     let stats = export(dir, &out)?;
-    let total: u64 = stats.messages.values().sum();
-    crate::console::err(&format!("[launch] MCAP: {} ({total} messages)", out.display()));
-    Ok(out)
+    Ok((out, stats))
 }
 
 /// Where `teleop export` may write: never over one of the run's own files
 /// (what it reads), and over another existing file only with `--force`.
-fn check_destination(dir: &Path, out: &Path, force: bool) -> Result<()> {
+pub fn check_destination(dir: &Path, out: &Path, force: bool) -> Result<()> {
     if !out.exists() {
         return Ok(());
     }
@@ -479,7 +473,7 @@ fn check_destination(dir: &Path, out: &Path, force: bool) -> Result<()> {
             "--mcap {}: is one of the run's own files, which export reads; allowed: a new file or an .mcap \
              (e.g. --mcap {})",
             out.display(),
-            dir.join(RECORDING).display()
+            dir.join(crate::dir::RECORDING).display()
         );
     }
     if !force {
@@ -489,15 +483,4 @@ fn check_destination(dir: &Path, out: &Path, force: bool) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// `teleop export DIR --mcap FILE`.
-pub fn run(args: &crate::cli::ExportArgs) -> Result<std::process::ExitCode> {
-    check_destination(&args.dir, &args.mcap, args.force)?;
-    let stats = export(&args.dir, &args.mcap)?;
-    for (topic, n) in &stats.messages {
-        crate::console::out(&format!("{topic:<14} {n:>9} messages"));
-    }
-    crate::console::out(&format!("wrote {}", args.mcap.display()));
-    Ok(std::process::ExitCode::SUCCESS)
 }

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 /// RSS (KiB) and CPU time (s) of a process from /proc, if it is alive.
-pub(crate) fn proc_sample(pid: u32) -> Option<(u64, f64)> {
+pub fn proc_sample(pid: u32) -> Option<(u64, f64)> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     let rss =
         status.lines().find_map(|l| l.strip_prefix("VmRSS:"))?.split_whitespace().next()?.parse().ok()?;
