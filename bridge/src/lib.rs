@@ -43,7 +43,17 @@
 
 /// The clocks of two hosts (the arithmetic lives in the runtime, beside [`teleop_runtime::args::ClockSync`]).
 pub use teleop_runtime::clock_offset as clock;
+mod files;
+mod handshake;
 pub mod message;
+mod report;
+mod streams;
+
+pub use files::{FILE_CHUNK_BYTES, served_files};
+use files::{hand_over_logs, serve};
+use handshake::{LocalPorts, ask, hello, measure_clock};
+use report::write_report;
+use streams::{Inbound, send_local};
 
 use std::path::Path;
 use std::sync::Arc;
@@ -93,12 +103,13 @@ const FETCH_FOR: Duration = Duration::from_secs(30);
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
     /// Zenoh refused something.
-    #[error("zenoh: {what}: {message}")]
+    #[error("zenoh: {what}: {source}")]
     Zenoh {
         /// What was being done.
         what: String,
-        /// Zenoh's error.
-        message: String,
+        /// Zenoh's error, kept as the source (printed once by
+        /// `teleop_runtime::chain`).
+        source: zenoh::Error,
     },
     /// The shared-memory side.
     #[error(transparent)]
@@ -136,16 +147,8 @@ pub enum BridgeError {
     NotSplit,
 }
 
-fn z<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
-    move |e| BridgeError::Zenoh { what: what.to_string(), message: e.to_string() }
-}
-
-/// Writes a bridge's report to `dir/bridge.json` atomically.
-fn write_report(report: &BridgeReport, dir: &Path) -> Result<(), BridgeError> {
-    let path = dir.join(REPORT_FILE);
-    let text = serde_json::to_string_pretty(report).unwrap_or_default() + "\n";
-    teleop_record::dir::write_atomic(&path, text)
-        .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })
+fn z<E: Into<zenoh::Error>>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
+    move |e| BridgeError::Zenoh { what: what.to_string(), source: e.into() }
 }
 
 /// The variable that configures Zenoh's runtime (its thread pools).
@@ -234,165 +237,6 @@ struct Shared {
     fetching: AtomicBool,
     /// Slave host: the clocks' offset, once measured (for `ready`).
     clock: std::sync::Mutex<Option<ClockOffset>>,
-}
-
-fn hello(config: &ProcessConfig) -> Result<Hello, BridgeError> {
-    let sc = config.scenario()?;
-    Ok(Hello {
-        wire_layout: WIRE_LAYOUT_VERSION,
-        scenario: sc.name.clone(),
-        rate_hz: sc.timing.rate_hz,
-        ticks: sc.ticks(),
-        controllers: [sc.master.controller.kind.name().into(), sc.slave.controller.kind.name().into()],
-        run_id: config.run_id.clone(),
-    })
-}
-
-/// Asks `key` until an answer decodes as `T`, for at most `wait`.
-fn ask<T: serde::de::DeserializeOwned>(
-    session: &zenoh::Session,
-    key: &str,
-    remote: Role,
-    wait: Duration,
-    stop: &StopFlag,
-) -> Result<Option<T>, BridgeError> {
-    let t0 = Instant::now();
-    while t0.elapsed() < wait {
-        if stop.is_set() {
-            return Ok(None);
-        }
-        let replies = session.get(key).timeout(QUERY_TIMEOUT).wait().map_err(z("asking the other host"))?;
-        while let Ok(reply) = replies.recv() {
-            if let Ok(sample) = reply.result()
-                && let Ok(v) = serde_json::from_slice::<T>(&sample.payload().to_bytes())
-            {
-                return Ok(Some(v));
-            }
-        }
-        std::thread::sleep(PROBE_EVERY);
-    }
-    Err(BridgeError::NoAnswer { remote: remote.name(), key: key.into(), waited_s: wait.as_secs_f64() })
-}
-
-/// The slave host's estimate of the clocks' offset against the master host's
-/// `clock` queryable.
-fn measure_clock(
-    session: &zenoh::Session,
-    keys: &Keys,
-    method: ClockSync,
-    wait: Duration,
-    stop: &StopFlag,
-) -> Result<Option<ClockOffset>, BridgeError> {
-    let mut exchanges = Vec::with_capacity(CLOCK_EXCHANGES);
-    let mut master_realtime = None;
-    let t0 = Instant::now();
-    while exchanges.len() < CLOCK_EXCHANGES {
-        if stop.is_set() {
-            return Ok(None);
-        }
-        if t0.elapsed() > wait {
-            return Err(BridgeError::NoAnswer {
-                remote: Role::Master.name(),
-                key: keys.clock(),
-                waited_s: wait.as_secs_f64(),
-            });
-        }
-        let t1 = monotonic_ns();
-        let replies =
-            session.get(keys.clock()).timeout(QUERY_TIMEOUT).wait().map_err(z("asking the clock"))?;
-        let Ok(reply) = replies.recv() else {
-            // No answer (the master host not reachable yet): ask again soon,
-            // not at once.
-            std::thread::sleep(PROBE_EVERY);
-            continue;
-        };
-        let t4 = monotonic_ns();
-        let Ok(sample) = reply.result() else {
-            std::thread::sleep(PROBE_EVERY);
-            continue;
-        };
-        let bytes = sample.payload().to_bytes();
-        if bytes.len() != 24 {
-            continue;
-        }
-        let word = |i: usize| u64::from_le_bytes(bytes[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
-        exchanges.push(Exchange { t1, t2: word(0), t3: word(1), t4 });
-        master_realtime = Some(word(2) as i64);
-    }
-    Ok(match method {
-        ClockSync::Estimate => ClockOffset::estimate(&exchanges),
-        ClockSync::Trust => master_realtime.map(|m| ClockOffset::trusted(m, realtime_minus_monotonic_ns())),
-    })
-}
-
-/// The bridge's ports on this host's iceoryx2 services.
-#[derive(Debug)]
-struct LocalPorts {
-    /// READY and DONE (its own, and the other side's DONE for the channel).
-    status: iceoryx2::port::publisher::Publisher<ipc::Service, Status, ()>,
-    /// This host's processes' READY, DONE, STOPPED.
-    statuses: iceoryx2::port::subscriber::Subscriber<ipc::Service, Status, ()>,
-    /// The launcher's START and STOP.
-    control_in: iceoryx2::port::subscriber::Subscriber<ipc::Service, Control, ()>,
-    /// The other host's START (slave host) and STOP.
-    control_out: iceoryx2::port::publisher::Publisher<ipc::Service, Control, ()>,
-}
-
-impl LocalPorts {
-    fn open(ipc: &Ipc) -> Result<Self, BridgeError> {
-        Ok(Self {
-            status: ipc.publisher::<Status>(services::STATUS)?,
-            statuses: ipc.subscriber::<Status>(services::STATUS)?,
-            control_in: ipc.subscriber::<Control>(services::CONTROL)?,
-            control_out: ipc.publisher::<Control>(services::CONTROL)?,
-        })
-    }
-
-    fn announce(&self, process: u32, state: u32) {
-        let _ = self.status.send_copy(Status { process, state, pid: u64::from(std::process::id()) });
-    }
-
-    fn command(&self, command: u32, epoch_ns: u64) {
-        let _ = self.control_out.send_copy(Control { command, reserved: 0, epoch_ns });
-    }
-
-    /// Slave host: until its side and channel are READY (false: stopped).
-    fn wait_for_ready(&self, wait: Duration, stop: &StopFlag) -> Result<bool, BridgeError> {
-        let mut seen = Vec::new();
-        let t0 = Instant::now();
-        while !(seen.contains(&Process::Slave) && seen.contains(&Process::Channel)) {
-            if stop.is_set() {
-                return Ok(false);
-            }
-            if t0.elapsed() > wait {
-                return Err(BridgeError::Runtime(RuntimeError::StartTimeout(wait.as_secs())));
-            }
-            while let Ok(Some(s)) = self.statuses.receive() {
-                if s.payload().state == Status::READY
-                    && let Some(p) = process_from_code(s.payload().process)
-                {
-                    seen.push(p);
-                }
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        Ok(true)
-    }
-
-    /// Master host: the launcher's START epoch (`None`: stopped first).
-    fn wait_for_start(&self, stop: &StopFlag) -> Option<u64> {
-        while !stop.is_set() {
-            if let Ok(Some(c)) = self.control_in.receive() {
-                match c.payload().command {
-                    Control::START => return Some(c.payload().epoch_ns),
-                    Control::STOP => stop.set(),
-                    _ => {}
-                }
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        None
-    }
 }
 
 /// Runs the bridge of this host to the end of the run.
@@ -649,405 +493,17 @@ fn follow_run(
     }
 }
 
-/// The end: the slave host serves its logs (its report written first) until
-/// the master host fetched them; the master host fetches them into
-/// `remote/` and says so.
-fn hand_over_logs(
-    session: &zenoh::Session,
-    keys: &Keys,
-    role: Role,
-    shared: &Shared,
-    out: &Path,
-    report: &mut BridgeReport,
-    stop: &StopFlag,
-) -> Result<(), BridgeError> {
-    if role == Role::Slave {
-        // Complete before it is served: the master host fetches it too.
-        write_report(report, out)?;
-        shared.files_ready.store(true, Ordering::Release);
-        let t0 = Instant::now();
-        // Stopped here (Ctrl-C), a master host that does not start fetching
-        // soon is gone: do not keep the user waiting for it.
-        let gone =
-            || stop.is_set() && !shared.fetching.load(Ordering::Acquire) && t0.elapsed() > FIRST_FETCH_WITHIN;
-        while !shared.fetched.load(Ordering::Acquire) && t0.elapsed() < SERVE_FILES_FOR && !gone() {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        if !shared.fetched.load(Ordering::Acquire) {
-            tracing::warn!("the master host did not fetch this host's logs within {SERVE_FILES_FOR:?}");
-        }
-    }
-    if role == Role::Master {
-        match fetch_files(session, keys, &out.join(REMOTE_DIR)) {
-            Ok(files) => report.fetched = files,
-            Err(e) => {
-                tracing::warn!("the slave host's logs were not fetched: {e}");
-                report.fetch_error = Some(e.to_string());
-            }
-        }
-        let _ = session.put(format!("{}/fetched", keys.files()), vec![1u8]).wait();
-    }
-    Ok(())
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// Declares what this host answers: the master host its `clock` and `start`,
-/// the slave host its `ready` and `files` (and hears `files/fetched`).
-fn serve(
-    session: &zenoh::Session,
-    keys: &Keys,
-    role: Role,
-    hello: &Hello,
-    shared: &Arc<Shared>,
-    out: &Path,
-) -> Result<Vec<Box<dyn std::any::Any + Send>>, BridgeError> {
-    let mut held: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
-    match role {
-        Role::Master => {
-            let clock = session
-                .declare_queryable(keys.clock())
-                .callback(|query| {
-                    let t2 = monotonic_ns();
-                    let mut bytes = Vec::with_capacity(24);
-                    bytes.extend_from_slice(&t2.to_le_bytes());
-                    let real = realtime_minus_monotonic_ns();
-                    let t3 = monotonic_ns();
-                    bytes.extend_from_slice(&t3.to_le_bytes());
-                    bytes.extend_from_slice(&real.to_le_bytes());
-                    answer(&query, Ok(bytes));
-                })
-                .wait()
-                .map_err(z("serving the clock"))?;
-            held.push(Box::new(clock));
-            let (shared, hello) = (Arc::clone(shared), hello.clone());
-            let start = session
-                .declare_queryable(keys.start())
-                .callback(move |query| {
-                    let epoch_ns = shared.master_epoch_ns.load(Ordering::Acquire);
-                    answer(
-                        &query,
-                        match epoch_ns {
-                            0 => Err("not started yet".into()),
-                            _ => Ok(serde_json::to_vec(&(Start { epoch_ns }, &hello)).unwrap_or_default()),
-                        },
-                    );
-                })
-                .wait()
-                .map_err(z("serving the start"))?;
-            held.push(Box::new(start));
-        }
-        Role::Slave => {
-            let (s, hello) = (Arc::clone(shared), hello.clone());
-            let ready = session
-                .declare_queryable(keys.ready())
-                .callback(move |query| {
-                    let clock = *s.clock.lock().unwrap_or_else(|e| e.into_inner());
-                    answer(
-                        &query,
-                        match clock.filter(|_| s.ready.load(Ordering::Acquire)) {
-                            Some(clock) => Ok(serde_json::to_vec(&Ready { hello: hello.clone(), clock })
-                                .unwrap_or_default()),
-                            None => Err("not ready yet".into()),
-                        },
-                    );
-                })
-                .wait()
-                .map_err(z("serving the readiness"))?;
-            held.push(Box::new(ready));
-            let (s, dir) = (Arc::clone(shared), out.to_path_buf());
-            let files = session
-                .declare_queryable(keys.files())
-                .callback(move |query| {
-                    s.fetching.store(true, Ordering::Release);
-                    if !s.files_ready.load(Ordering::Acquire) {
-                        answer(&query, Err("the run has not ended here yet".into()));
-                        return;
-                    }
-                    let list = served_files(&dir);
-                    let params = query.parameters();
-                    answer(
-                        &query,
-                        match (params.get("name"), params.get("offset").map(str::parse::<u64>)) {
-                            (None, _) => {
-                                Ok(serde_json::to_vec(&FileList { files: list }).unwrap_or_default())
-                            }
-                            (Some(name), Some(Ok(offset))) if list.iter().any(|(n, _)| n == name) => {
-                                file_chunk(&dir.join(name), offset)
-                                    .map_err(|e| format!("reading {name}: {e}"))
-                            }
-                            (Some(name), _) => Err(format!("no file {name:?} served (or no offset=N)")),
-                        },
-                    );
-                })
-                .wait()
-                .map_err(z("serving the logs"))?;
-            held.push(Box::new(files));
-            let s = Arc::clone(shared);
-            let fetched = session
-                .declare_subscriber(format!("{}/fetched", keys.files()))
-                .callback(move |_| s.fetched.store(true, Ordering::Release))
-                .wait()
-                .map_err(z("hearing the fetch"))?;
-            held.push(Box::new(fetched));
-        }
-    }
-    Ok(held)
-}
-
-/// Answers a query: a reply, or an error reply with the reason.
-fn answer(query: &zenoh::query::Query, body: Result<Vec<u8>, String>) {
-    let _ = match body {
-        Ok(bytes) => query.reply(query.key_expr().clone(), bytes).wait(),
-        Err(why) => query.reply_err(why.into_bytes()).wait(),
-    };
-}
-
-/// The logs travel in pieces of this size: every message of the low-latency
-/// transport must fit in one batch (64 KiB).
-pub const FILE_CHUNK_BYTES: u64 = 32 * 1024;
-
-/// `path`'s bytes from `offset`, at most [`FILE_CHUNK_BYTES`].
-fn file_chunk(path: &Path, offset: u64) -> std::io::Result<Vec<u8>> {
-    use std::io::{Read, Seek, SeekFrom};
-    let mut f = std::fs::File::open(path)?;
-    f.seek(SeekFrom::Start(offset))?;
-    let mut chunk = Vec::with_capacity(FILE_CHUNK_BYTES as usize);
-    f.take(FILE_CHUNK_BYTES).read_to_end(&mut chunk)?;
-    Ok(chunk)
-}
-
-/// The slave host's files the master host needs for the merged results: the
-/// slave's and the channel's logs (restarts included), the channel's swaps and
-/// the bridge's report.
-pub fn served_files(dir: &Path) -> Vec<(String, u64)> {
-    let mut files: Vec<(String, u64)> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let wanted = ((name.starts_with("slave.") || name.starts_with("channel."))
-                && name.ends_with(".tlog"))
-                || name == "channel.swaps.jsonl"
-                || name == REPORT_FILE;
-            let size = e.metadata().ok()?.len();
-            wanted.then_some((name, size))
-        })
-        .collect();
-    files.sort();
-    files
-}
-
-/// Master host: fetches the slave host's [`served_files`] into `dir`.
-fn fetch_files(session: &zenoh::Session, keys: &Keys, dir: &Path) -> Result<Vec<String>, BridgeError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|source| BridgeError::Io { what: format!("creating {}", dir.display()), source })?;
-    let never = StopFlag::manual();
-    let Some(list) = ask::<FileList>(session, &keys.files(), Role::Slave, FETCH_FOR, &never)? else {
-        return Ok(Vec::new());
-    };
-    let mut fetched = Vec::new();
-    for (name, size) in list.files {
-        let mut bytes = Vec::with_capacity(size as usize);
-        while (bytes.len() as u64) < size {
-            let selector = format!("{}?name={name};offset={}", keys.files(), bytes.len());
-            let replies =
-                session.get(selector.as_str()).timeout(FETCH_FOR).wait().map_err(z("fetching a log"))?;
-            let reply = replies.recv().map_err(z("fetching a log"))?;
-            let sample = reply.result().map_err(|e| BridgeError::Zenoh {
-                what: format!("fetching {name}"),
-                message: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
-            })?;
-            let chunk = sample.payload().to_bytes();
-            if chunk.is_empty() {
-                break;
-            }
-            bytes.extend_from_slice(&chunk);
-        }
-        if bytes.len() as u64 != size {
-            return Err(BridgeError::Zenoh {
-                what: format!("fetching {name}"),
-                message: format!("{} bytes arrived, {size} listed", bytes.len()),
-            });
-        }
-        let path = dir.join(&name);
-        std::fs::write(&path, &bytes)
-            .map_err(|source| BridgeError::Io { what: format!("writing {}", path.display()), source })?;
-        fetched.push(name);
-    }
-    Ok(fetched)
-}
-
-/// What the sending thread counted.
-#[derive(Debug, Default)]
-struct Sent {
-    sent: u64,
-    failures: u64,
-}
-
-/// This host's side's samples onto Zenoh, as they are published (woken by
-/// `bridge_wake`, which the side notifies across hosts instead of
-/// `channel_wake`), then the stream's end.
-fn send_local(
-    instance: &str,
-    role: Role,
-    session: &zenoh::Session,
-    key: &str,
-    stop: &StopFlag,
-    shared: &Shared,
-) -> Sent {
-    let run = || -> Result<Sent, BridgeError> {
-        let ipc = Ipc::new(instance, "bridge")?;
-        let samples = ipc.subscriber::<WireSample>(to_channel(role))?;
-        let wake = EventWaiter::new(ipc.listener(services::BRIDGE_WAKE)?);
-        let publisher = session
-            .declare_publisher(key.to_string())
-            // Block, not drop: no sample is lost while the link is up (this
-            // thread waits instead; the side's loop never does, and what it
-            // publishes meanwhile waits in the iceoryx2 queue, whose overflow
-            // is safe: the oldest goes first).
-            .congestion_control(CongestionControl::Block)
-            .priority(Priority::RealTime)
-            .express(true)
-            .wait()
-            .map_err(z("declaring the sample publisher"))?;
-        let mut counts = Sent::default();
-        let mut buf = [0u8; SAMPLE_BYTES];
-        loop {
-            // The end first: what was published before it is drained below.
-            let end = shared.local_side.load(Ordering::Acquire);
-            while let Ok(Some(s)) = samples.receive() {
-                let n = DataMessage::Sample(*s.payload()).encode(&mut buf);
-                match publisher.put(buf[..n].to_vec()).wait() {
-                    Ok(()) => counts.sent += 1,
-                    Err(_) => counts.failures += 1,
-                }
-            }
-            if end != RUNNING {
-                let n = DataMessage::End { completed: end == ENDED_DONE }.encode(&mut buf);
-                let _ = publisher.put(buf[..n].to_vec()).wait();
-                return Ok(counts);
-            }
-            if stop.is_set() {
-                return Ok(counts);
-            }
-            wake.wait_for(Duration::from_millis(10));
-        }
-    };
-    run().unwrap_or_else(|e| {
-        tracing::error!("sending this host's samples: {e}");
-        Sent::default()
-    })
-}
-
-/// What the receiving callback counted.
-#[derive(Debug)]
-struct Received {
-    received: u64,
-    missing: u64,
-    failures: u64,
-    one_way_ns: Histogram<u64>,
-}
-
-impl Default for Received {
-    fn default() -> Self {
-        Self {
-            received: 0,
-            missing: 0,
-            failures: 0,
-            one_way_ns: Histogram::new(3)
-                .unwrap_or_else(|_| unreachable!("3 significant digits are allowed")),
-        }
-    }
-}
-
-/// The other host's samples into this host's shared memory, their times in
-/// this host's clock, as if the other side published them here: a Zenoh
-/// callback, on Zenoh's own thread as each sample arrives (no hop to a
-/// thread of the bridge's: 15-20 µs one way and about 1 % of a core less per
-/// bridge on the test machine, BENCHMARKS.md), through ports of a thread-safe
-/// iceoryx2 node.
-struct Inbound {
-    remote_minus_local_ns: i64,
-    shared: Arc<Shared>,
-    state: std::sync::Mutex<InboundState>,
-}
-
-/// What [`Inbound`] publishes with and counts.
-struct InboundState {
-    publisher: Publisher<ipc_threadsafe::Service, WireSample, ()>,
-    wake: iceoryx2::port::notifier::Notifier<ipc_threadsafe::Service>,
-    counts: Received,
-    last_seq: Option<u64>,
-    /// The other side's stream has ended: later samples are not its.
-    ended: bool,
-    /// Kept alive with its ports.
-    _node: ThreadSafeIpc,
-}
-
-impl Inbound {
-    /// Opens the ports into this host's `*_to_channel` of `remote` (its
-    /// channel's input, as if the remote side were here) and `channel_wake`.
-    fn open(
-        instance: &str,
-        remote: Role,
-        remote_minus_local_ns: i64,
-        shared: Arc<Shared>,
-    ) -> Result<Self, BridgeError> {
-        let node = ThreadSafeIpc::new(instance, "bridge-in")?;
-        let publisher = node.publisher::<WireSample>(to_channel(remote))?;
-        let wake = node.notifier(services::CHANNEL_WAKE)?;
-        Ok(Self {
-            remote_minus_local_ns,
-            shared,
-            state: std::sync::Mutex::new(InboundState {
-                publisher,
-                wake,
-                counts: Received::default(),
-                last_seq: None,
-                ended: false,
-                _node: node,
-            }),
-        })
-    }
-
-    /// One message from the other host: a sample (published here, the
-    /// channel woken) or the stream's end (told to the channel by
-    /// [`follow_run`]).
-    fn on_sample(&self, sample: &zenoh::sample::Sample) {
-        let arrival = monotonic_ns();
-        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        if st.ended {
-            return;
-        }
-        match DataMessage::decode(&sample.payload().to_bytes()) {
-            Ok(DataMessage::Sample(mut w)) => {
-                w.tick_mono_ns = to_local_ns(w.tick_mono_ns, self.remote_minus_local_ns);
-                w.publish_ns = to_local_ns(w.publish_ns, self.remote_minus_local_ns);
-                let _ = st.counts.one_way_ns.record(arrival.saturating_sub(w.publish_ns));
-                if let Some(l) = st.last_seq
-                    && w.seq > l + 1
-                {
-                    st.counts.missing += w.seq - l - 1;
-                }
-                st.last_seq = Some(st.last_seq.map_or(w.seq, |l| l.max(w.seq)));
-                st.counts.received += 1;
-                if st.publisher.send_copy(w).is_err() {
-                    st.counts.failures += 1;
-                }
-                let _ = st.wake.notify();
-            }
-            Ok(DataMessage::End { completed }) => {
-                let code = if completed { ENDED_DONE } else { ENDED_STOPPED };
-                self.shared.remote_side.store(code, Ordering::Release);
-                st.ended = true;
-            }
-            Err(e) => tracing::warn!("from the other host: {e}"),
-        }
-    }
-
-    /// What arrived so far.
-    fn counts(&self) -> Received {
-        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        std::mem::take(&mut st.counts)
+    /// Zenoh's error stays the source of a `BridgeError::Zenoh`, and the
+    /// chain the process logs names it once.
+    #[test]
+    fn a_zenoh_error_keeps_its_source_and_is_printed_once() {
+        let e = z::<String>("opening the session")("no route to tcp/10.0.0.1:7447".into());
+        let source = std::error::Error::source(&e).expect("a source");
+        assert_eq!(source.to_string(), "no route to tcp/10.0.0.1:7447");
+        assert_eq!(teleop_runtime::chain(&e), "zenoh: opening the session: no route to tcp/10.0.0.1:7447");
     }
 }

@@ -14,6 +14,8 @@
 //! - [`mcap`]: a run's or a simulation's recording as MCAP.
 //! - [`soak`]: `soak.json`, the soak's analysis of its logs, cyclictest's
 //!   results beside it, and its tables.
+//! - [`sweep`]: a sweep's spec, its points' results and its tables.
+//! - [`provenance`]: a run's copy of its scenario and record of its profiles.
 //! - [`outcome`]: how a run ended and its exit code.
 //! - [`convert`]: the summary builder.
 
@@ -24,8 +26,10 @@ pub mod logs;
 pub mod mcap;
 pub mod network;
 pub mod outcome;
+pub mod provenance;
 pub mod rows;
 pub mod soak;
 pub mod summary;
+pub mod sweep;
 pub mod timeliness;
 pub mod timing;

@@ -7,11 +7,13 @@
 //!   paper's figures 2 to 22 under their numbers.
 //! - [`pages`]: `report.html` of one run and of a comparison.
 //! - [`soak`]: a soak's plots and `soak.html`.
+//! - [`sweep`]: a sweep's figures and `sweep.html`.
 
 pub mod figures;
 pub mod pages;
 pub mod plots;
 pub mod soak;
+pub mod sweep;
 
 use std::sync::OnceLock;
 

@@ -9,9 +9,6 @@
 //! joins shards. The points are deterministic simulations and the outputs are
 //! assembled in point order: one thread or many give byte-identical files.
 
-pub mod output;
-pub mod spec;
-
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,89 +18,28 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::cli::{SweepArgs, SweepCmd};
-pub use spec::{Point, Spec};
-use teleop_record::summary::{RunOutcome, Summary};
+pub use teleop_record::sweep::spec::{Point, Spec};
+pub use teleop_record::sweep::{PointOutcome, PointResult};
 
 /// The spec's copy in a sweep directory (a resume or a merge must match it).
 pub const SPEC_FILE: &str = teleop_record::dir::SWEEP_SPEC;
 /// The directory of per-point results.
 pub const POINTS_DIR: &str = teleop_record::dir::SWEEP_POINTS;
 
-/// One point's result: its parameters and the figures of its summary.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PointResult {
-    /// Its index (its row).
-    pub index: usize,
-    /// The controller (`nftsm`, or `dff/nftsm` for a mixed base).
-    pub controller: String,
-    /// Each axis's value, as TOML writes it.
-    pub values: Vec<String>,
-    /// `settled` (completed and every |e| settled), `unsettled`, `diverged` or
-    /// `faulted`.
-    pub outcome: String,
-    /// Settle time (s).
-    pub settle_time_s: Option<f64>,
-    /// `∫|e| dt` `[em1, em2, es1, es2]` (rad s).
-    pub iae: Vec<f64>,
-    /// `max |e|` (rad).
-    pub max_abs_err: Vec<f64>,
-    /// `max |tau|` (N m).
-    pub max_abs_tau: Vec<f64>,
-    /// Theorem 2's `T` for the pair (s), where it applies.
-    pub theorem2_s: Option<f64>,
-    /// Link losses of both sides.
-    pub link_losses: usize,
-    /// The longer of the two sides' time in the safe state (s).
-    pub time_in_safe_state_s: f64,
-    /// The sweep it belongs to ([`Spec::identity`]); empty in points written
-    /// before sweeps had one.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub sweep: String,
-}
-
-impl PointResult {
-    /// The result of point `p` from its summary.
-    pub fn new(p: &Point, s: &Summary) -> Self {
-        let outcome = match s.outcome {
-            RunOutcome::Diverged => "diverged",
-            RunOutcome::Faulted | RunOutcome::Interrupted => "faulted",
-            RunOutcome::Completed if s.settle_time_s.is_some() => "settled",
-            RunOutcome::Completed => "unsettled",
-        };
-        Self {
-            index: p.index,
-            controller: s.controller_label(),
-            values: p.values.iter().map(|v| v.to_string()).collect(),
-            outcome: outcome.into(),
-            settle_time_s: s.settle_time_s,
-            iae: s.iae.clone(),
-            max_abs_err: s.max_abs_err.clone(),
-            max_abs_tau: s.max_abs_tau.clone(),
-            theorem2_s: s.theorem2.as_ref().map(|t| t.predicted_total_s),
-            link_losses: s.safety.link_losses(),
-            time_in_safe_state_s: s
-                .safety
-                .master
-                .time_in_safe_state_s
-                .max(s.safety.slave.time_in_safe_state_s),
-            sweep: String::new(),
-        }
+/// Writes `sweep.csv` and `sweep.json` (the record) and, with `plots`, the
+/// figures and `sweep.html` (the drawing) into `out`.
+fn write(
+    out: &Path,
+    spec: &Spec,
+    results: &[PointResult],
+    shard: Option<(usize, usize)>,
+    plots: bool,
+) -> Result<()> {
+    teleop_record::sweep::output::write_tables(out, spec, results, shard)?;
+    if plots {
+        teleop_viz::sweep::draw(out, spec, results, shard)?;
     }
-
-    /// `sum(iae)` (rad s).
-    pub fn iae_total(&self) -> f64 {
-        self.iae.iter().sum()
-    }
-
-    /// `max(max_abs_err)` (rad).
-    pub fn max_err(&self) -> f64 {
-        self.max_abs_err.iter().copied().fold(f64::NAN, f64::max)
-    }
-
-    /// `max(max_abs_tau)` (N m).
-    pub fn max_tau(&self) -> f64 {
-        self.max_abs_tau.iter().copied().fold(f64::NAN, f64::max)
-    }
+    Ok(())
 }
 
 fn point_path(dir: &Path, index: usize) -> PathBuf {
@@ -333,11 +269,11 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     if all.len() != expected {
         bail!("{}: {} of {expected} points have results", out.display(), all.len());
     }
-    output::write(out, &spec, &all, shard, !args.no_plots)?;
+    write(out, &spec, &all, shard, !args.no_plots)?;
     if keep && plots && spec.controllers.len() > 1 {
         pool.install(|| compare_kept(out, &spec, shard))?;
     }
-    crate::console::out(&output::ranking_text(&spec, &all));
+    crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!("results in {}", out.display()));
     Ok(ExitCode::SUCCESS)
 }
@@ -417,8 +353,8 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
             expected.saturating_sub(all.len())
         );
     }
-    output::write(dir, &spec, &all, shard, true)?;
-    crate::console::out(&output::ranking_text(&spec, &all));
+    write(dir, &spec, &all, shard, true)?;
+    crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!(
         "rebuilt sweep.csv, sweep.json, the figures and sweep.html in {}",
         dir.display()
@@ -466,8 +402,8 @@ fn merge(out: &Path, dirs: &[PathBuf], force: bool, plots: bool) -> Result<ExitC
     for r in &all {
         save_point(out, r)?;
     }
-    output::write(out, &spec, &all, None, plots)?;
-    crate::console::out(&output::ranking_text(&spec, &all));
+    write(out, &spec, &all, None, plots)?;
+    crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!("merged {} shards: results in {}", dirs.len(), out.display()));
     Ok(ExitCode::SUCCESS)
 }

@@ -193,7 +193,7 @@ impl Spec {
         if let Some((t, _)) = &self.profile_text {
             all.push_str(t);
         }
-        crate::simulate::sha256_hex(all.as_bytes())
+        crate::provenance::sha256_hex(all.as_bytes())
     }
 
     /// Parses spec text; relative paths resolve against `dir`.
