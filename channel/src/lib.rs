@@ -18,7 +18,12 @@
 //! - [`VirtualRelease`]: the channel is the clock. It grants a side tick `k` once
 //!   that side has finished tick `k - 1` and every sample due at `k` (published
 //!   at `k - round(T/dt)`, MODEL §7) is in and released to it. The run is then
-//!   lockstep and bit-identical to `teleop sim`.
+//!   lockstep and bit-identical to `teleop sim`. Its grants go through
+//!   [`GrantPorts`]: iceoryx2 ([`ShmGrants`]) in the process, memory
+//!   ([`MemGrants`]) in tests.
+//!
+//! One conformance suite (`channel/tests/clock_conformance.rs`) holds both
+//! clocks to the same contract over the in-memory transport.
 //!
 //! Samples cross through a [`ChannelTransport`] (iceoryx2 today). The queues are
 //! allocated at start-up for the longest delay any profile of the run can give
@@ -73,7 +78,16 @@ pub struct Outlet<'a, T> {
     counters: &'a mut LoopCounters,
 }
 
-impl<T: ChannelTransport> Outlet<'_, T> {
+impl<'a, T: ChannelTransport> Outlet<'a, T> {
+    /// Released samples to `transport`, logged to `sink`, counted in `counters`.
+    pub fn new(
+        transport: &'a mut T,
+        sink: &'a mut TelemetrySink<ChannelEntry>,
+        counters: &'a mut LoopCounters,
+    ) -> Self {
+        Self { transport, sink, counters }
+    }
+
     /// Delivers every sample `next` lets out of `link`, logging each and
     /// counting the ones the transport refused.
     #[inline]
@@ -212,6 +226,13 @@ impl ChannelClock for RealtimeRelease {
     }
 }
 
+/// Where the virtual clock's grants go: to each side's grant service and its
+/// wake-up event ([`ShmGrants`]), or to memory ([`MemGrants`], for tests).
+pub trait GrantPorts {
+    /// Grants `receiver` every tick through `tick`.
+    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError>;
+}
+
 /// A receiver's grant port (virtual clock).
 #[derive(Debug)]
 pub struct GrantPort {
@@ -219,39 +240,82 @@ pub struct GrantPort {
     wake: Notifier<ipc::Service>,
 }
 
+/// Both sides' grant ports over iceoryx2.
+#[derive(Debug)]
+pub struct ShmGrants {
+    ports: PerRole<GrantPort>,
+}
+
+impl ShmGrants {
+    /// Opens both sides' grant ports.
+    pub fn open(ipc: &Ipc) -> Result<Self, RuntimeError> {
+        let port = |grants, wake| -> Result<GrantPort, RuntimeError> {
+            Ok(GrantPort { grants: ipc.publisher::<Grant>(grants)?, wake: ipc.notifier(wake)? })
+        };
+        Ok(Self {
+            ports: PerRole {
+                master: port(services::GRANT_TO_MASTER, services::MASTER_WAKE)?,
+                slave: port(services::GRANT_TO_SLAVE, services::SLAVE_WAKE)?,
+            },
+        })
+    }
+}
+
+impl GrantPorts for ShmGrants {
+    #[inline]
+    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError> {
+        let port = &self.ports[receiver];
+        port.grants
+            .send_copy(Grant { tick })
+            .map_err(|e| RuntimeError::GrantSend { tick, source: Box::new(e) })?;
+        let _ = port.wake.notify();
+        Ok(())
+    }
+}
+
+/// Grants kept in memory, each side's in order (tests).
+#[derive(Debug, Default, Clone)]
+pub struct MemGrants {
+    /// Every grant to each side, in order.
+    pub granted: PerRole<Vec<u64>>,
+}
+
+impl GrantPorts for MemGrants {
+    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError> {
+        self.granted[receiver].push(tick);
+        Ok(())
+    }
+}
+
 /// The virtual clock: grants each side tick `k` once everything it will see
 /// at `k` is in and released to it.
 #[derive(Debug)]
-pub struct VirtualRelease {
+pub struct VirtualRelease<G = ShmGrants> {
     ticks: u64,
     rate_hz: f64,
-    ports: PerRole<GrantPort>,
+    /// Where the grants go.
+    pub ports: G,
     /// The last tick granted to each side.
     granted: PerRole<Option<u64>>,
     faults: FaultPlan,
 }
 
-impl VirtualRelease {
+impl VirtualRelease<ShmGrants> {
     /// Opens both sides' grant ports for a run of `ticks` at `rate_hz` with the
     /// drills of `faults` (a frozen channel grants ticks but releases nothing).
     pub fn open(ipc: &Ipc, ticks: u64, rate_hz: f64, faults: FaultPlan) -> Result<Self, RuntimeError> {
-        let port = |grants, wake| -> Result<GrantPort, RuntimeError> {
-            Ok(GrantPort { grants: ipc.publisher::<Grant>(grants)?, wake: ipc.notifier(wake)? })
-        };
-        Ok(Self {
-            ticks,
-            rate_hz,
-            faults,
-            ports: PerRole {
-                master: port(services::GRANT_TO_MASTER, services::MASTER_WAKE)?,
-                slave: port(services::GRANT_TO_SLAVE, services::SLAVE_WAKE)?,
-            },
-            granted: PerRole::default(),
-        })
+        Ok(Self::with_ports(ShmGrants::open(ipc)?, ticks, rate_hz, faults))
     }
 }
 
-impl ChannelClock for VirtualRelease {
+impl<G: GrantPorts> VirtualRelease<G> {
+    /// The virtual clock of a run of `ticks` at `rate_hz`, granting through `ports`.
+    pub fn with_ports(ports: G, ticks: u64, rate_hz: f64, faults: FaultPlan) -> Self {
+        Self { ticks, rate_hz, ports, granted: PerRole::default(), faults }
+    }
+}
+
+impl<G: GrantPorts> ChannelClock for VirtualRelease<G> {
     fn release<T: ChannelTransport>(
         &mut self,
         links: &mut PerDirection<Link>,
@@ -277,11 +341,8 @@ impl ChannelClock for VirtualRelease {
                     });
                 }
                 self.granted[receiver] = Some(next);
-                let port = &self.ports[receiver];
-                out.counters
-                    .transport(|| port.grants.send_copy(Grant { tick: next }))
-                    .map_err(|e| RuntimeError::GrantSend { tick: next, source: Box::new(e) })?;
-                let _ = port.wake.notify();
+                let ports = &mut self.ports;
+                out.counters.transport(|| ports.grant(receiver, next))?;
             }
         }
         let all_granted = self.granted.iter().all(|(_, g)| g.is_some_and(|g| g + 1 >= self.ticks));
