@@ -131,8 +131,15 @@ fn sides(s: &Summary) -> [(&str, &SideSafety); 2] {
 #[test]
 fn sigkill_and_sigterm_of_each_process_are_survived_by_a_restart() {
     let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
-    for sig in [Signal::SIGKILL, Signal::SIGTERM] {
-        for p in Process::ALL {
+    // SIGKILL of each of the three (each restarts its own way); SIGTERM of one
+    // side and the channel (the master's SIGTERM is the slave's loop). What the
+    // supervisor makes of a STOPPED child that exits, or of a killed one (its
+    // restart, its fault, the policy's refusals), its unit tests prove with a
+    // fake child set (launch/src/supervise/tests.rs).
+    for (sig, processes) in
+        [(Signal::SIGKILL, &Process::ALL[..]), (Signal::SIGTERM, &[Process::Slave, Process::Channel][..])]
+    {
+        for &p in processes {
             let d = drill(&format!("k{}{}", sig as i32, p.name()), "", |run| signal(run, p, sig));
             let what = format!("{sig} of the {p}");
             assert_eq!(d.code, Some(1), "{what}: a restarted fault is still a fault:\n{}", d.stderr);
@@ -417,9 +424,13 @@ fn a_late_first_tick_keeps_every_row() {
     assert_eq!(held.first(), Some(&1), "the slave's first tick ran late, the next ones were held");
     // Tick 0 was due at most 100 ms after the stop (START's margin) and the
     // slave resumed after the stop ended (plus its wake-up on a loaded CPU, at
-    // most 50 ms here): the held periods are the stop, less up to 100 ms.
+    // most 50 ms here): the held periods are the stop, less up to 100 ms, less
+    // two periods (the late tick 0 itself is run, not held, and the whole
+    // periods missed are floored), less the time this test's SIGCONT took to
+    // return after the slave was running again (`stop_ms` ends after it; up to
+    // a few ms on a loaded machine: one run saw 399 held for 501.x ms).
     let n = held.len() as f64;
-    assert!(n >= stop_ms - 102.0 && n <= stop_ms + 50.0, "{n} held rows for a stop of {stop_ms:.0} ms");
+    assert!(n >= stop_ms - 105.0 && n <= stop_ms + 50.0, "{n} held rows for a stop of {stop_ms:.0} ms");
     let j = read_summary(&out.join("summary.json"));
     let logged = j.timing.as_ref().expect("timing").slave.ticks_held.expect("ticks held");
     assert_eq!(logged as usize, held.len(), "the log's held count and the CSV's held rows");

@@ -213,10 +213,35 @@ fn to_channel(role: Role) -> &'static str {
     }
 }
 
-/// End codes shared between the threads.
-const RUNNING: u8 = 0;
-const ENDED_DONE: u8 = 1;
-const ENDED_STOPPED: u8 = 2;
+/// How a side ended, as the bridge's threads share it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+enum SideEnd {
+    /// Still running.
+    Running = 0,
+    /// Ran to its end (DONE).
+    Done = 1,
+    /// Ended early (STOPPED).
+    Stopped = 2,
+}
+
+/// A side's end as the threads share it: an [`SideEnd`] in an atomic.
+#[derive(Debug, Default)]
+struct AtomicSideEnd(AtomicU8);
+
+impl AtomicSideEnd {
+    fn load(&self) -> SideEnd {
+        match self.0.load(Ordering::Acquire) {
+            1 => SideEnd::Done,
+            2 => SideEnd::Stopped,
+            _ => SideEnd::Running,
+        }
+    }
+
+    fn store(&self, end: SideEnd) {
+        self.0.store(end as u8, Ordering::Release);
+    }
+}
 
 /// What the threads share.
 #[derive(Debug, Default)]
@@ -226,9 +251,9 @@ struct Shared {
     /// Slave host: its side and channel are READY and the clocks known.
     ready: AtomicBool,
     /// How this host's side ended.
-    local_side: AtomicU8,
+    local_side: AtomicSideEnd,
     /// How the other side's stream ended.
-    remote_side: AtomicU8,
+    remote_side: AtomicSideEnd,
     /// Slave host: everything it will serve is written.
     files_ready: AtomicBool,
     /// Master host: it fetched the files.
@@ -397,9 +422,9 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     let wall_ns = started.0.elapsed().as_nanos().max(1) as f64;
     report.cpu_percent =
         Some(teleop_runtime::clock::process_cpu_ns().saturating_sub(started.1) as f64 / wall_ns * 100.0);
-    report.remote_completed = match shared.remote_side.load(Ordering::Acquire) {
-        ENDED_DONE => Some(true),
-        ENDED_STOPPED => Some(false),
+    report.remote_completed = match shared.remote_side.load() {
+        SideEnd::Done => Some(true),
+        SideEnd::Stopped => Some(false),
         _ => None,
     };
     hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report, stop)?;
@@ -455,18 +480,21 @@ fn follow_run(
             let Some(p) = process_from_code(st.process) else { continue };
             let ended = st.state == Status::DONE || st.state == Status::STOPPED;
             if ended && p.role() == Some(role) {
-                let code = if st.state == Status::DONE { ENDED_DONE } else { ENDED_STOPPED };
-                shared.local_side.store(code, Ordering::Release);
+                shared.local_side.store(if st.state == Status::DONE {
+                    SideEnd::Done
+                } else {
+                    SideEnd::Stopped
+                });
             }
             if ended && (p == Process::Channel || p.role() == Some(role)) && !local.contains(&p) {
                 local.push(p);
             }
         }
-        let remote_end = shared.remote_side.load(Ordering::Acquire);
-        if remote_end != RUNNING && !remote_told {
+        let remote_end = shared.remote_side.load();
+        if remote_end != SideEnd::Running && !remote_told {
             // The channel closes the direction on the sender's DONE (after its
             // last sample, which the receiving callback published first).
-            let state = if remote_end == ENDED_DONE { Status::DONE } else { Status::STOPPED };
+            let state = if remote_end == SideEnd::Done { Status::DONE } else { Status::STOPPED };
             let process = match remote {
                 Role::Master => process_code(Process::Master),
                 Role::Slave => process_code(Process::Slave),

@@ -42,7 +42,7 @@ pub(crate) fn send_local(
         let mut buf = [0u8; SAMPLE_BYTES];
         loop {
             // The end first: what was published before it is drained below.
-            let end = shared.local_side.load(Ordering::Acquire);
+            let end = shared.local_side.load();
             while let Ok(Some(s)) = samples.receive() {
                 let n = DataMessage::Sample(*s.payload()).encode(&mut buf);
                 match publisher.put(buf[..n].to_vec()).wait() {
@@ -50,8 +50,8 @@ pub(crate) fn send_local(
                     Err(_) => counts.failures += 1,
                 }
             }
-            if end != RUNNING {
-                let n = DataMessage::End { completed: end == ENDED_DONE }.encode(&mut buf);
+            if end != SideEnd::Running {
+                let n = DataMessage::End { completed: end == SideEnd::Done }.encode(&mut buf);
                 let _ = publisher.put(buf[..n].to_vec()).wait();
                 return Ok(counts);
             }
@@ -165,8 +165,7 @@ impl Inbound {
                 let _ = st.wake.notify();
             }
             Ok(DataMessage::End { completed }) => {
-                let code = if completed { ENDED_DONE } else { ENDED_STOPPED };
-                self.shared.remote_side.store(code, Ordering::Release);
+                self.shared.remote_side.store(if completed { SideEnd::Done } else { SideEnd::Stopped });
                 st.ended = true;
             }
             Err(e) => tracing::warn!("from the other host: {e}"),

@@ -32,6 +32,7 @@
 //! needs more room is refused, and a full queue (ruled out by the sizing) is
 //! logged as a drop, never silent.
 
+mod grants;
 mod link;
 mod swap_server;
 
@@ -39,8 +40,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::time::Duration;
 
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use teleop_common::control::Role;
@@ -59,8 +58,9 @@ use teleop_runtime::signals::StopFlag;
 use teleop_runtime::telemetry::TelemetrySink;
 use teleop_runtime::transport::{ChannelTransport, ShmChannelTransport};
 use teleop_runtime::wake::EventWaiter;
-use teleop_runtime::wire::{Grant, ProfileState, Status, WireSample, process_from_code, services};
+use teleop_runtime::wire::{ProfileState, Status, WireSample, process_from_code, services};
 
+pub use grants::{GrantPort, GrantPorts, MemGrants, ShmGrants};
 pub use link::{Link, MAX_QUEUE_BYTES, QueueTooLarge, Released, in_flight_need, queue_capacity};
 
 /// Longest wait on the event with nothing queued.
@@ -223,67 +223,6 @@ impl ChannelClock for RealtimeRelease {
                 }
             }
         }
-    }
-}
-
-/// Where the virtual clock's grants go: to each side's grant service and its
-/// wake-up event ([`ShmGrants`]), or to memory ([`MemGrants`], for tests).
-pub trait GrantPorts {
-    /// Grants `receiver` every tick through `tick`.
-    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError>;
-}
-
-/// A receiver's grant port (virtual clock).
-#[derive(Debug)]
-pub struct GrantPort {
-    grants: Publisher<ipc::Service, Grant, ()>,
-    wake: Notifier<ipc::Service>,
-}
-
-/// Both sides' grant ports over iceoryx2.
-#[derive(Debug)]
-pub struct ShmGrants {
-    ports: PerRole<GrantPort>,
-}
-
-impl ShmGrants {
-    /// Opens both sides' grant ports.
-    pub fn open(ipc: &Ipc) -> Result<Self, RuntimeError> {
-        let port = |grants, wake| -> Result<GrantPort, RuntimeError> {
-            Ok(GrantPort { grants: ipc.publisher::<Grant>(grants)?, wake: ipc.notifier(wake)? })
-        };
-        Ok(Self {
-            ports: PerRole {
-                master: port(services::GRANT_TO_MASTER, services::MASTER_WAKE)?,
-                slave: port(services::GRANT_TO_SLAVE, services::SLAVE_WAKE)?,
-            },
-        })
-    }
-}
-
-impl GrantPorts for ShmGrants {
-    #[inline]
-    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError> {
-        let port = &self.ports[receiver];
-        port.grants
-            .send_copy(Grant { tick })
-            .map_err(|e| RuntimeError::GrantSend { tick, source: Box::new(e) })?;
-        let _ = port.wake.notify();
-        Ok(())
-    }
-}
-
-/// Grants kept in memory, each side's in order (tests).
-#[derive(Debug, Default, Clone)]
-pub struct MemGrants {
-    /// Every grant to each side, in order.
-    pub granted: PerRole<Vec<u64>>,
-}
-
-impl GrantPorts for MemGrants {
-    fn grant(&mut self, receiver: Role, tick: u64) -> Result<(), RuntimeError> {
-        self.granted[receiver].push(tick);
-        Ok(())
     }
 }
 

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use teleop_common::scenario::Scenario;
 use teleop_common::theorem::predict;
-use teleop_common::vocab::{ClockMode, PerRole, Process};
+use teleop_common::vocab::{ClockMode, Direction, PerRole, Process};
 use teleop_record::convert::{Converted, Predictions, RunInputs};
 use teleop_record::hosts::RemoteLogs;
 use teleop_record::logs::read_side_logs;
@@ -36,39 +36,45 @@ pub fn export_mcap_beside(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Reads the logs in `out` (each process's, and its restarts') and writes the
-/// `sim` outputs plus timing and safety; with `pages` (the scenario's sections
-/// of the page), also the figures and `report.html`.
-pub fn convert(
-    out: &Path,
-    sc: &Scenario,
-    clock: ClockMode,
-    instance: &str,
-    outcome: &Outcome,
-    pages: Option<Vec<teleop_viz::plots::Section>>,
-) -> Result<RunReport> {
-    convert_from(out, None, sc, clock, instance, outcome, pages)
+/// What a run's results are made from: its directory, scenario, clock,
+/// instance and outcome, and with `pages` (the scenario's sections of the
+/// page) its figures and `report.html` too.
+#[derive(Debug)]
+pub struct ResultsOf<'a> {
+    /// The run directory.
+    pub dir: &'a Path,
+    /// The scenario it ran.
+    pub scenario: &'a Scenario,
+    /// Its clock.
+    pub clock: ClockMode,
+    /// Its iceoryx2 instance.
+    pub instance: &'a str,
+    /// How supervision ended.
+    pub outcome: &'a Outcome,
+    /// The scenario's sections of `report.html` (`None`: no figures, no page).
+    pub pages: Option<Vec<teleop_viz::plots::Section>>,
+}
+
+/// Reads the logs in the run directory (each process's, and its restarts')
+/// and writes the `sim` outputs plus timing and safety; with pages, also the
+/// figures and `report.html`.
+pub fn convert(r: ResultsOf<'_>) -> Result<RunReport> {
+    convert_from(r, None)
 }
 
 /// The results of one host of a run across two hosts. The master host with
 /// the slave host's logs (fetched by its bridge) writes the merged results of
 /// the run, as a same-host run does; otherwise a host writes its own side's
 /// CSV and says where the rest is (`None`).
-pub fn split_results(
-    out: &Path,
-    sc: &Scenario,
-    role: teleop_common::control::Role,
-    instance: &str,
-    outcome: &Outcome,
-    pages: Option<Vec<teleop_viz::plots::Section>>,
-) -> Result<Option<RunReport>> {
+pub fn split_results(r: ResultsOf<'_>, role: teleop_common::control::Role) -> Result<Option<RunReport>> {
+    let (out, sc, instance) = (r.dir, r.scenario, r.instance);
     let config = ProcessConfig::read(&out.join(teleop_runtime::args::CONFIG_FILE))?;
     let link = config.split.as_ref().map_or(instance.to_string(), |s| s.link.clone());
     if role == teleop_common::control::Role::Master
         && let Some(remote) = RemoteLogs::of(out, &link)
     {
-        let outcome = with_remote_outcome(outcome, &remote.dir, sc)?;
-        return convert_from(out, Some(&remote), sc, ClockMode::Realtime, instance, &outcome, pages)
+        let outcome = with_remote_outcome(r.outcome, &remote.dir, sc)?;
+        return convert_from(ResultsOf { clock: ClockMode::Realtime, outcome: &outcome, ..r }, Some(&remote))
             .map(Some);
     }
     let process = Process::from(role);
@@ -123,56 +129,63 @@ pub fn predictions(sc: &Scenario) -> Predictions {
 }
 
 /// [`convert`] of a run across two hosts: with the slave host's logs (`remote`).
-pub fn convert_from(
+pub fn convert_from(r: ResultsOf<'_>, remote: Option<&RemoteLogs>) -> Result<RunReport> {
+    let predictions = predictions(r.scenario);
+    let inputs = RunInputs {
+        dir: r.dir,
+        remote,
+        scenario: r.scenario,
+        clock: r.clock,
+        instance: r.instance,
+        outcome: r.outcome,
+        predictions: &predictions,
+    };
+    let converted = teleop_record::convert::convert(&inputs)?;
+    if let Some(scenario) = r.pages {
+        draw_run(r.dir, r.scenario, r.clock, &converted, scenario)?;
+    }
+    Ok(converted.report)
+}
+
+/// A run's figures (each side's, the channel's delays) and `report.html`.
+fn draw_run(
     out: &Path,
-    remote: Option<&RemoteLogs>,
     sc: &Scenario,
     clock: ClockMode,
-    instance: &str,
-    outcome: &Outcome,
-    pages: Option<Vec<teleop_viz::plots::Section>>,
-) -> Result<RunReport> {
-    let predictions = predictions(sc);
-    let inputs =
-        RunInputs { dir: out, remote, scenario: sc, clock, instance, outcome, predictions: &predictions };
-    let Converted { report, records, channel } = teleop_record::convert::convert(&inputs)?;
-    let (mr, sr) = (records.master, records.slave);
-    if let Some(scenario) = pages {
-        let mut traces = teleop_viz::figures::Traces::new(sc.ticks());
-        mr.iter().for_each(|r| traces.master.observe(r));
-        sr.iter().for_each(|r| traces.slave.observe(r));
-        traces.finish();
-        let mut figs = teleop_viz::figures::run_figures(&traces, true);
-        let rate = sc.timing.rate_hz;
-        let delays = |d: teleop_common::vocab::Direction| -> Vec<(f64, f64)> {
-            channel
-                .samples
-                .iter()
-                .filter(|s| s.direction == d)
-                .map(|s| (s.seq as f64 / rate, s.usable_ns().saturating_sub(s.tick_mono_ns) as f64 / 1e6))
-                .collect()
-        };
-        figs.extend(teleop_viz::figures::channel_delay_figure(
-            [
-                ("m2s", delays(teleop_common::vocab::Direction::MasterToSlave)),
-                ("s2m", delays(teleop_common::vocab::Direction::SlaveToMaster)),
-            ],
-            sc.ticks(),
-        ));
-        let figures = teleop_viz::figures::write(out, &figs)?;
-        teleop_viz::pages::single(
-            out,
-            &format!(
-                "teleop run: {} ({}, {} clock)",
-                report.summary.scenario,
-                report.summary.controller_label(),
-                clock.name()
-            ),
-            &report.summary,
-            Some(teleop_record::summary::runtime_table(&report)),
-            scenario,
-            figures,
-        )?;
-    }
-    Ok(report)
+    converted: &Converted,
+    scenario: Vec<teleop_viz::plots::Section>,
+) -> Result<()> {
+    let Converted { report, records, channel } = converted;
+    let mut traces = teleop_viz::figures::Traces::new(sc.ticks());
+    records.master.iter().for_each(|r| traces.master.observe(r));
+    records.slave.iter().for_each(|r| traces.slave.observe(r));
+    traces.finish();
+    let mut figs = teleop_viz::figures::run_figures(&traces, true);
+    let rate = sc.timing.rate_hz;
+    let delays = |d: Direction| -> Vec<(f64, f64)> {
+        channel
+            .samples
+            .iter()
+            .filter(|s| s.direction == d)
+            .map(|s| (s.seq as f64 / rate, s.usable_ns().saturating_sub(s.tick_mono_ns) as f64 / 1e6))
+            .collect()
+    };
+    figs.extend(teleop_viz::figures::channel_delay_figure(
+        Direction::ALL.map(|d| (d.name(), delays(d))),
+        sc.ticks(),
+    ));
+    let figures = teleop_viz::figures::write(out, &figs)?;
+    teleop_viz::pages::single(
+        out,
+        &format!(
+            "teleop run: {} ({}, {} clock)",
+            report.summary.scenario,
+            report.summary.controller_label(),
+            clock.name()
+        ),
+        &report.summary,
+        Some(teleop_record::summary::runtime_table(report)),
+        scenario,
+        figures,
+    )
 }

@@ -96,7 +96,7 @@ impl HostsSummary {
                 ))
             ));
         }
-        for (role, b) in [("master", &self.bridges.master), ("slave", &self.bridges.slave)] {
+        for (role, b) in self.bridges.iter().map(|(r, b)| (r.name(), b)) {
             match b {
                 Some(b) => out.push(format!(
                     "  {role} host bridge: sent {} (failed {}), received {} (seq gaps {}){}",

@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
+use teleop_common::control::Role;
 use teleop_common::telemetry::DropCause;
 use teleop_common::vocab::Direction;
 
@@ -210,7 +211,7 @@ fn events(summary: &Summary) -> Vec<(f64, Value)> {
     let mut push = |t_s: f64, source: &str, kind: &str, detail: String| {
         out.push((t_s, json!({"t_s": t_s, "source": source, "kind": kind, "detail": detail})));
     };
-    for (dir, net) in [("m2s", &summary.network.m2s), ("s2m", &summary.network.s2m)] {
+    for (dir, net) in summary.network.directions().iter().map(|(d, n)| (d.name(), *n)) {
         for seg in &net.segments {
             push(
                 seg.from_t_s,
@@ -223,7 +224,7 @@ fn events(summary: &Summary) -> Vec<(f64, Value)> {
     for r in &summary.network.refused_swaps {
         push(r.t_s, "channel", "refused_swap", format!("{}: {}", r.request, r.error));
     }
-    for (side, s) in [("master", &summary.safety.master), ("slave", &summary.safety.slave)] {
+    for (side, s) in summary.safety.sides().iter().map(|(r, s)| (r.name(), *s)) {
         for e in &s.events {
             push(e.t_s, side, e.kind.name(), e.detail.clone());
         }
@@ -366,17 +367,16 @@ pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
 
     // The two sides' CSVs, read in lockstep (one row a tick each).
     let mut sides = Vec::new();
-    for side in ["master", "slave"] {
-        let path = dir.join(format!("{side}.csv"));
+    for role in [Role::Master, Role::Slave] {
+        let side = role.name();
+        let path = crate::dir::RunDir::new(dir).csv(role);
         let mut reader = csv::Reader::from_path(&path)
             .with_context(|| format!("reading {} (run teleop report first?)", path.display()))?;
         let cols: Vec<Column> = reader.headers()?.iter().map(column).collect();
         let schema = w.add_schema("teleop.Tick", "jsonschema", tick_schema(&cols).to_string().as_bytes())?;
         let topic = format!("/{side}/tick");
         let mut meta = BTreeMap::new();
-        let controller =
-            if side == "master" { &summary.controller.master } else { &summary.controller.slave };
-        meta.insert("controller".to_string(), controller.clone());
+        meta.insert("controller".to_string(), summary.controller[role].clone());
         let channel = w.add_channel(schema, &topic, "json", &meta)?;
         sides.push((topic, channel, cols, reader.into_records(), path));
     }

@@ -12,7 +12,7 @@ use teleop_common::vocab::Process;
 
 use crate::dir::RunDir;
 use crate::logs::{read_channel_log, read_side_log};
-use crate::summary::{Fault, RunOutcome, Summary, UNRESUMED_EXIT};
+use crate::summary::{Fault, FaultCause, RunOutcome, Summary, UNRESUMED_EXIT};
 
 /// How supervision ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,8 +40,8 @@ impl Outcome {
     pub const COMPLETED: Self = Self { ending: Ending::RanToEnd, faults: Vec::new() };
 
     /// A fault of the run as a whole, not of one process, that stopped it.
-    pub fn run_fault(cause: String) -> Self {
-        Self { ending: Ending::Stopped, faults: vec![Fault { t_s: None, process: None, cause }] }
+    pub fn run_fault(cause: &FaultCause) -> Self {
+        Self { ending: Ending::Stopped, faults: vec![Fault::new(None, None, cause)] }
     }
 
     /// What `summary.json` says of it: interrupted, faulted (any fault, even one
@@ -259,29 +259,24 @@ pub fn outcome_from_logs_of(
                 None => read.with_context(|| format!("{}: reading {}", dir.display(), path.display()))?,
             };
             let at = |k: Option<u64>| k.map(|k| (k + 1) as f64 / rate);
-            let restarted = if n < count {
-                format!("; restarted ({} of {})", n + 1, sc.safety.max_restarts)
-            } else {
-                String::new()
+            let restarted = |ended: FaultCause| {
+                if n < count {
+                    FaultCause::Restarted {
+                        ended: Box::new(ended),
+                        count: n + 1,
+                        max: sc.safety.max_restarts,
+                    }
+                } else {
+                    ended
+                }
             };
-            let fault = match end {
-                None => Some(Fault {
-                    t_s: at(last_k),
-                    process: Some(process),
-                    cause: format!(
-                        "the {process} process's log ends without its end entry{} (the process was killed){restarted}",
-                        last_k.map_or_else(String::new, |k| format!(" at tick {k} of {ticks}"))
-                            + if torn { ", inside a torn frame" } else { "" }
-                    ),
-                }),
+            let cause = match end {
+                None => Some(FaultCause::LogWithoutEnd { process, at: last_k.map(|k| (k, ticks)), torn }),
                 Some(true) if stop_asked && n == count => None,
-                Some(true) => Some(Fault {
-                    t_s: at(last_k),
-                    process: Some(process),
-                    cause: format!("the {process} process stopped before the end of the run{restarted}"),
-                }),
+                Some(true) => Some(FaultCause::StoppedEarly { process }),
                 Some(false) => None,
             };
+            let fault = cause.map(|c| Fault::new(at(last_k), Some(process), &restarted(c)));
             if let Some(f) = fault {
                 faults.push(f);
                 if n == count {
@@ -316,10 +311,13 @@ mod tests {
         assert_eq!(v.exit_code(), UNRESUMED_EXIT);
         let v = Verdict::of(&Outcome { ending: Ending::Interrupted, faults: vec![] });
         assert_eq!(v.exit_code(), 130);
-        let stopped = Verdict::of(&Outcome::run_fault("the channel died".into()));
+        let stopped = Verdict::of(&Outcome::run_fault(&FaultCause::StartNotPublished));
         assert_eq!(stopped.exit_code(), 1);
         assert!(
-            stopped.message(out).expect("why").contains("the channel died; the other processes were stopped")
+            stopped
+                .message(out)
+                .expect("why")
+                .contains("cannot publish the start command; the other processes were stopped")
         );
         let went_on = Verdict::of(&Outcome { ending: Ending::RanToEnd, faults: vec![fault(Some(1.0), "x")] });
         assert_eq!(went_on.kind, RunOutcome::Faulted);
@@ -342,6 +340,9 @@ mod tests {
         let causes: Vec<&str> = merged.faults.iter().map(|f| f.cause.as_str()).collect();
         assert_eq!(causes, ["on the slave host: early", "late", "timeless"]);
         let interrupted = Outcome { ending: Ending::Interrupted, faults: vec![] };
-        assert_eq!(interrupted.with_remote(Outcome::run_fault("x".into())).ending, Ending::Interrupted);
+        assert_eq!(
+            interrupted.with_remote(Outcome::run_fault(&FaultCause::StoppedBeforeStart)).ending,
+            Ending::Interrupted
+        );
     }
 }

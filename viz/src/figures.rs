@@ -14,6 +14,7 @@
 use std::path::Path;
 
 use anyhow::Result;
+use teleop_common::control::Role;
 use teleop_common::safety::Mode;
 use teleop_common::tick::TickRecord;
 
@@ -203,8 +204,11 @@ impl Traces {
         self.slave.close();
     }
 
-    fn side(&self, master: bool) -> &SideTraces {
-        if master { &self.master } else { &self.slave }
+    fn side(&self, role: Role) -> &SideTraces {
+        match role {
+            Role::Master => &self.master,
+            Role::Slave => &self.slave,
+        }
     }
 }
 
@@ -223,15 +227,15 @@ pub struct Figure {
 struct Line<'a> {
     label: String,
     traces: &'a Traces,
-    master: bool,
+    side: Role,
     quantity: Quantity,
 }
 
 fn figure(stem: &str, caption: &str, y_label: &str, lines: Vec<Line<'_>>) -> Option<Figure> {
     let series: Vec<Series> = lines
         .into_iter()
-        .filter(|l| l.traces.side(l.master).has(l.quantity))
-        .map(|l| Series { label: l.label, points: l.traces.side(l.master).points(l.quantity).to_vec() })
+        .filter(|l| l.traces.side(l.side).has(l.quantity))
+        .map(|l| Series { label: l.label, points: l.traces.side(l.side).points(l.quantity).to_vec() })
         .collect();
     (!series.is_empty()).then(|| Figure {
         stem: stem.into(),
@@ -247,14 +251,10 @@ fn figure(stem: &str, caption: &str, y_label: &str, lines: Vec<Line<'_>>) -> Opt
     })
 }
 
-fn side_name(master: bool) -> &'static str {
-    if master { "master" } else { "slave" }
-}
-
 /// Lines of quantity `q(j)` for both joints of one side of one run.
-fn joints<'a>(label: &str, t: &'a Traces, master: bool, q: fn(usize) -> Quantity) -> Vec<Line<'a>> {
+fn joints<'a>(label: &str, t: &'a Traces, side: Role, q: fn(usize) -> Quantity) -> Vec<Line<'a>> {
     (0..JOINTS)
-        .map(|j| Line { label: format!("{label}{}", j + 1), traces: t, master, quantity: q(j) })
+        .map(|j| Line { label: format!("{label}{}", j + 1), traces: t, side, quantity: q(j) })
         .collect()
 }
 
@@ -267,27 +267,27 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
         "human_force",
         "The human's force on the master, F_h",
         "torque (N m)",
-        joints("F_h", t, true, Quantity::FExt),
+        joints("F_h", t, Role::Master, Quantity::FExt),
     ));
-    for master in [true, false] {
-        let side = side_name(master);
+    for role in [Role::Master, Role::Slave] {
+        let side = role.name();
         out.extend(figure(
             &format!("{side}_errors"),
             &format!("The position tracking errors at {side} side"),
             "position error (rad)",
-            joints("e", t, master, Quantity::E),
+            joints("e", t, role, Quantity::E),
         ));
         out.extend(figure(
             &format!("{side}_torques"),
             &format!("The control torque of {side}"),
             "torque (N m)",
-            joints("tau", t, master, Quantity::Tau),
+            joints("tau", t, role, Quantity::Tau),
         ));
         out.extend(figure(
             &format!("{side}_sliding_surface"),
             &format!("The values of the sliding mode surface at {side} side"),
             "s",
-            joints("s", t, master, Quantity::S),
+            joints("s", t, role, Quantity::S),
         ));
         out.extend(figure(
             &format!("{side}_fuzzy_weights"),
@@ -298,7 +298,7 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
                     (0..JOINTS).map(move |j| Line {
                         label: format!("rule {} joint {}", r + 1, j + 1),
                         traces: t,
-                        master,
+                        side: role,
                         quantity: Quantity::Theta(r, j),
                     })
                 })
@@ -308,14 +308,14 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
             &format!("{side}_upper_bound"),
             &format!("The upper bound at {side} side, w_hat"),
             "w_hat (N m)",
-            vec![Line { label: "w_hat".into(), traces: t, master, quantity: Quantity::WHat }],
+            vec![Line { label: "w_hat".into(), traces: t, side: role, quantity: Quantity::WHat }],
         ));
     }
     for j in 0..JOINTS {
-        let l = |label: &str, master: bool, quantity: Quantity| Line {
+        let l = |label: &str, side: Role, quantity: Quantity| Line {
             label: label.into(),
             traces: t,
-            master,
+            side,
             quantity,
         };
         out.extend(figure(
@@ -323,10 +323,10 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
             &format!("Joint {}: the arms and the delayed reference each controller saw", j + 1),
             "angle (rad)",
             vec![
-                l("master q", true, Quantity::Q(j)),
-                l("slave q", false, Quantity::Q(j)),
-                l("slave as the master saw it", true, Quantity::Reference(j)),
-                l("master as the slave saw it", false, Quantity::Reference(j)),
+                l("master q", Role::Master, Quantity::Q(j)),
+                l("slave q", Role::Slave, Quantity::Q(j)),
+                l("slave as the master saw it", Role::Master, Quantity::Reference(j)),
+                l("master as the slave saw it", Role::Slave, Quantity::Reference(j)),
             ],
         ));
     }
@@ -335,7 +335,7 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
             "environment_torque",
             "The environment's torque on the slave, F_e (contact)",
             "torque (N m)",
-            joints("F_e", t, false, Quantity::FExt),
+            joints("F_e", t, Role::Slave, Quantity::FExt),
         ));
     }
     if runtime {
@@ -344,8 +344,8 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
             "The age of the remote sample each tick used (the achieved delay)",
             "age (ms)",
             vec![
-                Line { label: "master (s2m)".into(), traces: t, master: true, quantity: Quantity::Age },
-                Line { label: "slave (m2s)".into(), traces: t, master: false, quantity: Quantity::Age },
+                Line { label: "master (s2m)".into(), traces: t, side: Role::Master, quantity: Quantity::Age },
+                Line { label: "slave (m2s)".into(), traces: t, side: Role::Slave, quantity: Quantity::Age },
             ],
         ));
         out.extend(figure(
@@ -353,8 +353,8 @@ pub fn run_figures(t: &Traces, runtime: bool) -> Vec<Figure> {
             "Each side's state: 0 tracking, 1 resuming, 2 link lost, 3 faulted",
             "state",
             vec![
-                Line { label: "master".into(), traces: t, master: true, quantity: Quantity::Mode },
-                Line { label: "slave".into(), traces: t, master: false, quantity: Quantity::Mode },
+                Line { label: "master".into(), traces: t, side: Role::Master, quantity: Quantity::Mode },
+                Line { label: "slave".into(), traces: t, side: Role::Slave, quantity: Quantity::Mode },
             ],
         ));
     }
@@ -397,8 +397,8 @@ pub fn channel_delay_figure(directions: [(&str, Vec<(f64, f64)>); 2], ticks: u64
 /// figure per side, quantity and joint.
 pub fn comparison_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
     let mut out = Vec::new();
-    for master in [true, false] {
-        let side = side_name(master);
+    for role in [Role::Master, Role::Slave] {
+        let side = role.name();
         for j in 0..JOINTS {
             for (what, name, unit, q) in [
                 ("errors", "position tracking error", "position error (rad)", Quantity::E(j)),
@@ -406,7 +406,7 @@ pub fn comparison_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
             ] {
                 let lines = runs
                     .iter()
-                    .map(|(label, t)| Line { label: label.clone(), traces: t, master, quantity: q })
+                    .map(|(label, t)| Line { label: label.clone(), traces: t, side: role, quantity: q })
                     .collect();
                 out.extend(figure(
                     &format!("compare_{side}_{what}_joint{}", j + 1),
@@ -439,7 +439,7 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
         "fig02_human_force",
         "Fig. 2. The human insert force",
         "force (N)",
-        joints("F_h", nftsm, true, Quantity::FExt),
+        joints("F_h", nftsm, Role::Master, Quantity::FExt),
     ));
     // Figs. 3-15: NFTSM against each other law, errors at each side (and torques
     // against the baselines).
@@ -449,10 +449,10 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
             n += if torques { 3 } else { 2 };
             continue;
         };
-        for master in [true, false] {
-            let side = side_name(master);
-            let mut lines = joints(label(other), o, master, Quantity::E);
-            lines.extend(joints("NFTSM", nftsm, master, Quantity::E));
+        for role in [Role::Master, Role::Slave] {
+            let side = role.name();
+            let mut lines = joints(label(other), o, role, Quantity::E);
+            lines.extend(joints("NFTSM", nftsm, role, Quantity::E));
             out.extend(figure(
                 &format!("fig{n:02}_{side}_errors_vs_{other}"),
                 &format!("Fig. {n}. The position tracking errors at {side} side ({} vs NFTSM)", label(other)),
@@ -464,11 +464,11 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
         if torques {
             let mut lines = Vec::new();
             for (k, t) in [(other, o), ("nftsm", nftsm)] {
-                for master in [true, false] {
+                for role in [Role::Master, Role::Slave] {
                     lines.extend(joints(
-                        &format!("{} {} tau", label(k), side_name(master)),
+                        &format!("{} {} tau", label(k), role.name()),
                         t,
-                        master,
+                        role,
                         Quantity::Tau,
                     ));
                 }
@@ -482,26 +482,26 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
             n += 1;
         }
     }
-    let mut s_lines = joints("master s", nftsm, true, Quantity::S);
-    s_lines.extend(joints("slave s", nftsm, false, Quantity::S));
+    let mut s_lines = joints("master s", nftsm, Role::Master, Quantity::S);
+    s_lines.extend(joints("slave s", nftsm, Role::Slave, Quantity::S));
     out.extend(figure("fig16_sliding_surface", "Fig. 16. The values of sliding mode surface", "s", s_lines));
-    for (n, master) in [(17, true), (18, false)] {
-        let side = side_name(master);
+    for (n, role) in [(17, Role::Master), (18, Role::Slave)] {
+        let side = role.name();
         out.extend(figure(
             &format!("fig{n}_{side}_torque"),
             &format!("Fig. {n}. The control torque of {side}"),
             "torque (N m)",
-            joints("tau", nftsm, master, Quantity::Tau),
+            joints("tau", nftsm, role, Quantity::Tau),
         ));
     }
-    for (n, master) in [(19, true), (20, false)] {
-        let side = side_name(master);
+    for (n, role) in [(19, Role::Master), (20, Role::Slave)] {
+        let side = role.name();
         let lines = (0..RULES)
             .flat_map(|r| {
                 (0..JOINTS).map(move |j| Line {
                     label: format!("theta r{} j{}", r + 1, j + 1),
                     traces: nftsm,
-                    master,
+                    side: role,
                     quantity: Quantity::Theta(r, j),
                 })
             })
@@ -513,13 +513,13 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
             lines,
         ));
     }
-    for (n, master) in [(21, true), (22, false)] {
-        let side = side_name(master);
+    for (n, role) in [(21, Role::Master), (22, Role::Slave)] {
+        let side = role.name();
         out.extend(figure(
             &format!("fig{n}_{side}_upper_bound"),
             &format!("Fig. {n}. The upper bound at {side} side"),
             "w_hat (N m)",
-            vec![Line { label: "w_hat".into(), traces: nftsm, master, quantity: Quantity::WHat }],
+            vec![Line { label: "w_hat".into(), traces: nftsm, side: role, quantity: Quantity::WHat }],
         ));
     }
     out

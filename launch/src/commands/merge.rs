@@ -11,7 +11,7 @@ use teleop_record::summary::{comparison_table, runtime_table};
 use teleop_runtime::args::ProcessConfig;
 
 use crate::cli::MergeArgs;
-use crate::results::{convert_from, report_outcome, with_remote_outcome};
+use crate::results::{ResultsOf, convert_from, report_outcome, with_remote_outcome};
 
 /// `teleop merge MASTER_DIR SLAVE_DIR`: the merged results of a run across
 /// two hosts from both hosts' run directories.
@@ -74,15 +74,15 @@ pub fn run(args: &MergeArgs) -> Result<ExitCode> {
     let local = outcome_from_logs_of(&args.master_dir, &sc, &[Process::Master, Process::Channel], false)?;
     let outcome = with_remote_outcome(&local, &remote.dir, &sc)?;
     let pages = teleop_viz::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
-    let report = convert_from(
-        &args.master_dir,
-        Some(&remote),
-        &sc,
-        config.clock,
-        &config.instance,
-        &outcome,
-        Some(pages),
-    )?;
+    let results = ResultsOf {
+        dir: &args.master_dir,
+        scenario: &sc,
+        clock: config.clock,
+        instance: &config.instance,
+        outcome: &outcome,
+        pages: Some(pages),
+    };
+    let report = convert_from(results, Some(&remote))?;
     crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
     crate::console::out(&runtime_table(&report));
     for line in report.summary.hosts.iter().flat_map(|h| h.lines()) {

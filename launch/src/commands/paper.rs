@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use teleop_common::scenario::Scenario;
 
-use crate::simulate::{SimConfig, print_results, simulate_config_traced};
+use crate::simulate::{ControllerChoice, SimConfig, print_results, simulate_config_traced};
 use teleop_record::summary::comparison_table;
 use teleop_viz::figures::{Traces, paper_figures, write};
 use teleop_viz::plots::{Section, page};
@@ -30,7 +30,7 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
     let config = SimConfig {
         scenario: None,
         overrides: Default::default(),
-        controller: "all".into(),
+        controller: ControllerChoice::All,
         plots: true,
         run_id: teleop_common::run_id::new_run_id(),
         scenario_sha256: None,

@@ -13,7 +13,7 @@ use anyhow::Result;
 use teleop_record::dir::{Kind, RunDir};
 use teleop_runtime::args::{CONFIG_FILE, ProcessConfig};
 
-use crate::results::{convert, report_outcome};
+use crate::results::{ResultsOf, convert, report_outcome};
 use crate::simulate::{SIM_CONFIG_FILE, resimulate, scenario_of_run};
 use teleop_record::outcome::{Verdict, outcome_from_logs, truncated_logs};
 use teleop_record::summary::{comparison_table, runtime_table};
@@ -64,7 +64,15 @@ pub fn run(dir: &Path) -> Result<ExitCode> {
     }
     let outcome = outcome_from_logs(dir, &sc)?;
     let pages = teleop_viz::pages::scenario_sections(config.scenario.as_deref(), &config.overrides);
-    let report = convert(dir, &sc, config.clock, &config.instance, &outcome, Some(pages))?;
+    let results = ResultsOf {
+        dir,
+        scenario: &sc,
+        clock: config.clock,
+        instance: &config.instance,
+        outcome: &outcome,
+        pages: Some(pages),
+    };
+    let report = convert(results)?;
     crate::console::out(&comparison_table(std::slice::from_ref(&report.summary)));
     crate::console::out(&runtime_table(&report));
     crate::console::out(&format!("results in {}", dir.display()));

@@ -20,7 +20,7 @@ use teleop_record::summary::{comparison_table, runtime_table};
 
 use crate::cli::RunArgs;
 use crate::plan::RunPlan;
-use crate::results::{convert, report_outcome, split_results};
+use crate::results::{ResultsOf, convert, report_outcome, split_results};
 use crate::supervise::{Executed, Observer, execute};
 
 /// The live status line on a terminal (a tap on the run; `--quiet`: none).
@@ -67,9 +67,11 @@ fn results(plan: &RunPlan, executed: &Executed) -> Result<Verdict> {
     let pages = plan
         .pages
         .then(|| teleop_viz::pages::scenario_sections(plan.scenario_file().as_deref(), &plan.overrides));
+    let results =
+        ResultsOf { dir: out, scenario: sc, clock: plan.clock, instance: &plan.instance, outcome, pages };
     let report = match &plan.split {
-        None => convert(out, sc, plan.clock, &plan.instance, outcome, pages)?,
-        Some(split) => match split_results(out, sc, split.role, &plan.instance, outcome, pages)? {
+        None => convert(results)?,
+        Some(split) => match split_results(results, split.role)? {
             Some(report) => report,
             None => return Ok(Verdict::of(outcome)),
         },

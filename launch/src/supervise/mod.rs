@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use teleop_common::vocab::{PerProcess, Process};
 use teleop_record::outcome::{Ending, Outcome};
-use teleop_record::summary::Fault;
+use teleop_record::summary::{Fault, FaultCause};
 
 pub use crate::part::Part;
 pub use execute::{Executed, execute};
@@ -188,7 +188,7 @@ impl<C: Children> Supervisor<C> {
         } else {
             let epoch_ns = policy::epoch_ns(self.policy.clock, self.children.now_ns(), self.across_hosts());
             if !self.children.publish_start(epoch_ns) {
-                return Outcome::run_fault("cannot publish the start command".into());
+                return Outcome::run_fault(&FaultCause::StartNotPublished);
             }
             epoch_ns
         };
@@ -218,11 +218,8 @@ impl<C: Children> Supervisor<C> {
     /// or frozen process), after the faults so far.
     fn overran(&mut self, limit: Duration, exits: &[(Part, Option<Exit>)]) -> Outcome {
         let running: Vec<Part> = exits.iter().filter(|(_, e)| e.is_none()).map(|(p, _)| *p).collect();
-        let names: Vec<&str> = running.iter().map(|p| p.name()).collect();
-        let mut o = Outcome::run_fault(format!(
-            "the run did not end within {limit:?}: {} still running (stopped with SIGSTOP, or hung)",
-            names.join(", ")
-        ));
+        let names = running.iter().map(|p| p.name().to_string()).collect();
+        let mut o = Outcome::run_fault(&FaultCause::Overran { limit, running: names });
         if let Some(f) = o.faults.first_mut() {
             f.process = running.first().and_then(|p| p.process());
             f.t_s = Some(self.duration_s);
@@ -244,10 +241,8 @@ impl<C: Children> Supervisor<C> {
         while !self.parts.iter().all(|p| self.reports.ready.contains(p)) {
             self.check()?;
             if self.elapsed(t0) > timeout {
-                let ready: Vec<&str> = self.reports.ready.iter().map(|p| p.name()).collect();
-                return Err(Outcome::run_fault(format!(
-                    "not every process was ready within {timeout:?} (ready: {ready:?})"
-                )));
+                let ready = self.reports.ready.iter().map(|p| p.name().to_string()).collect();
+                return Err(Outcome::run_fault(&FaultCause::NotReady { timeout, ready }));
             }
             self.children.sleep(SUPERVISE_EVERY);
         }
@@ -264,17 +259,12 @@ impl<C: Children> Supervisor<C> {
                 match c {
                     RemoteCommand::Start { epoch_ns } => return Ok(epoch_ns),
                     RemoteCommand::Stop => {
-                        return Err(Outcome::run_fault(
-                            "the master host stopped the run before it started".into(),
-                        ));
+                        return Err(Outcome::run_fault(&FaultCause::StoppedBeforeStart));
                     }
                 }
             }
             if self.elapsed(t0) > self.remote_wait {
-                return Err(Outcome::run_fault(format!(
-                    "the master host did not start the run within {:?}",
-                    self.remote_wait
-                )));
+                return Err(Outcome::run_fault(&FaultCause::NoStartWithin { wait: self.remote_wait }));
             }
             self.children.sleep(Duration::from_millis(1));
         }
@@ -318,19 +308,20 @@ impl<C: Children> Supervisor<C> {
             }
             self.children.sleep(Duration::from_millis(5));
         }
-        self.restart_or_stop(part, &format!("the {part} process {what}"))
+        self.restart_or_stop(part, FaultCause::Ended { part: part.name().to_string(), how: what })
     }
 
     /// A part that ended early: restarted if the policy allows, else the end
     /// of the run.
-    fn restart_or_stop(&mut self, part: Part, cause: &str) -> Result<(), Outcome> {
+    fn restart_or_stop(&mut self, part: Part, ended: FaultCause) -> Result<(), Outcome> {
         let now = self.children.now_ns();
         let t_s = self.epoch_ns.map(|e| now.saturating_sub(e) as f64 * 1e-9);
         let restarts = *self.restarts_of(part);
         let refusal = self.policy.refusal(t_s, restarts);
         let Some(epoch_ns) = self.epoch_ns.filter(|_| refusal.is_none()) else {
             let why = refusal.unwrap_or_else(|| "not restarted: the run had not started".into());
-            let fault = Fault { t_s, process: part.process(), cause: format!("{cause} ({why})") };
+            let fault =
+                Fault::new(t_s, part.process(), &FaultCause::NotRestarted { ended: Box::new(ended), why });
             return Err(self.ended(Ending::Stopped, Some(fault)));
         };
         let n = restarts + 1;
@@ -338,18 +329,15 @@ impl<C: Children> Supervisor<C> {
             Ok(()) => {
                 *self.restarts_of(part) = n;
                 let of = self.policy.max_restarts;
-                self.faults.push(Fault {
-                    t_s,
-                    process: part.process(),
-                    cause: format!("{cause}; restarted ({n} of {of})"),
-                });
-                self.children.say(&format!("[launch] {cause}: restarting it ({n} of {of})"));
+                self.children.say(&format!("[launch] {ended}: restarting it ({n} of {of})"));
+                let cause = FaultCause::Restarted { ended: Box::new(ended), count: n, max: of };
+                self.faults.push(Fault::new(t_s, part.process(), &cause));
                 self.reports.forget_end(part);
                 Ok(())
             }
             Err(e) => {
-                let fault =
-                    Fault { t_s, process: part.process(), cause: format!("{cause} (restart failed: {e:#})") };
+                let cause = FaultCause::RestartFailed { ended: Box::new(ended), error: format!("{e:#}") };
+                let fault = Fault::new(t_s, part.process(), &cause);
                 Err(self.ended(Ending::Stopped, Some(fault)))
             }
         }

@@ -8,6 +8,7 @@ use std::time::Duration;
 use teleop_common::scenario::OnFault;
 use teleop_common::vocab::{ClockMode, Process};
 use teleop_record::outcome::Ending;
+use teleop_record::summary::FaultCause;
 
 use super::policy::{EPOCH_MARGIN_NS, READY_TIMEOUT, RestartPolicy};
 use super::*;
@@ -311,7 +312,7 @@ fn a_start_that_cannot_be_published_is_a_fault() {
     let mut fake = Fake::new(&[(M, vec![done_at(6.0)]), (S, vec![done_at(6.0)]), (C, vec![done_at(6.0)])]);
     fake.start_fails = true;
     let (outcome, _) = supervise(fake, setup(policy(OnFault::Hold, 2)));
-    assert_eq!(outcome, Outcome::run_fault("cannot publish the start command".into()));
+    assert_eq!(outcome, Outcome::run_fault(&FaultCause::StartNotPublished));
 }
 
 fn slave_host(remote: Vec<(u64, RemoteCommand)>, bridge: Life) -> (Outcome, Fake) {
@@ -336,10 +337,10 @@ fn a_slave_host_takes_tick_0_from_the_master_host_and_its_stop() {
     assert_eq!(fake.epoch, Some(epoch), "the master host's epoch, not its own");
 
     let (outcome, _) = slave_host(vec![(T0 + 2_000_000_000, RemoteCommand::Stop)], done_at(6.0));
-    assert_eq!(outcome, Outcome::run_fault("the master host stopped the run before it started".into()));
+    assert_eq!(outcome, Outcome::run_fault(&FaultCause::StoppedBeforeStart));
 
     let (outcome, _) = slave_host(vec![], done_at(6.0));
-    assert_eq!(outcome, Outcome::run_fault("the master host did not start the run within 30s".into()));
+    assert_eq!(outcome.faults[0].cause, "the master host did not start the run within 30s");
 
     // The other host's stop, relayed by the bridge, is an interruption here.
     let mut stopping = done_at(1.0);

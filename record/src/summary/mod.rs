@@ -8,8 +8,8 @@ pub mod table;
 pub use crate::hosts::HostsSummary;
 pub use network::{AchievedLink, DirectionNetwork, NetworkSegment, NetworkSummary, RefusedSwap};
 pub use safety::{
-    EventKind, EventRecord, Fault, ModeSpan, RunOutcome, SafetySummary, SideSafety, UNRESUMED_EXIT,
-    channel_watch, side_faults,
+    EventKind, EventRecord, Fault, FaultCause, ModeSpan, RunOutcome, SafetySummary, SideSafety,
+    UNRESUMED_EXIT, channel_watch, side_faults,
 };
 pub use table::{comparison_table, runtime_table, safety_lines, stall_lines, timeliness_lines};
 

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use teleop_common::network::{ConfiguredLink, SegmentSource};
 use teleop_common::stats::Quantiles;
-use teleop_common::vocab::Direction;
+use teleop_common::vocab::{Direction, PerDirection};
 
 /// What the samples sent under one segment got.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,10 +127,15 @@ impl NetworkSummary {
         }
     }
 
+    /// The two directions, keyed by direction.
+    pub fn directions(&self) -> PerDirection<&DirectionNetwork> {
+        PerDirection { m2s: &self.m2s, s2m: &self.s2m }
+    }
+
     /// One line per segment: `m2s  0.000 s  wifi-lossy (scenario)  delay 5 ms sd 2 ms → p50 5.0 ms  loss 3.85% → 5.94%`.
     pub fn lines(&self) -> String {
         let mut out = String::new();
-        for (name, d) in [("m2s", &self.m2s), ("s2m", &self.s2m)] {
+        for (name, d) in self.directions().iter().map(|(d, n)| (d.name(), *n)) {
             for g in &d.segments {
                 let a = &g.achieved;
                 // Figures of a few samples are said to be so (a segment of 3

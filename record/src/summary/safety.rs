@@ -2,6 +2,7 @@
 //! events and mode spans, the channel's watch of its senders.
 
 use serde::{Deserialize, Serialize};
+use teleop_common::control::Role;
 use teleop_common::metrics::SafetyTally;
 use teleop_common::safety::Mode;
 use teleop_common::scenario::OnFault;
@@ -34,6 +35,152 @@ pub struct Fault {
     pub process: Option<Process>,
     /// What happened, in words.
     pub cause: String,
+}
+
+impl Fault {
+    /// A fault at `t_s` of `process` (`None`: of the run as a whole), for `cause`.
+    pub fn new(t_s: Option<f64>, process: Option<Process>, cause: &FaultCause) -> Self {
+        Self { t_s, process, cause: cause.to_string() }
+    }
+}
+
+/// What a fault is, one kind each: what the supervisor sees of its children,
+/// what the logs tell of a process's end, what a side catches of itself.
+/// `Fault::cause` is its sentence ([`std::fmt::Display`]), as `summary.json`
+/// and the printed line say it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FaultCause {
+    /// A process (or the bridge) ended before the run did: `how`, from its
+    /// exit (`ended with exit status 1: …`, `exited before the run ended`).
+    Ended {
+        /// `master`, `slave`, `channel` or `bridge`.
+        part: String,
+        /// How.
+        how: String,
+    },
+    /// A process's last log has no end entry: it was killed.
+    LogWithoutEnd {
+        /// Whose log.
+        process: Process,
+        /// The last tick in it and the run's ticks.
+        at: Option<(u64, u64)>,
+        /// Its last frame is torn.
+        torn: bool,
+    },
+    /// A process's log says it stopped before the end of the run.
+    StoppedEarly {
+        /// Whose log.
+        process: Process,
+    },
+    /// … and it was restarted (`count` of `max`).
+    Restarted {
+        /// What ended.
+        ended: Box<FaultCause>,
+        /// This restart's number.
+        count: u32,
+        /// `[safety] max_restarts`.
+        max: u32,
+    },
+    /// … and it was not restarted, for this reason (the policy's).
+    NotRestarted {
+        /// What ended.
+        ended: Box<FaultCause>,
+        /// Why not.
+        why: String,
+    },
+    /// … and its restart failed.
+    RestartFailed {
+        /// What ended.
+        ended: Box<FaultCause>,
+        /// The error.
+        error: String,
+    },
+    /// Not every part reported READY in time.
+    NotReady {
+        /// The time allowed.
+        timeout: std::time::Duration,
+        /// Who was ready.
+        ready: Vec<String>,
+    },
+    /// The START command could not be published.
+    StartNotPublished,
+    /// A slave host: the master host stopped the run before it started.
+    StoppedBeforeStart,
+    /// A slave host: the master host did not start the run in time.
+    NoStartWithin {
+        /// The time allowed.
+        wait: std::time::Duration,
+    },
+    /// The run went past its time limit with parts still running.
+    Overran {
+        /// The limit.
+        limit: std::time::Duration,
+        /// What still ran.
+        running: Vec<String>,
+    },
+    /// A side's own state went non-finite (no drill named it): it diverged.
+    Diverged {
+        /// Which side.
+        side: Role,
+        /// The quantity.
+        what: &'static str,
+        /// The tick, and its time (s).
+        k: u64,
+        /// `k / rate` (s).
+        t_s: f64,
+    },
+    /// A side caught a non-finite value (a drill's, or one it received).
+    CaughtNonFinite {
+        /// Which side.
+        side: Role,
+        /// The quantity.
+        what: &'static str,
+    },
+}
+
+impl std::fmt::Display for FaultCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Ended { part, how } => write!(f, "the {part} process {how}"),
+            Self::LogWithoutEnd { process, at, torn } => write!(
+                f,
+                "the {process} process's log ends without its end entry{}{} (the process was killed)",
+                at.map_or_else(String::new, |(k, ticks)| format!(" at tick {k} of {ticks}")),
+                if *torn { ", inside a torn frame" } else { "" }
+            ),
+            Self::StoppedEarly { process } => {
+                write!(f, "the {process} process stopped before the end of the run")
+            }
+            Self::Restarted { ended, count, max } => write!(f, "{ended}; restarted ({count} of {max})"),
+            Self::NotRestarted { ended, why } => write!(f, "{ended} ({why})"),
+            Self::RestartFailed { ended, error } => write!(f, "{ended} (restart failed: {error})"),
+            Self::NotReady { timeout, ready } => {
+                write!(f, "not every process was ready within {timeout:?} (ready: {ready:?})")
+            }
+            Self::StartNotPublished => f.write_str("cannot publish the start command"),
+            Self::StoppedBeforeStart => f.write_str("the master host stopped the run before it started"),
+            Self::NoStartWithin { wait } => {
+                write!(f, "the master host did not start the run within {wait:?}")
+            }
+            Self::Overran { limit, running } => write!(
+                f,
+                "the run did not end within {limit:?}: {} still running (stopped with SIGSTOP, or hung)",
+                running.join(", ")
+            ),
+            Self::Diverged { side, what, k, t_s } => write!(
+                f,
+                "the {} side diverged: its {what} went non-finite at tick {k} (t = {t_s} s); it stopped there in its safe state",
+                side.name()
+            ),
+            Self::CaughtNonFinite { side, what } => {
+                write!(
+                    f,
+                    "the {} side caught a non-finite {what} and entered its safe state for good",
+                    side.name()
+                )
+            }
+        }
+    }
 }
 
 /// One safety event as `summary.json` lists it.
@@ -209,11 +356,17 @@ pub struct SafetySummary {
 }
 
 impl SafetySummary {
+    /// The two sides' safety, keyed by role.
+    pub fn sides(&self) -> PerRole<&SideSafety> {
+        PerRole { master: &self.master, slave: &self.slave }
+    }
+
     /// The sides that did not end tracking, in words: `slave ended in link_lost
     /// (from 2.651 s, never resumed)`; empty when both ended tracking.
     pub fn unresumed(&self) -> Vec<String> {
-        [("master", &self.master), ("slave", &self.slave)]
-            .into_iter()
+        self.sides()
+            .iter()
+            .map(|(role, side)| (role.name(), *side))
             .filter_map(|(role, side)| {
                 side.unresumed_since_s().map(|t| {
                     let how = match side.ended_in {
@@ -254,21 +407,16 @@ pub fn side_faults(
                 _ => None,
             });
             let what = quantity.map_or("value", |q| q.name());
-            let own = quantity == Some(teleop_common::safety::Quantity::State) && !faults.non_finite(role, k, rate_hz);
+            let own = quantity == Some(teleop_common::safety::Quantity::State)
+                && !faults.non_finite(role, k, rate_hz);
             diverged |= own;
             let t_s = k as f64 / rate_hz;
-            Some(Fault {
-                t_s: Some(t_s),
-                process: Some(Process::from(role)),
-                cause: if own {
-                    format!(
-                        "the {} side diverged: its {what} went non-finite at tick {k} (t = {t_s} s); it stopped there in its safe state",
-                        role.name()
-                    )
-                } else {
-                    format!("the {} side caught a non-finite {what} and entered its safe state for good", role.name())
-                },
-            })
+            let cause = if own {
+                FaultCause::Diverged { side: role, what, k, t_s }
+            } else {
+                FaultCause::CaughtNonFinite { side: role, what }
+            };
+            Some(Fault::new(Some(t_s), Some(Process::from(role)), &cause))
         })
         .collect();
     (list, diverged)

@@ -229,7 +229,7 @@ pub fn stall_lines(s: &StallReport) -> String {
 /// Each side's state time line in one line, then the run's outcome.
 pub fn safety_lines(s: &Summary) -> String {
     let mut out = String::new();
-    for (name, side) in [("master", &s.safety.master), ("slave", &s.safety.slave)] {
+    for (name, side) in s.safety.sides().iter().map(|(r, side)| (r.name(), *side)) {
         out.push_str(&format!(
             "{name:<7} state  {}  (safe {:.3} s, detection max {})\n",
             side.timeline_line(),

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::metrics::SafetyTally;
@@ -15,6 +15,16 @@ use teleop_common::tick::{TickOutput, TickRecord};
 use teleop_common::vocab::PerRole;
 use teleop_master::{ReleaseHand, ScriptedOperator};
 use teleop_slave::{DampedBrake, ModelledEnvironment};
+
+mod config;
+mod rerun;
+
+pub use config::{ControllerChoice, SIM_CONFIG_FILE, SimConfig, controllers};
+pub use rerun::{resimulate, scenario_of_run};
+pub use teleop_record::provenance::{
+    PROFILES_RECORD, ProfileRecord, SCENARIO_COPY, keep_profiles_record, keep_scenario_copy, profile_records,
+    profiles_changed, sha256_hex,
+};
 
 use crate::cli::SimArgs;
 use teleop_record::dir::fresh_run_dir;
@@ -30,19 +40,6 @@ pub type SimulationOf =
 /// and the slave crate's, in one process in virtual time.
 pub fn simulation(sc: &Scenario) -> SimulationOf {
     sc.simulation_of(teleop_master::side(sc), teleop_slave::side(sc))
-}
-
-/// `--controller`: `scenario` keeps the file's choice per side (`None`: the
-/// master and the slave may use different laws), `all` gives the six, a kind
-/// puts it on both sides.
-pub fn controllers(arg: &str) -> Result<Vec<Option<ControllerKind>>> {
-    match arg {
-        "scenario" => Ok(vec![None]),
-        "all" => Ok(ControllerKind::ALL.iter().copied().map(Some).collect()),
-        k => Ok(vec![Some(
-            k.parse::<ControllerKind>().map_err(|e| anyhow::anyhow!("--controller: {e}, scenario or all"))?,
-        )]),
-    }
 }
 
 /// Runs one simulation of `sc` (with `kind` on both sides, if given). With
@@ -281,71 +278,17 @@ pub fn print_results(sc: &Scenario, summaries: &[Summary], out: &Path) -> ExitCo
     ExitCode::SUCCESS
 }
 
-/// `sim.json`: what a `teleop sim` ran (the scenario file, the command line's
-/// overrides, `--controller`), so that `teleop report DIR` can run it again.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SimConfig {
-    /// Scenario file (absolute); the paper's when `None`.
-    pub scenario: Option<PathBuf>,
-    /// The command line's changes to the scenario.
-    pub overrides: teleop_common::scenario::Overrides,
-    /// `--controller`: `scenario`, `all` or a kind.
-    pub controller: String,
-    /// Figures and `report.html` (off with `--no-plots`).
-    #[serde(default = "yes")]
-    pub plots: bool,
-    /// The simulation's run id (`teleop_common::run_id`), in each
-    /// `summary.json` too; empty in a `sim.json` written before run ids.
-    #[serde(default)]
-    pub run_id: String,
-    /// SHA-256 of the scenario file's text as it ran; its copy is
-    /// `DIR/scenario.toml` ([`SCENARIO_COPY`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub scenario_sha256: Option<String>,
-}
-
-pub use teleop_record::provenance::{
-    PROFILES_RECORD, ProfileRecord, SCENARIO_COPY, keep_profiles_record, keep_scenario_copy, profile_records,
-    profiles_changed, sha256_hex,
-};
-
-fn yes() -> bool {
-    true
-}
-
-/// The file [`SimConfig`] is written to in a simulation's directory.
-pub const SIM_CONFIG_FILE: &str = teleop_record::dir::SIM_CONFIG;
-
-impl SimConfig {
-    /// The configuration of `teleop sim ARGS`.
-    pub fn of(args: &SimArgs) -> Self {
-        let scenario =
-            args.scenario.scenario.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
-        Self {
-            scenario,
-            overrides: args.scenario.overrides(),
-            controller: args.controller.clone(),
-            plots: !args.no_plots,
-            run_id: teleop_common::run_id::new_run_id(),
-            scenario_sha256: None,
-        }
-    }
-
-    /// Reads `dir/sim.json`.
-    pub fn read(dir: &Path) -> Result<Self> {
-        let path = dir.join(SIM_CONFIG_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{}: not a sim configuration", path.display()))
-    }
-}
-
 /// `teleop sim` without printing: the scenario, one summary per controller, and the
 /// output directory.
 pub fn run_quiet(args: &SimArgs) -> Result<(Scenario, Vec<Summary>, PathBuf)> {
-    let config = SimConfig::of(args);
     // `--controller` is not an override here: `all` and `scenario` are sim's own.
-    let sc = config.overrides.load(config.scenario.as_deref())?;
-    let kinds = controllers(&config.controller)?;
+    // The scenario is loaded from its absolute path (as `sim.json` records it)
+    // before `--controller` is read, so that a bad scenario is named first.
+    let absolute =
+        args.scenario.scenario.as_ref().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+    let sc = args.scenario.overrides().load(absolute.as_deref())?;
+    let config = SimConfig::of(args, ControllerChoice::parse(&args.controller)?);
+    let kinds = config.controller.kinds();
     let files = 2 * kinds.len() as u64;
     teleop_record::dir::check_disk(
         args.out.as_deref().unwrap_or(Path::new("runs")),
@@ -401,10 +344,10 @@ pub fn simulate_config_traced(
     )?;
     let path = out.join(SIM_CONFIG_FILE);
     teleop_record::rows::write_replacing(&path, serde_json::to_string_pretty(config)? + "\n")?;
-    let kinds = controllers(&config.controller)?;
+    let kinds = config.controller.kinds();
     let one = |k: Option<ControllerKind>, dir: PathBuf| -> Result<(Summary, Option<Traces>)> {
         // One run alone has the cores to itself; the six of `all` share them.
-        let alone = config.controller != "all";
+        let alone = config.controller != ControllerChoice::All;
         let (mut summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
         summary.run_id = Some(config.run_id.clone());
         teleop_record::rows::write_replacing(
@@ -416,7 +359,7 @@ pub fn simulate_config_traced(
         }
         Ok((summary, traces))
     };
-    if config.controller == "all" {
+    if config.controller == ControllerChoice::All {
         // The six runs are independent: spread them over the cores.
         let results: Vec<Result<(Summary, Option<Traces>)>> = std::thread::scope(|scope| {
             let handles: Vec<_> = kinds
@@ -464,7 +407,7 @@ pub const INCOMPLETE_MARKER: &str = teleop_record::dir::INCOMPLETE_MARKER;
 /// The result files of a simulation in `dir` (one directory per controller
 /// with `--controller all`), relative to `dir`.
 pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
-    let dirs: Vec<PathBuf> = if config.controller == "all" {
+    let dirs: Vec<PathBuf> = if config.controller == ControllerChoice::All {
         ControllerKind::ALL.iter().map(|k| PathBuf::from(k.name())).collect()
     } else {
         vec![PathBuf::new()]
@@ -476,126 +419,6 @@ pub fn result_files(config: &SimConfig) -> Result<Vec<PathBuf>> {
                 .map(|f| d.join(f))
         })
         .collect())
-}
-
-/// A digest of a file's bytes (none if it is missing), read in pieces.
-fn digest(path: &Path) -> Option<u64> {
-    use std::hash::Hasher;
-    use std::io::Read;
-    let mut f = std::fs::File::open(path).ok()?;
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    let mut buf = vec![0u8; 1 << 16];
-    loop {
-        let n = f.read(&mut buf).ok()?;
-        if n == 0 {
-            return Some(h.finish());
-        }
-        h.write(&buf[..n]);
-    }
-}
-
-/// The scenario a simulation or run ran: its copy in `dir` when it kept one
-/// (the file at the old path may have changed or gone; relative profile
-/// paths still resolve beside the original), checked against the SHA-256
-/// that `sim.json` or `process.json` recorded.
-pub fn scenario_of_run(
-    dir: &Path,
-    original: Option<&Path>,
-    sha256: Option<&str>,
-    overrides: &teleop_common::scenario::Overrides,
-) -> Result<teleop_common::scenario::Scenario> {
-    let copy = dir.join(SCENARIO_COPY);
-    let (Some(original), Some(want)) = (original, sha256) else {
-        let sc = overrides.load(original)?;
-        warn_of_changed_profiles(dir, &sc);
-        return Ok(sc);
-    };
-    let text = std::fs::read(&copy).with_context(|| {
-        format!(
-            "reading {} (the run's copy of {}; the run directory is incomplete)",
-            copy.display(),
-            original.display()
-        )
-    })?;
-    let got = sha256_hex(&text);
-    if got != want {
-        bail!(
-            "{}: sha256 {got}, but sim.json recorded {want} for the scenario this run ran: the copy was edited, \
-             or these files are of two runs",
-            copy.display()
-        );
-    }
-    if std::fs::read(original).map(|t| sha256_hex(&t)).ok().as_deref() != Some(want) {
-        crate::console::err(&format!(
-            "[report] {} changed or is gone since the run; re-simulating from the run's copy {}",
-            original.display(),
-            copy.display()
-        ));
-    }
-    let text = String::from_utf8(text).with_context(|| format!("{}: not UTF-8", copy.display()))?;
-    let base = original.parent().unwrap_or(Path::new("."));
-    let sc = teleop_common::scenario::Scenario::from_toml_str(&text, &copy.display().to_string(), base)
-        .map_err(teleop_common::scenario::LoadError::from)?;
-    let sc = overrides.apply(sc)?;
-    warn_of_changed_profiles(dir, &sc);
-    Ok(sc)
-}
-
-/// Says so when a profile the scenario names is not the one the run ran (the
-/// file or the library changed since): its figures are of today's profile.
-fn warn_of_changed_profiles(dir: &Path, sc: &teleop_common::scenario::Scenario) {
-    let changed = profiles_changed(sc, dir);
-    if !changed.is_empty() {
-        crate::console::err(&format!(
-            "teleop: warning: the profiles the scenario names are not those the run ran ({}; see {}): what \
-             depends on them is of today's",
-            changed.join("; "),
-            dir.join(PROFILES_RECORD).display()
-        ));
-    }
-}
-
-/// `teleop report` on a simulation: runs it again from its `sim.json` (the
-/// same scenario file, overrides and controllers) and says, per result file,
-/// whether it came out identical. The simulation is deterministic: with the
-/// same scenario file and the same teleop every file is identical.
-pub fn resimulate(dir: &Path) -> Result<ExitCode> {
-    let config = SimConfig::read(dir)?;
-    let sc = scenario_of_run(
-        dir,
-        config.scenario.as_deref(),
-        config.scenario_sha256.as_deref(),
-        &config.overrides,
-    )?;
-    let files = result_files(&config)?;
-    let interrupted = dir.join(INCOMPLETE_MARKER).exists();
-    let before: Vec<Option<u64>> = files.iter().map(|f| digest(&dir.join(f))).collect();
-    let summaries = simulate_config(&config, &sc, dir)?;
-    let code = print_results(&sc, &summaries, dir);
-    let mut changed = Vec::new();
-    for (f, old) in files.iter().zip(before) {
-        let word = match (old, digest(&dir.join(f))) {
-            (None, _) => "rebuilt (it was missing)",
-            (Some(a), Some(b)) if a == b => "identical",
-            _ if interrupted => "rebuilt (the simulation had been interrupted while writing it)",
-            _ => {
-                changed.push(f.display().to_string());
-                "changed"
-            }
-        };
-        crate::console::out(&format!("{}: {word}", f.display()));
-    }
-    crate::console::out(&format!(
-        "re-simulated {} from {}: {}",
-        dir.display(),
-        config.scenario.as_ref().map_or_else(|| "the paper's scenario".into(), |p| p.display().to_string()),
-        if changed.is_empty() {
-            "every result reproduced".to_string()
-        } else {
-            format!("{} changed (a different scenario file or teleop)", changed.join(", "))
-        }
-    ));
-    Ok(code)
 }
 
 #[cfg(test)]
