@@ -17,6 +17,7 @@ use anyhow::Result;
 use teleop_common::control::Role;
 use teleop_common::safety::Mode;
 use teleop_common::tick::TickRecord;
+use teleop_common::vocab::PerRole;
 
 use crate::plots::{Plot, Series, save};
 
@@ -420,6 +421,32 @@ pub fn comparison_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
     out
 }
 
+/// How the paper plots each side's position error (MODEL §8 "Figures"):
+/// master minus slave on both, `q_m − q_s(t − T_s)` at the master (the
+/// negation of the controller's `e_m = q_s(t − T_s) − q_m`, MODEL §2) and
+/// `q_m(t − T_m) − q_s` at the slave (`e_s` itself). Its figures' axes show
+/// it: the master's axis is [−0.8, 0.6] in figs. 3, 6, 9, 12 and 14, which
+/// holds Teleop's NFTSM master error negated ([−0.78, 0.31]) but not as the
+/// controller has it ([−0.31, 0.78]); the slave's, [−0.4, 1.2], holds `e_s`.
+const PAPERS_ERROR: PerRole<&str> = PerRole {
+    master: "plotted as the paper does, q_m − q_s(t − T_s) (the controller's e_m negated)",
+    slave: "plotted as the paper does, q_m(t − T_m) − q_s (the controller's e_s)",
+};
+
+/// A position-error figure of `role` in the paper's convention
+/// ([`PAPERS_ERROR`]): the master's curves negated.
+fn in_papers_convention(role: Role, figure: Option<Figure>) -> Option<Figure> {
+    let mut figure = figure?;
+    if role == Role::Master
+        && let Plot::Lines { series, .. } = &mut figure.plot
+    {
+        for s in series.iter_mut() {
+            s.points.iter_mut().for_each(|p| p.1 = -p.1);
+        }
+    }
+    Some(figure)
+}
+
 /// The paper's figures 2 to 22 from runs of the paper's scenario by
 /// controller name (`nftsm`, `pd`, `pdd`, `dff`, `ntsm`, `ftsm`), each under
 /// its number and with its caption. A figure whose runs are missing is left out.
@@ -453,11 +480,18 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
             let side = role.name();
             let mut lines = joints(label(other), o, role, Quantity::E);
             lines.extend(joints("NFTSM", nftsm, role, Quantity::E));
-            out.extend(figure(
-                &format!("fig{n:02}_{side}_errors_vs_{other}"),
-                &format!("Fig. {n}. The position tracking errors at {side} side ({} vs NFTSM)", label(other)),
-                "position error (rad)",
-                lines,
+            out.extend(in_papers_convention(
+                role,
+                figure(
+                    &format!("fig{n:02}_{side}_errors_vs_{other}"),
+                    &format!(
+                        "Fig. {n}. The position tracking errors at {side} side ({} vs NFTSM), {}",
+                        label(other),
+                        PAPERS_ERROR[role]
+                    ),
+                    "position error (rad)",
+                    lines,
+                ),
             ));
             n += 1;
         }
@@ -584,5 +618,52 @@ mod tests {
         // A one-tick spike survives the decimation.
         assert!(t.points(Quantity::E(1)).iter().any(|p| p.1 == 9.0));
         assert!(!t.contact);
+    }
+
+    /// The paper's error figures plot master minus slave on both sides: the
+    /// master's curves are the controller's error negated, the slave's as
+    /// they are, and each caption says so.
+    #[test]
+    fn the_papers_error_figures_plot_master_minus_slave_on_both_sides() {
+        let record = |k: u64, e: [f64; 2]| TickRecord::<2> {
+            k,
+            t_s: k as f64 * 1e-3,
+            q: Default::default(),
+            qd: Default::default(),
+            qdd: Default::default(),
+            tau: Default::default(),
+            e: e.into(),
+            ed: Default::default(),
+            s: Default::default(),
+            w_hat: 0.0,
+            theta: Default::default(),
+            mode: Mode::Tracking,
+            events: Default::default(),
+            f_ext: Default::default(),
+            remote_age_ms: 0.0,
+            held: false,
+        };
+        let mut t = Traces::new(100);
+        for k in 0..100 {
+            // Joint 1's initial errors in the paper's scenario (MODEL §8):
+            // e_m = q_s − q_m = −0.1π, e_s = q_m − q_s = +0.1π (held constant).
+            t.master.observe(&record(k, [-0.314, -0.314]));
+            t.slave.observe(&record(k, [0.314, 0.314]));
+        }
+        t.finish();
+        let runs = [("nftsm".to_string(), &t), ("pd".to_string(), &t)];
+        let figs = paper_figures(&runs);
+        let ys = |stem: &str| -> Vec<f64> {
+            let f = figs.iter().find(|f| f.stem == stem).expect(stem);
+            let Plot::Lines { series, .. } = &f.plot else { panic!("{stem}: not lines") };
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).collect()
+        };
+        let master = ys("fig03_master_errors_vs_pd");
+        assert!(!master.is_empty() && master.iter().all(|y| *y > 0.3), "{master:?}");
+        let slave = ys("fig04_slave_errors_vs_pd");
+        assert!(!slave.is_empty() && slave.iter().all(|y| *y > 0.3), "{slave:?}");
+        let caption = |stem: &str| figs.iter().find(|f| f.stem == stem).expect(stem).caption.clone();
+        assert!(caption("fig03_master_errors_vs_pd").contains("q_m − q_s(t − T_s)"));
+        assert!(caption("fig04_slave_errors_vs_pd").contains("q_m(t − T_m) − q_s"));
     }
 }
