@@ -421,6 +421,22 @@ pub fn comparison_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
     out
 }
 
+/// A figure whose curves are all identical (Fig. 2: the same push on both
+/// joints, MODEL §8) drawn as one curve labelled with every name (`F_h1 =
+/// F_h2`), the caption saying so: otherwise the last hides the others.
+fn one_curve_for_equal_ones(figure: Option<Figure>) -> Option<Figure> {
+    let mut figure = figure?;
+    let Plot::Lines { series, title, .. } = &mut figure.plot else { return Some(figure) };
+    if series.len() > 1 && series.iter().all(|s| s.points == series[0].points) {
+        let label = series.iter().map(|s| s.label.as_str()).collect::<Vec<_>>().join(" = ");
+        series.truncate(1);
+        series[0].label = label.clone();
+        figure.caption = format!("{} ({label}: one curve)", figure.caption);
+        title.clone_from(&figure.caption);
+    }
+    Some(figure)
+}
+
 /// How the paper plots each side's position error (MODEL §8 "Figures"):
 /// master minus slave on both, `q_m − q_s(t − T_s)` at the master (the
 /// negation of the controller's `e_m = q_s(t − T_s) − q_m`, MODEL §2) and
@@ -462,12 +478,12 @@ pub fn paper_figures(runs: &[(String, &Traces)]) -> Vec<Figure> {
     };
     let mut out = Vec::new();
     let Some(nftsm) = get("nftsm") else { return out };
-    out.extend(figure(
+    out.extend(one_curve_for_equal_ones(figure(
         "fig02_human_force",
         "Fig. 2. The human insert force",
         "force (N)",
         joints("F_h", nftsm, Role::Master, Quantity::FExt),
-    ));
+    )));
     // Figs. 3-15: NFTSM against each other law, errors at each side (and torques
     // against the baselines).
     let mut n = 3;
@@ -665,5 +681,36 @@ mod tests {
         let caption = |stem: &str| figs.iter().find(|f| f.stem == stem).expect(stem).caption.clone();
         assert!(caption("fig03_master_errors_vs_pd").contains("q_m − q_s(t − T_s)"));
         assert!(caption("fig04_slave_errors_vs_pd").contains("q_m(t − T_m) − q_s"));
+    }
+
+    /// Identical curves are drawn once, labelled with every name, and the
+    /// caption says so; curves that differ stay apart.
+    #[test]
+    fn identical_curves_are_one_labelled_with_both_names() {
+        let lines = |second: f64| Plot::Lines {
+            title: "Fig. 2. The human insert force".into(),
+            x_label: "time (s)".into(),
+            y_label: "force (N)".into(),
+            log_y: false,
+            series: vec![
+                Series { label: "F_h1".into(), points: vec![(0.0, 0.0), (1.0, 2.0)] },
+                Series { label: "F_h2".into(), points: vec![(0.0, 0.0), (1.0, second)] },
+            ],
+            references: Vec::new(),
+        };
+        let fig = |second| Figure {
+            stem: "fig02_human_force".into(),
+            caption: "Fig. 2. The human insert force".into(),
+            plot: lines(second),
+        };
+        let one = one_curve_for_equal_ones(Some(fig(2.0))).expect("figure");
+        let Plot::Lines { series, title, .. } = &one.plot else { panic!("lines") };
+        assert_eq!(series.len(), 1);
+        assert_eq!(series[0].label, "F_h1 = F_h2");
+        assert_eq!(one.caption, "Fig. 2. The human insert force (F_h1 = F_h2: one curve)");
+        assert_eq!(title, &one.caption);
+        let two = one_curve_for_equal_ones(Some(fig(3.0))).expect("figure");
+        let Plot::Lines { series, .. } = &two.plot else { panic!("lines") };
+        assert_eq!(series.len(), 2, "different curves stay two");
     }
 }
