@@ -49,7 +49,8 @@ def without(j, keys):
     return {k: v for k, v in j.items() if k not in keys}
 # paper: every file's hash but the summaries and sim.json (they hold the run id),
 # which are kept whole without it.
-paper = {"files": files(f"{work}/paper", {"summary.json", "sim.json"}),
+paper = {"files": {k: v for k, v in files(f"{work}/paper", {"summary.json", "sim.json"}).items()
+                   if k != "report.html"},
          "summaries": {c: without(json.load(open(f"{work}/paper/{c}/summary.json")), {"run_id"})
                        for c in sorted(os.listdir(f"{work}/paper")) if os.path.isdir(f"{work}/paper/{c}")},
          "sim": without(json.load(open(f"{work}/paper/sim.json")), {"run_id"})}

@@ -166,6 +166,17 @@ fn a_run_draws_the_achieved_delay_and_the_safety_states() {
     linked_figures(&out);
 }
 
+/// The block of `docs/PAPER.md` between `<!-- NAME:begin -->` and
+/// `<!-- NAME:end -->`.
+fn paper_md_block(name: &str) -> String {
+    let md = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/PAPER.md"))
+        .expect("docs/PAPER.md");
+    let begin = format!("<!-- {name}:begin -->\n");
+    let start = md.find(&begin).unwrap_or_else(|| panic!("PAPER.md has no {begin}")) + begin.len();
+    let end = md[start..].find(&format!("<!-- {name}:end -->")).expect("end marker") + start;
+    md[start..end].to_string()
+}
+
 #[test]
 fn the_paper_is_reproduced_in_one_command_with_its_figures_in_its_order() {
     let tmp = tempfile::tempdir().expect("tmp");
@@ -174,19 +185,80 @@ fn the_paper_is_reproduced_in_one_command_with_its_figures_in_its_order() {
     c.args(["paper", "--out"]).arg(&out);
     let o = run_with_watchdog(c, LIMIT);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let stems = linked_figures(&out);
-    let numbers: Vec<u32> =
-        stems.iter().filter_map(|s| s.strip_prefix("fig")?.get(..2)?.parse().ok()).collect();
-    assert_eq!(numbers, (2..=22).collect::<Vec<u32>>(), "figures 2 to 22, in order: {stems:?}");
-    assert!(
-        stems.iter().position(|s| s.starts_with("fig22"))
-            < stems.iter().position(|s| s.starts_with("compare_"))
-    );
     let html = std::fs::read_to_string(out.join("report.html")).expect("html");
-    assert!(html.contains("Fig. 12. The position tracking errors at master side (NTSM vs NFTSM)"));
-    assert!(html.contains("What the paper claims"));
-    let svg = std::fs::read_to_string(out.join("fig03_master_errors_vs_pd.svg")).expect("svg");
-    for series in ["P+d1", "P+d2", "NFTSM1", "NFTSM2"] {
-        assert!(svg.contains(series), "fig03 lacks {series}");
+    assert!(html.starts_with("<!doctype html>") && html.ends_with("</html>\n"), "not a whole page");
+    assert!(!html.contains("http://") && !html.contains("https://"), "the page must work offline");
+    // Self-contained: every image is embedded, one for each figure of the
+    // directory, each the bytes of its PNG, in the paper's order.
+    let images: Vec<(&str, &str)> = html
+        .split("<h2>")
+        .skip(1)
+        .filter_map(|s| {
+            let (caption, rest) = s.split_once("</h2>")?;
+            let src = rest.split("<img src=\"").nth(1)?.split('"').next()?;
+            Some((caption, src))
+        })
+        .collect();
+    let svgs = std::fs::read_dir(&out)
+        .expect("dir")
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "svg"))
+        .count();
+    assert_eq!(images.len(), svgs, "one embedded image per figure");
+    assert!(!html.contains(".svg\""), "no figure is linked instead of embedded");
+    let numbers: Vec<u32> =
+        images.iter().filter_map(|(c, _)| c.strip_prefix("Fig. ")?.split('.').next()?.parse().ok()).collect();
+    assert_eq!(numbers, (2..=22).collect::<Vec<u32>>(), "figures 2 to 22, in order");
+    let fig = |n: u32| -> String {
+        let prefix = format!("fig{n:02}_");
+        std::fs::read_dir(&out)
+            .expect("dir")
+            .flatten()
+            .filter_map(|e| e.file_name().into_string().ok())
+            .find(|f| f.starts_with(&prefix) && f.ends_with(".png"))
+            .expect("png")
+    };
+    use base64::Engine as _;
+    let first = images[0].1.strip_prefix("data:image/png;base64,").expect("a PNG data URI");
+    let png = std::fs::read(out.join(fig(2))).expect("png");
+    assert_eq!(base64::engine::general_purpose::STANDARD.decode(first).expect("base64"), png);
+    // Every table, and the header naming what ran.
+    for heading in ["This report", "The paper&#x27;s claims", "Figure by figure"] {
+        let h = heading.replace("&#x27;", "'");
+        assert!(html.contains(&format!("<h2>{h}")), "no {h} table");
     }
+    assert!(html.matches("<table>").count() >= 3);
+    for field in ["date (UTC)", "commit ", "teleop paper --out", "nftsm completed", "Theorem 2"] {
+        assert!(html.contains(field), "the page lacks {field}");
+    }
+    // Each figure's CSV beside it, with its legend's columns.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("paper.json")).expect("paper.json"))
+            .expect("json");
+    let rows: Vec<teleop_viz::paper::PaperRow> =
+        serde_json::from_value(report["figures"].clone()).expect("rows");
+    assert_eq!(rows.len(), 21);
+    for r in &rows {
+        let csv = fig(u32::from(r.figure)).replace(".png", ".csv");
+        let text = std::fs::read_to_string(out.join(&csv)).expect("csv");
+        let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+        assert_eq!(header[0], "t_s", "{csv}");
+        for l in &r.teleop_legend {
+            assert!(header.contains(&l.as_str()), "{csv} lacks {l}");
+        }
+        assert_eq!(text.lines().count(), 6001, "{csv}: every tick");
+    }
+    // docs/PAPER.md holds the same tables as paper.json.
+    assert_eq!(
+        paper_md_block("figures"),
+        teleop_viz::paper::table_markdown(&rows),
+        "docs/PAPER.md's figure table is not paper.json's (paste teleop_viz::paper::table_markdown of a fresh run)"
+    );
+    let claims: Vec<teleop_viz::paper::Claim> =
+        serde_json::from_value(report["claims"].clone()).expect("claims");
+    assert_eq!(
+        paper_md_block("claims"),
+        teleop_viz::paper::markdown(&teleop_viz::paper::claim_cells(&claims)),
+        "docs/PAPER.md's claims table is not paper.json's"
+    );
 }

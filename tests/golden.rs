@@ -40,6 +40,13 @@
 //! logs) to the golden `soak.json`; every other value is unchanged. Its logs
 //! are of format 8: no `timeliness` (their soak ticks did not log the remote
 //! sample) and no verdict (the soak ran before verdicts).
+//! Issue 25 redrew the paper's figures 2-22 as the paper draws them, added
+//! each one's CSV, `paper.json` and `paper.md`, and renamed Figs. 5, 8 and 11
+//! (`fig05_torques_pd`: the baseline's torques). Those files' hashes in
+//! `paper.json` were rewritten; the summaries, `sim.json`, every controller's
+//! CSVs, pages and figures and the comparison figures were checked unchanged.
+//! The top `report.html` is no longer hashed: it names its date and commit
+//! (tests/figures.rs checks what it holds).
 
 mod support;
 
@@ -215,7 +222,9 @@ fn the_paper_command_is_unchanged() {
     let out = run_with_watchdog(cmd, Duration::from_secs(180));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let g = read_json(&golden("paper.json"));
-    check_files(&g, dir.path(), &["summary.json", "sim.json"]);
+    // The top page names its date and commit (issue 25): tests/figures.rs
+    // checks what it holds.
+    check_files(&g, dir.path(), &["summary.json", "sim.json", "report.html"]);
     let summaries = g["summaries"].as_object().expect("summaries");
     assert_eq!(summaries.len(), 6, "six controllers");
     for (controller, want) in summaries {

@@ -137,6 +137,53 @@ pub fn write_side_csv(path: &Path, records: &[TickRecord<2>]) -> Result<()> {
     w.finish()
 }
 
+/// A side's CSV read back as columns of numbers, by header name (a text
+/// column, `state`, reads as NaN). What a figure of the paper draws is taken
+/// from here, so that it is exactly what the run recorded (issue 25).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Columns {
+    names: Vec<String>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Columns {
+    /// The column `name`, if the file has it.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.names.iter().position(|n| n == name).map(|i| self.values[i].as_slice())
+    }
+
+    /// Rows read.
+    pub fn len(&self) -> usize {
+        self.values.first().map_or(0, Vec::len)
+    }
+
+    /// No rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Columns built in memory (tests, figures of data not from a file).
+    pub fn from_named(columns: Vec<(String, Vec<f64>)>) -> Self {
+        let (names, values) = columns.into_iter().unzip();
+        Self { names, values }
+    }
+}
+
+/// Reads a CSV written by [`RecordWriter`] (or any CSV with a header) as
+/// [`Columns`].
+pub fn read_columns(path: &Path) -> Result<Columns> {
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let names: Vec<String> = r.headers()?.iter().map(str::to_string).collect();
+    let mut values = vec![Vec::new(); names.len()];
+    for row in r.records() {
+        let row = row.with_context(|| format!("reading {}", path.display()))?;
+        for (col, cell) in values.iter_mut().zip(row.iter()) {
+            col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
+        }
+    }
+    Ok(Columns { names, values })
+}
+
 #[cfg(test)]
 mod tests {
     use super::push_shortest;

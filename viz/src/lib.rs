@@ -9,8 +9,10 @@
 //! - [`soak`]: a soak's plots and `soak.html`.
 //! - [`sweep`]: a sweep's figures and `sweep.html`.
 
+pub mod chart;
 pub mod figures;
 pub mod pages;
+pub mod paper;
 pub mod plots;
 pub mod soak;
 pub mod sweep;

@@ -205,7 +205,7 @@ where
 }
 
 /// An axis label: no decimals at or above 10, at most two below.
-fn number(v: f64) -> String {
+pub(crate) fn number(v: f64) -> String {
     // No "-0" where an axis crosses zero.
     let v = if v.abs() < 1e-9 { 0.0 } else { v };
     if v.abs() >= 10.0 || v == v.trunc() {
@@ -216,7 +216,7 @@ fn number(v: f64) -> String {
     }
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bytes are a valid TrueType font; an error here would only mean PNGs
@@ -446,6 +446,14 @@ pub enum Section {
     Figures(Vec<(String, String)>),
     /// Links: caption, `(href, text)`.
     Links(String, Vec<(String, String)>),
+    /// Paragraphs of text (wrapped): caption, paragraphs.
+    Text(String, Vec<String>),
+    /// A table of text (left-aligned, wrapped cells): caption, rows (the
+    /// first row the header).
+    TextTable(String, Vec<Vec<String>>),
+    /// Figures embedded in the page (it needs no other file): `(caption,
+    /// PNG bytes)` each.
+    Embedded(Vec<(String, Vec<u8>)>),
 }
 
 /// A self-contained HTML page (no script, no network: it works opened from
@@ -487,6 +495,39 @@ pub fn page(title: &str, sections: &[Section]) -> String {
                         "<h2>{c}</h2>\n<p><a href=\"{stem}.png\"><img src=\"{stem}.svg\" alt=\"{c}\"></a></p>",
                         c = html_escape(caption),
                         stem = html_escape(stem)
+                    );
+                }
+            }
+            Section::Text(caption, paragraphs) => {
+                let _ = writeln!(s, "<h2>{}</h2>", html_escape(caption));
+                for p in paragraphs {
+                    let _ = writeln!(s, "<p>{}</p>", html_escape(p));
+                }
+            }
+            Section::TextTable(caption, rows) => {
+                let _ = writeln!(s, "<h2>{}</h2>\n<table>", html_escape(caption));
+                for (i, row) in rows.iter().enumerate() {
+                    let cell = if i == 0 { "th" } else { "td" };
+                    s.push_str("<tr>");
+                    for c in row {
+                        let _ = write!(
+                            s,
+                            "<{cell} style=\"text-align: left; vertical-align: top\">{}</{cell}>",
+                            html_escape(c)
+                        );
+                    }
+                    s.push_str("</tr>\n");
+                }
+                s.push_str("</table>\n");
+            }
+            Section::Embedded(figures) => {
+                use base64::Engine as _;
+                for (caption, png) in figures {
+                    let data = base64::engine::general_purpose::STANDARD.encode(png);
+                    let _ = writeln!(
+                        s,
+                        "<h2>{c}</h2>\n<p><img src=\"data:image/png;base64,{data}\" alt=\"{c}\"></p>",
+                        c = html_escape(caption)
                     );
                 }
             }
