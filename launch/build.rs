@@ -1,6 +1,7 @@
 //! Records the commit Teleop is built from (`TELEOP_COMMIT`), for the pages it
 //! writes (issue 25: a report names the code that made it). Outside a git
-//! checkout, or without git, it is `unknown`.
+//! checkout, or without git, it is `unknown`. Edits not yet committed are not
+//! marked: a fresh clone's build names exactly its code.
 
 use std::process::Command;
 

@@ -228,7 +228,7 @@ fn the_paper_is_reproduced_in_one_command_with_its_figures_in_its_order() {
         assert!(html.contains(&format!("<h2>{h}")), "no {h} table");
     }
     assert!(html.matches("<table>").count() >= 3);
-    for field in ["date (UTC)", "commit ", "teleop paper --out", "nftsm completed", "Theorem 2"] {
+    for field in [">date<", " UTC<", "commit ", "teleop paper --out", "nftsm completed", "Theorem 2"] {
         assert!(html.contains(field), "the page lacks {field}");
     }
     // Each figure's CSV beside it, with its legend's columns.
@@ -247,6 +247,23 @@ fn the_paper_is_reproduced_in_one_command_with_its_figures_in_its_order() {
             assert!(header.contains(&l.as_str()), "{csv} lacks {l}");
         }
         assert_eq!(text.lines().count(), 6001, "{csv}: every tick");
+        // Every value drawn lies inside the axes drawn, and the paper's axis
+        // is inside those.
+        let [lo, hi] = r.drawn_axis;
+        assert!(
+            lo <= r.paper_axis[0] && hi >= r.paper_axis[1],
+            "{csv}: {:?} {:?}",
+            r.drawn_axis,
+            r.paper_axis
+        );
+        for line in text.lines().skip(1) {
+            let mut cells = line.split(',').map(|c| c.parse::<f64>().expect("number"));
+            let t = cells.next().expect("t_s");
+            assert!((0.0..=6.0).contains(&t), "{csv}: t = {t}");
+            for v in cells.filter(|v| v.is_finite()) {
+                assert!(v >= lo - 1e-3 && v <= hi + 1e-3, "{csv}: {v} outside [{lo}, {hi}]");
+            }
+        }
     }
     // docs/PAPER.md holds the same tables as paper.json.
     assert_eq!(

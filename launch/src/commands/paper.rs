@@ -16,7 +16,7 @@ use teleop_common::vocab::PerRole;
 use teleop_record::rows::read_columns;
 
 use crate::simulate::{ControllerChoice, SimConfig, print_results, simulate_config_traced};
-use teleop_record::summary::{Summary, comparison_table};
+use teleop_record::summary::{Summary, comparison_cells};
 use teleop_viz::figures::{Traces, write};
 use teleop_viz::paper::{self, Claim, PaperRow, RunColumns};
 use teleop_viz::plots::{Section, page};
@@ -88,7 +88,7 @@ fn sections(
         Section::TextTable("This report".into(), header(out, summaries, code)),
         Section::Text("What the paper claims, and what Teleop measured".into(), vec![intro()]),
         Section::TextTable("The paper's claims".into(), paper::claim_cells(claims)),
-        Section::Pre("Teleop's runs of the paper's scenario".into(), comparison_table(summaries)),
+        Section::Table("Teleop's runs of the paper's scenario".into(), comparison_cells(summaries)),
         Section::Text("Theorem 2's predicted time".into(), vec![THEOREM2.into()]),
         Section::TextTable(
             "Figure by figure: the paper's and Teleop's (docs/PAPER.md derives every difference)".into(),
@@ -181,7 +181,7 @@ fn intro() -> String {
 /// The page's header: when, which Teleop, what was run and how it ended.
 fn header(out: &Path, summaries: &[Summary], code: ExitCode) -> Vec<Vec<String>> {
     let now = time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
+        .format(time::macros::format_description!("[year]-[month]-[day] [hour]:[minute]:[second] UTC"))
         .unwrap_or_else(|_| "unknown".into());
     let outcomes: Vec<String> = summaries
         .iter()
@@ -198,7 +198,7 @@ fn header(out: &Path, summaries: &[Summary], code: ExitCode) -> Vec<Vec<String>>
         .collect();
     let exit = if code == ExitCode::SUCCESS { "0" } else { "non-zero (see the comparison table)" };
     [
-        ("date (UTC)", now),
+        ("date", now),
         ("Teleop", format!("{} (commit {})", env!("CARGO_PKG_VERSION"), env!("TELEOP_COMMIT"))),
         ("command", format!("teleop paper --out {}", out.display())),
         ("scenario", "paper (scenarios/paper.toml; MODEL §8): T_m = T_s = 0.6 s, 6 s at 1 kHz".into()),

@@ -11,7 +11,9 @@ pub use safety::{
     EventKind, EventRecord, Fault, FaultCause, ModeSpan, RunOutcome, SafetySummary, SideSafety,
     UNRESUMED_EXIT, channel_watch, side_faults,
 };
-pub use table::{comparison_table, runtime_table, safety_lines, stall_lines, timeliness_lines};
+pub use table::{
+    comparison_cells, comparison_table, runtime_table, safety_lines, stall_lines, timeliness_lines,
+};
 
 use serde::{Deserialize, Serialize};
 

@@ -76,6 +76,29 @@ pub fn comparison_table(rows: &[Summary]) -> String {
     out
 }
 
+/// [`comparison_table`] as cells, for an HTML table: a header row, then one
+/// row per run with the same numbers at the same precision.
+pub fn comparison_cells(rows: &[Summary]) -> Vec<Vec<String>> {
+    let mut head = vec!["controller".to_string()];
+    for (what, unit) in [("max |e|", "rad"), ("IAE", "rad s")] {
+        head.extend(["em1", "em2", "es1", "es2"].map(|n| format!("{what} {n} ({unit})")));
+    }
+    head.extend(["tm1", "tm2", "ts1", "ts2"].map(|n| format!("max |tau| {n} (N m)")));
+    head.push("settle (s)".into());
+    head.push("Thm 2 T (s)".into());
+    let mut out = vec![head];
+    for s in rows {
+        let mut row = vec![s.controller_label()];
+        row.extend(s.max_abs_err.iter().map(|v| format!("{v:.4}")));
+        row.extend(s.iae.iter().map(|v| format!("{v:.4}")));
+        row.extend(s.max_abs_tau.iter().map(|v| format!("{v:.1}")));
+        row.push(opt(s.settle_time_s, 3));
+        row.push(theorem2_cell(s));
+        out.push(row);
+    }
+    out
+}
+
 fn q(x: &Option<Quantiles>, f: fn(&Quantiles) -> f64) -> String {
     x.as_ref().map_or_else(|| "-".into(), |v| format!("{:.1}", f(v)))
 }

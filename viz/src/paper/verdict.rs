@@ -41,6 +41,9 @@ pub struct PaperRow {
     pub paper_axis: [f64; 2],
     /// Teleop's legend.
     pub teleop_legend: Vec<String>,
+    /// The axis Teleop draws `[first tick, last tick]`: the paper's, widened
+    /// by its step where the data need it.
+    pub drawn_axis: [f64; 2],
     /// Teleop's data range `[lowest, highest]`, to 3 decimals.
     pub teleop_range: [f64; 2],
     /// How they compare.
@@ -89,6 +92,7 @@ pub fn rows(figures: &[PaperFigure]) -> Vec<PaperRow> {
                     .filter(|c| c.in_legend)
                     .map(|c| c.label.clone())
                     .collect(),
+                drawn_axis: [round3(f.chart.y.lo), round3(f.chart.y.hi)],
                 teleop_range: [round3(range.0), round3(range.1)],
                 fit,
                 reason,
@@ -168,23 +172,26 @@ fn faster(a: Option<f64>, b: Option<f64>) -> bool {
     }
 }
 
-/// The largest change of `name`'s columns over the run's last second, as a
-/// share of their range over the whole run (0: constant at the end).
+/// The largest change of `names`' columns over the run's last second, as a
+/// share of the range all of them span over the whole run (the figure's
+/// scale: 0 is flat at the end).
 fn last_second_change(run: &Columns, names: &[String], dt_s: f64) -> f64 {
     let last = (1.0 / dt_s).round() as usize;
-    names
+    let extent =
+        |c: &[f64]| c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+    let columns: Vec<&[f64]> = names.iter().filter_map(|n| run.get(n)).filter(|c| c.len() > last).collect();
+    let (lo, hi) = columns
         .iter()
-        .filter_map(|n| run.get(n))
-        .filter(|c| c.len() > last)
+        .map(|c| extent(c))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), (a, b)| (l.min(a), h.max(b)));
+    let moved = columns
+        .iter()
         .map(|c| {
-            let (lo, hi) =
-                c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
-            let tail = &c[c.len() - last..];
-            let (tl, th) =
-                tail.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
-            if hi > lo { (th - tl) / (hi - lo) } else { 0.0 }
+            let (a, b) = extent(&c[c.len() - last..]);
+            b - a
         })
-        .fold(0.0, f64::max)
+        .fold(0.0, f64::max);
+    if hi > lo { moved / (hi - lo) } else { 0.0 }
 }
 
 /// The share of a quantity's range it may still move over the last second
@@ -270,8 +277,8 @@ fn convergence_claims(nftsm: &RunColumns, dt_s: f64) -> Vec<Claim> {
             claim: claim.into(),
             figures: figures.into(),
             measured: format!(
-                "largest change over the last second, as a share of the run's range: master {:.1} %, slave {:.1} % \
-                 (converged: under {:.0} %)",
+                "largest change over the last second, as a share of the range the figure spans: master {:.1} %, \
+                 slave {:.1} % (converged: under {:.0} %)",
                 change.master * 100.0,
                 change.slave * 100.0,
                 CONVERGED_SHARE * 100.0
