@@ -68,21 +68,143 @@ fn every_row_is_the_simulation_of_its_point() {
             );
         }
         assert_eq!(row["settle_time_s"].parse::<f64>().ok(), one.settle_time_s, "point {}", row["index"]);
-        let want = if one.settle_time_s.is_some() { "settled" } else { "unsettled" };
-        assert_eq!(row["outcome"], want, "point {}: the outcome column", row["index"]);
+        // A 6 s run (the paper's scenario) is `settled` if it settled a
+        // second or more before its end (MODEL §10).
+        let settled = one.settle_time_s.is_some_and(|t| t <= 5.0);
+        assert_eq!(row["outcome"] == "settled", settled, "point {}: the outcome column", row["index"]);
     }
-    // The P+d points do not settle in 6 s at these delays, the NFTSM ones do.
+    // The P+d points do not settle in 6 s at these delays, the NFTSM ones do;
+    // P+d's are classified by their envelopes.
+    assert!(rows.iter().all(|r| (r["controller"] == "nftsm") == (r["outcome"] == "settled")), "{rows:?}");
     assert!(
-        rows.iter().any(|r| r["outcome"] == "settled") && rows.iter().any(|r| r["outcome"] == "unsettled")
+        rows.iter()
+            .all(|r| ["settled", "converging", "oscillating", "unstable"].contains(&r["outcome"].as_str()))
     );
     let html = std::fs::read_to_string(out.join("sweep.html")).expect("sweep.html");
     assert!(
         html.contains("Ranking")
             && html.contains("heat_iae_total_nftsm.svg")
-            && html.contains("heat_settled_pd.svg")
+            && html.contains("outcome_pd.svg")
+            && html.contains("boundary.svg")
     );
-    let png = std::fs::read(out.join("heat_settled_pd.png")).expect("png");
+    // Stability first: the boundary and the outcome maps before the metrics.
+    let at = |f: &str| html.find(f).unwrap_or_else(|| panic!("{f} on the page"));
+    assert!(
+        at("boundary.svg") < at("outcome_nftsm.svg") && at("outcome_pd.svg") < at("heat_iae_total_nftsm.svg")
+    );
+    let png = std::fs::read(out.join("outcome_pd.png")).expect("png");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+/// The paper's scenario with its free tail, the base of the sweeps in
+/// `scenarios/` (18 s: the thirds MODEL §10 compares are the push and two
+/// free ones).
+fn paper_tail() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-tail.toml").display().to_string()
+}
+
+/// Each outcome class of MODEL §10 from a run built to produce it, the
+/// classes read from the run's own signals: FTSM (NFTSM', eq. 46) becomes a
+/// growing oscillation at 200 ms of delay each way, saturates its torque at
+/// 300 ms and leaves the arm's range at 600 ms; P+d holds a constant error
+/// against Coulomb friction without delay (bounded, not decaying) and
+/// converges slowly with it; NFTSM settles; and P+d asked for more torque than
+/// a 6 N m limit gives saturates where the paper's 100 N m lets it converge.
+#[test]
+fn each_outcome_class_comes_from_a_run_built_to_produce_it() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let base = paper_tail();
+    let s = spec(
+        tmp.path(),
+        "classes.toml",
+        &format!(
+            "base = {base:?}\ncontrollers = [\"ftsm\", \"pd\", \"nftsm\"]\nmode = \"zip\"\n[axes]\n\
+             \"network.tm_s\" = [0.0, 0.2, 0.3, 0.6]\n\"network.ts_s\" = [0.0, 0.2, 0.3, 0.6]\n"
+        ),
+    );
+    let out = tmp.path().join("classes");
+    ok(&sweep(&[&s, "--no-plots", "--out", out.to_str().expect("utf8")]));
+    let points = rows(&out.join("sweep.csv"));
+    let outcome = |c: &str, t: &str| {
+        points
+            .iter()
+            .find(|r| r["controller"] == c && r["network.tm_s"] == t)
+            .unwrap_or_else(|| panic!("{c} at {t}"))
+    };
+    for (c, t, want) in [
+        ("ftsm", "0.0", "settled"),
+        ("ftsm", "0.2", "unstable"),
+        ("ftsm", "0.3", "saturated"),
+        ("ftsm", "0.6", "diverged"),
+        ("pd", "0.0", "oscillating"),
+        ("pd", "0.2", "converging"),
+        ("pd", "0.6", "converging"),
+        ("nftsm", "0.6", "settled"),
+    ] {
+        assert_eq!(outcome(c, t)["outcome"], want, "{c} at {t} s each way: {:?}", outcome(c, t));
+    }
+    // A converging point carries its fitted decay and the time it would
+    // settle, past the horizon; a settled one its settle time, before it.
+    let slow = outcome("pd", "0.2");
+    let rate: f64 = slow["decay_rate_per_s"].parse().expect("decay rate");
+    let when: f64 = slow["predicted_settle_s"].parse().expect("predicted settle");
+    assert!(rate > 0.0 && when > 18.0, "{slow:?}");
+    let settled: f64 = outcome("nftsm", "0.6")["settle_time_s"].parse().expect("settle time");
+    assert!(settled < 17.0 && outcome("nftsm", "0.6")["decay_rate_per_s"].is_empty());
+    // The unstable FTSM point dipped under the threshold at its very end: its
+    // summary's settle time is kept, but it is not settled.
+    let late = outcome("ftsm", "0.2");
+    assert!(late["settle_time_s"].parse::<f64>().is_ok_and(|t| t > 17.0), "{late:?}");
+
+    let sat = spec(
+        tmp.path(),
+        "saturated.toml",
+        &format!(
+            "base = {base:?}\ncontrollers = [\"pd\"]\n[axes]\n\"safety.max_torque_nm\" = [6.0, 100.0]\n"
+        ),
+    );
+    let out = tmp.path().join("saturated");
+    ok(&sweep(&[&sat, "--no-plots", "--out", out.to_str().expect("utf8")]));
+    let limits = rows(&out.join("sweep.csv"));
+    assert_eq!(limits[0]["outcome"], "saturated", "P+d at a 6 N m limit: {:?}", limits[0]);
+    assert_eq!(limits[1]["outcome"], "converging", "P+d at the paper's 100 N m: {:?}", limits[1]);
+}
+
+/// The boundary overlay has one series per controller (one row each, for a
+/// sweep over delay and seeds), `sweep.json` and the page carry the ranking
+/// over every point, and the rate is printed rounded.
+#[test]
+fn the_overlay_has_a_series_per_controller_and_the_ranking_every_point() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let base = paper_tail();
+    let s = spec(
+        tmp.path(),
+        "delay.toml",
+        &format!(
+            "base = {base:?}\ncontrollers = [\"nftsm\", \"ftsm\", \"pd\"]\nprofile = \"wan-jitter\"\n[axes]\n\
+             \"profile.delay.ms\" = [0.0, 150.0, 300.0]\n\"profile.seed\" = [1, 2]\n"
+        ),
+    );
+    let out = tmp.path().join("d");
+    let stdout = ok(&sweep(&[&s, "--out", out.to_str().expect("utf8")]));
+    let rate = stdout.lines().find(|l| l.starts_with("18 points in ")).unwrap_or_else(|| panic!("{stdout}"));
+    let tail = rate.rsplit_once('(').expect("rate").1;
+    let digits = tail.trim_end_matches(" points/s)");
+    assert!(digits.split_once('.').is_some_and(|(_, d)| d.len() == 1), "rounded to 0.1: {rate}");
+    let svg = std::fs::read_to_string(out.join("boundary.svg")).expect("boundary.svg");
+    for c in ["nftsm", "ftsm", "pd"] {
+        assert!(svg.contains(&format!(">\n{c}\n</text>")), "{c} in the overlay");
+    }
+    // The ranking on the page counts every point of each controller.
+    let html = std::fs::read_to_string(out.join("sweep.html")).expect("page");
+    let ranking = &html[html.find("Ranking over every point").expect("ranking")..];
+    let ranking = &ranking[..ranking.find("</table>").expect("table end")];
+    for c in ["nftsm", "ftsm", "pd"] {
+        assert!(ranking.contains(&format!("<td>{c}</td><td>6</td>")), "6 points of {c}: {ranking}");
+    }
+    assert_eq!(ranking.matches("<tr><td>").count(), 3, "a row per controller: {ranking}");
+    assert!(html.find("Stability boundaries") < html.find("outcome_nftsm.svg"));
+    assert!(html.contains("delay (ms)") && !html.contains("<th>profile.delay.ms</th>"));
 }
 
 #[test]

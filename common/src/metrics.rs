@@ -16,6 +16,73 @@ pub const SETTLE_THRESHOLD_RAD: f64 = 0.02;
 /// measured sliding time of Theorem 2 (MODEL §9).
 pub const SURFACE_THRESHOLD: f64 = 0.01;
 
+/// The first window of a [`PeakEnvelope`] (s).
+pub const ENVELOPE_WINDOW_S: f64 = 0.25;
+
+/// The most windows a [`PeakEnvelope`] keeps: past it, neighbours merge and
+/// the window doubles.
+pub const ENVELOPE_MAX_WINDOWS: usize = 64;
+
+/// The peak `|e|` (every joint, both sides) of each window of a run: how the
+/// error's envelope grows or decays, which the sweep's outcomes read (MODEL
+/// §10). The windows start [`ENVELOPE_WINDOW_S`] long; when a run would need
+/// more than [`ENVELOPE_MAX_WINDOWS`], neighbours merge (by their maximum) and
+/// the window doubles, so the envelope is bounded whatever the run's length,
+/// and it never allocates after it is made. A non-finite error is an infinite
+/// peak.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeakEnvelope {
+    window_ticks: u64,
+    dt_s: f64,
+    peaks: Vec<f64>,
+}
+
+impl PeakEnvelope {
+    /// An empty envelope for ticks of `dt_s`.
+    pub fn new(dt_s: f64) -> Self {
+        Self {
+            window_ticks: ((ENVELOPE_WINDOW_S / dt_s).round() as u64).max(1),
+            dt_s,
+            peaks: Vec::with_capacity(ENVELOPE_MAX_WINDOWS),
+        }
+    }
+
+    /// Adds `|e|` = `v` at tick `k`.
+    pub fn observe(&mut self, k: u64, v: f64) {
+        let v = if v.is_nan() { f64::INFINITY } else { v.abs() };
+        let mut i = (k / self.window_ticks) as usize;
+        while i >= ENVELOPE_MAX_WINDOWS {
+            self.merge();
+            i = (k / self.window_ticks) as usize;
+        }
+        while self.peaks.len() <= i {
+            self.peaks.push(0.0);
+        }
+        self.peaks[i] = self.peaks[i].max(v);
+    }
+
+    /// Neighbours merged, the window doubled (in place: no allocation).
+    fn merge(&mut self) {
+        let n = self.peaks.len().div_ceil(2);
+        for i in 0..n {
+            let b = self.peaks.get(2 * i + 1).copied().unwrap_or(0.0);
+            self.peaks[i] = self.peaks[2 * i].max(b);
+        }
+        self.peaks.truncate(n);
+        self.window_ticks *= 2;
+    }
+
+    /// The window's length (s).
+    pub fn window_s(&self) -> f64 {
+        self.window_ticks as f64 * self.dt_s
+    }
+
+    /// Each window's peak `|e|` (rad), from `t = 0`.
+    pub fn peaks(&self) -> &[f64] {
+        &self.peaks
+    }
+}
+
 /// Where a joint first came within [`SURFACE_THRESHOLD`] of its surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceReached {
@@ -40,6 +107,8 @@ pub struct RunMetrics<const N: usize> {
     last_unsettled: Option<u64>,
     surface_reached: [[Option<SurfaceReached>; N]; 2],
     final_q: [[f64; N]; 2],
+    envelope: PeakEnvelope,
+    max_abs_q: f64,
 }
 
 impl<const N: usize> RunMetrics<N> {
@@ -55,6 +124,8 @@ impl<const N: usize> RunMetrics<N> {
             last_unsettled: None,
             surface_reached: [[None; N]; 2],
             final_q: [[f64::NAN; N]; 2],
+            envelope: PeakEnvelope::new(dt_s),
+            max_abs_q: 0.0,
         }
     }
 
@@ -73,8 +144,12 @@ impl<const N: usize> RunMetrics<N> {
             Role::Slave => 1,
         };
         let mut unsettled = false;
+        let mut peak = 0.0_f64;
         for j in 0..N {
             let e = r.e[j].abs();
+            peak = if e.is_nan() { f64::INFINITY } else { peak.max(e) };
+            let q = r.q[j].abs();
+            self.max_abs_q = if q.is_nan() { f64::INFINITY } else { self.max_abs_q.max(q) };
             self.max_abs_err[side][j] = self.max_abs_err[side][j].max(e);
             self.iae[side][j] += e * self.dt_s;
             self.max_abs_tau[side][j] = self.max_abs_tau[side][j].max(r.tau[j].abs());
@@ -83,6 +158,7 @@ impl<const N: usize> RunMetrics<N> {
                 self.surface_reached[side][j] = Some(SurfaceReached { t_s: r.t_s, e: r.e[j] });
             }
         }
+        self.envelope.observe(r.k, peak);
         if unsettled {
             self.last_unsettled = Some(self.last_unsettled.map_or(r.k, |k| k.max(r.k)));
         }
@@ -133,6 +209,17 @@ impl<const N: usize> RunMetrics<N> {
             (Some(k), Some(last)) if k >= last => None,
             (Some(k), _) => Some((k + 1) as f64 * self.dt_s),
         }
+    }
+
+    /// The peak `|e|` per window of the run ([`PeakEnvelope`]).
+    pub fn envelope(&self) -> &PeakEnvelope {
+        &self.envelope
+    }
+
+    /// The largest `|q|` of any joint of either arm (rad); infinite if one went
+    /// non-finite.
+    pub fn max_abs_q(&self) -> f64 {
+        self.max_abs_q
     }
 
     /// Where each joint first reached its surface, `[m…, s…]`.

@@ -16,6 +16,8 @@ use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 
+mod heatmap;
+
 /// Figure size (px) of every plot.
 const SIZE: (u32, u32) = (960, 540);
 
@@ -106,7 +108,26 @@ pub enum Plot<'a> {
         y_ticks: Vec<String>,
         /// `cells[row][column]`.
         cells: Vec<Vec<Option<f64>>>,
+        /// How a value is coloured, shown in a bar right of the grid.
+        scale: HeatScale,
     },
+}
+
+/// How a [`Plot::Heatmap`] colours its cells.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HeatScale {
+    /// Viridis-like from `lo` to `hi` (one scale for every map of a metric,
+    /// so that maps compare), its colour bar labelled `label`.
+    Continuous {
+        /// The value of the darkest colour.
+        lo: f64,
+        /// The value of the brightest colour.
+        hi: f64,
+        /// The bar's label (the metric, with its unit).
+        label: String,
+    },
+    /// A value `i` is category `i`: its colour and name, in the legend.
+    Categories(Vec<(String, RGBColor)>),
 }
 
 impl Plot<'_> {
@@ -115,93 +136,6 @@ impl Plot<'_> {
             Plot::Histogram { title, .. } | Plot::Lines { title, .. } | Plot::Heatmap { title, .. } => title,
         }
     }
-}
-
-/// A colour for `t` in `[0, 1]` on a viridis-like scale (dark blue to yellow).
-fn scale(t: f64) -> RGBColor {
-    const STOPS: [(f64, (f64, f64, f64)); 5] = [
-        (0.0, (68.0, 1.0, 84.0)),
-        (0.25, (59.0, 82.0, 139.0)),
-        (0.5, (33.0, 145.0, 140.0)),
-        (0.75, (94.0, 201.0, 98.0)),
-        (1.0, (253.0, 231.0, 37.0)),
-    ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
-    let i = STOPS.iter().position(|s| s.0 >= t).unwrap_or(STOPS.len() - 1).max(1);
-    let ((t0, a), (t1, b)) = (STOPS[i - 1], STOPS[i]);
-    let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
-}
-
-fn draw_heatmap<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &Plot<'_>) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let Plot::Heatmap { title, x_label, y_label, x_ticks, y_ticks, cells } = plot else {
-        return Ok(());
-    };
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing {title}: {e}");
-    let (nx, ny) = (x_ticks.len().max(1), y_ticks.len().max(1));
-    let values: Vec<f64> = cells.iter().flatten().flatten().copied().filter(|v| v.is_finite()).collect();
-    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(72)
-        .build_cartesian_2d(0f64..nx as f64, 0f64..ny as f64)
-        .map_err(e)?;
-    // The axes carry the grid's values, one under each column and beside each
-    // row (drawn by hand: plotters places numeric labels where it likes).
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_labels(0)
-        .y_labels(0)
-        .x_desc(x_label.as_str())
-        .y_desc(y_label.as_str())
-        .draw()
-        .map_err(e)?;
-    let font = ("sans-serif", 13).into_font();
-    let anchor = |h, v| font.clone().color(&BLACK).pos(plotters::style::text_anchor::Pos::new(h, v));
-    use plotters::style::text_anchor::{HPos, VPos};
-    for (i, t) in x_ticks.iter().enumerate() {
-        let (px, py) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
-        root.draw(&Text::new(t.clone(), (px, py + 6), anchor(HPos::Center, VPos::Top))).map_err(e)?;
-    }
-    for (i, t) in y_ticks.iter().enumerate() {
-        let (px, py) = chart.backend_coord(&(0.0, i as f64 + 0.5));
-        root.draw(&Text::new(t.clone(), (px - 6, py), anchor(HPos::Right, VPos::Center))).map_err(e)?;
-    }
-    for (row, line) in cells.iter().enumerate() {
-        for (col, cell) in line.iter().enumerate() {
-            let colour = match cell {
-                Some(v) if v.is_finite() => scale(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
-                _ => RGBColor(210, 210, 210),
-            };
-            let (x, y) = (col as f64, row as f64);
-            chart
-                .draw_series(std::iter::once(Rectangle::new([(x, y), (x + 1.0, y + 1.0)], colour.filled())))
-                .map_err(e)?;
-            let text = cell.filter(|v| v.is_finite()).map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
-            let dark =
-                cell.is_some_and(|v| hi > lo && (v - lo) / (hi - lo) < 0.6) || cell.is_some_and(|_| hi <= lo);
-            let style = ("sans-serif", 13).into_font().color(if dark { &WHITE } else { &BLACK });
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    text,
-                    (x + 0.5, y + 0.5),
-                    style.pos(plotters::style::text_anchor::Pos::new(
-                        plotters::style::text_anchor::HPos::Center,
-                        plotters::style::text_anchor::VPos::Center,
-                    )),
-                )))
-                .map_err(e)?;
-        }
-    }
-    Ok(())
 }
 
 /// An axis label: no decimals at or above 10, at most two below.
@@ -334,7 +268,7 @@ where
                 draw_lines(root, plot, 0.0..x_max, lo..hi)?;
             }
         }
-        Plot::Heatmap { .. } => draw_heatmap(root, plot)?,
+        Plot::Heatmap { .. } => heatmap::draw_heatmap(root, plot)?,
     }
     root.present().map_err(e)?;
     Ok(())

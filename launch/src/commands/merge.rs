@@ -17,26 +17,8 @@ use crate::results::{ResultsOf, convert_from, report_outcome, with_remote_outcom
 /// two hosts from both hosts' run directories.
 pub fn run(args: &MergeArgs) -> Result<ExitCode> {
     use teleop_common::control::Role;
-    let read = |dir: &Path, role: Role| -> Result<ProcessConfig> {
-        if !dir.is_dir() {
-            bail!("{}: no such directory", dir.display());
-        }
-        let path = dir.join(teleop_runtime::args::CONFIG_FILE);
-        // The error keeps its cause (`No such file or directory`).
-        let c = ProcessConfig::read(&path).map_err(anyhow::Error::new)?;
-        match &c.split {
-            Some(s) if s.role == role => Ok(c),
-            _ => bail!(
-                "{}: not the {} host's directory of a run across two hosts (its {} has no split with role {})",
-                dir.display(),
-                role.name(),
-                teleop_runtime::args::CONFIG_FILE,
-                role.name()
-            ),
-        }
-    };
-    let config = read(&args.master_dir, Role::Master)?;
-    let theirs = read(&args.slave_dir, Role::Slave)?;
+    let config = host_config(&args.master_dir, Role::Master)?;
+    let theirs = host_config(&args.slave_dir, Role::Slave)?;
     let link = config.split.as_ref().map_or(String::new(), |s| s.link.clone());
     if theirs.split.as_ref().map(|s| &s.link) != Some(&link) {
         bail!(
@@ -67,7 +49,14 @@ pub fn run(args: &MergeArgs) -> Result<ExitCode> {
         std::fs::copy(args.slave_dir.join(&name), remote.join(&name))
             .with_context(|| format!("copying {} into {}", name, remote.display()))?;
     }
-    let sc = config.scenario()?;
+    // The run's own copy of its scenario (checked against its hash): the
+    // directories may be merged on another machine, the original gone.
+    let sc = crate::simulate::scenario_of_run(
+        &args.master_dir,
+        config.scenario.as_deref(),
+        config.scenario_sha256.as_deref(),
+        &config.overrides,
+    )?;
     let Some(remote) = RemoteLogs::of(&args.master_dir, &link) else {
         bail!("{}: no slave.tlog: not the slave host's run directory", args.slave_dir.display());
     };
@@ -90,4 +79,25 @@ pub fn run(args: &MergeArgs) -> Result<ExitCode> {
     }
     crate::console::out(&format!("results in {}", args.master_dir.display()));
     Ok(report_outcome(&Verdict::of_summary(&report.summary, outcome.ending), &args.master_dir))
+}
+
+/// The process configuration of one host's directory of a run across two
+/// hosts, refused unless it is that role's.
+fn host_config(dir: &Path, role: teleop_common::control::Role) -> Result<ProcessConfig> {
+    if !dir.is_dir() {
+        bail!("{}: no such directory", dir.display());
+    }
+    let path = dir.join(teleop_runtime::args::CONFIG_FILE);
+    // The error keeps its cause (`No such file or directory`).
+    let c = ProcessConfig::read(&path).map_err(anyhow::Error::new)?;
+    match &c.split {
+        Some(s) if s.role == role => Ok(c),
+        _ => bail!(
+            "{}: not the {} host's directory of a run across two hosts (its {} has no split with role {})",
+            dir.display(),
+            role.name(),
+            teleop_runtime::args::CONFIG_FILE,
+            role.name()
+        ),
+    }
 }

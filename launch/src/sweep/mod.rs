@@ -137,6 +137,20 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
+/// How fast a sweep ran, as printed: `1800 points in 43.0 s (41.9 points/s)`.
+#[derive(Debug, Clone, Copy)]
+struct Rate {
+    points: usize,
+    elapsed_s: f64,
+}
+
+impl std::fmt::Display for Rate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let rate = self.points as f64 / self.elapsed_s.max(1e-9);
+        write!(f, "{} points in {:.1} s ({rate:.1} points/s)", self.points, self.elapsed_s)
+    }
+}
+
 /// `teleop sweep …`.
 pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     if let Some(SweepCmd::Merge { out, dirs, force, no_plots }) = &args.cmd {
@@ -212,6 +226,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| anyhow!("{e}"))?;
     let keep = args.keep_traces;
     let plots = !args.no_plots;
+    let started = std::time::Instant::now();
     let results: Vec<Result<()>> = pool.install(|| {
         todo.par_iter()
             .map(|&i| {
@@ -264,6 +279,10 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     });
     bar.finish_and_clear();
     results.into_iter().collect::<Result<Vec<()>>>()?;
+    let elapsed_s = started.elapsed().as_secs_f64();
+    if !todo.is_empty() {
+        crate::console::out(&format!("{}", Rate { points: todo.len(), elapsed_s }));
+    }
     let all = saved_points(out, &identity, spec.len())?;
     let expected = shard.map_or(spec.len(), |(s, n)| (0..spec.len()).filter(|i| i % n == s).count());
     if all.len() != expected {
@@ -406,4 +425,17 @@ fn merge(out: &Path, dirs: &[PathBuf], force: bool, plots: bool) -> Result<ExitC
     crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!("merged {} shards: results in {}", dirs.len(), out.display()));
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Rate;
+
+    #[test]
+    fn the_rate_is_printed_rounded() {
+        assert_eq!(
+            Rate { points: 1800, elapsed_s: 42.96 }.to_string(),
+            "1800 points in 43.0 s (41.9 points/s)"
+        );
+    }
 }

@@ -81,6 +81,19 @@ impl Theorem2 {
     }
 }
 
+/// The peak `|e|` of each window of a run (every joint, both sides), and how
+/// far any joint turned: what a sweep classifies a run by (MODEL §10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorEnvelope {
+    /// Each window's length (s).
+    pub window_s: f64,
+    /// Each window's peak `|e|` (rad), from `t = 0`; null where the error went
+    /// non-finite.
+    pub peak_abs_err_rad: Vec<Option<f64>>,
+    /// The largest `|q|` of any joint (rad); null if one went non-finite.
+    pub max_abs_q_rad: Option<f64>,
+}
+
 /// The contents of `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
@@ -121,6 +134,10 @@ pub struct Summary {
     pub final_q: Vec<f64>,
     /// Time after which every `|e|` stays below 0.02 rad (s); null if never.
     pub settle_time_s: Option<f64>,
+    /// The error's envelope over the run, which a sweep's outcome reads (MODEL
+    /// §10). Absent in summaries written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope: Option<ErrorEnvelope>,
     /// Theorem 2 for the pair, as the paper states it (null for the
     /// baselines, to which it does not apply, and for a mixed pair).
     pub theorem2: Option<Theorem2>,
@@ -189,6 +206,11 @@ impl Summary {
             max_abs_tau: m.max_abs_tau(),
             final_q: m.final_q(),
             settle_time_s: m.settle_time_s(),
+            envelope: Some(ErrorEnvelope {
+                window_s: m.envelope().window_s(),
+                peak_abs_err_rad: m.envelope().peaks().iter().map(|p| p.is_finite().then_some(*p)).collect(),
+                max_abs_q_rad: Some(m.max_abs_q()).filter(|q| q.is_finite()),
+            }),
             theorem2,
             theorem2_per_side,
             safety: SafetySummary {

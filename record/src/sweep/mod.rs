@@ -3,37 +3,64 @@
 //! tables ([`output`]: `sweep.csv`, `sweep.json`, the ranking). The figures
 //! and `sweep.html` are drawn by `teleop_viz::sweep`.
 
+pub mod behaviour;
 pub mod output;
 pub mod spec;
 
 use serde::{Deserialize, Serialize};
 
-use crate::summary::{RunOutcome, Summary};
+use crate::summary::Summary;
 use spec::Point;
 
-/// How a sweep point ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// How a sweep point ended (MODEL §10: [`behaviour::classify`]), from the
+/// best to the worst.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PointOutcome {
-    /// Completed, and every |e| settled.
+    /// Every |e| settled before the end.
     Settled,
-    /// Completed without settling.
-    Unsettled,
-    /// Its own state went non-finite.
+    /// Bounded and decaying: it would settle later.
+    Converging,
+    /// Bounded, not decaying.
+    Oscillating,
+    /// The error's envelope grows.
+    Unstable,
+    /// At the torque limit too much of the run.
+    Saturated,
+    /// Non-finite, or beyond the arm's range.
     Diverged,
     /// A fault (or an interruption) ended it.
     Faulted,
 }
 
 impl PointOutcome {
-    /// `settled`, `unsettled`, `diverged` or `faulted` (the CSV's and the page's).
+    /// Every class, best first.
+    pub const ALL: [Self; 7] = [
+        Self::Settled,
+        Self::Converging,
+        Self::Oscillating,
+        Self::Unstable,
+        Self::Saturated,
+        Self::Diverged,
+        Self::Faulted,
+    ];
+
+    /// Its name (the CSV's and the page's).
     pub fn name(self) -> &'static str {
         match self {
             Self::Settled => "settled",
-            Self::Unsettled => "unsettled",
+            Self::Converging => "converging",
+            Self::Oscillating => "oscillating",
+            Self::Unstable => "unstable",
+            Self::Saturated => "saturated",
             Self::Diverged => "diverged",
             Self::Faulted => "faulted",
         }
+    }
+
+    /// Settled or converging: inside the stable region.
+    pub fn is_stable(self) -> bool {
+        matches!(self, Self::Settled | Self::Converging)
     }
 }
 
@@ -56,6 +83,12 @@ pub struct PointResult {
     pub outcome: PointOutcome,
     /// Settle time (s).
     pub settle_time_s: Option<f64>,
+    /// `converging`: the error envelope's fitted decay rate (1/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decay_rate_per_s: Option<f64>,
+    /// `converging`: when it would settle (s), from the fitted envelope.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub predicted_settle_s: Option<f64>,
     /// `∫|e| dt` `[em1, em2, es1, es2]` (rad s).
     pub iae: Vec<f64>,
     /// `max |e|` (rad).
@@ -75,20 +108,25 @@ pub struct PointResult {
 }
 
 impl PointResult {
-    /// The result of point `p` from its summary.
+    /// The settle time of a `settled` point (`None` for any other outcome:
+    /// an unstable run whose `|e|` dipped under the threshold at its very end
+    /// has a settle time in its summary, but did not settle, MODEL §10).
+    pub fn settled_at(&self) -> Option<f64> {
+        self.settle_time_s.filter(|_| self.outcome == PointOutcome::Settled)
+    }
+
+    /// The result of point `p` from its summary (classified by
+    /// [`behaviour::classify`] over the point's scenario's duration).
     pub fn new(p: &Point, s: &Summary) -> Self {
-        let outcome = match s.outcome {
-            RunOutcome::Diverged => PointOutcome::Diverged,
-            RunOutcome::Faulted | RunOutcome::Interrupted => PointOutcome::Faulted,
-            RunOutcome::Completed if s.settle_time_s.is_some() => PointOutcome::Settled,
-            RunOutcome::Completed => PointOutcome::Unsettled,
-        };
+        let b = behaviour::classify(s, p.scenario.duration_s, teleop_common::metrics::SETTLE_THRESHOLD_RAD);
         Self {
             index: p.index,
             controller: s.controller_label(),
             values: p.values.iter().map(|v| v.to_string()).collect(),
-            outcome,
+            outcome: b.outcome,
             settle_time_s: s.settle_time_s,
+            decay_rate_per_s: b.decay_rate_per_s,
+            predicted_settle_s: b.predicted_settle_s,
             iae: s.iae.clone(),
             max_abs_err: s.max_abs_err.clone(),
             max_abs_tau: s.max_abs_tau.clone(),

@@ -245,8 +245,11 @@ impl Spec {
             axes.iter().any(|a| ["profile.", "m2s.", "s2m."].iter().any(|p| a.path.starts_with(p)));
         let profile_text = match (&raw.profile, profile_axes) {
             (Some(p), _) => {
-                let text = Profile::text_of(p).map_err(|e| anyhow!("profile = {p:?}: {e}"))?;
-                let pdir = if p.ends_with(".toml") || p.contains('/') {
+                // A file is found beside the spec, as `base` is; a name in the library.
+                let is_file = p.ends_with(".toml") || p.contains('/');
+                let source = if is_file { dir.join(p).display().to_string() } else { p.clone() };
+                let text = Profile::text_of(&source).map_err(|e| anyhow!("profile = {p:?}: {e}"))?;
+                let pdir = if is_file {
                     dir.join(p).parent().unwrap_or(Path::new(".")).to_path_buf()
                 } else {
                     teleop_common::network::library_dir().unwrap_or_default()
