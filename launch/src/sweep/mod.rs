@@ -9,6 +9,7 @@
 //! joins shards. The points are deterministic simulations and the outputs are
 //! assembled in point order: one thread or many give byte-identical files.
 
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -165,41 +166,8 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    // The directory: fresh, or the same spec's when resuming.
-    let previous = std::fs::read_to_string(out.join(SPEC_FILE)).ok();
-    match (&previous, args.resume) {
-        (Some(p), true) if *p != spec.text => bail!(
-            "--resume {}: it holds a different sweep ({SPEC_FILE} differs from {})",
-            out.display(),
-            spec_path.display()
-        ),
-        (None, true) if out.exists() && std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) => {
-            bail!("--resume {}: not a sweep directory (no {SPEC_FILE})", out.display())
-        }
-        (_, false) => teleop_record::dir::check_out_dir(out, args.force)?,
-        _ => {}
-    }
-    if !args.resume && args.force {
-        // --force starts over: another sweep's points never mix with these.
-        for d in [POINTS_DIR, "traces"] {
-            let p = out.join(d);
-            if p.is_dir() {
-                std::fs::remove_dir_all(&p).with_context(|| format!("removing {}", p.display()))?;
-            }
-        }
-    }
     let identity = spec.identity();
-    // Points of another sweep are refused before anything here is written.
-    let done: std::collections::HashSet<usize> = if args.resume {
-        saved_points(out, &identity, spec.len())?.iter().map(|r| r.index).collect()
-    } else {
-        Default::default()
-    };
-    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
-    let source = Source { spec_dir: spec.dir().to_path_buf(), identity: identity.clone() };
-    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")
-        .with_context(|| format!("writing {}", out.join(SOURCE_FILE).display()))?;
+    let done = prepare_dir(args, &spec, spec_path, out, &identity)?;
     let todo: Vec<usize> = (0..spec.len())
         .filter(|i| shard.is_none_or(|(s, n)| i % n == s))
         .filter(|i| !done.contains(i))
@@ -233,42 +201,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
                 if stop.load(Ordering::Relaxed) {
                     return Ok(());
                 }
-                let r = (|| {
-                    let p = spec.point(i)?;
-                    let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
-                    let (summary, traces) =
-                        crate::simulate::simulate(&p.scenario, None, dir.as_deref(), keep && plots, false)?;
-                    if let (Some(d), Some(t)) = (&dir, &traces) {
-                        // A kept point is a simulation like any other: its figures and page.
-                        let figures =
-                            teleop_viz::figures::write(d, &teleop_viz::figures::run_figures(t, false))?;
-                        let values: Vec<String> = spec
-                            .axes
-                            .iter()
-                            .zip(&p.values)
-                            .map(|(a, v)| format!("{} = {v}", a.path))
-                            .collect();
-                        teleop_viz::pages::single(
-                            d,
-                            &format!(
-                                "sweep point {i}: {} ({})",
-                                values.join(", "),
-                                summary.controller_label()
-                            ),
-                            &summary,
-                            None,
-                            vec![teleop_viz::plots::Section::Pre(
-                                "The sweep's spec".into(),
-                                spec.text.clone(),
-                            )],
-                            figures,
-                        )?;
-                    }
-                    save_point(
-                        out,
-                        &PointResult { sweep: identity.clone(), ..PointResult::new(&p, &summary) },
-                    )
-                })();
+                let r = run_point(&spec, i, out, &identity, keep, plots);
                 if r.is_err() {
                     stop.store(true, Ordering::Relaxed);
                 }
@@ -295,6 +228,78 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!("results in {}", out.display()));
     Ok(ExitCode::SUCCESS)
+}
+
+/// Simulates point `i` of `spec` and saves its result (with `keep`, its traces,
+/// figures and page too, under `traces/<i>/`).
+fn run_point(spec: &Spec, i: usize, out: &Path, identity: &str, keep: bool, plots: bool) -> Result<()> {
+    let p = spec.point(i)?;
+    let dir = keep.then(|| out.join("traces").join(format!("{i:07}")));
+    let (summary, traces) =
+        crate::simulate::simulate(&p.scenario, None, dir.as_deref(), keep && plots, false)?;
+    if let (Some(d), Some(t)) = (&dir, &traces) {
+        // A kept point is a simulation like any other: its figures and page.
+        let figures = teleop_viz::figures::write(d, &teleop_viz::figures::run_figures(t, false))?;
+        let values: Vec<String> =
+            spec.axes.iter().zip(&p.values).map(|(a, v)| format!("{} = {v}", a.path)).collect();
+        teleop_viz::pages::single(
+            d,
+            &format!("sweep point {i}: {} ({})", values.join(", "), summary.controller_label()),
+            &summary,
+            None,
+            vec![teleop_viz::plots::Section::Pre("The sweep's spec".into(), spec.text.clone())],
+            figures,
+        )?;
+    }
+    save_point(out, &PointResult { sweep: identity.to_owned(), ..PointResult::new(&p, &summary) })
+}
+
+/// Makes `out` ready for `spec`'s points: a fresh directory, or (with
+/// `--resume`) the same spec's, whose finished points are returned. Points of
+/// another sweep are refused before anything is written; the spec and its
+/// source are written last.
+fn prepare_dir(
+    args: &SweepArgs,
+    spec: &Spec,
+    spec_path: &Path,
+    out: &Path,
+    identity: &str,
+) -> Result<HashSet<usize>> {
+    // The directory: fresh, or the same spec's when resuming.
+    let previous = std::fs::read_to_string(out.join(SPEC_FILE)).ok();
+    match (&previous, args.resume) {
+        (Some(p), true) if *p != spec.text => bail!(
+            "--resume {}: it holds a different sweep ({SPEC_FILE} differs from {})",
+            out.display(),
+            spec_path.display()
+        ),
+        (None, true) if out.exists() && std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) => {
+            bail!("--resume {}: not a sweep directory (no {SPEC_FILE})", out.display())
+        }
+        (_, false) => teleop_record::dir::check_out_dir(out, args.force)?,
+        _ => {}
+    }
+    if !args.resume && args.force {
+        // --force starts over: another sweep's points never mix with these.
+        for d in [POINTS_DIR, "traces"] {
+            let p = out.join(d);
+            if p.is_dir() {
+                std::fs::remove_dir_all(&p).with_context(|| format!("removing {}", p.display()))?;
+            }
+        }
+    }
+    // Points of another sweep are refused before anything here is written.
+    let done: HashSet<usize> = if args.resume {
+        saved_points(out, identity, spec.len())?.iter().map(|r| r.index).collect()
+    } else {
+        Default::default()
+    };
+    std::fs::create_dir_all(out.join(POINTS_DIR)).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SPEC_FILE), &spec.text).with_context(|| format!("writing {}", out.display()))?;
+    let source = Source { spec_dir: spec.dir().to_path_buf(), identity: identity.to_owned() };
+    std::fs::write(out.join(SOURCE_FILE), serde_json::to_string_pretty(&source)? + "\n")
+        .with_context(|| format!("writing {}", out.join(SOURCE_FILE).display()))?;
+    Ok(done)
 }
 
 /// With `--keep-traces`, each combination of axis values gets the comparison

@@ -235,6 +235,22 @@ impl Summary {
     }
 }
 
+#[cfg(test)]
+impl Summary {
+    /// The summary of the paper's scenario before any tick: no metrics, no
+    /// segments. Tests set the fields they are about.
+    pub(crate) fn empty_paper_run() -> Self {
+        let sc = Scenario::paper();
+        let m = RunMetrics::<2>::new(sc.timing.dt_s());
+        let network = NetworkSummary {
+            m2s: DirectionNetwork { segments: Vec::new() },
+            s2m: DirectionNetwork { segments: Vec::new() },
+            refused_swaps: Vec::new(),
+        };
+        Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network)
+    }
+}
+
 /// Watches the slave's wall over a run: whether the joint ever touched it and
 /// how far the joint went.
 #[derive(Debug, Clone)]
@@ -357,14 +373,7 @@ mod tests {
 
     #[test]
     fn wide_values_of_the_comparison_table_never_run_into_each_other() {
-        let sc = Scenario::paper();
-        let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let network = NetworkSummary {
-            m2s: DirectionNetwork { segments: Vec::new() },
-            s2m: DirectionNetwork { segments: Vec::new() },
-            refused_swaps: Vec::new(),
-        };
-        let mut s = Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network);
+        let mut s = Summary::empty_paper_run();
         s.max_abs_err = vec![0.0751, 13.9947, 123.456, 0.5];
         s.iae = vec![1.0, 2.0, 99.9999, 1234.5];
         s.max_abs_tau = vec![10_000.0, 65.0, 1.0, 2.0];
@@ -383,14 +392,7 @@ mod tests {
 
     #[test]
     fn every_value_of_the_run_table_sits_under_its_label() {
-        let sc = Scenario::paper();
-        let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let network = NetworkSummary {
-            m2s: DirectionNetwork { segments: Vec::new() },
-            s2m: DirectionNetwork { segments: Vec::new() },
-            refused_swaps: Vec::new(),
-        };
-        let mut summary = Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network);
+        let mut summary = Summary::empty_paper_run();
         let mut channel = timing(0, 4.5, 7);
         (channel.ticks_run, channel.ticks_held, channel.samples_released, channel.late_releases) =
             (None, None, Some(11999), Some(26));

@@ -141,22 +141,12 @@ pub fn classify(s: &Summary, duration_s: f64, settle_threshold_rad: f64) -> Beha
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::summary::{DirectionNetwork, ErrorEnvelope, NetworkSummary};
-    use teleop_common::metrics::RunMetrics;
-    use teleop_common::scenario::Scenario;
-    use teleop_common::vocab::PerRole;
+    use crate::summary::ErrorEnvelope;
 
     /// A completed 18 s run's summary whose envelope is `peak(t)` per 0.5 s
     /// window, never settled.
     fn summary(peak: impl Fn(f64) -> f64) -> Summary {
-        let sc = Scenario::paper();
-        let m = RunMetrics::<2>::new(sc.timing.dt_s());
-        let network = NetworkSummary {
-            m2s: DirectionNetwork { segments: Vec::new() },
-            s2m: DirectionNetwork { segments: Vec::new() },
-            refused_swaps: Vec::new(),
-        };
-        let mut s = Summary::new(&sc, &m, &PerRole::default(), None, PerRole::default(), network);
+        let mut s = Summary::empty_paper_run();
         s.ticks = 18_000;
         s.settle_time_s = None;
         s.envelope = Some(ErrorEnvelope {
