@@ -9,9 +9,8 @@
 use std::collections::VecDeque;
 
 use crate::control::Role;
-use crate::forces::ExternalTorque;
 use crate::network::{ConfiguredLink, LinkModel, Profile, SegmentSource, release_tick};
-use crate::plant::Arm;
+use crate::plant::{Arm, Plant};
 use crate::safety::SafeState;
 use crate::scenario::FaultPlan;
 use crate::stats::DelayHistogram;
@@ -211,26 +210,26 @@ impl<const N: usize> ProfiledLink<N> {
 /// The two sides and the two directions of the network, and the drills of
 /// `[[faults]]`, all in virtual time.
 #[derive(Debug, Clone)]
-pub struct Simulation<A, LM, RM, LS, RS, const N: usize> {
-    master: Side<A, LM, RM, N>,
-    slave: Side<A, LS, RS, N>,
+pub struct Simulation<A, PM, RM, PS, RS, const N: usize> {
+    master: Side<A, PM, RM, N>,
+    slave: Side<A, PS, RS, N>,
     master_to_slave: ProfiledLink<N>,
     slave_to_master: ProfiledLink<N>,
     faults: FaultPlan,
 }
 
-impl<A, LM, RM, LS, RS, const N: usize> Simulation<A, LM, RM, LS, RS, N>
+impl<A, PM, RM, PS, RS, const N: usize> Simulation<A, PM, RM, PS, RS, N>
 where
     A: Arm<N>,
-    LM: ExternalTorque<N>,
+    PM: Plant<N>,
     RM: SafeState<N>,
-    LS: ExternalTorque<N>,
+    PS: Plant<N>,
     RS: SafeState<N>,
 {
     /// A simulation with a delay profile per direction.
     pub fn with_profiles(
-        master: Side<A, LM, RM, N>,
-        slave: Side<A, LS, RS, N>,
+        master: Side<A, PM, RM, N>,
+        slave: Side<A, PS, RS, N>,
         m2s: Profile,
         s2m: Profile,
     ) -> Self {
@@ -276,12 +275,12 @@ where
     }
 
     /// The master side.
-    pub fn master(&self) -> &Side<A, LM, RM, N> {
+    pub fn master(&self) -> &Side<A, PM, RM, N> {
         &self.master
     }
 
     /// The slave side.
-    pub fn slave(&self) -> &Side<A, LS, RS, N> {
+    pub fn slave(&self) -> &Side<A, PS, RS, N> {
         &self.slave
     }
 
@@ -344,7 +343,7 @@ where
     /// thread (its CSV rows, say); `sink` gets both on the calling thread.
     pub fn run_on_two_threads<FM, F>(&mut self, ticks: u64, mut master_sink: FM, mut sink: F)
     where
-        Side<A, LM, RM, N>: Send,
+        Side<A, PM, RM, N>: Send,
         FM: FnMut(&TickOutput<N>) + Send,
         F: FnMut(&TickOutput<N>, &TickOutput<N>),
     {
@@ -427,8 +426,8 @@ impl<const N: usize> SlaveSamples<'_, N> {
 /// its output to `master_sink` and to the slave's thread; at the end, the
 /// slave's last samples (due after the end, but sent, as in
 /// [`Simulation::run`]). Returns early if the slave's thread is gone.
-fn master_ahead<A, L, R, FM, const N: usize>(
-    master: &mut Side<A, L, R, N>,
+fn master_ahead<A, P, R, FM, const N: usize>(
+    master: &mut Side<A, P, R, N>,
     link: &mut ProfiledLink<N>,
     mut inbox: SlaveSamples<'_, N>,
     mut to_slave: rtrb::Producer<TickOutput<N>>,
@@ -437,7 +436,7 @@ fn master_ahead<A, L, R, FM, const N: usize>(
     master_sink: &mut FM,
 ) where
     A: Arm<N>,
-    L: ExternalTorque<N>,
+    P: Plant<N>,
     R: SafeState<N>,
     FM: FnMut(&TickOutput<N>),
 {

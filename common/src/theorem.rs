@@ -176,10 +176,10 @@ pub struct Prediction {
 /// reaching time; `T2` is its own surface's, at its own initial errors. This is
 /// what applies when the two sides run different laws (a mixed pair), where the
 /// joint prediction of [`predict`] does not.
-pub fn predict_side<A, L, R, const N: usize>(side: &crate::tick::Side<A, L, R, N>) -> Option<Prediction>
+pub fn predict_side<A, P, R, const N: usize>(side: &crate::tick::Side<A, P, R, N>) -> Option<Prediction>
 where
     A: crate::plant::Arm<N>,
-    L: crate::forces::ExternalTorque<N>,
+    P: crate::plant::Plant<N>,
     R: crate::safety::SafeState<N>,
 {
     let crate::control::Controller::Smc(c) = side.controller() else {
@@ -224,15 +224,15 @@ impl Prediction {
 ///
 /// The initial errors use MODEL §2's history (remote initial position, zero
 /// velocity), so `e0 = q_remote(0) - q(0)`, `e0' = -q'(0)` and `s0 = e0' + lambda(e0)`.
-pub fn predict<A, LM, RM, LS, RS, const N: usize>(
-    master: &crate::tick::Side<A, LM, RM, N>,
-    slave: &crate::tick::Side<A, LS, RS, N>,
+pub fn predict<A, PM, RM, PS, RS, const N: usize>(
+    master: &crate::tick::Side<A, PM, RM, N>,
+    slave: &crate::tick::Side<A, PS, RS, N>,
 ) -> Option<Prediction>
 where
     A: crate::plant::Arm<N>,
-    LM: crate::forces::ExternalTorque<N>,
+    PM: crate::plant::Plant<N>,
     RM: crate::safety::SafeState<N>,
-    LS: crate::forces::ExternalTorque<N>,
+    PS: crate::plant::Plant<N>,
     RS: crate::safety::SafeState<N>,
 {
     use crate::control::Controller;

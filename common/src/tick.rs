@@ -11,8 +11,7 @@
 use nalgebra::SMatrix;
 
 use crate::control::{ControlInput, Controller, RULES, RemoteState, Role};
-use crate::forces::ExternalTorque;
-use crate::plant::{Arm, ArmState, Joints, rk4_zoh};
+use crate::plant::{Arm, ArmState, Joints, Plant, PlantReading};
 use crate::safety::{
     EventKind, Events, LinkChange, LossCause, Mode, Quantity, SafeState, SafetyEvent, SafetyLimits,
     SideState, Watchdog, rate_limited,
@@ -165,21 +164,26 @@ impl Timing {
     }
 }
 
-/// One side (master or slave): its arm, controller, external load `L` (the
-/// operator on the master, the environment on the slave), safe state `R` (what
-/// the role does when it must not track, MODEL §7a) and state.
+/// One side (master or slave): the controller's model of its arm `A` (for
+/// `g(q)` and Theorem 2), its controller, the plant `P` it drives (the built-in
+/// [`ModelPlant`](crate::plant::ModelPlant) of a model arm and its outside
+/// load, or an outside one), safe state `R` (what the role does when it must
+/// not track, MODEL §7a) and state.
 #[derive(Debug, Clone)]
-pub struct Side<A, L, R, const N: usize> {
+pub struct Side<A, P, R, const N: usize> {
     role: Role,
     arm: A,
     controller: Controller<N>,
-    load: L,
+    plant: P,
     safe: R,
     timing: Timing,
     period_ns: u64,
+    /// The plant's state at the start of the tick running (or last run).
     state: ArmState<N>,
     /// `q''` at the end of the previous tick with the previous torque (0 at `k = 0`).
     qdd: Joints<N>,
+    /// `F_ext(t_k)` as the plant reported it (N m).
+    f_ext: Joints<N>,
     /// MODEL §2's constant history: the remote arm's initial state, zero rates.
     remote_history: RemoteState<N>,
     /// The torque of the last tick, held by [`Side::hold`].
@@ -201,32 +205,34 @@ pub struct Side<A, L, R, const N: usize> {
     k: u64,
 }
 
-impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L, R, N> {
-    /// A side at tick 0. `remote_initial` is the other arm's configured initial
-    /// position, which this side sees until the first remote sample arrives.
-    /// It has no limits and no watchdog until [`Side::with_safety`].
-    #[allow(clippy::too_many_arguments)]
+impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
+    /// A side at tick 0, its plant where it starts. `remote_initial` is the
+    /// other arm's configured initial position, which this side sees until the
+    /// first remote sample arrives. It has no limits and no watchdog until
+    /// [`Side::with_safety`].
     pub fn new(
         role: Role,
         arm: A,
         controller: Controller<N>,
-        load: L,
+        plant: P,
         safe: R,
         timing: Timing,
-        initial: ArmState<N>,
         remote_initial_q: Joints<N>,
     ) -> Self {
         let limits = SafetyLimits::NONE;
+        let PlantReading { q, qd, qdd, f_ext } = plant.latest();
+        let initial = ArmState { q, qd };
         Self {
             role,
             arm,
             controller,
-            load,
+            plant,
             safe,
             timing,
             period_ns: timing.period_ns(),
             state: initial,
-            qdd: Joints::<N>::zeros(),
+            qdd,
+            f_ext,
             remote_history: RemoteState {
                 q: remote_initial_q,
                 qd: Joints::<N>::zeros(),
@@ -259,9 +265,14 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         self.role
     }
 
-    /// The arm.
+    /// The controller's model of the arm.
     pub fn arm(&self) -> &A {
         &self.arm
+    }
+
+    /// The plant it drives.
+    pub fn plant(&self) -> &P {
+        &self.plant
     }
 
     /// The controller in its current adaptive state.
@@ -269,9 +280,11 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         &self.controller
     }
 
-    /// The current mechanical state (at `t_k` of the next tick to run).
-    pub fn state(&self) -> &ArmState<N> {
-        &self.state
+    /// The current mechanical state (at `t_k` of the next tick to run): the
+    /// plant's latest.
+    pub fn state(&self) -> ArmState<N> {
+        let PlantReading { q, qd, .. } = self.plant.latest();
+        ArmState { q, qd }
     }
 
     /// The index of the next tick to run.
@@ -302,7 +315,9 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
     /// Drills: makes the state non-finite, as a diverging plant or a corrupted
     /// sensor would; the next tick's guard must catch it.
     pub fn inject_non_finite(&mut self) {
-        self.state.q[0] = f64::NAN;
+        let PlantReading { mut q, qd, qdd, .. } = self.plant.latest();
+        q[0] = f64::NAN;
+        self.plant.place(self.k, ArmState { q, qd }, qdd);
     }
 
     /// A restarted process: the side rejoins at tick `k` with the arm where its
@@ -313,6 +328,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         self.k = k;
         self.state = ArmState { q: Joints::<N>::from(last.q), qd: Joints::<N>::from(last.qd) };
         self.qdd = Joints::<N>::from(last.qdd);
+        self.plant.place(k, self.state, self.qdd);
         self.tau_prev = Joints::<N>::from(last.tau);
         self.last_finite = self.state;
         self.enter_safe(k);
@@ -375,6 +391,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             self.fault(k, Quantity::State, events);
             self.state = ArmState { q: self.last_finite.q, qd: Joints::<N>::zeros() };
             self.qdd = Joints::<N>::zeros();
+            self.f_ext = self.plant.place(k, self.state, self.qdd).f_ext;
         }
         let remote = match remote {
             Some(r) if !r.sample.is_finite() => {
@@ -453,6 +470,11 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
         let dt = self.timing.dt_s();
         let t = self.timing.tick_time_s(k);
         let mut events = core::mem::take(&mut self.pending);
+        // Step 1: the plant's state at t_k.
+        let reading = self.plant.read(k);
+        self.state = ArmState { q: reading.q, qd: reading.qd };
+        self.qdd = reading.qdd;
+        self.f_ext = reading.f_ext;
 
         let remote = self.guard_and_watch(k, remote, &mut events);
         // The achieved delay: the remote sample's age in ticks (MODEL §2's
@@ -488,7 +510,7 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             tau: out.tau.into(),
             state: self.mode.wire_state(),
         };
-        let mut record = TickRecord {
+        let record = TickRecord {
             k,
             t_s: t,
             q,
@@ -502,44 +524,20 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             theta,
             mode: self.mode,
             events,
-            f_ext: Joints::<N>::zeros(),
+            f_ext: self.f_ext,
             remote_age_ms,
             held: false,
         };
-        // Step 5. A torque of time only (the operator's push) is memoised per
-        // stage time (RK4 repeats stage times; the memo returns the same bits).
-        let load = &self.load;
-        let time_only = load.time_only();
-        let memo = std::cell::Cell::new((f64::NAN, Joints::<N>::zeros()));
-        let external = |ts: f64, qs: &Joints<N>, qds: &Joints<N>| {
-            if !time_only {
-                return load.external_torque(ts, qs, qds);
-            }
-            let (t_memo, v_memo) = memo.get();
-            if t_memo == ts {
-                v_memo
-            } else {
-                let v = load.external_torque(ts, qs, qds);
-                memo.set((ts, v));
-                v
-            }
-        };
-        // The outside torque at t_k for the record: RK4's first stage asks the
-        // same (memoised for a torque of time only: the same bits, no extra work).
-        record.f_ext = external(t, &q, &qd);
-        let next = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &out.tau, external);
+        // Step 5: the plant moves over the tick with the torque held.
+        self.plant.apply(k, &out.tau);
         // Step 6: the adaptive laws learn only while the side follows.
         if !self.mode.is_safe() {
             self.controller.adapt(&out, dt);
         }
-        // Step 1 of the next tick: q'' at t_{k+1} with tau_k.
-        let t_next = self.timing.tick_time_s(k + 1);
-        let applied = out.tau + external(t_next, &next.q, &next.qd);
-        self.qdd = self.arm.acceleration(t_next, &next.q, &next.qd, &applied);
+        let next = self.plant.latest();
         if next.q.iter().chain(next.qd.iter()).all(|x| x.is_finite()) {
-            self.last_finite = next;
+            self.last_finite = ArmState { q: next.q, qd: next.qd };
         }
-        self.state = next;
         self.tau_prev = out.tau;
         self.k = k + 1;
         TickOutput { sample, record }
@@ -560,8 +558,10 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
     /// [`Side::hold`], handing `record` each held tick's state (at its start,
     /// with the torque held over it).
     pub fn hold_recording(&mut self, ticks: u64, mut record: impl FnMut(HeldTick<N>)) {
-        let dt = self.timing.dt_s();
         for i in 0..ticks {
+            let reading = self.plant.read(self.k);
+            self.state = ArmState { q: reading.q, qd: reading.qd };
+            self.qdd = reading.qdd;
             let held_ns = (i + 1).saturating_mul(self.period_ns);
             if held_ns > self.limits.link_timeout_ns && !self.mode.is_safe() {
                 self.enter_safe(self.k);
@@ -574,24 +574,17 @@ impl<A: Arm<N>, L: ExternalTorque<N>, R: SafeState<N>, const N: usize> Side<A, L
             } else {
                 self.tau_prev
             };
-            let t = self.timing.tick_time_s(self.k);
-            let load = &self.load;
             record(HeldTick {
                 k: self.k,
-                q: self.state.q,
-                qd: self.state.qd,
-                qdd: self.qdd,
+                q: reading.q,
+                qd: reading.qd,
+                qdd: reading.qdd,
                 tau,
-                f_ext: load.external_torque(t, &self.state.q, &self.state.qd),
+                f_ext: reading.f_ext,
                 mode: self.mode,
             });
-            self.state = rk4_zoh(&self.arm, &self.state, t, dt, self.timing.substeps, &tau, |ts, qs, qds| {
-                load.external_torque(ts, qs, qds)
-            });
+            self.plant.apply(self.k, &tau);
             self.k += 1;
-            let t_next = self.timing.tick_time_s(self.k);
-            let applied = tau + load.external_torque(t_next, &self.state.q, &self.state.qd);
-            self.qdd = self.arm.acceleration(t_next, &self.state.q, &self.state.qd, &applied);
             self.tau_prev = tau;
         }
     }

@@ -7,9 +7,7 @@ pub mod operator;
 pub mod safe_state;
 
 use teleop_common::control::Role;
-use teleop_common::plant::TwoLinkArm;
-use teleop_common::scenario::{N, Scenario};
-use teleop_common::tick::Side;
+use teleop_common::scenario::{ModelSide, N, Scenario};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
@@ -19,7 +17,7 @@ pub use safe_state::ReleaseHand;
 
 /// The master side: the shipped arm pushed by the scripted operator, letting go
 /// of the operator's hand when it must not track.
-pub type MasterSide = Side<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, N>;
+pub type MasterSide = ModelSide<ScriptedOperator<N>, ReleaseHand>;
 
 /// The master side of `sc` at tick 0.
 pub fn side(sc: &Scenario) -> MasterSide {

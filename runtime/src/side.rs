@@ -21,8 +21,7 @@
 use std::path::Path;
 
 use teleop_common::control::Role;
-use teleop_common::forces::ExternalTorque;
-use teleop_common::plant::TwoLinkArm;
+use teleop_common::plant::{Plant, TwoLinkArm};
 use teleop_common::safety::{Mode, SafeState, SideState};
 use teleop_common::scenario::{FaultPlan, Scenario};
 use teleop_common::telemetry::{FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
@@ -50,10 +49,10 @@ pub const WARMUP_TICKS: u64 = 10;
 
 /// One side's loop, from its first tick to its end.
 #[derive(Debug)]
-pub struct SideLoop<P, T, L, R> {
-    /// The arm, its controller, its outside world (`L`) and safe state (`R`),
+pub struct SideLoop<P, T, Pl, R> {
+    /// The arm, its controller, the plant it drives (`Pl`) and safe state (`R`),
     /// given by the role's crate, and the tick (MODEL §7, §7a).
-    pub side: Side<TwoLinkArm, L, R, N>,
+    pub side: Side<TwoLinkArm, Pl, R, N>,
     /// When each tick may run.
     pub pacer: P,
     /// Where samples go and come from.
@@ -89,7 +88,7 @@ pub struct SideLoop<P, T, L, R> {
     pub last_tick: Option<SideTick>,
 }
 
-impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop<P, T, L, R> {
+impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, Pl, R> {
     /// Runs every tick from the side's next one (0, or the tick a restarted
     /// process rejoins at) to the end (or a stop), then writes the end of the
     /// log and announces DONE.
@@ -275,11 +274,11 @@ fn grant_leaves(role: Role) -> (&'static str, &'static str) {
 
 /// Runs one side process to the end of the scenario (or a stop); `build` makes
 /// the role's side from the scenario (the master and slave crates own it).
-pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
+pub fn run<Pl: Plant<N>, R: SafeState<N>>(
     role: Role,
     config: &ProcessConfig,
     stop: &StopFlag,
-    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, L, R, N>,
+    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, Pl, R, N>,
 ) -> Result<(), RuntimeError> {
     let sc = config.scenario()?;
     let process = Process::from(role);
@@ -389,10 +388,10 @@ pub fn last_published(dir: &Path, process: Process, restart: u32) -> Option<Samp
     })
 }
 
-impl<P: Pacer, T: SideTransport, L: ExternalTorque<N>, R: SafeState<N>> SideLoop<P, T, L, R> {
+impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, Pl, R> {
     fn assemble(
         (side, control, sink, epoch_ns): (
-            Side<TwoLinkArm, L, R, N>,
+            Side<TwoLinkArm, Pl, R, N>,
             ControlPorts,
             TelemetrySink<SideEntry>,
             u64,

@@ -6,9 +6,7 @@ pub mod environment;
 pub mod safe_state;
 
 use teleop_common::control::Role;
-use teleop_common::plant::TwoLinkArm;
-use teleop_common::scenario::{N, Scenario};
-use teleop_common::tick::Side;
+use teleop_common::scenario::{ModelSide, Scenario};
 use teleop_runtime::RuntimeError;
 use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::signals::StopFlag;
@@ -18,7 +16,7 @@ pub use safe_state::DampedBrake;
 
 /// The slave side: the shipped arm in the scenario's environment, braking where
 /// it is when it must not track.
-pub type SlaveSide = Side<TwoLinkArm, ModelledEnvironment, DampedBrake, N>;
+pub type SlaveSide = ModelSide<ModelledEnvironment, DampedBrake>;
 
 /// The slave side of `sc` at tick 0.
 pub fn side(sc: &Scenario) -> SlaveSide {

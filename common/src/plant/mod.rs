@@ -4,10 +4,16 @@
 //! [`Arm`] exposes each term so that the physical properties can be tested term by
 //! term, and [`Arm::acceleration`] solves for `q''`. [`TwoLinkArm`] is the shipped
 //! planar arm; [`rk4_zoh`] integrates any arm.
+//!
+//! A side's loop does not integrate an arm itself: it drives a [`Plant`], the
+//! seam between the control law and whatever moves (MODEL §7 steps 1 and 5).
+//! [`ModelPlant`] is the built-in one, a model arm and its outside load.
 
+mod model;
 mod rk4;
 mod two_link;
 
+pub use model::ModelPlant;
 pub use rk4::{ArmState, rk4_zoh};
 pub use two_link::{TwoLinkArm, TwoLinkParams};
 
@@ -57,4 +63,37 @@ pub trait Arm<const N: usize> {
             None => Joints::<N>::repeat(f64::NAN),
         }
     }
+}
+
+/// What a plant reports for tick `k` (MODEL §7 step 1): its state at `t_k`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantReading<const N: usize> {
+    /// `q(t_k)` (rad).
+    pub q: Joints<N>,
+    /// `q'(t_k)` (rad/s).
+    pub qd: Joints<N>,
+    /// `q''(t_k)` with tick `k-1`'s torque (rad/s²; 0 at `k = 0`).
+    pub qdd: Joints<N>,
+    /// The outside torque `F_ext(t_k)` on the arm (N m): the operator's push on
+    /// the master, the environment's reaction on the slave, as measured.
+    pub f_ext: Joints<N>,
+}
+
+/// What a side's loop drives each tick (MODEL §7): it reads the state at
+/// `t_k`, computes its torque, and applies it for one period (zero-order
+/// hold); the state at `t_{k+1}` is the next tick's reading.
+pub trait Plant<const N: usize> {
+    /// The state at `t_k`, where tick `k-1`'s torque left it (the initial
+    /// state at `k = 0`).
+    fn read(&mut self, k: u64) -> PlantReading<N>;
+    /// Holds `tau` (N m, already limited) over tick `k`'s period
+    /// `[t_k, t_{k+1})`.
+    fn apply(&mut self, k: u64, tau: &Joints<N>);
+    /// The latest state it reported or holds for the next read (at the end of
+    /// a run: where the arm stopped).
+    fn latest(&self) -> PlantReading<N>;
+    /// Puts a simulated plant at `state` with `qdd` for tick `k` (a non-finite
+    /// state replaced by the last finite one, a restarted process rejoining
+    /// where its arm was) and returns the reading there.
+    fn place(&mut self, k: u64, state: ArmState<N>, qdd: Joints<N>) -> PlantReading<N>;
 }

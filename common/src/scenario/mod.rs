@@ -24,7 +24,7 @@ use crate::control::{
 };
 use crate::forces::{Environment, ExternalTorque, HumanTorque};
 use crate::network::Profile;
-use crate::plant::{ArmState, Joints, TwoLinkArm, TwoLinkParams};
+use crate::plant::{ArmState, Joints, ModelPlant, Plant, TwoLinkArm, TwoLinkParams};
 use crate::safety::{SafeState, SafetyLimits};
 use crate::sim::Simulation;
 use crate::tick::{Side, Timing};
@@ -35,6 +35,10 @@ pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
 
 /// Joints of the scenario format's arm (the shipped planar 2-link arm).
 pub const N: usize = crate::SHIPPED_JOINTS;
+
+/// A side of the shipped arm driving the built-in plant: the scenario's arm
+/// under the outside load `L`.
+pub type ModelSide<L, R> = Side<TwoLinkArm, ModelPlant<TwoLinkArm, L, N>, R, N>;
 
 /// One invalid field.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -531,13 +535,28 @@ impl Scenario {
 
     /// The side `role` at tick 0, with the controller kind the scenario selects
     /// and `load` as its outside world (the role crates give the operator to the
-    /// master and the environment to the slave).
+    /// master and the environment to the slave), driving the built-in plant:
+    /// the scenario's arm under that load.
     pub fn side_with<L: ExternalTorque<N>, R: SafeState<N>>(
         &self,
         role: Role,
         load: L,
         safe: R,
-    ) -> Side<TwoLinkArm, L, R, N> {
+    ) -> ModelSide<L, R> {
+        let me = self.side_spec(role);
+        let plant = ModelPlant::new(TwoLinkArm::new(me.arm), load, self.timing, me.initial);
+        self.side_with_plant(role, plant, safe)
+    }
+
+    /// The side `role` at tick 0 driving `plant` (which starts where the
+    /// scenario's `initial` puts it), with the scenario's controller, limits
+    /// and the controller's model of the arm.
+    pub fn side_with_plant<P: Plant<N>, R: SafeState<N>>(
+        &self,
+        role: Role,
+        plant: P,
+        safe: R,
+    ) -> Side<TwoLinkArm, P, R, N> {
         let (me, other) = match role {
             Role::Master => (&self.master, &self.slave),
             Role::Slave => (&self.slave, &self.master),
@@ -546,10 +565,9 @@ impl Scenario {
             role,
             TwoLinkArm::new(me.arm),
             me.controller.build(me.controller.kind, role),
-            load,
+            plant,
             safe,
             self.timing,
-            me.initial,
             other.initial.q,
         )
         .with_safety(self.safety.limits(&self.timing), self.first_due_ns(Direction::to_receiver(role)))
@@ -569,11 +587,11 @@ impl Scenario {
     }
 
     /// Both sides joined by the scenario's network and its schedule, at tick 0.
-    pub fn simulation_of<LM: ExternalTorque<N>, RM: SafeState<N>, LS: ExternalTorque<N>, RS: SafeState<N>>(
+    pub fn simulation_of<PM: Plant<N>, RM: SafeState<N>, PS: Plant<N>, RS: SafeState<N>>(
         &self,
-        master: Side<TwoLinkArm, LM, RM, N>,
-        slave: Side<TwoLinkArm, LS, RS, N>,
-    ) -> Simulation<TwoLinkArm, LM, RM, LS, RS, N> {
+        master: Side<TwoLinkArm, PM, RM, N>,
+        slave: Side<TwoLinkArm, PS, RS, N>,
+    ) -> Simulation<TwoLinkArm, PM, RM, PS, RS, N> {
         let mut sim = Simulation::with_profiles(
             master,
             slave,

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use teleop_common::control::ControllerKind;
 use teleop_common::metrics::RunMetrics;
 use teleop_common::metrics::SafetyTally;
-use teleop_common::plant::TwoLinkArm;
+use teleop_common::plant::{ModelPlant, TwoLinkArm};
 use teleop_common::scenario::{N, Scenario};
 use teleop_common::sim::{Simulation, TWO_THREAD_MIN_LOOK_AHEAD};
 use teleop_common::theorem::{predict, predict_side};
@@ -33,8 +33,14 @@ use teleop_record::summary::{RunOutcome, Summary, comparison_table, safety_lines
 use teleop_viz::figures::Traces;
 
 /// The simulation of the master crate's side and the slave crate's.
-pub type SimulationOf =
-    Simulation<TwoLinkArm, ScriptedOperator<N>, ReleaseHand, ModelledEnvironment, DampedBrake, N>;
+pub type SimulationOf = Simulation<
+    TwoLinkArm,
+    ModelPlant<TwoLinkArm, ScriptedOperator<N>, N>,
+    ReleaseHand,
+    ModelPlant<TwoLinkArm, ModelledEnvironment, N>,
+    DampedBrake,
+    N,
+>;
 
 /// Both sides of `sc` joined by its network, at tick 0: the master crate's side
 /// and the slave crate's, in one process in virtual time.

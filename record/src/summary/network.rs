@@ -84,15 +84,15 @@ pub struct NetworkSummary {
 
 impl NetworkSummary {
     /// The network of a simulation: the segments its links went through.
-    pub fn of_simulation<A, LM, RM, LS, RS, const N: usize>(
-        sim: &teleop_common::sim::Simulation<A, LM, RM, LS, RS, N>,
+    pub fn of_simulation<A, PM, RM, PS, RS, const N: usize>(
+        sim: &teleop_common::sim::Simulation<A, PM, RM, PS, RS, N>,
         rate_hz: f64,
     ) -> Self
     where
         A: teleop_common::plant::Arm<N>,
-        LM: teleop_common::forces::ExternalTorque<N>,
+        PM: teleop_common::plant::Plant<N>,
         RM: teleop_common::safety::SafeState<N>,
-        LS: teleop_common::forces::ExternalTorque<N>,
+        PS: teleop_common::plant::Plant<N>,
         RS: teleop_common::safety::SafeState<N>,
     {
         let direction = |d: Direction| DirectionNetwork {
