@@ -79,9 +79,42 @@ pub enum Command {
     /// results of one run (when the master host could not fetch the slave
     /// host's logs at the end).
     Merge(MergeArgs),
+    /// An outside plant for one side of a run (`[<side>.plant] kind =
+    /// "external"`): `--model two-link` is the built-in arm as its own
+    /// process, serving the side's plant services until the run ends.
+    Plant(PlantArgs),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
+}
+
+/// `teleop plant`.
+#[derive(Debug, Args)]
+pub struct PlantArgs {
+    /// The run's scenario (its arm, initial state, outside load and length);
+    /// the paper's when left out.
+    pub scenario: Option<PathBuf>,
+    /// Whose plant: master or slave.
+    #[arg(long, value_parser = parse_role)]
+    pub role: Role,
+    /// The plant: two-link (the scenario's arm under the role's outside load,
+    /// integrated exactly as the built-in plant).
+    #[arg(long, default_value = "two-link")]
+    pub model: PlantModel,
+    /// The run's instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Seconds without a torque, once the run has begun, after which the
+    /// plant gives up (the side is gone).
+    #[arg(long, default_value_t = 10.0)]
+    pub idle_s: f64,
+}
+
+/// What `teleop plant` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantModel {
+    /// The shipped two-link arm (MODEL §1), the built-in plant's model.
+    TwoLink,
 }
 
 /// `teleop run`.

@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         Command::Watch(w) => report(teleop_launch::commands::watch::run(&w)),
         Command::Iox2Config(c) => report(teleop_launch::commands::iox2_config::run(&c)),
         Command::Merge(m) => report(teleop_launch::commands::merge::run(&m)),
+        Command::Plant(p) => report(teleop_launch::commands::plant::run(&p)),
         Command::Process(p) => teleop_launch::commands::process::run(&p),
     }
 }

@@ -26,5 +26,7 @@ pub fn side(sc: &Scenario) -> MasterSide {
 
 /// Runs the master until the scenario ends or a stop arrives.
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
-    teleop_runtime::side::run(Role::Master, config, stop, side)
+    teleop_runtime::side::run(Role::Master, config, stop, |sc| {
+        (ScriptedOperator::new(sc.human.clone()), ReleaseHand)
+    })
 }

@@ -115,9 +115,52 @@ class ProfileResponse(ctypes.Structure):
         return "teleop::ProfileResponse"
 
 
+class PlantTorque(ctypes.Structure):
+    """A side to its outside plant: hold ``tau`` over tick ``seq`` (issue 27)."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("tick_mono_ns", ctypes.c_uint64),
+        ("period_ns", ctypes.c_uint64),
+        ("tau", _F64xN),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "teleop::PlantTorque"
+
+
+class PlantState(ctypes.Structure):
+    """An outside plant to its side: the arm's state at the start of tick ``seq``."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("publish_ns", ctypes.c_uint64),
+        ("q", _F64xN),
+        ("qd", _F64xN),
+        ("qdd", _F64xN),
+        ("f_ext", _F64xN),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "teleop::PlantState"
+
+
 #: Every payload, by its iceoryx2 type name.
 PAYLOADS = {
-    t.type_name(): t for t in (WireSample, Grant, Control, Status, ProfileState, ProfileRequest, ProfileResponse)
+    t.type_name(): t
+    for t in (
+        WireSample,
+        Grant,
+        Control,
+        Status,
+        ProfileState,
+        ProfileRequest,
+        ProfileResponse,
+        PlantTorque,
+        PlantState,
+    )
 }
 
 #: ``WireSample.state`` codes.

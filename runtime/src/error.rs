@@ -53,6 +53,15 @@ pub enum RuntimeError {
         /// What is wrong with it.
         message: String,
     },
+    /// The side's outside plant stopped answering (issue 27).
+    #[error("{role}'s plant: {fault}")]
+    Plant {
+        /// Whose plant.
+        role: &'static str,
+        /// What it did not give.
+        #[source]
+        fault: teleop_common::plant::PlantFault,
+    },
     /// A run this process refuses before it starts (the message names the
     /// field, the value and what is allowed).
     #[error("{0}")]

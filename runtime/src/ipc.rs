@@ -75,6 +75,14 @@ pub fn spec(leaf: &str) -> Spec {
         services::PROFILES => {
             Spec { buffer: 4, history: 1, max_publishers: 1, max_subscribers: 2 + MAX_TAPS }
         }
+        // A side and its outside plant, one message each way a tick; history 1
+        // hands a side that subscribes late the plant's initial state.
+        services::MASTER_PLANT_TORQUE | services::SLAVE_PLANT_TORQUE => {
+            Spec { buffer: 64, history: 0, max_publishers: 1, max_subscribers: 1 + MAX_TAPS }
+        }
+        services::MASTER_PLANT_STATE | services::SLAVE_PLANT_STATE => {
+            Spec { buffer: 64, history: 1, max_publishers: 1, max_subscribers: 1 + MAX_TAPS }
+        }
         // STATUS: the launcher and the channel read it (and taps: a run's end).
         _ => Spec { buffer: 16, history: 0, max_publishers: 4, max_subscribers: 2 + MAX_TAPS },
     }

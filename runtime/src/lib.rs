@@ -19,6 +19,7 @@ pub mod error;
 pub mod inbox;
 pub mod ipc;
 pub mod pacing;
+pub mod plant;
 pub mod rt;
 pub mod side;
 pub mod signals;

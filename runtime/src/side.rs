@@ -21,7 +21,10 @@
 use std::path::Path;
 
 use teleop_common::control::Role;
+use teleop_common::forces::ExternalTorque;
 use teleop_common::plant::{Plant, TwoLinkArm};
+
+use crate::plant::SidePlant;
 use teleop_common::safety::{Mode, SafeState, SideState};
 use teleop_common::scenario::{FaultPlan, Scenario};
 use teleop_common::telemetry::{FrameReader, LogHeader, RunEnd, SideEntry, SideTick, TickTiming};
@@ -119,6 +122,12 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
             };
             self.publish(&out.sample, k);
             self.record(&out, &paced);
+            if let Some(fault) = self.side.plant().fault() {
+                // Every tick so far is recorded; the run fails naming the plant.
+                self.counters.stopped_early = true;
+                self.finish()?;
+                return Err(RuntimeError::Plant { role: role.name(), fault });
+            }
             k += 1;
         }
         if self.counters.stopped_early
@@ -272,13 +281,15 @@ fn grant_leaves(role: Role) -> (&'static str, &'static str) {
     }
 }
 
-/// Runs one side process to the end of the scenario (or a stop); `build` makes
-/// the role's side from the scenario (the master and slave crates own it).
-pub fn run<Pl: Plant<N>, R: SafeState<N>>(
+/// Runs one side process to the end of the scenario (or a stop); `parts`
+/// gives the role's outside load and safe state from the scenario (the master
+/// and slave crates own them), and the side drives the plant `[<side>.plant]`
+/// selects: the built-in arm under that load, or an outside plant.
+pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
     role: Role,
     config: &ProcessConfig,
     stop: &StopFlag,
-    build: impl FnOnce(&Scenario) -> Side<TwoLinkArm, Pl, R, N>,
+    parts: impl FnOnce(&Scenario) -> (L, R),
 ) -> Result<(), RuntimeError> {
     let sc = config.scenario()?;
     let process = Process::from(role);
@@ -311,7 +322,8 @@ pub fn run<Pl: Plant<N>, R: SafeState<N>>(
         TELEMETRY_QUEUE,
         Some(SideEntry::End { end: RunEnd::not_started(0), final_q: [0.0; N] }),
     )?;
-    let mut side = build(&sc);
+    let (load, safe) = parts(&sc);
+    let mut side = sc.side_with_plant(role, SidePlant::of(&sc, role, load, &ipc, config.clock)?, safe);
     let (ticks, period_ns) = (sc.ticks(), sc.timing.period_ns());
     tracing::info!(ticks, period_ns, realtime = rt.describe().as_str(), clock = config.clock.name(), "ready");
 

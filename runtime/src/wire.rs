@@ -345,6 +345,44 @@ pub fn instance_prefix(instance: &str) -> String {
     format!("teleop_{instance}_")
 }
 
+/// A side's torque to its outside plant (issue 27, MODEL §7 step 5): hold
+/// `tau` over tick `seq`'s period. Published once a tick, after the limits.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::PlantTorque")]
+pub struct PlantTorque {
+    /// The tick `k` whose period the torque is held over.
+    pub seq: u64,
+    /// `t_k` as an absolute CLOCK_MONOTONIC time (ns): `epoch + k · period`
+    /// (the epoch is 0 in virtual time).
+    pub tick_mono_ns: u64,
+    /// The period (ns): how long the torque is held.
+    pub period_ns: u64,
+    /// `tau_k` (N m), already clamped to `±max_torque_nm`.
+    pub tau: [f64; N],
+}
+
+/// An outside plant's state (issue 27, MODEL §7 step 1): where the arm is at
+/// `t_seq`. The plant publishes `seq = 0` (its initial state) when it starts
+/// and `seq = k + 1` after holding tick `k`'s torque for a period.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("teleop::PlantState")]
+pub struct PlantState {
+    /// The tick `k` whose start this is the state at.
+    pub seq: u64,
+    /// When the plant published it (ns, CLOCK_MONOTONIC).
+    pub publish_ns: u64,
+    /// `q(t_k)` (rad).
+    pub q: [f64; N],
+    /// `q'(t_k)` (rad/s).
+    pub qd: [f64; N],
+    /// `q''(t_k)` with tick `k-1`'s torque (rad/s², 0 at `k = 0`).
+    pub qdd: [f64; N],
+    /// The measured outside torque `F_ext(t_k)` (N m).
+    pub f_ext: [f64; N],
+}
+
 /// Service names of one instance.
 pub mod services {
     /// `teleop/<instance>/<leaf>`.
@@ -382,6 +420,36 @@ pub mod services {
     pub const PROFILE: &str = "profile";
     /// Channel → taps: the profile in force per direction.
     pub const PROFILES: &str = "profiles";
+    /// Master → its outside plant: the torque of each tick.
+    pub const MASTER_PLANT_TORQUE: &str = "master_plant_torque";
+    /// The master's outside plant → master: its state at each tick.
+    pub const MASTER_PLANT_STATE: &str = "master_plant_state";
+    /// Slave → its outside plant: the torque of each tick.
+    pub const SLAVE_PLANT_TORQUE: &str = "slave_plant_torque";
+    /// The slave's outside plant → slave: its state at each tick.
+    pub const SLAVE_PLANT_STATE: &str = "slave_plant_state";
+    /// Event: a side published a torque (wakes its plant).
+    pub const MASTER_PLANT_WAKE: &str = "master_plant_wake";
+    /// Event: the master's plant published a state (wakes the master).
+    pub const MASTER_PLANT_READY: &str = "master_plant_ready";
+    /// Event: the slave published a torque (wakes its plant).
+    pub const SLAVE_PLANT_WAKE: &str = "slave_plant_wake";
+    /// Event: the slave's plant published a state (wakes the slave).
+    pub const SLAVE_PLANT_READY: &str = "slave_plant_ready";
+
+    /// The plant services of `role`'s side: (torque, state, wake, ready).
+    pub fn plant(
+        role: teleop_common::control::Role,
+    ) -> (&'static str, &'static str, &'static str, &'static str) {
+        match role {
+            teleop_common::control::Role::Master => {
+                (MASTER_PLANT_TORQUE, MASTER_PLANT_STATE, MASTER_PLANT_WAKE, MASTER_PLANT_READY)
+            }
+            teleop_common::control::Role::Slave => {
+                (SLAVE_PLANT_TORQUE, SLAVE_PLANT_STATE, SLAVE_PLANT_WAKE, SLAVE_PLANT_READY)
+            }
+        }
+    }
 
     /// The iceoryx2 messaging pattern of a service.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -395,7 +463,7 @@ pub mod services {
     }
 
     /// Every service of an instance, with its pattern (docs/WIRE.md lists the same).
-    pub const ALL: [(&str, Pattern); 14] = [
+    pub const ALL: [(&str, Pattern); 22] = [
         (MASTER_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
         (SLAVE_TO_CHANNEL, Pattern::PublishSubscribe("teleop::WireSample")),
         (CHANNEL_TO_SLAVE, Pattern::PublishSubscribe("teleop::WireSample")),
@@ -410,6 +478,14 @@ pub mod services {
         (MASTER_WAKE, Pattern::Event),
         (SLAVE_WAKE, Pattern::Event),
         (PROFILE, Pattern::RequestResponse("teleop::ProfileRequest", "teleop::ProfileResponse")),
+        (MASTER_PLANT_TORQUE, Pattern::PublishSubscribe("teleop::PlantTorque")),
+        (MASTER_PLANT_STATE, Pattern::PublishSubscribe("teleop::PlantState")),
+        (SLAVE_PLANT_TORQUE, Pattern::PublishSubscribe("teleop::PlantTorque")),
+        (SLAVE_PLANT_STATE, Pattern::PublishSubscribe("teleop::PlantState")),
+        (MASTER_PLANT_WAKE, Pattern::Event),
+        (MASTER_PLANT_READY, Pattern::Event),
+        (SLAVE_PLANT_WAKE, Pattern::Event),
+        (SLAVE_PLANT_READY, Pattern::Event),
     ];
 }
 

@@ -12,8 +12,8 @@ use teleop_runtime::ipc::{
 };
 use teleop_runtime::wire::services::{ALL, Pattern};
 use teleop_runtime::wire::{
-    Control, Grant, ProfileRequest, ProfileResponse, ProfileState, Status, WIRE_LAYOUT_KEY,
-    WIRE_LAYOUT_VERSION, WireSample,
+    Control, Grant, PlantState, PlantTorque, ProfileRequest, ProfileResponse, ProfileState, Status,
+    WIRE_LAYOUT_KEY, WIRE_LAYOUT_VERSION, WireSample,
 };
 
 /// One field as the document states it or as the compiler lays it out.
@@ -78,6 +78,8 @@ fn rust_layouts() -> BTreeMap<String, Layout> {
         layout!(ProfileState { m2s_from_seq, s2m_from_seq, m2s_len, s2m_len, m2s_name, s2m_name }),
         layout!(ProfileRequest { directions, len, path }),
         layout!(ProfileResponse { accepted, len, message }),
+        layout!(PlantTorque { seq, tick_mono_ns, period_ns, tau }),
+        layout!(PlantState { seq, publish_ns, q, qd, qdd, f_ext }),
     ]
     .into_iter()
     .collect()

@@ -25,5 +25,7 @@ pub fn side(sc: &Scenario) -> SlaveSide {
 
 /// Runs the slave until the scenario ends or a stop arrives.
 pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), RuntimeError> {
-    teleop_runtime::side::run(Role::Slave, config, stop, side)
+    teleop_runtime::side::run(Role::Slave, config, stop, |sc| {
+        (ModelledEnvironment::new(sc.environment), DampedBrake::from(&sc.safety))
+    })
 }

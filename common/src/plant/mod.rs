@@ -96,4 +96,22 @@ pub trait Plant<const N: usize> {
     /// state replaced by the last finite one, a restarted process rejoining
     /// where its arm was) and returns the reading there.
     fn place(&mut self, k: u64, state: ArmState<N>, qdd: Joints<N>) -> PlantReading<N>;
+    /// Why the plant could not give the last state asked of it (an outside
+    /// plant that stopped answering); `None` while it answers. The built-in
+    /// plant always does.
+    fn fault(&self) -> Option<PlantFault> {
+        None
+    }
+}
+
+/// An outside plant that did not give tick `k`'s state.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "no state for tick {k} from the outside plant within {waited_ms} ms (is it running, on this instance?)"
+)]
+pub struct PlantFault {
+    /// The tick whose state never came.
+    pub k: u64,
+    /// How long the side waited (ms).
+    pub waited_ms: f64,
 }

@@ -285,6 +285,22 @@ pub struct SideSpec {
     pub initial: ArmState<N>,
     /// The controller.
     pub controller: ControllerSpec,
+    /// What the side's loop drives (`[<side>.plant]`).
+    pub plant: PlantSpec,
+}
+
+/// `[<side>.plant]`: the plant a side drives (issue 27, MODEL §7 steps 1 and 5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantSpec {
+    /// The scenario's arm under the role's outside load, in the side's process.
+    BuiltIn,
+    /// An outside plant over iceoryx2 (docs/WIRE.md's plant services): the
+    /// mirror `teleop process plant`, a Python plant, a simulator or a device.
+    External {
+        /// Virtual clock: how long the side waits for each state before the
+        /// run fails naming the plant (ms).
+        wait_ms: f64,
+    },
 }
 
 /// A validated scenario.

@@ -127,6 +127,7 @@ pub struct RawMaster {
     #[serde(default)]
     pub controller: RawController,
     pub human: Option<RawHuman>,
+    pub plant: Option<RawPlant>,
 }
 
 /// `[slave]`.
@@ -140,6 +141,7 @@ pub struct RawSlave {
     #[serde(default)]
     pub controller: RawController,
     pub environment: Option<RawEnvironment>,
+    pub plant: Option<RawPlant>,
 }
 
 /// `[<side>.arm]`: the planar 2-link arm (MODEL §1).
@@ -266,4 +268,13 @@ pub enum RawEnvironment {
         stiffness_nm_per_rad: f64,
         damping_nms_per_rad: Option<f64>,
     },
+}
+
+/// `[<side>.plant]`: what the side's loop drives (issue 27).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum RawPlant {
+    // Braces: see `RawHuman::None`.
+    BuiltIn {},
+    External { wait_ms: Option<f64> },
 }

@@ -7,11 +7,12 @@ use nalgebra::{SMatrix, SVector};
 
 use super::limits as L;
 use super::raw::{
-    PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawFault, RawHuman, RawSafety, RawScenario,
+    PerJoint, RawAdaptive, RawArm, RawController, RawEnvironment, RawFault, RawHuman, RawPlant, RawSafety,
+    RawScenario,
 };
 use super::{
     ControllerSpec, FaultKind, FaultPlan, FaultSpec, FieldError, MAX_TORQUE_LIMIT_NM, N, Network, OnFault,
-    Realtime, Safety, Scenario, SideSpec, Switch,
+    PlantSpec, Realtime, Safety, Scenario, SideSpec, Switch,
 };
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
@@ -234,6 +235,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             [0.2 * PI, 0.1 * PI],
         ),
         controller: controller(&mut v, "master.controller", &m.controller),
+        plant: plant(&mut v, "master.plant", m.plant.as_ref()),
     };
     let human = human(&mut v, "master.human", m.human.as_ref(), base_dir);
     let s = &raw.slave;
@@ -248,6 +250,7 @@ pub(super) fn validate(raw: RawScenario, base_dir: &Path) -> Result<Scenario, Ve
             [0.1 * PI, 0.12 * PI],
         ),
         controller: controller(&mut v, "slave.controller", &s.controller),
+        plant: plant(&mut v, "slave.plant", s.plant.as_ref()),
     };
     let environment = environment(&mut v, "slave.environment", s.environment.as_ref());
 
@@ -640,6 +643,15 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
                 },
             }
         }
+    }
+}
+
+fn plant(v: &mut Validator, at: &str, p: Option<&RawPlant>) -> PlantSpec {
+    match p {
+        None | Some(RawPlant::BuiltIn {}) => PlantSpec::BuiltIn,
+        Some(RawPlant::External { wait_ms }) => PlantSpec::External {
+            wait_ms: v.num(&format!("{at}.wait_ms"), *wait_ms, 10_000.0, Rule::Within(1.0, 3_600_000.0)),
+        },
     }
 }
 

@@ -8,6 +8,7 @@ pub mod export;
 pub mod iox2_config;
 pub mod merge;
 pub mod paper;
+pub mod plant;
 pub mod process;
 pub mod profile;
 pub mod report;

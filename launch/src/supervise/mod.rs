@@ -15,7 +15,7 @@ mod execute;
 
 use std::time::Duration;
 
-use teleop_common::vocab::{PerProcess, Process};
+use teleop_common::vocab::{ClockMode, PerProcess, Process};
 use teleop_record::outcome::{Ending, Outcome};
 use teleop_record::summary::{Fault, FaultCause};
 
@@ -315,7 +315,12 @@ impl<C: Children> Supervisor<C> {
     /// of the run.
     fn restart_or_stop(&mut self, part: Part, ended: FaultCause) -> Result<(), Outcome> {
         let now = self.children.now_ns();
-        let t_s = self.epoch_ns.map(|e| now.saturating_sub(e) as f64 * 1e-9);
+        // Run time on a wall clock only: a virtual clock's tick 0 is no
+        // instant, so the wall time since it is no time of the run.
+        let t_s = self
+            .epoch_ns
+            .filter(|_| self.policy.clock == ClockMode::Realtime)
+            .map(|e| now.saturating_sub(e) as f64 * 1e-9);
         let restarts = *self.restarts_of(part);
         let refusal = self.policy.refusal(t_s, restarts);
         let Some(epoch_ns) = self.epoch_ns.filter(|_| refusal.is_none()) else {
