@@ -109,6 +109,25 @@ fn a_silent_plant_fails_the_run_naming_it_and_keeps_every_tick() {
 }
 
 #[test]
+fn a_mirror_for_a_side_that_drives_its_own_arm_is_refused() {
+    let d = tempfile::tempdir().expect("tmp");
+    std::fs::write(d.path().join("b.toml"), BASE).expect("write");
+    let mut cmd = teleop();
+    cmd.current_dir(d.path()).args([
+        "plant",
+        "b.toml",
+        "--role",
+        "slave",
+        "--instance",
+        &instance("plant-bi"),
+    ]);
+    let out = run_with_watchdog(cmd, Duration::from_secs(30));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("slave.plant.kind = \"built-in\" in the scenario: allowed: \"external\""), "{err}");
+}
+
+#[test]
 fn the_real_time_clock_refuses_an_outside_plant_naming_the_field() {
     let d = tempfile::tempdir().expect("tmp");
     std::fs::write(d.path().join("rt.toml"), BASE.to_string() + &external("master")).expect("write");

@@ -8,7 +8,7 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use teleop_common::control::Role;
 use teleop_common::plant::{ModelPlant, TwoLinkArm};
-use teleop_common::scenario::Overrides;
+use teleop_common::scenario::{Overrides, PlantSpec};
 use teleop_runtime::ipc::Ipc;
 use teleop_runtime::signals::StopFlag;
 
@@ -21,6 +21,12 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
     }
     teleop_runtime::wire::check_instance(&args.instance).map_err(anyhow::Error::msg)?;
     let sc = Overrides::default().load(args.scenario.as_deref())?;
+    if sc.side_spec(args.role).plant == PlantSpec::BuiltIn {
+        bail!(
+            "{}.plant.kind = \"built-in\" in the scenario: allowed: \"external\" (a run of it drives its own arm, never this plant)",
+            args.role.name()
+        );
+    }
     let stop = StopFlag::install()?;
     // Not a `teleop.` node: the launcher takes a plant started before it for
     // what it is, a participant of the run (listed, not refused).
