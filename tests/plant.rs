@@ -109,6 +109,23 @@ fn a_silent_plant_fails_the_run_naming_it_and_keeps_every_tick() {
 }
 
 #[test]
+fn a_plant_that_holds_the_clock_past_the_grant_timeout_is_the_error_named() {
+    // The slave waits 10.5 s for its plant, longer than a side waits for a
+    // grant (10 s): the master must not fail first with "no grant".
+    let d = tempfile::tempdir().expect("tmp");
+    let text = BASE.to_string() + "[slave.plant]\nkind = \"external\"\nwait_ms = 10500.0\n";
+    std::fs::write(d.path().join("long.toml"), text).expect("write");
+    let out = run_virtual(d.path(), "long.toml", "o", &instance("plant-long"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("slave's plant: no state for tick 0 from the outside plant within 10500 ms"),
+        "{err}"
+    );
+    assert!(!err.contains("no grant"), "{err}");
+}
+
+#[test]
 fn a_mirror_for_a_side_that_drives_its_own_arm_is_refused() {
     let d = tempfile::tempdir().expect("tmp");
     std::fs::write(d.path().join("b.toml"), BASE).expect("write");

@@ -11,8 +11,8 @@ eq. 39-41), gravity ``g0`` from the scenario. MuJoCo integrates the rigid body
 disturbance ``tau_d = gain sin(t) q q'`` are applied as MODEL §1 states them,
 as joint forces (``qfrc_applied``) computed from the state at the start of
 each MuJoCo step. That is the one difference from the built-in plant, which
-evaluates them at each RK4 stage (docs/PAPER.md and BENCHMARKS.md give how far
-the two tracks part). The environment must be free (a wall is Teleop's own
+evaluates them at each RK4 stage (BENCHMARKS.md gives how far the two tracks
+part, and why). The environment must be free (a wall is Teleop's own
 model, not MuJoCo's contact).
 """
 

@@ -71,12 +71,19 @@ pub struct VirtualPacer {
     grants: Subscriber<ipc::Service, Grant, ()>,
     wake: EventWaiter,
     granted: Option<u64>,
+    timeout: Duration,
 }
 
 impl VirtualPacer {
-    /// Waits on `grants`, woken by `wake`.
+    /// Waits on `grants`, woken by `wake`, at most [`GRANT_TIMEOUT`] a tick.
     pub fn new(grants: Subscriber<ipc::Service, Grant, ()>, wake: EventWaiter) -> Self {
-        Self { grants, wake, granted: None }
+        Self { grants, wake, granted: None, timeout: GRANT_TIMEOUT }
+    }
+
+    /// The same pacer waiting at most `timeout` a tick (a run whose sides
+    /// wait for outside plants: the grant waits for them too).
+    pub fn with_timeout(self, timeout: Duration) -> Self {
+        Self { timeout, ..self }
     }
 }
 
@@ -94,8 +101,8 @@ impl Pacer for VirtualPacer {
             if stop() {
                 return Ok(None);
             }
-            if t0.elapsed() > GRANT_TIMEOUT {
-                return Err(RuntimeError::GrantTimeout { tick: k, timeout_s: GRANT_TIMEOUT.as_secs() });
+            if t0.elapsed() > self.timeout {
+                return Err(RuntimeError::GrantTimeout { tick: k, timeout_s: self.timeout.as_secs() });
             }
             self.wake.wait_for(Duration::from_millis(20));
         }

@@ -111,6 +111,19 @@ pub fn refusal(sc: &Scenario, clock: ClockMode) -> Option<String> {
     }
 }
 
+/// The longest a side of `sc` may wait for its outside plant's state (zero
+/// with none): how long the virtual clock may stand still on a plant.
+pub fn longest_wait(sc: &Scenario) -> Duration {
+    [Role::Master, Role::Slave]
+        .into_iter()
+        .filter_map(|r| match sc.side_spec(r).plant {
+            PlantSpec::External { wait_ms } => Some(Duration::from_secs_f64(wait_ms / 1e3)),
+            PlantSpec::BuiltIn => None,
+        })
+        .max()
+        .unwrap_or(Duration::ZERO)
+}
+
 /// A side's end of an outside plant (virtual clock: lockstep).
 #[derive(Debug)]
 pub struct ExternalPlant {

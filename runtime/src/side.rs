@@ -299,7 +299,11 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
     let virtual_pacer = match config.clock {
         ClockMode::Virtual => {
             let (grants, wake) = grant_leaves(role);
-            Some(VirtualPacer::new(ipc.subscriber(grants)?, EventWaiter::new(ipc.listener(wake)?)))
+            // Either side's outside plant may hold the clock for its wait_ms:
+            // the plant's own error must come before this side's grant timeout.
+            let timeout = crate::pacing::GRANT_TIMEOUT + crate::plant::longest_wait(&sc);
+            let pacer = VirtualPacer::new(ipc.subscriber(grants)?, EventWaiter::new(ipc.listener(wake)?));
+            Some(pacer.with_timeout(timeout))
         }
         ClockMode::Realtime => None,
     };
