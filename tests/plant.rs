@@ -52,6 +52,8 @@ fn the_mirror_plant_gives_the_built_in_run_bit_for_bit_on_either_side() {
     std::fs::write(d.path().join("built-in.toml"), BASE).expect("write");
     let out = run_virtual(d.path(), "built-in.toml", "ref", &instance("plant-ref"));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = read_summary(&d.path().join("ref").join("summary.json"));
+    assert_eq!(s.plant, None, "a run of the built-in plants writes no `plant`, as before issue 27");
     let reference = |f: &str| std::fs::read(d.path().join("ref").join(f)).expect("reference csv");
     // The wall pushes back: the slave's outside torque is the state's as well as time's.
     let text = String::from_utf8(reference("slave.csv")).expect("utf-8");
@@ -83,6 +85,11 @@ fn the_mirror_plant_gives_the_built_in_run_bit_for_bit_on_either_side() {
         let s = read_summary(&d.path().join(name).join("summary.json"));
         assert_eq!(s.outcome, RunOutcome::Completed, "{name}");
         assert_eq!(s.ticks, 3000, "{name}");
+        let plant = s.plant.expect("the summary says which plant each side drove");
+        for (role, kind) in [("master", &plant.master), ("slave", &plant.slave)] {
+            let want = if roles.contains(&role) { "external" } else { "built-in" };
+            assert_eq!(kind, want, "{name}: {role}");
+        }
     }
 }
 

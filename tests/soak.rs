@@ -15,6 +15,15 @@ use teleop_launch::soak::{Baseline, SoakReport};
 use teleop_record::soak::SOAK_SCHEMA_VERSION;
 
 /// Reads a `soak.json` as the type `teleop soak` writes.
+/// One soak at a time: each is three real-time processes, and two of them on
+/// two cores would measure each other (the 30 s soak's on-time fraction fell
+/// to 0.988 beside its siblings; alone, beside `stress-ng --cpu 2`, it holds).
+static ONE_SOAK_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_soak_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_SOAK_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn read_soak(path: &Path) -> SoakReport {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -40,6 +49,7 @@ fn assert_report_files(out: &Path) {
 
 #[test]
 fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
+    let _one = one_soak_at_a_time();
     let tmp = tempfile::tempdir().expect("tmp");
     let out = tmp.path().join("soak");
     let mut c = teleop();
@@ -137,6 +147,7 @@ fn a_thirty_second_soak_loses_nothing_and_does_not_grow() {
 
 #[test]
 fn an_interrupted_soak_still_writes_its_report() {
+    let _one = one_soak_at_a_time();
     let tmp = tempfile::tempdir().expect("tmp");
     let out = tmp.path().join("soak");
     let mut c = teleop();
@@ -165,12 +176,17 @@ fn an_interrupted_soak_still_writes_its_report() {
 
 #[test]
 fn a_baseline_without_cyclictest_says_how_to_install_it_and_goes_on() {
+    let _one = one_soak_at_a_time();
     let tmp = tempfile::tempdir().expect("tmp");
     let out = tmp.path().join("soak");
     let mut c = teleop();
     // No PATH: cyclictest cannot be found whether or not this machine has it.
+    // The verdict is not this test's subject (a 2 s soak on a loaded machine
+    // may hold ticks past the default limit): the widest limit keeps the exit
+    // code about the baseline alone.
     c.env("PATH", "/nonexistent")
-        .args(["soak", "--duration", "2s", "--baseline", "--instance", &instance("nobase"), "--out"])
+        .args(["soak", "--duration", "2s", "--baseline", "--max-missed-per-million", "1000000"])
+        .args(["--instance", &instance("nobase"), "--out"])
         .arg(&out);
     let o = run_with_watchdog(c, Duration::from_secs(60));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -188,6 +204,7 @@ fn a_baseline_without_cyclictest_says_how_to_install_it_and_goes_on() {
 /// the limit; the stall shows as an episode of the master.
 #[test]
 fn a_soak_over_its_limit_fails_with_the_reason() {
+    let _one = one_soak_at_a_time();
     let tmp = tempfile::tempdir().expect("tmp");
     let out = tmp.path().join("soak");
     let mut c = teleop();

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::timing::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD, SafetyTally};
-use teleop_common::scenario::Scenario;
+use teleop_common::scenario::{PlantSpec, Scenario};
 use teleop_common::theorem::Prediction;
 use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, PerRole};
 
@@ -113,6 +113,11 @@ pub struct Summary {
     /// The controller of each side (`{"master": "nftsm", "slave": "nftsm"}`;
     /// the two may differ). Schema 2; schema 1 had one string for both.
     pub controller: PerRole<String>,
+    /// The plant each side drove (`"built-in"` or `"external"`, issue 27),
+    /// written when some side's is outside (a run of the built-in plants
+    /// leaves it out, as before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PerRole<String>>,
     /// Scenario name.
     pub scenario: String,
     /// Ticks run per side (the larger count; all of them, also after a fault).
@@ -196,6 +201,15 @@ impl Summary {
             controller: PerRole {
                 master: scenario.master.controller.kind.name().into(),
                 slave: scenario.slave.controller.kind.name().into(),
+            },
+            plant: {
+                let name = |p: &PlantSpec| match p {
+                    PlantSpec::BuiltIn => "built-in",
+                    PlantSpec::External { .. } => "external",
+                };
+                let (m, sl) = (&scenario.master.plant, &scenario.slave.plant);
+                (*m != PlantSpec::BuiltIn || *sl != PlantSpec::BuiltIn)
+                    .then(|| PerRole { master: name(m).into(), slave: name(sl).into() })
             },
             scenario: scenario.name.clone(),
             ticks: safety.master.ticks.max(safety.slave.ticks).max(m.ticks()),
