@@ -1,7 +1,11 @@
 //! Outside plants (issue 27): the mirror plant (`teleop plant`, the built-in
 //! arm as its own process) gives the built-in plant's run bit for bit in
 //! virtual time, on either side; a silent plant fails the run naming it, with
-//! every tick so far recorded; the real-time clock refuses an outside plant.
+//! every tick so far recorded. In real time the mirror's run is the
+//! simulation's up to its first irregular tick, and the drills: a plant that
+//! stalls 1 s (late, lost, the side safe, resumed), one that dies (lost, never
+//! resumed, every tick recorded), one that returns NaN (faulted, nothing
+//! non-finite recorded).
 
 mod support;
 
@@ -76,7 +80,7 @@ fn the_mirror_plant_gives_the_built_in_run_bit_for_bit_on_either_side() {
         for p in plants {
             let (status, err, stdout) = p.wait(Duration::from_secs(30));
             assert!(status.success(), "{name}: the plant: {err}\n{stdout}");
-            assert!(stdout.contains("held 3000 of 3000 ticks"), "{name}: {stdout}");
+            assert!(stdout.contains("moved through 3000 of 3000 ticks (0 held"), "{name}: {stdout}");
         }
         for csv in ["master.csv", "slave.csv"] {
             let got = std::fs::read(d.path().join(name).join(csv)).expect("csv");
@@ -151,15 +155,243 @@ fn a_mirror_for_a_side_that_drives_its_own_arm_is_refused() {
     assert!(err.contains("slave.plant.kind = \"built-in\" in the scenario: allowed: \"external\""), "{err}");
 }
 
-#[test]
-fn the_real_time_clock_refuses_an_outside_plant_naming_the_field() {
-    let d = tempfile::tempdir().expect("tmp");
-    std::fs::write(d.path().join("rt.toml"), BASE.to_string() + &external("master")).expect("write");
+/// The real-time tests run one at a time (two runs of three processes and a
+/// plant on two cores would measure each other).
+static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// 100 Hz (a 10 ms period: a loaded two-core machine's 3-8 ms stalls neither
+/// hold a tick nor make a plant's state late) with the slave's plant outside.
+fn rt_scenario(dir: &Path, name: &str, duration_s: f64) -> String {
+    let text =
+        format!("name = \"{name}\"\nduration_s = {duration_s}\nrate_hz = 100.0\n") + &external("slave");
+    std::fs::write(dir.join(format!("{name}.toml")), text).expect("write");
+    format!("{name}.toml")
+}
+
+/// A real-time run of `scenario` (SCHED_FIFO 50 where allowed, a 9 ms release
+/// lead) beside a mirror plant with `drill` flags; the run's output and the
+/// plant's (status, stderr, stdout).
+fn run_realtime(
+    dir: &Path,
+    scenario: &str,
+    out: &str,
+    drill: &[&str],
+    kill_plant_after: Option<Duration>,
+) -> (std::process::Output, Option<(std::process::ExitStatus, String, String)>) {
+    let inst = instance(&format!("plant-rt-{out}"));
     let mut cmd = teleop();
-    cmd.current_dir(d.path()).args(["run", "rt.toml", "--out", "o", "--instance", &instance("plant-rt")]);
-    let out = run_with_watchdog(cmd, Duration::from_secs(30));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("master.plant.kind = \"external\" with --clock realtime: allowed:"), "{err}");
-    assert!(!d.path().join("o").exists(), "nothing is written for a refused run");
+    cmd.current_dir(dir).args([
+        "plant",
+        scenario,
+        "--role",
+        "slave",
+        "--instance",
+        &inst,
+        "--rt-priority",
+        "50",
+    ]);
+    cmd.args(drill);
+    let mut mirror = Background::start(cmd);
+    let mut run = teleop();
+    run.current_dir(dir).args([
+        "run",
+        scenario,
+        "--out",
+        out,
+        "--instance",
+        &inst,
+        "--rt-priority",
+        "50",
+        "--release-lead-us",
+        "9000",
+        "--no-plots",
+        "--force",
+    ]);
+    match kill_plant_after {
+        None => {
+            let o = run_with_watchdog(run, Duration::from_secs(90));
+            (o, Some(mirror.wait(Duration::from_secs(30))))
+        }
+        Some(after) => {
+            let r = Background::start(run);
+            std::thread::sleep(after);
+            mirror.child.kill().expect("kill the plant");
+            let (status, err, stdout) = r.wait(Duration::from_secs(90));
+            let o = std::process::Output { status, stdout: stdout.into_bytes(), stderr: err.into_bytes() };
+            (o, None)
+        }
+    }
+}
+
+/// MODEL §7 "Real time" with the plant outside: a tick whose state came in
+/// time computes what the built-in plant's tick computes, so the rows before
+/// the first irregular tick (held, acting on a late sample, or on a late
+/// state, either side) are `teleop sim`'s bit for bit. Up to three tries for
+/// 1 000 such rows (a long stall early in a run leaves fewer).
+#[test]
+fn a_real_time_run_with_the_mirror_is_the_simulation_until_its_first_irregular_tick() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let sc = rt_scenario(d.path(), "mirror", 14.0);
+    std::fs::write(d.path().join("built-in.toml"), "name = \"mirror\"\nduration_s = 14.0\nrate_hz = 100.0\n")
+        .expect("write");
+    let mut sim = teleop();
+    sim.current_dir(d.path()).args(["sim", "built-in.toml", "--out", "sim", "--no-plots"]);
+    let o = run_with_watchdog(sim, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = |dir: &str, side: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(d.path().join(dir).join(format!("{side}.csv"))).expect("csv");
+        text.lines().map(String::from).collect()
+    };
+    let mut compared = Vec::new();
+    for attempt in 0..3 {
+        let out = format!("rt{attempt}");
+        let (o, plant) = run_realtime(d.path(), &sc, &out, &[], None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (status, err, stdout) = plant.expect("the plant's end");
+        assert!(status.success(), "the plant: {err}\n{stdout}");
+        let s = read_summary(&d.path().join(&out).join("summary.json"));
+        assert_eq!(s.outcome, RunOutcome::Completed);
+        assert_eq!(s.plant.as_ref().map(|p| p.slave.as_str()), Some("external"));
+        let slave = &s.safety.slave;
+        // A late state is counted, and acted on only as the newest there.
+        assert!(slave.plant_late_ticks <= 14, "{} of 1 400 ticks on a late state", slave.plant_late_ticks);
+        assert!(!slave.events.iter().any(|e| e.kind.name() == "plant_lost"), "{:?}", slave.events);
+        let timing = s.timing.as_ref().expect("timing");
+        // The torque sent to the plant is a transport call (iceoryx2's one Rc
+        // a sample): Teleop's own loop code allocates nothing.
+        for (p, t) in timing.iter() {
+            assert_eq!(t.end.loop_allocations, Some(0), "{p}: {t:?}");
+        }
+        let mut first = u64::MAX;
+        for t in [&timing.master, &timing.slave] {
+            let on = t.timeliness.as_ref().expect("timeliness");
+            first = first.min(on.first_late_tick.unwrap_or(u64::MAX));
+        }
+        if let Some(e) = s.stalls.as_ref().and_then(|st| st.episodes.first()) {
+            first = first.min((e.start_s * s.rate_hz).round() as u64);
+        }
+        if let Some(e) = slave.events.iter().find(|e| e.kind.name() == "plant_late") {
+            first = first.min((e.t_s * s.rate_hz).round() as u64);
+        }
+        let mut identical = usize::MAX;
+        for side in ["master", "slave"] {
+            let (a, b) = (rows("sim", side), rows(&out, side));
+            assert_eq!(a[0], b[0], "{side}.csv header");
+            let n = (first as usize).min(a.len() - 1).min(b.len() - 1);
+            for i in 1..=n {
+                assert_eq!(
+                    a[i],
+                    b[i],
+                    "{side}.csv tick {} differs from the simulation's (first irregular {first})",
+                    i - 1
+                );
+            }
+            identical = identical.min(n);
+        }
+        compared.push(identical);
+        if identical >= 1000 {
+            break;
+        }
+    }
+    println!("rows identical to teleop sim's, per attempt: {compared:?}");
+    assert!(compared.iter().any(|&n| n >= 1000), "no run of three kept up for 1 000 ticks: {compared:?}");
+}
+
+/// The names of a side's events, in order.
+fn kinds(s: &teleop_record::summary::SideSafety) -> Vec<&'static str> {
+    s.events.iter().map(|e| e.kind.name()).filter(|k| *k != "torque_limited").collect()
+}
+
+/// Every number in a CSV is finite.
+fn all_finite(dir: &Path) {
+    for csv in ["master.csv", "slave.csv"] {
+        let (rows, _) = support::csv_table(&dir.join(csv));
+        assert!(!rows.is_empty(), "{csv}");
+        assert!(rows.iter().all(|r| r.iter().all(|x| x.is_finite())), "{csv} holds a non-finite number");
+    }
+}
+
+/// A plant that hangs for 1 s: the slave's states are late (`plant_late`),
+/// past `link_timeout_ms` (50 ms) lost (`plant_lost`: its safe state, the
+/// brake), and when they are on time again for `resume_after_ms` it
+/// resumes; the run completes and every tick is a row.
+#[test]
+fn a_plant_that_stalls_for_a_second_is_late_then_lost_and_the_side_resumes() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let sc = rt_scenario(d.path(), "stall", 4.0);
+    let (o, plant) = run_realtime(d.path(), &sc, "o", &["--stall-at-s", "1.0", "--stall-s", "1.0"], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let (status, perr, pout) = plant.expect("the plant's end");
+    assert!(status.success(), "the plant: {perr}\n{pout}");
+    let s = read_summary(&d.path().join("o").join("summary.json"));
+    assert_eq!(s.outcome, RunOutcome::Completed);
+    let slave = &s.safety.slave;
+    let k = kinds(slave);
+    let at = |name: &str| k.iter().position(|x| *x == name).unwrap_or_else(|| panic!("no {name}: {k:?}"));
+    assert!(at("plant_late") < at("plant_lost") && at("plant_lost") < at("resumed"), "{k:?}");
+    // The drill's events (a loaded machine may make a state late before it).
+    let t = |name: &str| {
+        slave.events.iter().find(|e| e.kind.name() == name && e.t_s >= 0.99).map(|e| e.t_s).expect(name)
+    };
+    assert!((0.99..1.1).contains(&t("plant_late")), "late at {}", t("plant_late"));
+    assert!(
+        (t("plant_lost") - t("plant_late") - 0.05).abs() < 0.015,
+        "lost {} s after late",
+        t("plant_lost") - t("plant_late")
+    );
+    assert!((2.0..2.5).contains(&t("resumed")), "resumed at {}", t("resumed"));
+    assert!(slave.plant_late_ticks >= 95, "{} ticks on a late state", slave.plant_late_ticks);
+    assert!(slave.max_plant_late_ms.is_some_and(|ms| ms >= 950.0), "{:?}", slave.max_plant_late_ms);
+    assert!(slave.time_in_safe_state_s >= 0.9, "{}", slave.time_in_safe_state_s);
+    assert_eq!(slave.ended_in, teleop_common::safety::Mode::Tracking);
+    assert_eq!(s.ticks, 400);
+    all_finite(&d.path().join("o"));
+    // The printed table says it too.
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(printed.contains("slave   plant  "), "{printed}");
+}
+
+/// A plant that dies: the slave loses it for good and stays in its safe
+/// state; the run says so in its exit code (4: a side never resumed) and
+/// keeps every tick.
+#[test]
+fn a_plant_that_dies_leaves_the_side_safe_to_the_end_with_every_tick_recorded() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let sc = rt_scenario(d.path(), "dies", 3.0);
+    let (o, _) = run_realtime(d.path(), &sc, "o", &[], Some(Duration::from_millis(2500)));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{err}");
+    let s = read_summary(&d.path().join("o").join("summary.json"));
+    let slave = &s.safety.slave;
+    let k = kinds(slave);
+    assert!(k.contains(&"plant_late") && k.contains(&"plant_lost") && !k.contains(&"resumed"), "{k:?}");
+    assert_eq!(slave.ended_in, teleop_common::safety::Mode::LinkLost);
+    assert_eq!(s.ticks, 300);
+    all_finite(&d.path().join("o"));
+}
+
+/// A plant that returns NaN: the slave's guard catches it, the side faults
+/// (its safe state for the rest of the run) and nothing non-finite is applied,
+/// published or recorded.
+#[test]
+fn a_plant_that_returns_nan_faults_the_side_and_nothing_non_finite_is_recorded() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let sc = rt_scenario(d.path(), "nan", 2.0);
+    let (o, _) = run_realtime(d.path(), &sc, "o", &["--nan-at-s", "1.0"], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a fault is never silent: {err}");
+    let s = read_summary(&d.path().join("o").join("summary.json"));
+    assert_eq!(s.outcome, RunOutcome::Faulted, "{:?}", s.faults);
+    let slave = &s.safety.slave;
+    let nf = slave.events.iter().find(|e| e.kind.name() == "non_finite").expect("non_finite");
+    assert!(nf.detail.contains("state"), "{}", nf.detail);
+    assert!((nf.t_s - 1.0).abs() < 0.011, "caught at {}", nf.t_s);
+    let cause = "the slave side caught a non-finite state (q, q', q'') from its outside plant";
+    assert!(s.faults.iter().any(|f| f.cause.starts_with(cause)), "{:?}", s.faults);
+    all_finite(&d.path().join("o"));
 }

@@ -245,6 +245,11 @@ pub struct SafetyTally {
     /// The largest detection latency of a timeout (ns): from the freshest
     /// sample's due time to the declaration.
     pub max_detection_latency_ns: Option<u64>,
+    /// Ticks run on an outside plant's older state, its own not come (real
+    /// time, issue 27).
+    pub plant_late_ticks: u64,
+    /// The most ticks such a state was behind.
+    pub max_plant_behind_ticks: u64,
 }
 
 impl SafetyTally {
@@ -257,6 +262,10 @@ impl SafetyTally {
         self.safe_ticks += u64::from(r.mode.is_safe());
         if r.tau.iter().any(|t| t.abs() >= torque_limit_nm) {
             self.torque_limited_ticks += 1;
+        }
+        if !r.held && r.plant_behind_ticks > 0 {
+            self.plant_late_ticks += 1;
+            self.max_plant_behind_ticks = self.max_plant_behind_ticks.max(r.plant_behind_ticks);
         }
         for e in r.events.iter() {
             if let EventKind::LinkLost { cause: LossCause::Timeout, latency_ns } = e.kind {

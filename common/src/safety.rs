@@ -185,6 +185,19 @@ pub enum EventKind {
         /// Restarts of this side so far (1 for the first).
         count: u32,
     },
+    /// The outside plant's state for this tick had not come (real time,
+    /// issue 27): the side acts on the newest it has (the first tick of a run
+    /// of late ticks; format 10).
+    PlantLate {
+        /// How many ticks older than `t_k` the newest state is.
+        behind_ticks: u64,
+    },
+    /// The outside plant gave no state for `link_timeout_ms`: the side left
+    /// tracking for its safe state, as on a lost link (format 10).
+    PlantLost {
+        /// The newest state's age past its tick at the declaration (ns).
+        latency_ns: u64,
+    },
 }
 
 impl EventKind {
@@ -197,6 +210,8 @@ impl EventKind {
             Self::TorqueLimited { .. } => "torque_limited",
             Self::Faulted => "faulted",
             Self::Restarted { .. } => "restarted",
+            Self::PlantLate { .. } => "plant_late",
+            Self::PlantLost { .. } => "plant_lost",
         }
     }
 
@@ -232,6 +247,13 @@ impl EventKind {
             Self::Restarted { count } => {
                 format!("process restarted (restart {count}); arm state from its last sample")
             }
+            Self::PlantLate { behind_ticks } => format!(
+                "the outside plant's state for this tick had not come: acting on its newest, {behind_ticks} tick(s) old"
+            ),
+            Self::PlantLost { latency_ns } => format!(
+                "no state from the outside plant: the newest was {:.1} ms past its tick",
+                *latency_ns as f64 / 1e6
+            ),
         }
     }
 }
@@ -246,7 +268,8 @@ pub struct SafetyEvent {
 }
 
 /// The events of one tick (at most [`Events::CAPACITY`]; a tick can lose its
-/// link, or catch a non-finite value and fault, and clamp, but not more).
+/// link and its plant, catch a non-finite value and fault, and clamp, but not
+/// more).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Events {
     items: [Option<SafetyEvent>; Events::CAPACITY],
@@ -254,9 +277,9 @@ pub struct Events {
 
 impl Events {
     /// Room for this many events a tick.
-    pub const CAPACITY: usize = 4;
+    pub const CAPACITY: usize = 6;
 
-    /// Adds an event (a fifth one in a tick is dropped; none can occur).
+    /// Adds an event (a seventh one in a tick is dropped; none can occur).
     #[inline]
     pub fn push(&mut self, e: SafetyEvent) {
         if let Some(slot) = self.items.iter_mut().find(|s| s.is_none()) {
@@ -408,6 +431,80 @@ impl Watchdog {
     }
 }
 
+/// What a side's watch decided at a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WatchVerdict {
+    /// Nothing changed.
+    Steady,
+    /// The link or the plant was declared lost (its event is pushed).
+    Lost,
+    /// Both the link and the plant are good again for `resume_after_ms`.
+    Back,
+}
+
+/// The two watchdogs of a side (MODEL §7a, issue 27): its link's (the remote
+/// sample, due at its send time plus the delay) and its plant's (the state
+/// of tick `k`, due at `t_k`). The side is safe while either is lost and
+/// resumes when both are good again. A built-in or lockstep plant's state is
+/// never behind, so its watchdog never fires.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SideWatch {
+    link: Watchdog,
+    plant: Watchdog,
+    /// True while the plant's state is behind (a run of late ticks).
+    plant_late: bool,
+}
+
+impl SideWatch {
+    /// The watch of a side whose first remote sample is due by `first_due_ns`
+    /// and whose plant's state is due every tick from tick 0.
+    pub fn new(limits: &SafetyLimits, first_due_ns: u64) -> Self {
+        Self { link: Watchdog::new(limits, first_due_ns), plant: Watchdog::new(limits, 0), plant_late: false }
+    }
+
+    /// Declares the link lost from outside (a stall, a restart).
+    pub fn force_lost(&mut self) {
+        self.link.force_lost();
+    }
+
+    /// Tick `k` at `now_ns`: the freshest remote sample is due at `due_ns`
+    /// from a sender in `peer` state, and the plant's newest state is
+    /// `plant_behind_ticks` ticks (of `period_ns`) older than `t_k`. Pushes
+    /// the events of what it declares.
+    #[inline]
+    pub fn observe(
+        &mut self,
+        k: u64,
+        (now_ns, period_ns): (u64, u64),
+        (due_ns, peer): (Option<u64>, SideState),
+        plant_behind_ticks: u64,
+        events: &mut Events,
+    ) -> WatchVerdict {
+        let late = plant_behind_ticks > 0;
+        if late && !self.plant_late {
+            events.push(SafetyEvent { k, kind: EventKind::PlantLate { behind_ticks: plant_behind_ticks } });
+        }
+        self.plant_late = late;
+        let plant_due_ns = now_ns.saturating_sub(plant_behind_ticks.saturating_mul(period_ns));
+        let link = self.link.observe(now_ns, due_ns, peer);
+        let plant = self.plant.observe(now_ns, Some(plant_due_ns), SideState::Tracking);
+        let mut verdict = WatchVerdict::Steady;
+        if let Some(LinkChange::Lost { cause, latency_ns }) = link {
+            events.push(SafetyEvent { k, kind: EventKind::LinkLost { cause, latency_ns } });
+            verdict = WatchVerdict::Lost;
+        }
+        if let Some(LinkChange::Lost { latency_ns, .. }) = plant {
+            events.push(SafetyEvent { k, kind: EventKind::PlantLost { latency_ns } });
+            verdict = WatchVerdict::Lost;
+        }
+        let resumed = link == Some(LinkChange::Resumed) || plant == Some(LinkChange::Resumed);
+        if resumed && !self.link.lost() && !self.plant.lost() {
+            verdict = WatchVerdict::Back;
+        }
+        verdict
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -474,6 +571,44 @@ mod tests {
         ));
         for k in 2..500u64 {
             assert_eq!(w.observe(k * MS, Some(k * MS), SideState::Stopped), None);
+        }
+    }
+
+    #[test]
+    fn a_silent_plant_is_late_then_lost_and_both_watchdogs_must_be_good_to_resume() {
+        let mut w = SideWatch::new(&limits(), 0);
+        let mut events = Events::default();
+        let mut seen = Vec::new();
+        let mut verdicts = Vec::new();
+        // The link stays fresh; the plant's states stop at tick 100 and come
+        // back at tick 300.
+        for k in 0..600u64 {
+            let behind = if (100..300).contains(&k) { k - 99 } else { 0 };
+            let v = w.observe(k, (k * MS, MS), (Some(k * MS), SideState::Tracking), behind, &mut events);
+            seen.extend(core::mem::take(&mut events).iter().map(|e| (e.k, e.kind.name())));
+            if v != WatchVerdict::Steady {
+                verdicts.push((k, v));
+            }
+        }
+        assert_eq!(seen, [(100, "plant_late"), (150, "plant_lost")]);
+        // Lost at 150 (51 ms past its tick); fresh states from 300: the plant's
+        // watchdog resumes at 400.
+        assert_eq!(verdicts, [(150, WatchVerdict::Lost), (400, WatchVerdict::Back)]);
+    }
+
+    #[test]
+    fn a_plant_on_time_never_changes_the_link_verdicts() {
+        let (mut w, mut d) = (SideWatch::new(&limits(), 0), Watchdog::new(&limits(), 0));
+        let mut events = Events::default();
+        for k in 0..400u64 {
+            let due = k.min(100) * MS;
+            let v = w.observe(k, (k * MS, MS), (Some(due), SideState::Tracking), 0, &mut events);
+            let expected = match d.observe(k * MS, Some(due), SideState::Tracking) {
+                Some(LinkChange::Lost { .. }) => WatchVerdict::Lost,
+                Some(LinkChange::Resumed) => WatchVerdict::Back,
+                None => WatchVerdict::Steady,
+            };
+            assert_eq!(v, expected, "tick {k}");
         }
     }
 

@@ -13,8 +13,8 @@ use nalgebra::SMatrix;
 use crate::control::{ControlInput, Controller, RULES, RemoteState, Role};
 use crate::plant::{Arm, ArmState, Joints, Plant, PlantReading};
 use crate::safety::{
-    EventKind, Events, LinkChange, LossCause, Mode, Quantity, SafeState, SafetyEvent, SafetyLimits,
-    SideState, Watchdog, rate_limited,
+    EventKind, Events, LossCause, Mode, Quantity, SafeState, SafetyEvent, SafetyLimits, SideState, SideWatch,
+    WatchVerdict, rate_limited,
 };
 
 /// The state sample a side publishes every tick (MODEL §7 step 4): fixed-size and
@@ -95,6 +95,8 @@ pub struct TickRecord<const N: usize> {
     /// integrated with the held torque; the controller's values are the last
     /// computed tick's.
     pub held: bool,
+    /// Ticks the plant's state used was older than `t_k` ([`Plant::behind`]).
+    pub plant_behind_ticks: u64,
 }
 
 /// The state of a tick the side held (did not run), for its record.
@@ -190,7 +192,8 @@ pub struct Side<A, P, R, const N: usize> {
     tau_prev: Joints<N>,
     /// `[safety]` in tick units.
     limits: SafetyLimits,
-    watchdog: Watchdog,
+    /// The link's and the plant's watchdogs.
+    watch: SideWatch,
     mode: Mode,
     /// Where the side was when it entered its safe state.
     hold_q: Joints<N>,
@@ -241,7 +244,7 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
             },
             tau_prev: Joints::<N>::zeros(),
             limits,
-            watchdog: Watchdog::new(&limits, 0),
+            watch: SideWatch::new(&limits, 0),
             mode: Mode::Tracking,
             hold_q: initial.q,
             safe_since_k: 0,
@@ -256,7 +259,7 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
     /// sample is due by `first_due_ns` (the initial delay, ns after tick 0).
     pub fn with_safety(mut self, limits: SafetyLimits, first_due_ns: u64) -> Self {
         self.limits = limits;
-        self.watchdog = Watchdog::new(&limits, first_due_ns);
+        self.watch = SideWatch::new(&limits, first_due_ns);
         self
     }
 
@@ -273,6 +276,11 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
     /// The plant it drives.
     pub fn plant(&self) -> &P {
         &self.plant
+    }
+
+    /// The plant it drives, to start (an outside one learns the run's epoch).
+    pub fn plant_mut(&mut self) -> &mut P {
+        &mut self.plant
     }
 
     /// The controller in its current adaptive state.
@@ -347,7 +355,7 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
         }
         self.hold_q = self.state.q;
         self.safe_since_k = k;
-        self.watchdog.force_lost();
+        self.watch.force_lost();
     }
 
     #[cold]
@@ -375,14 +383,15 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
         rate_limited(&self.tau_prev, &target.map(|t| t.clamp(-limit, limit)), self.limits.max_torque_step_nm)
     }
 
-    /// MODEL §7a before the control law: the guards on the side's own state
-    /// and on the remote sample (a non-finite one faults the side and is not
-    /// used), then the watchdog. Returns the sample the law may use.
+    /// MODEL §7a before the control law: the guards on the side's own state and
+    /// on the remote sample (a non-finite one faults the side and is not used),
+    /// then the watch of the link and the plant. Returns the sample to use.
     #[inline]
     fn guard_and_watch<'a>(
         &mut self,
         k: u64,
         remote: Option<Remote<'a, N>>,
+        plant_behind_ticks: u64,
         events: &mut Events,
     ) -> Option<Remote<'a, N>> {
         // Guards: nothing non-finite is applied or published.
@@ -400,20 +409,18 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
             }
             r => r,
         };
-        // The watchdog (MODEL §7a).
         if self.mode != Mode::Faulted {
             let peer = remote.map_or(SideState::Tracking, |r| r.sample.state);
-            match self.watchdog.observe(k * self.period_ns, remote.map(|r| r.due_ns), peer) {
-                Some(LinkChange::Lost { cause, latency_ns }) => {
-                    self.enter_safe(k);
-                    events.push(SafetyEvent { k, kind: EventKind::LinkLost { cause, latency_ns } });
-                }
-                Some(LinkChange::Resumed) => {
+            let (now, link) = ((k * self.period_ns, self.period_ns), (remote.map(|r| r.due_ns), peer));
+            match self.watch.observe(k, now, link, plant_behind_ticks, events) {
+                // Already safe (the link lost before the plant): it stays where it was.
+                WatchVerdict::Lost if !self.mode.is_safe() => self.enter_safe(k),
+                WatchVerdict::Back if self.mode == Mode::LinkLost => {
                     self.mode = Mode::Resuming;
                     let safe_for_ns = (k - self.safe_since_k) * self.period_ns;
                     events.push(SafetyEvent { k, kind: EventKind::Resumed { safe_for_ns } });
                 }
-                None => {}
+                _ => {}
             }
         }
         remote
@@ -472,11 +479,12 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
         let mut events = core::mem::take(&mut self.pending);
         // Step 1: the plant's state at t_k.
         let reading = self.plant.read(k);
+        let plant_behind_ticks = self.plant.behind(k);
         self.state = ArmState { q: reading.q, qd: reading.qd };
         self.qdd = reading.qdd;
         self.f_ext = reading.f_ext;
 
-        let remote = self.guard_and_watch(k, remote, &mut events);
+        let remote = self.guard_and_watch(k, remote, plant_behind_ticks, &mut events);
         // The achieved delay: the remote sample's age in ticks (MODEL §2's
         // history is the state at t = 0).
         let remote_age_ms = remote.map_or(t, |r| k.saturating_sub(r.sample.seq) as f64 * dt) * 1e3;
@@ -527,6 +535,7 @@ impl<A: Arm<N>, P: Plant<N>, R: SafeState<N>, const N: usize> Side<A, P, R, N> {
             f_ext: self.f_ext,
             remote_age_ms,
             held: false,
+            plant_behind_ticks,
         };
         // Step 5: the plant moves over the tick with the torque held.
         self.plant.apply(k, &out.tau);

@@ -108,6 +108,22 @@ pub struct PlantArgs {
     /// plant gives up (the side is gone).
     #[arg(long, default_value_t = 10.0)]
     pub idle_s: f64,
+    /// SCHED_FIFO at this priority (1-99) for the plant's thread, as a real
+    /// arm's driver runs (falls back with a warning where not allowed).
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// Drill: at this run time (s) stop answering for `--stall-s`, as a
+    /// driver that hangs (real time: the side sees `plant_late`, then
+    /// `plant_lost`, and resumes when the states are on time again).
+    #[arg(long)]
+    pub stall_at_s: Option<f64>,
+    /// Drill: how long the stall of `--stall-at-s` lasts (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub stall_s: f64,
+    /// Drill: answer the torque of this run time (s) with a non-finite state
+    /// (`q` NaN): the side faults and records nothing non-finite.
+    #[arg(long)]
+    pub nan_at_s: Option<f64>,
 }
 
 /// What `teleop plant` runs.

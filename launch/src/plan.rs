@@ -100,9 +100,6 @@ impl RunPlan {
         check_instance(req.instance).map_err(|e| anyhow!(e))?;
         let scenario = req.overrides.load(req.scenario_path.as_deref())?;
         check_runtime_args(req.rt, &scenario)?;
-        if let Some(refusal) = teleop_runtime::plant::refusal(&scenario, req.clock) {
-            bail!("{refusal}");
-        }
         // The channel's queues hold what any profile of the run can have in
         // flight; one that would be too large is refused before anything starts.
         for d in teleop_common::vocab::Direction::ALL {

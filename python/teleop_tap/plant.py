@@ -200,6 +200,8 @@ class _Link:
     def serve(self, plant, start_timeout_s, idle_s):
         self._publish(0, _check(plant.initial(), 0))
         k, started = 0, time.monotonic()
+        tau_prev = (0.0,) * N
+        self.held_without_torque = 0
         last = started
         while True:
             got_any = False
@@ -210,11 +212,19 @@ class _Link:
                 t = got.payload().contents
                 seq, dt, tau = t.seq, t.period_ns * 1e-9, tuple(t.tau)
                 got.delete()
-                if seq != k:
+                if seq < k:
                     raise RuntimeError(
                         f"{self.role}_plant_torque: a torque for tick {seq} while the plant is at tick {k}: "
                         "allowed: one torque a tick, in order (is another run driving it?)"
                     )
+                # Real time: torques lost while this plant was not reading (past
+                # the buffer): it moves through their ticks with the previous
+                # torque, as a drive holds its last command (docs/WIRE.md).
+                while k < seq:
+                    _check(plant.step(tau_prev, dt), k + 1)
+                    self.held_without_torque += 1
+                    k += 1
+                tau_prev = tau
                 state = _check(plant.step(tau, dt), k + 1)
                 k += 1
                 self._publish(k, state)

@@ -102,6 +102,46 @@ class APythonPlantDrivesARun(unittest.TestCase):
                 self.assertLess(worst, TRACKING_BOUND_RAD, f"{side} {q}: max |dq| = {worst:g} rad")
 
 
+class APythonPlantInRealTime(unittest.TestCase):
+    """The same arm driving a real-time run at 100 Hz: the side never waits
+    for it (a state not there by its tick is ``plant_late``, counted in
+    ``summary.json``); a Python step takes ~0.5 ms of the 10 ms period."""
+
+    def test_a_real_time_run_completes_and_counts_its_late_states(self):
+        import json
+
+        with tempfile.TemporaryDirectory() as d:
+            tmp = pathlib.Path(d)
+            (tmp / "rt.toml").write_text('name = "pyrt"\nduration_s = 3.0\nrate_hz = 100.0\n' + EXTERNAL)
+            instance = f"pyplantrt{os.getpid()}"
+            got = {}
+
+            def serve():
+                try:
+                    arm = TwoLinkArm(q0=(0.1 * math.pi, 0.12 * math.pi))
+                    got["ticks"] = arm.run("slave", instance=instance, start_timeout_s=60)
+                except Exception as e:
+                    got["error"] = e
+
+            plant = threading.Thread(target=serve)
+            plant.start()
+            r = subprocess.run(
+                [TELEOP, "run", str(tmp / "rt.toml"), "--instance", instance, "--out", str(tmp / "o"),
+                 "--quiet", "--no-plots"],
+                capture_output=True, text=True, timeout=120,
+            )
+            plant.join(timeout=60)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertNotIn("error", got, got)
+            self.assertEqual(got.get("ticks"), 300)
+            s = json.loads((tmp / "o" / "summary.json").read_text())
+            self.assertEqual(s["plant"], {"master": "built-in", "slave": "external"})
+            slave = s["safety"]["slave"]
+            late = slave.get("plant_late_ticks", 0)
+            self.assertLess(late, 30, f"{late} of 300 ticks acted on a late state")
+            self.assertNotIn("non_finite", [e["kind"] for e in slave["events"]])
+
+
 class ThePlantSaysWhatIsWrong(unittest.TestCase):
     def test_no_run_is_a_timeout_naming_the_instance(self):
         arm = TwoLinkArm(q0=(0.3, 0.4))

@@ -144,7 +144,7 @@ pub fn convert(inputs: &RunInputs<'_>) -> Result<Converted> {
     let safety = PerRole { master: master.safety(&mr, limit), slave: slave.safety(&sr, limit) };
     // The faults: the supervisor's, then the sides' own (a non-finite value).
     let mut faults = outcome.faults.clone();
-    let (own, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
+    let (own, diverged) = side_faults(&safety, sc);
     faults.extend(own);
     sort_faults(&mut faults);
     // The tracking figures cover the run up to its first fault (after it the

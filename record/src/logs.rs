@@ -45,6 +45,9 @@ pub struct SideLog {
     pub rejoins: Vec<(u64, u32)>,
     /// Ticks the loop held (did not run), as logged for the CSV.
     pub held_ticks: Vec<SideTick>,
+    /// Ticks that ran on an outside plant's older state `(k, ticks behind)`
+    /// (real time, format 10), in order.
+    pub plant_late: Vec<(u64, u64)>,
 }
 
 /// The channel's log.
@@ -199,6 +202,7 @@ fn read_side_log_into(path: &Path, log: &mut SideLog) -> Result<()> {
             SideEntry::Safety(e) => log.events.push(e),
             SideEntry::Withheld { k } => log.withheld.push(k),
             SideEntry::Rejoined { k, count } => log.rejoins.push((k, count)),
+            SideEntry::PlantLate { k, behind_ticks } => log.plant_late.push((k, behind_ticks)),
         }
     }
     log.truncated |= r.truncated();
@@ -210,7 +214,7 @@ impl SideLog {
     /// the safety events logged for it (an event of a held tick goes with the
     /// next tick that ran, as in the loop); held ticks are rows too, marked.
     pub fn records(&self) -> Vec<TickRecord<2>> {
-        let (mut mi, mut ei) = (0, 0);
+        let (mut mi, mut ei, mut pi) = (0, 0, 0);
         let mut mode = Mode::Tracking;
         let mut all: Vec<(&SideTick, bool)> =
             self.ticks.iter().map(|t| (t, false)).chain(self.held_ticks.iter().map(|t| (t, true))).collect();
@@ -225,6 +229,12 @@ impl SideLog {
                 r.held = held;
                 if held {
                     return r;
+                }
+                while pi < self.plant_late.len() && self.plant_late[pi].0 < t.k {
+                    pi += 1;
+                }
+                if let Some((_, behind)) = self.plant_late.get(pi).filter(|(k, _)| *k == t.k) {
+                    r.plant_behind_ticks = *behind;
                 }
                 while ei < self.events.len() && self.events[ei].k <= t.k {
                     r.events.push(self.events[ei]);

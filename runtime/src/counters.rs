@@ -12,7 +12,7 @@ pub struct LoopCounters {
     /// The thread's allocation count when warm-up ended (`None` before).
     allocs_at_warmup: Option<u64>,
     /// Allocations inside transport calls after warm-up.
-    transport_allocations: u64,
+    pub transport_allocations: u64,
     /// Sides: deadlines missed (whole periods held).
     pub missed: u64,
     /// Sides: remote samples ignored as older than one already used.

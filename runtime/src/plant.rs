@@ -6,7 +6,11 @@
 //! its state at `t_{k+1}` ([`PlantState`]); its initial state (`seq` 0) waits
 //! in the state service's history. In virtual time the side waits for each
 //! state (a lockstep run is as deterministic as the built-in plant's); a plant
-//! silent for `wait_ms` fails the run naming the tick.
+//! silent for `wait_ms` fails the run naming the tick. In real time the side
+//! never waits: it takes the newest state there at its tick, and one older
+//! than the tick is the safety layer's business (MODEL §7a: `plant_late`,
+//! and past `link_timeout_ms` `plant_lost`, the role's safe state until the
+//! plant's states are on time again for `resume_after_ms`).
 
 use std::time::Duration;
 
@@ -15,6 +19,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc;
+use teleop_common::alloc_count::thread_allocations;
 use teleop_common::control::Role;
 use teleop_common::forces::ExternalTorque;
 use teleop_common::plant::{ArmState, Joints, ModelPlant, Plant, PlantFault, PlantReading, TwoLinkArm};
@@ -41,18 +46,24 @@ impl<L: ExternalTorque<N>> SidePlant<L> {
     /// `role`'s plant as `sc` selects it; an outside one's ports open on `ipc`.
     pub fn of(sc: &Scenario, role: Role, load: L, ipc: &Ipc, clock: ClockMode) -> Result<Self, RuntimeError> {
         let me = sc.side_spec(role);
-        if let Some(refusal) = refusal(sc, clock) {
-            return Err(RuntimeError::Refused(refusal));
-        }
         Ok(match me.plant {
             PlantSpec::BuiltIn => {
                 Self::BuiltIn(ModelPlant::new(TwoLinkArm::new(me.arm), load, sc.timing, me.initial))
             }
             PlantSpec::External { wait_ms } => {
                 let wait = Duration::from_secs_f64(wait_ms / 1e3);
-                Self::External(Box::new(ExternalPlant::open(ipc, role, sc, wait)?))
+                let lockstep = clock == ClockMode::Virtual;
+                Self::External(Box::new(ExternalPlant::open(ipc, role, sc, wait, lockstep)?))
             }
         })
+    }
+
+    /// The run starts with tick 0 at `epoch_ns` (CLOCK_MONOTONIC; 0 in
+    /// virtual time): an outside plant stamps its torques from it.
+    pub fn start(&mut self, epoch_ns: u64) {
+        if let Self::External(p) = self {
+            p.epoch_ns = epoch_ns;
+        }
     }
 }
 
@@ -94,20 +105,27 @@ impl<L: ExternalTorque<N>> Plant<N> for SidePlant<L> {
             Self::External(p) => p.fault(),
         }
     }
-}
 
-/// Why a run of `sc` on `clock` cannot drive its plants (`None`: it can): the
-/// real-time clock does not drive an outside plant yet.
-pub fn refusal(sc: &Scenario, clock: ClockMode) -> Option<String> {
-    let external = [Role::Master, Role::Slave]
-        .into_iter()
-        .find(|r| matches!(sc.side_spec(*r).plant, PlantSpec::External { .. }));
-    match (external, clock) {
-        (Some(role), ClockMode::Realtime) => Some(format!(
-            "{}.plant.kind = \"external\" with --clock realtime: allowed: an outside plant under --clock virtual (lockstep); the real-time clock drives only the built-in plant so far (issue 27)",
-            role.name()
-        )),
-        _ => None,
+    #[inline]
+    fn behind(&self, k: u64) -> u64 {
+        match self {
+            Self::BuiltIn(p) => p.behind(k),
+            Self::External(p) => p.behind(k),
+        }
+    }
+
+    fn transport_allocations(&self) -> u64 {
+        match self {
+            Self::BuiltIn(p) => p.transport_allocations(),
+            Self::External(p) => p.transport_allocations(),
+        }
+    }
+
+    fn report(&self) -> Option<String> {
+        match self {
+            Self::BuiltIn(p) => p.report(),
+            Self::External(p) => p.report(),
+        }
     }
 }
 
@@ -124,9 +142,14 @@ pub fn longest_wait(sc: &Scenario) -> Duration {
         .unwrap_or(Duration::ZERO)
 }
 
-/// A side's end of an outside plant (virtual clock: lockstep).
+/// A side's end of an outside plant: in lockstep (virtual clock) or, in real
+/// time, taking the newest state there at each tick.
 #[derive(Debug)]
 pub struct ExternalPlant {
+    /// Wait for each tick's state (virtual clock).
+    lockstep: bool,
+    /// Tick 0's time (ns, CLOCK_MONOTONIC; 0 in virtual time).
+    epoch_ns: u64,
     torque: Publisher<ipc::Service, PlantTorque, ()>,
     state: Subscriber<ipc::Service, PlantState, ()>,
     wake: Notifier<ipc::Service>,
@@ -137,14 +160,30 @@ pub struct ExternalPlant {
     latest: PlantReading<N>,
     latest_seq: Option<u64>,
     fault: Option<PlantFault>,
+    /// Allocations inside its sends ([`Plant::transport_allocations`]).
+    allocations: u64,
+    /// The last torque sent: its tick and when (ns, CLOCK_MONOTONIC).
+    sent: Option<(u64, u64)>,
+    /// Real time: torque `k` sent → state `k + 1` published by the plant (ns),
+    /// the seam's round trip (made before the first tick; recording a value
+    /// in its range does not allocate).
+    round_trip_ns: hdrhistogram::Histogram<u64>,
 }
 
 impl ExternalPlant {
     /// Opens `role`'s plant services. The plant may start before or after.
-    pub fn open(ipc: &Ipc, role: Role, sc: &Scenario, wait: Duration) -> Result<Self, RuntimeError> {
+    pub fn open(
+        ipc: &Ipc,
+        role: Role,
+        sc: &Scenario,
+        wait: Duration,
+        lockstep: bool,
+    ) -> Result<Self, RuntimeError> {
         let (torque, state, wake, ready) = services::plant(role);
         let initial = sc.side_spec(role).initial;
         Ok(Self {
+            lockstep,
+            epoch_ns: 0,
             torque: ipc.publisher(torque)?,
             state: ipc.subscriber(state)?,
             wake: ipc.notifier(wake)?,
@@ -159,6 +198,10 @@ impl ExternalPlant {
             },
             latest_seq: None,
             fault: None,
+            allocations: 0,
+            sent: None,
+            round_trip_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3)
+                .map_err(|e| RuntimeError::Refused(format!("histogram: {e}")))?,
         })
     }
 
@@ -167,6 +210,12 @@ impl ExternalPlant {
     fn drain(&mut self) {
         while let Ok(Some(s)) = self.state.receive() {
             let s = *s.payload();
+            if let Some((k, at_ns)) = self.sent
+                && s.seq == k + 1
+                && !self.lockstep
+            {
+                let _ = self.round_trip_ns.record(s.publish_ns.saturating_sub(at_ns).max(1));
+            }
             if self.latest_seq.is_none_or(|seq| s.seq >= seq) {
                 self.latest = PlantReading {
                     q: Joints::<N>::from(s.q),
@@ -183,8 +232,14 @@ impl ExternalPlant {
 impl Plant<N> for ExternalPlant {
     /// Waits (virtual clock) for the state at `t_k`, at most `wait_ms`; a
     /// plant that stays silent leaves [`Plant::fault`] set and the newest state
-    /// it gave.
+    /// it gave. In real time: the newest state there, without waiting
+    /// ([`Plant::behind`] says how old).
+    #[inline]
     fn read(&mut self, k: u64) -> PlantReading<N> {
+        if !self.lockstep {
+            self.drain();
+            return self.latest;
+        }
         let deadline = monotonic_ns().saturating_add(self.wait.as_nanos() as u64);
         loop {
             self.drain();
@@ -204,13 +259,16 @@ impl Plant<N> for ExternalPlant {
     fn apply(&mut self, k: u64, tau: &Joints<N>) {
         let msg = PlantTorque {
             seq: k,
-            tick_mono_ns: k * self.period_ns,
+            tick_mono_ns: self.epoch_ns + k * self.period_ns,
             period_ns: self.period_ns,
             tau: (*tau).into(),
         };
         // A failed send is the plant's silence at the next read.
+        let before = thread_allocations();
+        self.sent = Some((k, monotonic_ns()));
         let _ = self.torque.send_copy(msg);
         let _ = self.wake.notify();
+        self.allocations += thread_allocations() - before;
     }
 
     fn latest(&self) -> PlantReading<N> {
@@ -229,32 +287,88 @@ impl Plant<N> for ExternalPlant {
     fn fault(&self) -> Option<PlantFault> {
         self.fault
     }
+
+    /// Ticks between `t_k` and the newest state's (none yet: the initial
+    /// state, tick 0's).
+    #[inline]
+    fn behind(&self, k: u64) -> u64 {
+        k.saturating_sub(self.latest_seq.unwrap_or(0))
+    }
+
+    fn transport_allocations(&self) -> u64 {
+        self.allocations
+    }
+
+    /// Real time: the round trip torque sent → state published, µs.
+    fn report(&self) -> Option<String> {
+        let h = &self.round_trip_ns;
+        let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+        (!h.is_empty()).then(|| {
+            format!(
+                "plant round trip, torque sent -> state published (µs): p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} over {} ticks",
+                us(0.5),
+                us(0.99),
+                us(0.999),
+                h.max() as f64 / 1e3,
+                h.len()
+            )
+        })
+    }
+}
+
+/// Drills of an outside plant (`teleop plant --stall-at-s/--stall-s/--nan-at-s`,
+/// issue 27): what a real arm's driver does wrong, on purpose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantDrills {
+    /// Before answering this tick's torque, stop answering for `stall`.
+    pub stall_at_tick: Option<u64>,
+    /// How long the stall lasts.
+    pub stall: Duration,
+    /// Answer this tick's torque with a non-finite state (`q` NaN).
+    pub nan_at_tick: Option<u64>,
+}
+
+/// What [`serve`] did.
+#[derive(Debug, Clone)]
+pub struct Served {
+    /// Ticks the plant moved through.
+    pub ticks: u64,
+    /// Of those, ticks whose torque never came (real time: lost while the
+    /// plant was not reading), held with the previous torque (ZOH).
+    pub held_without_torque: u64,
+    /// Real time: from tick `k`'s instant (`tick_mono_ns`) to the state of
+    /// `k + 1` published, ns: what a side's next tick waits on (empty in
+    /// virtual time, whose epoch is 0).
+    pub answer_ns: hdrhistogram::Histogram<u64>,
 }
 
 /// Serves `role`'s plant services with `plant` until it has held the run's
 /// `ticks` torques (or a stop, or `idle` without a torque once the side has
 /// begun): the mirror plant of `teleop plant`, the built-in arm as an outside
 /// process. It publishes its initial state at once (the side may start before
-/// or after it), then answers each tick's torque with the next state. Returns
-/// the ticks it held.
+/// or after it), then answers each tick's torque with the next state. A
+/// torque that skips ticks (real time: the ones between were lost while the
+/// plant was not reading) moves the arm through them with the previous
+/// torque, as a drive holds its last command; a torque for a tick already
+/// passed is refused (two sides driving one plant).
 pub fn serve<P: Plant<N>>(
     ipc: &Ipc,
     role: Role,
-    ticks: u64,
-    mut plant: P,
-    idle: Duration,
+    (ticks, mut plant): (u64, P),
+    (idle, drills): (Duration, PlantDrills),
     stop: &crate::signals::StopFlag,
-) -> Result<u64, RuntimeError> {
+) -> Result<Served, RuntimeError> {
     let (torque, state, wake, ready) = services::plant(role);
     let torques = ipc.subscriber::<PlantTorque>(torque)?;
     let states = ipc.publisher::<PlantState>(state)?;
     let notifier = ipc.notifier(ready)?;
     let waiter = EventWaiter::new(ipc.listener(wake)?);
     let send = |k: u64, r: PlantReading<N>| -> Result<(), RuntimeError> {
+        let q = if drills.nan_at_tick == Some(k) { [f64::NAN; N] } else { r.q.into() };
         let msg = PlantState {
             seq: k,
             publish_ns: monotonic_ns(),
-            q: r.q.into(),
+            q,
             qd: r.qd.into(),
             qdd: r.qdd.into(),
             f_ext: r.f_ext.into(),
@@ -264,21 +378,39 @@ pub fn serve<P: Plant<N>>(
         Ok(())
     };
     send(0, plant.read(0))?;
-    let mut k = 0u64;
+    let (mut k, mut held_without_torque) = (0u64, 0u64);
+    // 1 µs to 60 s, 3 significant digits: made once, recorded without allocating.
+    let mut answer_ns = hdrhistogram::Histogram::<u64>::new_with_bounds(1_000, 60_000_000_000, 3)
+        .map_err(|e| RuntimeError::Refused(format!("histogram: {e}")))?;
+    let mut tau_prev = Joints::<N>::zeros();
     let mut last_torque_ns = monotonic_ns();
     while k < ticks && !stop.is_set() {
         let mut got = false;
         while let Ok(Some(t)) = torques.receive() {
             let t = *t.payload();
-            if t.seq != k {
+            if t.seq < k {
                 return Err(RuntimeError::Refused(format!(
                     "{torque}: a torque for tick {} while the plant is at tick {k}: allowed: one torque a tick, in order (is another side of this instance driving it?)",
                     t.seq
                 )));
             }
-            plant.apply(k, &Joints::<N>::from(t.tau));
+            if drills.stall_at_tick.is_some_and(|at| (k..=t.seq).contains(&at)) {
+                std::thread::sleep(drills.stall);
+            }
+            while k < t.seq.min(ticks) {
+                plant.read(k);
+                plant.apply(k, &tau_prev);
+                held_without_torque += 1;
+                k += 1;
+            }
+            tau_prev = Joints::<N>::from(t.tau);
+            plant.apply(k, &tau_prev);
             k += 1;
             send(k, plant.read(k))?;
+            // A real-time epoch is CLOCK_MONOTONIC's, never 0.
+            if t.tick_mono_ns > t.seq.saturating_mul(t.period_ns) {
+                let _ = answer_ns.record(monotonic_ns().saturating_sub(t.tick_mono_ns).max(1_000));
+            }
             got = true;
         }
         let now = monotonic_ns();
@@ -294,5 +426,5 @@ pub fn serve<P: Plant<N>>(
         let _ = states.update_connections();
         waiter.wait_for(Duration::from_millis(2));
     }
-    Ok(k)
+    Ok(Served { ticks: k, held_without_torque, answer_ns })
 }

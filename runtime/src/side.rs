@@ -98,11 +98,13 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
     pub fn run(mut self) -> Result<RunEnd, RuntimeError> {
         let mut k = self.side.next_tick();
         let mut run = 0u64;
+        let mut plant_allocs_at_warmup = None;
         let rate_hz = self.side.timing().rate_hz;
         let role = self.side.role();
         while k < self.ticks {
             if run == WARMUP_TICKS {
                 self.counters.end_warm_up();
+                plant_allocs_at_warmup = Some(self.side.plant().transport_allocations());
             }
             run += 1;
             let Some(paced) = self.pace(k)? else { break };
@@ -125,7 +127,7 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
             if let Some(fault) = self.side.plant().fault() {
                 // Every tick so far is recorded; the run fails naming the plant.
                 self.counters.stopped_early = true;
-                self.finish()?;
+                self.finish(plant_allocs_at_warmup)?;
                 return Err(RuntimeError::Plant { role: role.name(), fault });
             }
             k += 1;
@@ -136,7 +138,7 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
             // The peer, the channel and any tap learn that this side is gone.
             self.publish(&Sample { state: SideState::Stopped, ..last }, last.seq);
         }
-        self.finish()
+        self.finish(plant_allocs_at_warmup)
     }
 
     /// Waits for tick `k`; holds the plant over missed periods (ZOH).
@@ -231,6 +233,10 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
         for e in out.record.events.iter() {
             self.sink.push(SideEntry::Safety(*e));
         }
+        if out.record.plant_behind_ticks > 0 {
+            let behind_ticks = out.record.plant_behind_ticks;
+            self.sink.push(SideEntry::PlantLate { k: out.record.k, behind_ticks });
+        }
         self.sink.push(if self.timing_only {
             SideEntry::Timing(TickTiming {
                 k: out.record.k,
@@ -252,8 +258,13 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
         });
     }
 
-    /// Writes the log's end entry, announces DONE and wakes the channel.
-    fn finish(mut self) -> Result<RunEnd, RuntimeError> {
+    /// Writes the log's end entry, announces DONE and wakes the channel. An
+    /// outside plant's sends since warm-up (`plant_at_warmup`: its count then)
+    /// are transport allocations, as the sample transport's are.
+    fn finish(mut self, plant_at_warmup: Option<u64>) -> Result<RunEnd, RuntimeError> {
+        if let Some(at) = plant_at_warmup {
+            self.counters.transport_allocations += self.side.plant().transport_allocations() - at;
+        }
         let end = self.counters.into_end(self.side.next_tick(), self.sink.dropped());
         self.sink.finish(SideEntry::End { end, final_q: self.side.state().q.into() })?;
         let _ = self.control.announce_end(!end.stopped_early);
@@ -269,6 +280,9 @@ impl<P: Pacer, T: SideTransport, Pl: Plant<N>, R: SafeState<N>> SideLoop<P, T, P
             stopped_early = end.stopped_early,
             "done"
         );
+        if let Some(line) = self.side.plant().report() {
+            tracing::info!("{line}");
+        }
         Ok(end)
     }
 }
@@ -360,6 +374,10 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
             }
         },
     };
+    // Staggered, the slave's ticks are half a period after the master's.
+    let staggered = config.clock == ClockMode::Realtime && rt.stagger && role == Role::Slave;
+    let epoch_ns = if staggered { epoch_ns + period_ns / 2 } else { epoch_ns };
+    side.plant_mut().start(epoch_ns);
     let parts = |epoch_ns| (side, control, sink, epoch_ns);
     let faults = sc.faults.clone();
     match virtual_pacer {
@@ -369,8 +387,6 @@ pub fn run<L: ExternalTorque<N>, R: SafeState<N>>(
             l.run()
         }
         None => {
-            let epoch_ns =
-                if rt.stagger && role == Role::Slave { epoch_ns + period_ns / 2 } else { epoch_ns };
             let pacer = RealtimePacer { epoch_ns, period_ns, spin_ns: rt.spin_us * 1000 };
             let mut l = SideLoop::assemble(parts(epoch_ns), pacer, transport, ticks, period_ns, config);
             l.faults = faults;

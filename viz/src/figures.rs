@@ -466,6 +466,7 @@ mod tests {
             f_ext: Default::default(),
             remote_age_ms: 0.0,
             held: false,
+            plant_behind_ticks: 0,
         };
         for k in 0..1_000_000u64 {
             r.k = k;

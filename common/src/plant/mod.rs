@@ -102,6 +102,25 @@ pub trait Plant<const N: usize> {
     fn fault(&self) -> Option<PlantFault> {
         None
     }
+    /// How many ticks older than `t_k` the state the last [`Plant::read`] of
+    /// tick `k` gave is: an outside plant in real time whose state for `k` had
+    /// not come yet (the side acts on the newest, and its watchdog counts it,
+    /// MODEL §7a). 0 for a plant that always has it (built-in, lockstep).
+    fn behind(&self, _k: u64) -> u64 {
+        0
+    }
+    /// Heap allocations made so far inside an outside plant's transport calls
+    /// (iceoryx2 0.10 allocates one small `Rc` per loaned sample), which the
+    /// loop counts apart from its own, as its sample transport's. 0 for a
+    /// plant in the process.
+    fn transport_allocations(&self) -> u64 {
+        0
+    }
+    /// What the side says of its plant at the end of a run, in words (an
+    /// outside plant's round trip); `None` for the built-in plant.
+    fn report(&self) -> Option<String> {
+        None
+    }
 }
 
 /// An outside plant that did not give tick `k`'s state.

@@ -422,6 +422,7 @@ mod tests {
                     tau: [1.0, 2.0].into(), e: [0.0; 2].into(), ed: [0.0; 2].into(), s: [0.0; 2].into(),
                     w_hat: 0.0, theta: nalgebra::SMatrix::repeat(0.0), mode: crate::safety::Mode::Tracking,
                     events: crate::safety::Events::default(), f_ext: [0.0; 2].into(), remote_age_ms: 0.0, held: false,
+                    plant_behind_ticks: 0,
                 }, None, 0, 0, 0);
                 encode_frame(&SideEntry::Tick(t), &mut log).unwrap();
             }

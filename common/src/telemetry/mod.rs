@@ -38,8 +38,10 @@ pub const MAGIC: [u8; 8] = *b"TELEOPLG";
 /// `QueueFull` drop cause. Version 9 added the header's `release_lead_ns` (older
 /// headers read with 0, the release at the due instant) and `remote_seq` to
 /// [`TickTiming`] (older soak logs read through [`legacy::SideEntryV8`], the
-/// remote sample unknown).
-pub const FORMAT_VERSION: u32 = 9;
+/// remote sample unknown). Version 10 appended [`SideEntry::PlantLate`] and the
+/// `plant_late` / `plant_lost` safety events (issue 27); older logs read as
+/// they are.
+pub const FORMAT_VERSION: u32 = 10;
 /// The oldest format version still read.
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Refuse frames longer than this (a corrupt length must not allocate gigabytes).
@@ -171,6 +173,7 @@ impl SideTick {
             f_ext: self.f_ext.into(),
             remote_age_ms: self.remote_age_ms,
             held: false,
+            plant_behind_ticks: 0,
         }
     }
 }
@@ -236,6 +239,14 @@ pub enum SideEntry {
         k: u64,
         /// Restarts so far.
         count: u32,
+    },
+    /// Tick `k` ran on an outside plant's state `behind_ticks` older than its
+    /// own, which had not come (real time; format 10).
+    PlantLate {
+        /// The tick.
+        k: u64,
+        /// How many ticks older.
+        behind_ticks: u64,
     },
 }
 

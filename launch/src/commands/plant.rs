@@ -10,6 +10,7 @@ use teleop_common::control::Role;
 use teleop_common::plant::{ModelPlant, TwoLinkArm};
 use teleop_common::scenario::{Overrides, PlantSpec};
 use teleop_runtime::ipc::Ipc;
+use teleop_runtime::plant::PlantDrills;
 use teleop_runtime::signals::StopFlag;
 
 use crate::cli::{PlantArgs, PlantModel};
@@ -21,13 +22,26 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
     }
     teleop_runtime::wire::check_instance(&args.instance).map_err(anyhow::Error::msg)?;
     let sc = Overrides::default().load(args.scenario.as_deref())?;
+    let drills = drills(args, &sc)?;
     if sc.side_spec(args.role).plant == PlantSpec::BuiltIn {
         bail!(
             "{}.plant.kind = \"built-in\" in the scenario: allowed: \"external\" (a run of it drives its own arm, never this plant)",
             args.role.name()
         );
     }
+    if let Some(p) = args.rt_priority
+        && !(1..=99).contains(&p)
+    {
+        bail!("--rt-priority = {p}: allowed: 1 to 99");
+    }
     let stop = StopFlag::install()?;
+    let rt = teleop_runtime::rt::apply(&teleop_runtime::rt::RtRequest {
+        fifo_priority: args.rt_priority,
+        ..Default::default()
+    });
+    for w in &rt.warnings {
+        crate::console::out(&format!("plant: {w}"));
+    }
     // Not a `teleop.` node: the launcher takes a plant started before it for
     // what it is, a participant of the run (listed, not refused).
     let ipc = Ipc::named(&args.instance, &format!("plant.{}", args.role.name()))?;
@@ -46,14 +60,52 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
         Role::Master => {
             let load = teleop_master::ScriptedOperator::new(sc.human.clone());
             let plant = ModelPlant::new(arm, load, sc.timing, me.initial);
-            teleop_runtime::plant::serve(&ipc, args.role, sc.ticks(), plant, idle, &stop)?
+            teleop_runtime::plant::serve(&ipc, args.role, (sc.ticks(), plant), (idle, drills), &stop)?
         }
         Role::Slave => {
             let load = teleop_slave::ModelledEnvironment::new(sc.environment);
             let plant = ModelPlant::new(arm, load, sc.timing, me.initial);
-            teleop_runtime::plant::serve(&ipc, args.role, sc.ticks(), plant, idle, &stop)?
+            teleop_runtime::plant::serve(&ipc, args.role, (sc.ticks(), plant), (idle, drills), &stop)?
         }
     };
-    crate::console::out(&format!("plant: held {held} of {} ticks", sc.ticks()));
-    Ok(if held == sc.ticks() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    crate::console::out(&format!(
+        "plant: moved through {} of {} ticks ({} held with the previous torque: theirs never came)",
+        held.ticks,
+        sc.ticks(),
+        held.held_without_torque
+    ));
+    let h = &held.answer_ns;
+    if !h.is_empty() {
+        let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+        crate::console::out(&format!(
+            "plant: tick instant -> state published (µs): p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} over {} ticks",
+            us(0.5),
+            us(0.99),
+            us(0.999),
+            h.max() as f64 / 1e3,
+            h.len()
+        ));
+    }
+    Ok(if held.ticks == sc.ticks() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// The drills of `args` in ticks of `sc`, each checked: a time inside the run.
+fn drills(args: &PlantArgs, sc: &teleop_common::scenario::Scenario) -> Result<PlantDrills> {
+    let tick = |flag: &str, t_s: Option<f64>| -> Result<Option<u64>> {
+        match t_s {
+            None => Ok(None),
+            Some(t) if t.is_finite() && (0.0..sc.duration_s).contains(&t) => {
+                Ok(Some((t * sc.timing.rate_hz).round() as u64))
+            }
+            Some(t) => bail!("{flag} = {t}: allowed: a time in the run, 0 <= t < {} s", sc.duration_s),
+        }
+    };
+    if !(args.stall_s.is_finite() && args.stall_s >= 0.0) {
+        bail!("--stall-s = {}: allowed: a finite number of seconds >= 0", args.stall_s);
+    }
+    Ok(PlantDrills {
+        stall_at_tick: tick("--stall-at-s", args.stall_at_s)?,
+        stall: Duration::from_secs_f64(args.stall_s),
+        nan_at_tick: tick("--nan-at-s", args.nan_at_s)?,
+    })
 }

@@ -134,7 +134,7 @@ pub fn simulate(
     let network = teleop_record::summary::NetworkSummary::of_simulation(&sim, sc.timing.rate_hz);
     let mut summary = Summary::new(&sc, &metrics, &safety, prediction.as_ref(), per_side, network);
     summary.notes.extend(wall.note());
-    let (faults, diverged) = side_faults(&safety, &sc.faults, sc.timing.rate_hz);
+    let (faults, diverged) = side_faults(&safety, &sc);
     if !faults.is_empty() {
         let until = faults.iter().filter_map(|f| f.t_s).fold(sc.duration_s, f64::min);
         let kind = if diverged { RunOutcome::Diverged } else { RunOutcome::Faulted };

@@ -220,6 +220,10 @@ pub enum EventKind {
     SenderSilent,
     /// The channel: the sender is back.
     SenderBack,
+    /// A side's outside plant had not given the tick's state (real time).
+    PlantLate,
+    /// A side's outside plant was silent for `link_timeout_ms`: safe state.
+    PlantLost,
 }
 
 impl EventKind {
@@ -234,6 +238,8 @@ impl EventKind {
             Self::Restarted => "restarted",
             Self::SenderSilent => "sender_silent",
             Self::SenderBack => "sender_back",
+            Self::PlantLate => "plant_late",
+            Self::PlantLost => "plant_lost",
         }
     }
 
@@ -247,6 +253,8 @@ impl EventKind {
             K::TorqueLimited { .. } => Self::TorqueLimited,
             K::Faulted => Self::Faulted,
             K::Restarted { .. } => Self::Restarted,
+            K::PlantLate { .. } => Self::PlantLate,
+            K::PlantLost { .. } => Self::PlantLost,
         }
     }
 }
@@ -280,6 +288,13 @@ pub struct SideSafety {
     pub max_detection_latency_ms: Option<f64>,
     /// Ticks at which some joint's torque was clamped to the limit.
     pub torque_limited_ticks: u64,
+    /// Ticks that ran on an outside plant's older state because the tick's
+    /// own had not come (real time, issue 27; absent: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub plant_late_ticks: u64,
+    /// The oldest such state, past its tick (ms; absent: none late).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_plant_late_ms: Option<f64>,
     /// The mode the side was in at the run's end: `tracking` unless a link
     /// loss never resumed (`link_lost`, `resuming`) or the side faulted.
     #[serde(default)]
@@ -308,6 +323,9 @@ impl SideSafety {
             time_in_safe_state_s: t.safe_ticks as f64 / rate_hz,
             max_detection_latency_ms: t.max_detection_latency_ns.map(|ns| ns as f64 / 1e6),
             torque_limited_ticks: t.torque_limited_ticks,
+            plant_late_ticks: t.plant_late_ticks,
+            max_plant_late_ms: (t.plant_late_ticks > 0)
+                .then(|| t.max_plant_behind_ticks as f64 / rate_hz * 1e3),
             ended_in: t.modes.last().map_or(Mode::Tracking, |(_, m)| *m),
         }
     }
@@ -326,6 +344,10 @@ impl SideSafety {
             .collect::<Vec<_>>()
             .join(" · ")
     }
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The exit code of a run that ran to its end with a side still in its safe
@@ -391,12 +413,14 @@ impl SafetySummary {
 
 /// The faults of the sides themselves: a side that caught a non-finite value
 /// and entered `faulted` (MODEL §7a), and whether one of them is a divergence
-/// (its own state went non-finite at a tick no `nan` drill of `faults` names).
+/// (its own state went non-finite at a tick no `nan` drill of `sc`'s faults
+/// names, on a side driving its built-in arm: an outside plant's non-finite
+/// state is the plant's fault, caught, not the model's divergence).
 pub fn side_faults(
     safety: &PerRole<SafetyTally>,
-    faults: &teleop_common::scenario::FaultPlan,
-    rate_hz: f64,
+    sc: &teleop_common::scenario::Scenario,
 ) -> (Vec<Fault>, bool) {
+    let (faults, rate_hz) = (&sc.faults, sc.timing.rate_hz);
     let mut diverged = false;
     let list = safety
         .iter()
@@ -406,9 +430,13 @@ pub fn side_faults(
                 teleop_common::safety::EventKind::NonFinite { quantity } => Some(quantity),
                 _ => None,
             });
-            let what = quantity.map_or("value", |q| q.name());
-            let own = quantity == Some(teleop_common::safety::Quantity::State)
-                && !faults.non_finite(role, k, rate_hz);
+            let state = quantity == Some(teleop_common::safety::Quantity::State);
+            let outside = sc.side_spec(role).plant != teleop_common::scenario::PlantSpec::BuiltIn;
+            let what = match quantity {
+                Some(_) if state && outside => "state (q, q', q'') from its outside plant",
+                q => q.map_or("value", |q| q.name()),
+            };
+            let own = state && !outside && !faults.non_finite(role, k, rate_hz);
             diverged |= own;
             let t_s = k as f64 / rate_hz;
             let cause = if own {

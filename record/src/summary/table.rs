@@ -259,6 +259,12 @@ pub fn safety_lines(s: &Summary) -> String {
             side.time_in_safe_state_s,
             side.max_detection_latency_ms.map_or_else(|| "-".into(), |ms| format!("{ms:.1} ms")),
         ));
+        if let Some(ms) = side.max_plant_late_ms {
+            out.push_str(&format!(
+                "{name:<7} plant  {} tick(s) on an older state (its own late), the oldest {ms:.1} ms behind\n",
+                side.plant_late_ticks
+            ));
+        }
     }
     if let Some(ch) = &s.safety.channel
         && !ch.is_empty()
