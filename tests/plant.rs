@@ -239,10 +239,6 @@ fn a_real_time_run_with_the_mirror_is_the_simulation_until_its_first_irregular_t
     sim.current_dir(d.path()).args(["sim", "built-in.toml", "--out", "sim", "--no-plots"]);
     let o = run_with_watchdog(sim, Duration::from_secs(60));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows = |dir: &str, side: &str| -> Vec<String> {
-        let text = std::fs::read_to_string(d.path().join(dir).join(format!("{side}.csv"))).expect("csv");
-        text.lines().map(String::from).collect()
-    };
     let mut compared = Vec::new();
     for attempt in 0..3 {
         let out = format!("rt{attempt}");
@@ -274,21 +270,7 @@ fn a_real_time_run_with_the_mirror_is_the_simulation_until_its_first_irregular_t
         if let Some(e) = slave.events.iter().find(|e| e.kind.name() == "plant_late") {
             first = first.min((e.t_s * s.rate_hz).round() as u64);
         }
-        let mut identical = usize::MAX;
-        for side in ["master", "slave"] {
-            let (a, b) = (rows("sim", side), rows(&out, side));
-            assert_eq!(a[0], b[0], "{side}.csv header");
-            let n = (first as usize).min(a.len() - 1).min(b.len() - 1);
-            for i in 1..=n {
-                assert_eq!(
-                    a[i],
-                    b[i],
-                    "{side}.csv tick {} differs from the simulation's (first irregular {first})",
-                    i - 1
-                );
-            }
-            identical = identical.min(n);
-        }
+        let identical = support::identical_rows_before(&d.path().join("sim"), &d.path().join(&out), first);
         compared.push(identical);
         if identical >= 1000 {
             break;
@@ -394,4 +376,31 @@ fn a_plant_that_returns_nan_faults_the_side_and_nothing_non_finite_is_recorded()
     let cause = "the slave side caught a non-finite state (q, q', q'') from its outside plant";
     assert!(s.faults.iter().any(|f| f.cause.starts_with(cause)), "{:?}", s.faults);
     all_finite(&d.path().join("o"));
+}
+
+/// A run stopped early (SIGINT to `teleop run`): its side announces STOPPED and
+/// the mirror ends with it, saying so (exit 1: it did not move through every
+/// tick), instead of waiting `--idle-s` (10 s) for torques that cannot come.
+#[test]
+fn the_mirror_ends_with_a_side_that_stopped_early() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let sc = rt_scenario(d.path(), "stopped", 30.0);
+    let inst = instance("plant-stopped");
+    let mut cmd = teleop();
+    cmd.current_dir(d.path()).args(["plant", &sc, "--role", "slave", "--instance", &inst]);
+    let mirror = Background::start(cmd);
+    let mut run = teleop();
+    run.current_dir(d.path()).args(["run", &sc, "--out", "o", "--instance", &inst, "--no-plots"]);
+    let mut run = Background::start(run);
+    run.wait_for_line("[launch] start:", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    let pid = nix::unistd::Pid::from_raw(run.child.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).expect("SIGINT");
+    let (_, err, _) = run.wait(Duration::from_secs(30));
+    let t0 = std::time::Instant::now();
+    let (status, perr, stdout) = mirror.wait(Duration::from_secs(8));
+    assert_eq!(status.code(), Some(1), "{perr}\n{stdout}\nthe run: {err}");
+    assert!(stdout.contains("plant: the slave stopped at tick "), "{stdout}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "the mirror took {:?} to end", t0.elapsed());
 }

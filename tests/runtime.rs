@@ -461,30 +461,7 @@ fn identical_rows_before_the_first_held_or_late_tick(sc: &str, s: &Path, r: &Pat
     if let Some(e) = stalls.episodes.first() {
         first = first.min((e.start_s * j.rate_hz).round() as u64);
     }
-    let rows = |dir: &Path, side: &str| -> Vec<String> {
-        std::fs::read_to_string(dir.join(format!("{side}.csv")))
-            .expect("csv")
-            .lines()
-            .map(String::from)
-            .collect()
-    };
-    let mut identical = usize::MAX;
-    for side in ["master", "slave"] {
-        let (a, b) = (rows(s, side), rows(r, side));
-        assert_eq!(a[0], b[0], "{side}.csv header");
-        // Row i + 1 is tick i.
-        let n = (first as usize).min(a.len() - 1).min(b.len() - 1);
-        for i in 1..=n {
-            assert_eq!(
-                a[i],
-                b[i],
-                "{side}.csv tick {} differs from the simulation's (first held or late tick {first})",
-                i - 1
-            );
-        }
-        identical = identical.min(n);
-    }
-    identical
+    support::identical_rows_before(s, r, first)
 }
 
 /// MODEL §7 "Real time": a real-time run whose sides held no tick and were

@@ -56,6 +56,23 @@ def teleop_run(scenario, out, instance):
     )
 
 
+def serve_slave(instance):
+    """The paper's slave arm (its initial state) as the outside plant of
+    ``instance``, on a thread; ``got`` receives ``ticks`` or ``error``."""
+    got = {}
+
+    def serve():
+        try:
+            arm = TwoLinkArm(q0=(0.1 * math.pi, 0.12 * math.pi))
+            got["ticks"] = arm.run("slave", instance=instance, start_timeout_s=60)
+        except Exception as e:  # reported by the tests
+            got["error"] = e
+
+    plant = threading.Thread(target=serve)
+    plant.start()
+    return plant, got
+
+
 class APythonPlantDrivesARun(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
@@ -65,18 +82,7 @@ class APythonPlantDrivesARun(unittest.TestCase):
         (tmp / "python.toml").write_text(SCENARIO + EXTERNAL)
         cls.ref = teleop_run(tmp / "built-in.toml", tmp / "ref", f"pyref{os.getpid()}")
         instance = f"pyplant{os.getpid()}"
-        got = {}
-
-        def serve():
-            try:
-                # The slave's initial state of the paper's scenario.
-                arm = TwoLinkArm(q0=(0.1 * math.pi, 0.12 * math.pi))
-                got["ticks"] = arm.run("slave", instance=instance, start_timeout_s=60)
-            except Exception as e:  # reported by the tests below
-                got["error"] = e
-
-        plant = threading.Thread(target=serve)
-        plant.start()
+        plant, got = serve_slave(instance)
         cls.run_result = teleop_run(tmp / "python.toml", tmp / "py", instance)
         plant.join(timeout=60)
         cls.got = got
@@ -114,17 +120,7 @@ class APythonPlantInRealTime(unittest.TestCase):
             tmp = pathlib.Path(d)
             (tmp / "rt.toml").write_text('name = "pyrt"\nduration_s = 3.0\nrate_hz = 100.0\n' + EXTERNAL)
             instance = f"pyplantrt{os.getpid()}"
-            got = {}
-
-            def serve():
-                try:
-                    arm = TwoLinkArm(q0=(0.1 * math.pi, 0.12 * math.pi))
-                    got["ticks"] = arm.run("slave", instance=instance, start_timeout_s=60)
-                except Exception as e:
-                    got["error"] = e
-
-            plant = threading.Thread(target=serve)
-            plant.start()
+            plant, got = serve_slave(instance)
             r = subprocess.run(
                 [TELEOP, "run", str(tmp / "rt.toml"), "--instance", instance, "--out", str(tmp / "o"),
                  "--quiet", "--no-plots"],

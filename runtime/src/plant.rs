@@ -24,13 +24,13 @@ use teleop_common::control::Role;
 use teleop_common::forces::ExternalTorque;
 use teleop_common::plant::{ArmState, Joints, ModelPlant, Plant, PlantFault, PlantReading, TwoLinkArm};
 use teleop_common::scenario::{PlantSpec, Scenario};
-use teleop_common::vocab::ClockMode;
+use teleop_common::vocab::{ClockMode, Process};
 
 use crate::RuntimeError;
 use crate::clock::monotonic_ns;
 use crate::ipc::Ipc;
 use crate::wake::EventWaiter;
-use crate::wire::{N, PlantState, PlantTorque, services};
+use crate::wire::{N, PlantState, PlantTorque, Status, process_code, services};
 
 /// The plant of a side process: what `[<side>.plant]` selects.
 #[derive(Debug)]
@@ -200,8 +200,7 @@ impl ExternalPlant {
             fault: None,
             allocations: 0,
             sent: None,
-            round_trip_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3)
-                .map_err(|e| RuntimeError::Refused(format!("histogram: {e}")))?,
+            round_trip_ns: latency_histogram()?,
         })
     }
 
@@ -336,6 +335,9 @@ pub struct Served {
     /// Of those, ticks whose torque never came (real time: lost while the
     /// plant was not reading), held with the previous torque (ZOH).
     pub held_without_torque: u64,
+    /// The side announced STOPPED (it ended before its last tick): the plant
+    /// ended with it instead of waiting `idle` for torques that cannot come.
+    pub side_stopped: bool,
     /// Real time: from tick `k`'s instant (`tick_mono_ns`) to the state of
     /// `k + 1` published, ns: what a side's next tick waits on (empty in
     /// virtual time, whose epoch is 0).
@@ -363,6 +365,8 @@ pub fn serve<P: Plant<N>>(
     let states = ipc.publisher::<PlantState>(state)?;
     let notifier = ipc.notifier(ready)?;
     let waiter = EventWaiter::new(ipc.listener(wake)?);
+    let statuses = ipc.subscriber::<Status>(services::STATUS)?;
+    let me = process_code(Process::from(role));
     let send = |k: u64, r: PlantReading<N>| -> Result<(), RuntimeError> {
         let q = if drills.nan_at_tick == Some(k) { [f64::NAN; N] } else { r.q.into() };
         let msg = PlantState {
@@ -379,12 +383,11 @@ pub fn serve<P: Plant<N>>(
     };
     send(0, plant.read(0))?;
     let (mut k, mut held_without_torque) = (0u64, 0u64);
-    // 1 µs to 60 s, 3 significant digits: made once, recorded without allocating.
-    let mut answer_ns = hdrhistogram::Histogram::<u64>::new_with_bounds(1_000, 60_000_000_000, 3)
-        .map_err(|e| RuntimeError::Refused(format!("histogram: {e}")))?;
+    let mut answer_ns = latency_histogram()?;
     let mut tau_prev = Joints::<N>::zeros();
     let mut last_torque_ns = monotonic_ns();
-    while k < ticks && !stop.is_set() {
+    let mut side_stopped = false;
+    while k < ticks && !stop.is_set() && !side_stopped {
         let mut got = false;
         while let Ok(Some(t)) = torques.receive() {
             let t = *t.payload();
@@ -397,19 +400,14 @@ pub fn serve<P: Plant<N>>(
             if drills.stall_at_tick.is_some_and(|at| (k..=t.seq).contains(&at)) {
                 std::thread::sleep(drills.stall);
             }
-            while k < t.seq.min(ticks) {
-                plant.read(k);
-                plant.apply(k, &tau_prev);
-                held_without_torque += 1;
-                k += 1;
-            }
+            held_without_torque += hold_through(&mut plant, &mut k, t.seq.min(ticks), &tau_prev);
             tau_prev = Joints::<N>::from(t.tau);
             plant.apply(k, &tau_prev);
             k += 1;
             send(k, plant.read(k))?;
             // A real-time epoch is CLOCK_MONOTONIC's, never 0.
             if t.tick_mono_ns > t.seq.saturating_mul(t.period_ns) {
-                let _ = answer_ns.record(monotonic_ns().saturating_sub(t.tick_mono_ns).max(1_000));
+                let _ = answer_ns.record(monotonic_ns().saturating_sub(t.tick_mono_ns).max(1));
             }
             got = true;
         }
@@ -422,9 +420,32 @@ pub fn serve<P: Plant<N>>(
                 idle.as_secs_f64()
             )));
         }
+        // A side that stopped early sends no more torques.
+        while let Ok(Some(st)) = statuses.receive() {
+            side_stopped |= st.payload().process == me && st.payload().state == Status::STOPPED;
+        }
         // A side that subscribes late gets the state in the history.
         let _ = states.update_connections();
         waiter.wait_for(Duration::from_millis(2));
     }
-    Ok(Served { ticks: k, held_without_torque, answer_ns })
+    Ok(Served { ticks: k, held_without_torque, side_stopped, answer_ns })
+}
+
+/// Moves `plant` from tick `*k` up to `until` with `tau` held (torques that
+/// never came: a drive holds its last command); returns how many ticks.
+fn hold_through<P: Plant<N>>(plant: &mut P, k: &mut u64, until: u64, tau: &Joints<N>) -> u64 {
+    let from = *k;
+    while *k < until {
+        plant.read(*k);
+        plant.apply(*k, tau);
+        *k += 1;
+    }
+    *k - from
+}
+
+/// A latency histogram, ns from 1 ns to 60 s at 3 significant digits: made
+/// once, before a loop; recording a value in range does not allocate.
+fn latency_histogram() -> Result<hdrhistogram::Histogram<u64>, RuntimeError> {
+    hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3)
+        .map_err(|e| RuntimeError::Refused(format!("histogram: {e}")))
 }

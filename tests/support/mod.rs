@@ -151,6 +151,34 @@ impl Drop for Background {
     }
 }
 
+/// MODEL §7 "Real time": asserts that the `master.csv` and `slave.csv` rows of
+/// the run in `run` before tick `first` (its first irregular tick: held, or
+/// acting on a late sample or state, either side) are the simulation's in
+/// `sim` as written, byte for byte; returns how many rows that was on both.
+pub fn identical_rows_before(sim: &Path, run: &Path, first: u64) -> usize {
+    let rows = |dir: &Path, side: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(dir.join(format!("{side}.csv"))).expect("csv");
+        text.lines().map(String::from).collect()
+    };
+    let mut identical = usize::MAX;
+    for side in ["master", "slave"] {
+        let (a, b) = (rows(sim, side), rows(run, side));
+        assert_eq!(a[0], b[0], "{side}.csv header");
+        // Row i + 1 is tick i.
+        let n = (first as usize).min(a.len() - 1).min(b.len() - 1);
+        for i in 1..=n {
+            assert_eq!(
+                a[i],
+                b[i],
+                "{side}.csv tick {} differs from the simulation's (first irregular tick {first})",
+                i - 1
+            );
+        }
+        identical = identical.min(n);
+    }
+    identical
+}
+
 /// A unique instance name for one test.
 pub fn instance(test: &str) -> String {
     format!("t{}-{test}", std::process::id())

@@ -74,6 +74,14 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
         sc.ticks(),
         held.held_without_torque
     ));
+    if held.side_stopped {
+        crate::console::out(&format!(
+            "plant: the {} stopped at tick {} of {}, before the end of its run",
+            args.role.name(),
+            held.ticks,
+            sc.ticks()
+        ));
+    }
     let h = &held.answer_ns;
     if !h.is_empty() {
         let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
