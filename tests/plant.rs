@@ -5,7 +5,9 @@
 //! simulation's up to its first irregular tick, and the drills: a plant that
 //! stalls 1 s (late, lost, the side safe, resumed), one that dies (lost, never
 //! resumed, every tick recorded), one that returns NaN (faulted, nothing
-//! non-finite recorded).
+//! non-finite recorded). A mirror the launcher starts (`launch = "mirror"`)
+//! gives the built-in run bit for bit in virtual time, and in real time is
+//! restarted under `hold` when it dies, rejoining where its side saw the arm.
 
 mod support;
 
@@ -97,6 +99,41 @@ fn the_mirror_plant_gives_the_built_in_run_bit_for_bit_on_either_side() {
     }
 }
 
+/// `[slave.plant] launch = "mirror"`: the launcher starts the mirror as a part
+/// of the run (before its side, READY, DONE); in virtual time the run is the
+/// built-in plant's bit for bit, and the summary says the plant was the mirror.
+#[test]
+fn a_mirror_the_launcher_starts_gives_the_built_in_run_bit_for_bit() {
+    let d = tempfile::tempdir().expect("tmp");
+    std::fs::write(d.path().join("built-in.toml"), BASE).expect("write");
+    let out = run_virtual(d.path(), "built-in.toml", "ref", &instance("plant-lref"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let launched = BASE.to_string() + &external("slave") + "launch = \"mirror\"\n";
+    std::fs::write(d.path().join("launched.toml"), launched).expect("write");
+    let out = run_virtual(d.path(), "launched.toml", "launched", &instance("plant-launched"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("[launch] slave-plant pid "), "{err}");
+    assert!(err.contains("plant: moved through 3000 of 3000 ticks (0 held"), "{err}");
+    for csv in ["master.csv", "slave.csv"] {
+        let got = std::fs::read(d.path().join("launched").join(csv)).expect("csv");
+        let want = std::fs::read(d.path().join("ref").join(csv)).expect("csv");
+        assert!(got == want, "{csv} differs from the built-in plant's");
+    }
+    let s = read_summary(&d.path().join("launched").join("summary.json"));
+    assert_eq!(s.outcome, RunOutcome::Completed);
+    assert!(s.faults.is_empty(), "{:?}", s.faults);
+    let plant = s.plant.expect("plant");
+    assert_eq!((plant.master.as_str(), plant.slave.as_str()), ("built-in", "mirror"));
+    // A user's mirror for it would be a second plant on the same services.
+    let mut cmd = teleop();
+    cmd.current_dir(d.path()).args(["plant", "launched.toml", "--role", "slave"]);
+    let o = run_with_watchdog(cmd, Duration::from_secs(30));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("slave.plant.launch = \"mirror\""), "{e}");
+}
+
 #[test]
 fn a_silent_plant_fails_the_run_naming_it_and_keeps_every_tick() {
     let d = tempfile::tempdir().expect("tmp");
@@ -168,6 +205,15 @@ fn rt_scenario(dir: &Path, name: &str, duration_s: f64) -> String {
     format!("{name}.toml")
 }
 
+/// `teleop run` of `scenario` in real time (SCHED_FIFO 50 where allowed, a
+/// 9 ms release lead) into `out`.
+fn realtime_run(dir: &Path, scenario: &str, out: &str, inst: &str) -> std::process::Command {
+    let mut run = teleop();
+    run.current_dir(dir).args(["run", scenario, "--out", out, "--instance", inst, "--no-plots", "--force"]);
+    run.args(["--rt-priority", "50", "--release-lead-us", "9000"]);
+    run
+}
+
 /// A real-time run of `scenario` (SCHED_FIFO 50 where allowed, a 9 ms release
 /// lead) beside a mirror plant with `drill` flags; the run's output and the
 /// plant's (status, stderr, stdout).
@@ -192,21 +238,7 @@ fn run_realtime(
     ]);
     cmd.args(drill);
     let mut mirror = Background::start(cmd);
-    let mut run = teleop();
-    run.current_dir(dir).args([
-        "run",
-        scenario,
-        "--out",
-        out,
-        "--instance",
-        &inst,
-        "--rt-priority",
-        "50",
-        "--release-lead-us",
-        "9000",
-        "--no-plots",
-        "--force",
-    ]);
+    let run = realtime_run(dir, scenario, out, &inst);
     match kill_plant_after {
         None => {
             let o = run_with_watchdog(run, Duration::from_secs(90));
@@ -354,6 +386,66 @@ fn a_plant_that_dies_leaves_the_side_safe_to_the_end_with_every_tick_recorded() 
     assert_eq!(slave.ended_in, teleop_common::safety::Mode::LinkLost);
     assert_eq!(s.ticks, 300);
     all_finite(&d.path().join("o"));
+}
+
+/// A plant the launcher started dies (SIGKILL) under `on_fault = "hold"`: the
+/// launcher restarts it, the new mirror rejoins with the arm where the slave
+/// last saw it (no jump in the slave's `q`), the slave's states are late (and
+/// lost, if the restart took longer than `link_timeout_ms`, then resumed), the
+/// run goes on to its last tick and its exit code and summary say so.
+#[test]
+fn a_launched_plant_that_dies_is_restarted_and_rejoins_where_the_arm_was() {
+    let _serial = REALTIME.lock().unwrap_or_else(|e| e.into_inner());
+    let d = tempfile::tempdir().expect("tmp");
+    let text = "name = \"rejoin\"\nduration_s = 4.0\nrate_hz = 100.0\n[safety]\non_fault = \"hold\"\n"
+        .to_string()
+        + &external("slave")
+        + "launch = \"mirror\"\n";
+    std::fs::write(d.path().join("rejoin.toml"), text).expect("write");
+    let run = realtime_run(d.path(), "rejoin.toml", "o", &instance("plant-rejoin"));
+    let mut run = Background::start(run);
+    let pid = run.pid_of("slave-plant");
+    run.wait_for_line("[launch] start:", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_millis(1600));
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL).expect("kill");
+    let (status, err, _) = run.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(1), "a restarted fault is still a fault:\n{err}");
+    assert!(
+        err.contains("the slave-plant process ended with signal SIGKILL: restarting it (1 of 3)"),
+        "{err}"
+    );
+    assert!(err.contains("restarted: rejoining the run where the side last saw the arm"), "{err}");
+    let s = read_summary(&d.path().join("o").join("summary.json"));
+    assert_eq!(s.outcome, RunOutcome::Faulted);
+    assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+    assert!(
+        s.faults[0].cause.contains("slave-plant") && s.faults[0].cause.contains("restarted"),
+        "{:?}",
+        s.faults
+    );
+    assert_eq!(s.ticks, 400);
+    let slave = &s.safety.slave;
+    let k = kinds(slave);
+    assert!(k.contains(&"plant_late"), "{k:?}");
+    if let Some(lost) = k.iter().position(|x| *x == "plant_lost") {
+        assert!(k[lost..].contains(&"resumed"), "{k:?}");
+    }
+    assert_eq!(slave.ended_in, teleop_common::safety::Mode::Tracking);
+    all_finite(&d.path().join("o"));
+    // The new plant took the arm where the slave saw it: a restart from the
+    // initial state would jump by the distance below.
+    let (rows, _) = support::csv_table(&d.path().join("o").join("slave.csv"));
+    assert_eq!(rows.len(), 400);
+    let at_kill = &rows[(1.6 * 100.0) as usize];
+    let from_initial =
+        (at_kill[1] - 0.1 * std::f64::consts::PI).abs().max((at_kill[2] - 0.12 * std::f64::consts::PI).abs());
+    assert!(
+        from_initial > 0.2,
+        "the arm must have moved off its initial state for the test to mean something"
+    );
+    let step =
+        rows.windows(2).map(|w| (w[1][1] - w[0][1]).abs().max((w[1][2] - w[0][2]).abs())).fold(0.0, f64::max);
+    assert!(step < 0.05, "the slave's q jumped {step} rad in one tick");
 }
 
 /// A plant that returns NaN: the slave's guard catches it, the side faults

@@ -352,9 +352,11 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
     /// A side's DONE closes its direction (status before data: it is published
     /// after the sender's last sample); a staged swap is applied. A side that
     /// STOPPED early leaves its direction open: the launcher may restart it.
+    /// (A restarted process's or plant's new status publisher makes iceoryx2
+    /// allocate as it connects: the transport's, counted apart.)
     #[inline]
     fn take_control(&mut self) {
-        while let Ok(Some(st)) = self.statuses.receive() {
+        while let Ok(Some(st)) = self.counters.transport(|| self.statuses.receive()) {
             let ended = st.payload().state == Status::DONE;
             if ended && let Some(role) = process_from_code(st.payload().process).and_then(Process::role) {
                 self.links[Direction::from_sender(role)].close();

@@ -43,6 +43,7 @@ const INVALID: &[(&str, &str, &str)] = &[
     ("[safety]\nbrake_kd_nm_s_per_rad = inf", "safety.brake_kd_nm_s_per_rad", "finite"),
     ("[safety]\non_fault = \"retry\"", "safety.on_fault", "hold, stop"),
     ("[safety]\nmax_restarts = 500", "safety.max_restarts", "0 to 100"),
+    ("[slave.plant]\nkind = \"external\"\nlaunch = \"mujoco\"", "slave.plant.launch", "\"mirror\""),
     (
         "[[faults]]\nat_s = 7\nkind = \"nan\"\ntarget = \"slave\"",
         "faults[0].at_s",

@@ -7,7 +7,9 @@
 //! - [`simulate`]: `teleop sim`'s simulations, `sim.json`, what a run keeps of
 //!   its scenario and profiles.
 //! - [`soak`], [`sweep`], [`watch`], [`baseline`] (cyclictest), [`live`] (taps
-//!   on a running instance), [`console`] (everything the launcher says).
+//!   on a running instance), [`console`] (everything the launcher says),
+//!   [`mirror`] (the Rust mirror plant, for `teleop plant` and a run that
+//!   launches it).
 //! - [`commands`]: one thin file a command.
 
 pub mod baseline;
@@ -15,6 +17,7 @@ pub mod cli;
 pub mod commands;
 pub mod console;
 pub mod live;
+pub mod mirror;
 pub mod part;
 pub mod plan;
 pub mod results;

@@ -1,24 +1,30 @@
 //! What the launcher starts: a [`Part`] of the run.
 
+use teleop_common::control::Role;
 use teleop_common::vocab::Process;
-use teleop_runtime::wire::{BRIDGE_CODE, process_from_code};
+use teleop_runtime::wire::{BRIDGE_CODE, plant_from_code, process_from_code};
 
-/// What the launcher starts: one of the three processes, or (on a host of a
-/// run across two hosts) the bridge.
+/// What the launcher starts: one of the three processes, (on a host of a run
+/// across two hosts) the bridge, or a side's outside plant when the scenario
+/// has Teleop launch it (`[<side>.plant] launch`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Part {
     /// Master, slave or channel.
     Process(Process),
     /// The bridge to the other host (`teleop_bridge`).
     Bridge,
+    /// The outside plant of this side (the mirror, `teleop plant`).
+    Plant(Role),
 }
 
 impl Part {
-    /// `master`, `slave`, `channel` or `bridge`.
+    /// `master`, `slave`, `channel`, `bridge`, `master-plant` or `slave-plant`.
     pub fn name(self) -> &'static str {
         match self {
             Self::Process(p) => p.name(),
             Self::Bridge => "bridge",
+            Self::Plant(Role::Master) => "master-plant",
+            Self::Plant(Role::Slave) => "slave-plant",
         }
     }
 
@@ -26,13 +32,16 @@ impl Part {
     pub fn process(self) -> Option<Process> {
         match self {
             Self::Process(p) => Some(p),
-            Self::Bridge => None,
+            Self::Bridge | Self::Plant(_) => None,
         }
     }
 
     /// Who sent a status (`Status::process`).
     pub fn of_code(code: u32) -> Option<Self> {
-        if code == BRIDGE_CODE { Some(Self::Bridge) } else { process_from_code(code).map(Self::Process) }
+        if code == BRIDGE_CODE {
+            return Some(Self::Bridge);
+        }
+        process_from_code(code).map(Self::Process).or_else(|| plant_from_code(code).map(Self::Plant))
     }
 }
 
@@ -48,10 +57,11 @@ impl std::str::FromStr for Part {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "bridge" => Ok(Self::Bridge),
-            other => other
-                .parse::<Process>()
-                .map(Self::Process)
-                .map_err(|_| format!("{other:?}: allowed: master, slave, channel or bridge")),
+            "master-plant" => Ok(Self::Plant(Role::Master)),
+            "slave-plant" => Ok(Self::Plant(Role::Slave)),
+            other => other.parse::<Process>().map(Self::Process).map_err(|_| {
+                format!("{other:?}: allowed: master, slave, channel, bridge, master-plant or slave-plant")
+            }),
         }
     }
 }

@@ -166,7 +166,7 @@ PAYLOADS = {
 #: ``WireSample.state`` codes.
 STATES = {0: "tracking", 1: "link_lost", 2: "faulted", 3: "stopped"}
 #: ``Status.process`` codes.
-PROCESSES = {1: "master", 2: "slave", 3: "channel"}
+PROCESSES = {1: "master", 2: "slave", 3: "channel", 4: "bridge", 5: "master-plant", 6: "slave-plant"}
 #: ``Status.state`` codes.
 STATUS_STATES = {1: "ready", 2: "done", 3: "stopped"}
 

@@ -83,8 +83,9 @@ pub fn spec(leaf: &str) -> Spec {
         services::MASTER_PLANT_STATE | services::SLAVE_PLANT_STATE => {
             Spec { buffer: 64, history: 1, max_publishers: 1, max_subscribers: 1 + MAX_TAPS }
         }
-        // STATUS: the launcher and the channel read it (and taps: a run's end).
-        _ => Spec { buffer: 16, history: 0, max_publishers: 4, max_subscribers: 2 + MAX_TAPS },
+        // STATUS: the launcher and the channel read it (and taps: a run's end);
+        // the three, a bridge and the two plants Teleop may launch publish.
+        _ => Spec { buffer: 16, history: 0, max_publishers: 6, max_subscribers: 2 + MAX_TAPS },
     }
 }
 

@@ -30,7 +30,7 @@ use crate::RuntimeError;
 use crate::clock::monotonic_ns;
 use crate::ipc::Ipc;
 use crate::wake::EventWaiter;
-use crate::wire::{N, PlantState, PlantTorque, Status, process_code, services};
+use crate::wire::{N, PlantState, PlantTorque, Status, plant_code, process_code, services};
 
 /// The plant of a side process: what `[<side>.plant]` selects.
 #[derive(Debug)]
@@ -50,7 +50,7 @@ impl<L: ExternalTorque<N>> SidePlant<L> {
             PlantSpec::BuiltIn => {
                 Self::BuiltIn(ModelPlant::new(TwoLinkArm::new(me.arm), load, sc.timing, me.initial))
             }
-            PlantSpec::External { wait_ms } => {
+            PlantSpec::External { wait_ms, .. } => {
                 let wait = Duration::from_secs_f64(wait_ms / 1e3);
                 let lockstep = clock == ClockMode::Virtual;
                 Self::External(Box::new(ExternalPlant::open(ipc, role, sc, wait, lockstep)?))
@@ -135,7 +135,7 @@ pub fn longest_wait(sc: &Scenario) -> Duration {
     [Role::Master, Role::Slave]
         .into_iter()
         .filter_map(|r| match sc.side_spec(r).plant {
-            PlantSpec::External { wait_ms } => Some(Duration::from_secs_f64(wait_ms / 1e3)),
+            PlantSpec::External { wait_ms, .. } => Some(Duration::from_secs_f64(wait_ms / 1e3)),
             PlantSpec::BuiltIn => None,
         })
         .max()
@@ -204,9 +204,18 @@ impl ExternalPlant {
         })
     }
 
-    /// Takes every state the plant has published, keeping the newest.
+    /// Takes every state the plant has published, keeping the newest. What
+    /// iceoryx2 allocates in it (connecting to a plant that was restarted) is
+    /// the transport's ([`Plant::transport_allocations`]).
     #[inline]
     fn drain(&mut self) {
+        let before = thread_allocations();
+        self.take_states();
+        self.allocations += thread_allocations() - before;
+    }
+
+    #[inline]
+    fn take_states(&mut self) {
         while let Ok(Some(s)) = self.state.receive() {
             let s = *s.payload();
             if let Some((k, at_ns)) = self.sent
@@ -344,44 +353,90 @@ pub struct Served {
     pub answer_ns: hdrhistogram::Histogram<u64>,
 }
 
+/// How [`serve`] serves its side.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Serving {
+    /// Once the run has begun, a plant without a torque this long gives up
+    /// (the side is gone).
+    pub idle: Duration,
+    /// What it does wrong on purpose.
+    pub drills: PlantDrills,
+    /// Launched by Teleop (`[<side>.plant] launch`, MODEL §7a): a part of the
+    /// run, it reports READY, then DONE or STOPPED, on the status service.
+    pub launched: bool,
+    /// A restart under `on_fault = "hold"`: the plant rejoins the run going
+    /// on with the arm where its side last saw it ([`side_last_seen`]).
+    pub rejoin: Option<(u64, ArmState<N>)>,
+}
+
+/// Where `role`'s side last saw its arm: the tick and `q, q'` of the newest
+/// sample it publishes to the channel (a restarted plant's arm did not
+/// vanish with the process that died: the side's view is its last state).
+/// Waits at most `wait` for one.
+pub fn side_last_seen(ipc: &Ipc, role: Role, wait: Duration) -> Result<(u64, ArmState<N>), RuntimeError> {
+    let leaf = match role {
+        Role::Master => services::MASTER_TO_CHANNEL,
+        Role::Slave => services::SLAVE_TO_CHANNEL,
+    };
+    let samples = ipc.subscriber::<crate::wire::WireSample>(leaf)?;
+    let deadline = monotonic_ns().saturating_add(wait.as_nanos() as u64);
+    loop {
+        let mut newest = None;
+        while let Ok(Some(w)) = samples.receive() {
+            newest = Some(*w.payload());
+        }
+        if let Some(w) = newest {
+            let state = ArmState { q: Joints::<N>::from(w.q), qd: Joints::<N>::from(w.qd) };
+            return Ok((w.seq, state));
+        }
+        if monotonic_ns() >= deadline {
+            return Err(RuntimeError::Refused(format!(
+                "{leaf}: no sample from the {} within {:.1} s: a restarted plant cannot tell where its arm is",
+                role.name(),
+                wait.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 /// Serves `role`'s plant services with `plant` until it has held the run's
-/// `ticks` torques (or a stop, or `idle` without a torque once the side has
-/// begun): the mirror plant of `teleop plant`, the built-in arm as an outside
-/// process. It publishes its initial state at once (the side may start before
-/// or after it), then answers each tick's torque with the next state. A
-/// torque that skips ticks (real time: the ones between were lost while the
-/// plant was not reading) moves the arm through them with the previous
-/// torque, as a drive holds its last command; a torque for a tick already
-/// passed is refused (two sides driving one plant).
+/// `ticks` torques (or a stop, or `serving.idle` without a torque once the
+/// side has begun): the mirror plant of `teleop plant`, the built-in arm as an
+/// outside process. It publishes its initial state at once (the side may
+/// start before or after it), then answers each tick's torque with the next
+/// state. A torque that skips ticks (real time: the ones between were lost
+/// while the plant was not reading) moves the arm through them with the
+/// previous torque, as a drive holds its last command; a torque for a tick
+/// already passed is refused (two sides driving one plant). A plant that
+/// rejoins (`serving.rejoin`) publishes no initial state: at the first torque
+/// it places the arm where the side last saw it, at that torque's tick.
 pub fn serve<P: Plant<N>>(
     ipc: &Ipc,
     role: Role,
     (ticks, mut plant): (u64, P),
-    (idle, drills): (Duration, PlantDrills),
+    serving: Serving,
     stop: &crate::signals::StopFlag,
 ) -> Result<Served, RuntimeError> {
+    let Serving { idle, drills, launched, mut rejoin } = serving;
     let (torque, state, wake, ready) = services::plant(role);
     let torques = ipc.subscriber::<PlantTorque>(torque)?;
     let states = ipc.publisher::<PlantState>(state)?;
     let notifier = ipc.notifier(ready)?;
     let waiter = EventWaiter::new(ipc.listener(wake)?);
-    let statuses = ipc.subscriber::<Status>(services::STATUS)?;
-    let me = process_code(Process::from(role));
+    let status = StatusPorts::open(ipc, role, launched)?;
     let send = |k: u64, r: PlantReading<N>| -> Result<(), RuntimeError> {
         let q = if drills.nan_at_tick == Some(k) { [f64::NAN; N] } else { r.q.into() };
-        let msg = PlantState {
-            seq: k,
-            publish_ns: monotonic_ns(),
-            q,
-            qd: r.qd.into(),
-            qdd: r.qdd.into(),
-            f_ext: r.f_ext.into(),
-        };
+        let (qd, qdd, f_ext) = (r.qd.into(), r.qdd.into(), r.f_ext.into());
+        let msg = PlantState { seq: k, publish_ns: monotonic_ns(), q, qd, qdd, f_ext };
         states.send_copy(msg).map_err(|e| RuntimeError::ipc(format!("publishing {state}"), e))?;
         let _ = notifier.notify();
         Ok(())
     };
-    send(0, plant.read(0))?;
+    if rejoin.is_none() {
+        send(0, plant.read(0))?;
+    }
+    status.announce(Status::READY);
     let (mut k, mut held_without_torque) = (0u64, 0u64);
     let mut answer_ns = latency_histogram()?;
     let mut tau_prev = Joints::<N>::zeros();
@@ -391,6 +446,10 @@ pub fn serve<P: Plant<N>>(
         let mut got = false;
         while let Ok(Some(t)) = torques.receive() {
             let t = *t.payload();
+            if let Some((_, arm)) = rejoin.take() {
+                k = t.seq.min(ticks);
+                plant.place(k, arm, Joints::<N>::zeros());
+            }
             if t.seq < k {
                 return Err(RuntimeError::Refused(format!(
                     "{torque}: a torque for tick {} while the plant is at tick {k}: allowed: one torque a tick, in order (is another side of this instance driving it?)",
@@ -414,21 +473,55 @@ pub fn serve<P: Plant<N>>(
         let now = monotonic_ns();
         if got {
             last_torque_ns = now;
-        } else if k > 0 && now.saturating_sub(last_torque_ns) > idle.as_nanos() as u64 {
+        } else if (k > 0 || rejoin.is_some()) && now.saturating_sub(last_torque_ns) > idle.as_nanos() as u64 {
+            status.announce(Status::STOPPED);
             return Err(RuntimeError::Refused(format!(
                 "{torque}: no torque for {:.1} s at tick {k} of {ticks}: the side is gone",
                 idle.as_secs_f64()
             )));
         }
         // A side that stopped early sends no more torques.
-        while let Ok(Some(st)) = statuses.receive() {
-            side_stopped |= st.payload().process == me && st.payload().state == Status::STOPPED;
-        }
+        side_stopped |= status.side_stopped();
         // A side that subscribes late gets the state in the history.
         let _ = states.update_connections();
         waiter.wait_for(Duration::from_millis(2));
     }
+    status.announce(if k >= ticks { Status::DONE } else { Status::STOPPED });
     Ok(Served { ticks: k, held_without_torque, side_stopped, answer_ns })
+}
+
+/// A plant's view of the status service: its side's STOPPED, and (launched
+/// by Teleop) its own READY, DONE or STOPPED.
+struct StatusPorts {
+    statuses: Subscriber<ipc::Service, Status, ()>,
+    own: Option<Publisher<ipc::Service, Status, ()>>,
+    role: Role,
+}
+
+impl StatusPorts {
+    fn open(ipc: &Ipc, role: Role, launched: bool) -> Result<Self, RuntimeError> {
+        let own = if launched { Some(ipc.publisher::<Status>(services::STATUS)?) } else { None };
+        Ok(Self { statuses: ipc.subscriber::<Status>(services::STATUS)?, own, role })
+    }
+
+    /// Says `state` as the launched plant of its role's side (nothing for a
+    /// plant the user started: it is no part of the run).
+    fn announce(&self, state: u32) {
+        if let Some(p) = &self.own {
+            let pid = u64::from(std::process::id());
+            let _ = p.send_copy(Status { process: plant_code(self.role), state, pid });
+        }
+    }
+
+    /// The side announced STOPPED since last asked.
+    fn side_stopped(&self) -> bool {
+        let side = process_code(Process::from(self.role));
+        let mut stopped = false;
+        while let Ok(Some(st)) = self.statuses.receive() {
+            stopped |= st.payload().process == side && st.payload().state == Status::STOPPED;
+        }
+        stopped
+    }
 }
 
 /// Moves `plant` from tick `*k` up to `until` with `tau` held (torques that

@@ -317,6 +317,22 @@ pub fn process_code(p: Process) -> u32 {
 /// bridge is no [`Process`]: it carries the samples, it runs no loop of MODEL §7).
 pub const BRIDGE_CODE: u32 = 4;
 
+/// The code of a plant Teleop launched for `role`'s side (`[<side>.plant]
+/// launch`) in [`Status::process`]: 5 for the master's, 6 for the slave's.
+pub fn plant_code(role: teleop_common::control::Role) -> u32 {
+    match role {
+        teleop_common::control::Role::Master => 5,
+        teleop_common::control::Role::Slave => 6,
+    }
+}
+
+/// The inverse of [`plant_code`].
+pub fn plant_from_code(code: u32) -> Option<teleop_common::control::Role> {
+    [teleop_common::control::Role::Master, teleop_common::control::Role::Slave]
+        .into_iter()
+        .find(|r| plant_code(*r) == code)
+}
+
 /// The inverse of [`process_code`].
 pub fn process_from_code(code: u32) -> Option<Process> {
     Process::ALL.into_iter().find(|p| process_code(*p) == code)

@@ -300,7 +300,29 @@ pub enum PlantSpec {
         /// Virtual clock: how long the side waits for each state before the
         /// run fails naming the plant (ms).
         wait_ms: f64,
+        /// Who starts the plant (`launch`): the user (`None`), or Teleop.
+        launch: Option<PlantLaunch>,
     },
+}
+
+/// `[<side>.plant] launch`: an outside plant Teleop starts with the run and
+/// supervises as one of its parts (MODEL §7a: restarted under `on_fault =
+/// "hold"`, rejoining where the side last saw its arm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantLaunch {
+    /// `"mirror"`: `teleop plant --model two-link`, the built-in arm as an
+    /// outside process.
+    Mirror,
+}
+
+impl PlantSpec {
+    /// The plant Teleop starts for this side, if it starts one.
+    pub fn launched(&self) -> Option<PlantLaunch> {
+        match self {
+            Self::BuiltIn => None,
+            Self::External { launch, .. } => *launch,
+        }
+    }
 }
 
 /// A validated scenario.

@@ -276,5 +276,5 @@ pub enum RawEnvironment {
 pub enum RawPlant {
     // Braces: see `RawHuman::None`.
     BuiltIn {},
-    External { wait_ms: Option<f64> },
+    External { wait_ms: Option<f64>, launch: Option<String> },
 }

@@ -12,7 +12,7 @@ use super::raw::{
 };
 use super::{
     ControllerSpec, FaultKind, FaultPlan, FaultSpec, FieldError, MAX_TORQUE_LIMIT_NM, N, Network, OnFault,
-    PlantSpec, Realtime, Safety, Scenario, SideSpec, Switch,
+    PlantLaunch, PlantSpec, Realtime, Safety, Scenario, SideSpec, Switch,
 };
 use crate::control::fuzzy::paper_theta0;
 use crate::control::{AdaptiveFuzzyGains, ControllerKind, PPlusD, PdPlusD, RULES, Role, SurfaceParams};
@@ -649,8 +649,20 @@ fn human(v: &mut Validator, at: &str, h: Option<&RawHuman>, base_dir: &Path) -> 
 fn plant(v: &mut Validator, at: &str, p: Option<&RawPlant>) -> PlantSpec {
     match p {
         None | Some(RawPlant::BuiltIn {}) => PlantSpec::BuiltIn,
-        Some(RawPlant::External { wait_ms }) => PlantSpec::External {
+        Some(RawPlant::External { wait_ms, launch }) => PlantSpec::External {
             wait_ms: v.num(&format!("{at}.wait_ms"), *wait_ms, 10_000.0, Rule::Within(1.0, 3_600_000.0)),
+            launch: match launch.as_deref() {
+                None => None,
+                Some("mirror") => Some(PlantLaunch::Mirror),
+                Some(other) => {
+                    v.fail(
+                        &format!("{at}.launch"),
+                        format!("{other:?}"),
+                        "\"mirror\" (Teleop starts the Rust mirror, `teleop plant`), or leave it out (you start the plant)",
+                    );
+                    None
+                }
+            },
         },
     }
 }

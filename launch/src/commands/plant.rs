@@ -6,14 +6,13 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Result, bail};
-use teleop_common::control::Role;
-use teleop_common::plant::{ModelPlant, TwoLinkArm};
 use teleop_common::scenario::{Overrides, PlantSpec};
 use teleop_runtime::ipc::Ipc;
-use teleop_runtime::plant::PlantDrills;
+use teleop_runtime::plant::{PlantDrills, Serving};
 use teleop_runtime::signals::StopFlag;
 
 use crate::cli::{PlantArgs, PlantModel};
+use crate::mirror;
 
 /// Serves the plant until the run's last tick; 0 when it held every one.
 pub fn run(args: &PlantArgs) -> Result<ExitCode> {
@@ -23,9 +22,16 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
     teleop_runtime::wire::check_instance(&args.instance).map_err(anyhow::Error::msg)?;
     let sc = Overrides::default().load(args.scenario.as_deref())?;
     let drills = drills(args, &sc)?;
-    if sc.side_spec(args.role).plant == PlantSpec::BuiltIn {
+    let spec = sc.side_spec(args.role).plant;
+    if spec == PlantSpec::BuiltIn {
         bail!(
             "{}.plant.kind = \"built-in\" in the scenario: allowed: \"external\" (a run of it drives its own arm, never this plant)",
+            args.role.name()
+        );
+    }
+    if spec.launched().is_some() {
+        bail!(
+            "{}.plant.launch = \"mirror\" in the scenario: `teleop run` starts this plant itself; allowed here: a scenario without `launch` (you start the plant)",
             args.role.name()
         );
     }
@@ -45,8 +51,6 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
     // Not a `teleop.` node: the launcher takes a plant started before it for
     // what it is, a participant of the run (listed, not refused).
     let ipc = Ipc::named(&args.instance, &format!("plant.{}", args.role.name()))?;
-    let me = sc.side_spec(args.role);
-    let (arm, idle) = (TwoLinkArm::new(me.arm), Duration::from_secs_f64(args.idle_s));
     let PlantModel::TwoLink = args.model;
     crate::console::out(&format!(
         "plant: {} of {} ({} ticks at {} Hz) on instance {}, waiting for its side",
@@ -56,43 +60,11 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
         sc.timing.rate_hz,
         args.instance
     ));
-    let held = match args.role {
-        Role::Master => {
-            let load = teleop_master::ScriptedOperator::new(sc.human.clone());
-            let plant = ModelPlant::new(arm, load, sc.timing, me.initial);
-            teleop_runtime::plant::serve(&ipc, args.role, (sc.ticks(), plant), (idle, drills), &stop)?
-        }
-        Role::Slave => {
-            let load = teleop_slave::ModelledEnvironment::new(sc.environment);
-            let plant = ModelPlant::new(arm, load, sc.timing, me.initial);
-            teleop_runtime::plant::serve(&ipc, args.role, (sc.ticks(), plant), (idle, drills), &stop)?
-        }
-    };
-    crate::console::out(&format!(
-        "plant: moved through {} of {} ticks ({} held with the previous torque: theirs never came)",
-        held.ticks,
-        sc.ticks(),
-        held.held_without_torque
-    ));
-    if held.side_stopped {
-        crate::console::out(&format!(
-            "plant: the {} stopped at tick {} of {}, before the end of its run",
-            args.role.name(),
-            held.ticks,
-            sc.ticks()
-        ));
-    }
-    let h = &held.answer_ns;
-    if !h.is_empty() {
-        let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
-        crate::console::out(&format!(
-            "plant: tick instant -> state published (µs): p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} over {} ticks",
-            us(0.5),
-            us(0.99),
-            us(0.999),
-            h.max() as f64 / 1e3,
-            h.len()
-        ));
+    let serving =
+        Serving { idle: Duration::from_secs_f64(args.idle_s), drills, launched: false, rejoin: None };
+    let held = mirror::serve(&sc, args.role, &ipc, serving, &stop)?;
+    for line in mirror::account(args.role, &sc, &held) {
+        crate::console::out(&line);
     }
     Ok(if held.ticks == sc.ticks() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -1,5 +1,6 @@
 //! `teleop process <master|slave|channel>`: one runtime process, as `teleop run`
-//! starts it (three of these are the three OS processes of a run).
+//! starts it (three of these are the three OS processes of a run); also the
+//! bridge across hosts and a plant the scenario has Teleop launch.
 
 use std::process::ExitCode;
 
@@ -33,6 +34,9 @@ pub fn run(cmd: &ProcessCmd) -> ExitCode {
         }
         .map_err(|e| chain(&e)),
         (Part::Bridge, Ok(config)) => teleop_bridge::run(&config, &stop).map_err(|e| chain(&e)),
+        (Part::Plant(role), Ok(config)) => {
+            crate::mirror::run_launched(&config, role, &stop).map_err(|e| format!("{e:#}"))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

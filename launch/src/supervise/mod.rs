@@ -15,6 +15,7 @@ mod execute;
 
 use std::time::Duration;
 
+use teleop_common::control::Role;
 use teleop_common::vocab::{ClockMode, PerProcess, Process};
 use teleop_record::outcome::{Ending, Outcome};
 use teleop_record::summary::{Fault, FaultCause};
@@ -121,6 +122,7 @@ pub struct Supervisor<C: Children> {
     max_delay_s: f64,
     restarts: PerProcess<u32>,
     bridge_restarts: u32,
+    plant_restarts: teleop_common::vocab::PerRole<u32>,
     faults: Vec<Fault>,
 }
 
@@ -154,6 +156,7 @@ impl<C: Children> Supervisor<C> {
             max_delay_s: setup.max_delay_s,
             restarts: PerProcess::default(),
             bridge_restarts: 0,
+            plant_restarts: teleop_common::vocab::PerRole::default(),
             faults: Vec::new(),
         }
     }
@@ -162,6 +165,7 @@ impl<C: Children> Supervisor<C> {
         match part {
             Part::Process(p) => &mut self.restarts[p],
             Part::Bridge => &mut self.bridge_restarts,
+            Part::Plant(r) => &mut self.plant_restarts[r],
         }
     }
 
@@ -358,13 +362,22 @@ impl<C: Children> Supervisor<C> {
 /// The plan's restart policy and supervision setup.
 pub fn setup_of(plan: &RunPlan) -> Setup {
     let sc = &plan.scenario;
+    // A plant Teleop launches starts before its side (whose first tick reads
+    // it); only this host's side's, across hosts.
+    let plants = [Role::Master, Role::Slave]
+        .into_iter()
+        .filter(|r| sc.side_spec(*r).plant.launched().is_some())
+        .filter(|r| plan.split.as_ref().is_none_or(|s| s.role == *r))
+        .map(Part::Plant);
     let parts: Vec<Part> = match &plan.split {
-        None => Process::ALL.into_iter().map(Part::Process).collect(),
-        Some(s) => vec![Part::Process(Process::Channel), Part::Process(s.role.into()), Part::Bridge],
+        None => plants.chain(Process::ALL.into_iter().map(Part::Process)).collect(),
+        Some(s) => plants
+            .chain([Part::Process(Process::Channel), Part::Process(s.role.into()), Part::Bridge])
+            .collect(),
     };
     Setup {
         parts,
-        start_from_remote: plan.split.as_ref().is_some_and(|s| s.role == teleop_common::control::Role::Slave),
+        start_from_remote: plan.split.as_ref().is_some_and(|s| s.role == Role::Slave),
         remote_wait: plan.split.as_ref().map_or(Duration::ZERO, |s| Duration::from_secs_f64(s.wait_s)),
         policy: RestartPolicy {
             on_fault: sc.safety.on_fault,

@@ -149,7 +149,7 @@ fn stop_all(children: &mut [Running], control: &Publisher<Service, Control, ()>)
     // master host fetched them): it gets that long.
     let grace = |p: Part| match p {
         Part::Bridge => teleop_bridge::SERVE_FILES_FOR + Duration::from_secs(5),
-        Part::Process(_) => STOP_GRACE,
+        Part::Process(_) | Part::Plant(_) => STOP_GRACE,
     };
     let t0 = Instant::now();
     while children.iter().any(|c| c.exit.is_none() && t0.elapsed() < grace(c.process)) {

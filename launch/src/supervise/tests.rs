@@ -216,6 +216,34 @@ fn a_child_killed_under_hold_is_restarted_with_the_run_s_epoch_and_the_fault_kep
 }
 
 #[test]
+fn a_launched_plant_is_a_part_restarted_under_hold_with_its_own_count() {
+    let p = Part::Plant(teleop_common::control::Role::Slave);
+    let fake = Fake::new(&[
+        (p, vec![killed_at(1.0), killed_at(2.0), done_at(6.0)]),
+        (M, vec![done_at(6.0)]),
+        (S, vec![killed_at(3.0), done_at(6.0)]),
+        (C, vec![done_at(6.0)]),
+    ]);
+    let mut setup = setup(policy(OnFault::Hold, 2));
+    setup.parts.insert(0, p);
+    let (outcome, fake) = supervise(fake, setup);
+    assert_eq!(outcome.ending, Ending::RanToEnd);
+    let epoch = fake.epoch.expect("epoch");
+    // The plant's restarts and the slave's are counted apart.
+    assert_eq!(fake.started, vec![(p, (1, epoch)), (p, (2, epoch)), (S, (1, epoch))]);
+    let causes: Vec<&str> = outcome.faults.iter().map(|f| f.cause.as_str()).collect();
+    assert_eq!(
+        causes,
+        [
+            "the slave-plant process ended with signal SIGKILL; restarted (1 of 2)",
+            "the slave-plant process ended with signal SIGKILL; restarted (2 of 2)",
+            "the slave process ended with signal SIGKILL; restarted (1 of 2)",
+        ]
+    );
+    assert_eq!(outcome.faults[0].process, None, "a plant is no process of MODEL §7");
+}
+
+#[test]
 fn a_restart_refused_stops_the_run_naming_why() {
     for (policy, why) in [
         (policy(OnFault::Stop, 2), "(on_fault = stop)"),

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::timing::{DirectionStats, ProcessTiming};
 use teleop_common::metrics::{RunMetrics, SURFACE_THRESHOLD, SafetyTally};
-use teleop_common::scenario::{PlantSpec, Scenario};
+use teleop_common::scenario::{PlantLaunch, PlantSpec, Scenario};
 use teleop_common::theorem::Prediction;
 use teleop_common::vocab::{ClockMode, PerDirection, PerProcess, PerRole};
 
@@ -113,7 +113,8 @@ pub struct Summary {
     /// The controller of each side (`{"master": "nftsm", "slave": "nftsm"}`;
     /// the two may differ). Schema 2; schema 1 had one string for both.
     pub controller: PerRole<String>,
-    /// The plant each side drove (`"built-in"` or `"external"`, issue 27),
+    /// The plant each side drove (`"built-in"`, `"external"` (started by the
+    /// user) or `"mirror"` (the Rust mirror, started by Teleop), issue 27),
     /// written when some side's is outside (a run of the built-in plants
     /// leaves it out, as before).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -205,7 +206,8 @@ impl Summary {
             plant: {
                 let name = |p: &PlantSpec| match p {
                     PlantSpec::BuiltIn => "built-in",
-                    PlantSpec::External { .. } => "external",
+                    PlantSpec::External { launch: Some(PlantLaunch::Mirror), .. } => "mirror",
+                    PlantSpec::External { launch: None, .. } => "external",
                 };
                 let (m, sl) = (&scenario.master.plant, &scenario.slave.plant);
                 (*m != PlantSpec::BuiltIn || *sl != PlantSpec::BuiltIn)
