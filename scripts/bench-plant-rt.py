@@ -12,7 +12,7 @@ before the torque); then the medians and the wake p99 ratio external /
 built-in.
 
     cargo build --release -p teleop-launch
-    python3 scripts/bench-plant-rt.py [--seconds 30] [--runs 3] [--rt-priority 80]
+    python3 scripts/bench-plant-rt.py [--seconds 30] [--runs 3] [--rt-priority 80] [--plant-spin-us 0 100]
 """
 
 import argparse
@@ -30,12 +30,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 TELEOP = os.environ.get("TELEOP_BIN", str(ROOT / "target" / "release" / "teleop"))
 
 
-def one(scenario, out, instance, prio, mirror):
+def one(scenario, out, instance, prio, mirror, spin_us, plant_prio):
     plant = None
     if mirror:
         plant = subprocess.Popen([TELEOP, "plant", str(scenario), "--role", "slave", "--instance", instance,
-                                  "--rt-priority", str(prio)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                 text=True)
+                                  "--rt-priority", str(plant_prio), "--spin-us", str(spin_us)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         time.sleep(0.3)
     r = subprocess.run([TELEOP, "run", str(scenario), "--instance", instance, "--out", str(out), "--force",
                         "--no-plots", "--rt-priority", str(prio)], capture_output=True, text=True)
@@ -65,37 +65,47 @@ def main():
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--runs", type=int, default=3)
     p.add_argument("--rt-priority", type=int, default=80)
+    p.add_argument("--plant-spin-us", type=int, nargs="+", default=[0],
+                   help="the mirror's --spin-us; each value is a configuration of the alternation")
+    p.add_argument("--plant-below", type=int, default=0,
+                   help="a spinning mirror runs this many priority levels below the sides (its polling "
+                        "then never keeps a side from waking)")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as d:
         d = pathlib.Path(d)
         base = f'name = "paper"\nduration_s = {args.seconds}\n'
         (d / "builtin.toml").write_text(base)
         (d / "external.toml").write_text(base + '[slave.plant]\nkind = "external"\nwait_ms = 60000.0\n')
-        got = {"built-in": [], "mirror": []}
+        configs = [("built-in", "builtin.toml", False, 0)]
+        configs += [(f"mirror spin {s}", "external.toml", True, s) for s in args.plant_spin_us]
+        got = {c[0]: [] for c in configs}
         for i in range(args.runs):
-            for name, sc, mirror in (("built-in", "builtin.toml", False), ("mirror", "external.toml", True)):
-                r = one(d / sc, d / f"{name}{i}", f"benchrt{os.getpid()}{i}{name[0]}", args.rt_priority, mirror)
+            for j, (name, sc, mirror, spin) in enumerate(configs):
+                plant_prio = args.rt_priority - (args.plant_below if spin else 0)
+                r = one(d / sc, d / f"c{j}r{i}", f"benchrt{os.getpid()}{i}c{j}", args.rt_priority, mirror, spin,
+                        plant_prio)
                 got[name].append(r)
                 a = r["answer"]
                 t = r["trip"]
                 extra = f"  answer p50 {a[0]:.1f} p99.9 {a[2]:.1f} max {a[3]:.1f}" if a else ""
                 extra += f"  round trip p50 {t[0]:.1f} p99 {t[1]:.1f} p99.9 {t[2]:.1f} max {t[3]:.1f}" if t else ""
-                print(f"run {i + 1} {name:<9} slave wake p99 {r['p99']:.1f} p99.9 {r['p999']:.1f}  "
+                print(f"run {i + 1} {name:<15} slave wake p99 {r['p99']:.1f} p99.9 {r['p999']:.1f}  "
                       f"held {r['held']}  plant_late {r['late']}{extra}", flush=True)
-        med = {k: statistics.median(x["p99"] for x in v) for k, v in got.items()}
-        print(f"median slave wake p99: built-in {med['built-in']:.1f} µs, mirror {med['mirror']:.1f} µs, "
-              f"ratio {med['mirror'] / med['built-in']:.3f}")
-        answers = [x["answer"] for x in got["mirror"] if x["answer"]]
-        if answers:
-            print("median answer (tick instant -> state published): p50 "
-                  f"{statistics.median(a[0] for a in answers):.1f} µs, p99.9 "
-                  f"{statistics.median(a[2] for a in answers):.1f} µs, worst max {max(a[3] for a in answers):.1f} µs")
-        trips = [x["trip"] for x in got["mirror"] if x["trip"]]
-        if trips:
-            print("median round trip (torque sent -> state published): p50 "
-                  f"{statistics.median(t[0] for t in trips):.1f} µs, p99.9 "
-                  f"{statistics.median(t[2] for t in trips):.1f} µs, worst max {max(t[3] for t in trips):.1f} µs")
-        print(f"plant_late ticks, mirror runs: {[x['late'] for x in got['mirror']]}")
+        base_p99 = statistics.median(x["p99"] for x in got["built-in"])
+        for name, runs in got.items():
+            med = statistics.median(x["p99"] for x in runs)
+            line = f"{name:<15} median slave wake p99 {med:.1f} µs (ratio to built-in {med / base_p99:.3f})"
+            answers = [x["answer"] for x in runs if x["answer"]]
+            if answers:
+                line += (f"; answer (tick instant -> state published) p50 {statistics.median(a[0] for a in answers):.1f}"
+                         f" p99.9 {statistics.median(a[2] for a in answers):.1f} µs")
+            trips = [x["trip"] for x in runs if x["trip"]]
+            if trips:
+                line += (f"; round trip (torque sent -> state published) p50 {statistics.median(t[0] for t in trips):.1f}"
+                         f" p99.9 {statistics.median(t[2] for t in trips):.1f} µs, worst max {max(t[3] for t in trips):.1f}")
+            if runs[0]["trip"]:
+                line += f"; plant_late ticks {[x['late'] for x in runs]}"
+            print(line)
 
 
 if __name__ == "__main__":

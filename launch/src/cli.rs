@@ -112,6 +112,11 @@ pub struct PlantArgs {
     /// arm's driver runs (falls back with a warning where not allowed).
     #[arg(long)]
     pub rt_priority: Option<i32>,
+    /// Real time: poll for each torque from this long before its tick (µs,
+    /// 0 to 10000) instead of sleeping on the wake event, so that the
+    /// plant's own wake-up leaves the round trip (0: sleep).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
     /// Drill: at this run time (s) stop answering for `--stall-s`, as a
     /// driver that hangs (real time: the side sees `plant_late`, then
     /// `plant_lost`, and resumes when the states are on time again).

@@ -367,6 +367,11 @@ pub struct Serving {
     /// A restart under `on_fault = "hold"`: the plant rejoins the run going
     /// on with the arm where its side last saw it ([`side_last_seen`]).
     pub rejoin: Option<(u64, ArmState<N>)>,
+    /// Real time: from this long before the next tick's instant the plant
+    /// polls for its torque instead of sleeping on the wake event (0: it
+    /// sleeps), up to half a period past it: its wake-up latency leaves the
+    /// round trip, for this much CPU a tick.
+    pub spin: Duration,
 }
 
 /// Where `role`'s side last saw its arm: the tick and `q, q'` of the newest
@@ -418,7 +423,7 @@ pub fn serve<P: Plant<N>>(
     serving: Serving,
     stop: &crate::signals::StopFlag,
 ) -> Result<Served, RuntimeError> {
-    let Serving { idle, drills, launched, mut rejoin } = serving;
+    let Serving { idle, drills, launched, mut rejoin, spin } = serving;
     let (torque, state, wake, ready) = services::plant(role);
     let torques = ipc.subscriber::<PlantTorque>(torque)?;
     let states = ipc.publisher::<PlantState>(state)?;
@@ -438,10 +443,10 @@ pub fn serve<P: Plant<N>>(
     }
     status.announce(Status::READY);
     let (mut k, mut held_without_torque) = (0u64, 0u64);
-    let mut answer_ns = latency_histogram()?;
-    let mut tau_prev = Joints::<N>::zeros();
-    let mut last_torque_ns = monotonic_ns();
-    let mut side_stopped = false;
+    let (mut answer_ns, mut tau_prev) = (latency_histogram()?, Joints::<N>::zeros());
+    let (mut last_torque_ns, mut side_stopped) = (monotonic_ns(), false);
+    // Real time: the next torque's tick instant, and the period.
+    let mut next_tick: Option<(u64, u64)> = None;
     while k < ticks && !stop.is_set() && !side_stopped {
         let mut got = false;
         while let Ok(Some(t)) = torques.receive() {
@@ -467,6 +472,7 @@ pub fn serve<P: Plant<N>>(
             // A real-time epoch is CLOCK_MONOTONIC's, never 0.
             if t.tick_mono_ns > t.seq.saturating_mul(t.period_ns) {
                 let _ = answer_ns.record(monotonic_ns().saturating_sub(t.tick_mono_ns).max(1));
+                next_tick = Some((t.tick_mono_ns + t.period_ns, t.period_ns));
             }
             got = true;
         }
@@ -484,10 +490,31 @@ pub fn serve<P: Plant<N>>(
         side_stopped |= status.side_stopped();
         // A side that subscribes late gets the state in the history.
         let _ = states.update_connections();
-        waiter.wait_for(Duration::from_millis(2));
+        wait_for_torque(&waiter, next_tick, spin.as_nanos() as u64);
     }
     status.announce(if k >= ticks { Status::DONE } else { Status::STOPPED });
     Ok(Served { ticks: k, held_without_torque, side_stopped, answer_ns })
+}
+
+/// Waits for the next torque: on the wake event (at most 2 ms), or, within
+/// `spin_ns` of the next tick's instant `next_tick.0` (and up to half a
+/// period `next_tick.1` past it), not at all: the caller polls.
+#[inline]
+fn wait_for_torque(waiter: &EventWaiter, next_tick: Option<(u64, u64)>, spin_ns: u64) {
+    const LONGEST_NS: u64 = 2_000_000;
+    let now = monotonic_ns();
+    let wait_ns = match next_tick.filter(|_| spin_ns > 0) {
+        Some((at, period)) if now + spin_ns >= at => {
+            if now < at + period / 2 {
+                std::hint::spin_loop();
+                return;
+            }
+            LONGEST_NS
+        }
+        Some((at, _)) => (at - spin_ns - now).min(LONGEST_NS),
+        None => LONGEST_NS,
+    };
+    waiter.wait_for(Duration::from_nanos(wait_ns));
 }
 
 /// A plant's view of the status service: its side's STOPPED, and (launched

@@ -35,6 +35,9 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
             args.role.name()
         );
     }
+    if args.spin_us > 10_000 {
+        bail!("--spin-us = {}: allowed: 0 to 10000 µs", args.spin_us);
+    }
     if let Some(p) = args.rt_priority
         && !(1..=99).contains(&p)
     {
@@ -60,8 +63,8 @@ pub fn run(args: &PlantArgs) -> Result<ExitCode> {
         sc.timing.rate_hz,
         args.instance
     ));
-    let serving =
-        Serving { idle: Duration::from_secs_f64(args.idle_s), drills, launched: false, rejoin: None };
+    let (idle, spin) = (Duration::from_secs_f64(args.idle_s), Duration::from_micros(args.spin_us));
+    let serving = Serving { idle, drills, launched: false, rejoin: None, spin };
     let held = mirror::serve(&sc, args.role, &ipc, serving, &stop)?;
     for line in mirror::account(args.role, &sc, &held) {
         crate::console::out(&line);
