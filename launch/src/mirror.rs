@@ -72,35 +72,18 @@ pub fn account(role: Role, sc: &Scenario, served: &Served) -> Vec<String> {
     lines
 }
 
-/// How long before each tick a launched mirror under SCHED_FIFO polls for its
-/// torque (BENCHMARKS "Outside plants … In real time": the round trip's p50
-/// 34 → 9 µs, its p99.9 296 → 132 µs in one sitting).
-pub const LAUNCHED_SPIN: Duration = Duration::from_micros(100);
-
-/// A launched mirror's SCHED_FIFO priority and spin window beside sides at
-/// `side_priority`: one level below them, polling for its torque from
-/// [`LAUNCHED_SPIN`] before each tick (a side that wakes preempts the polling
-/// at once, so the spin never delays a tick: slave wake p99 1.04× the
-/// built-in plant's); under SCHED_OTHER neither (a polling plant would
-/// compete with the sides for the CPU).
-pub fn launched_schedule(side_priority: Option<i32>) -> (Option<i32>, Duration) {
-    match side_priority {
-        Some(p) => (Some((p - 1).max(1)), LAUNCHED_SPIN),
-        None => (None, Duration::ZERO),
-    }
-}
-
 /// `teleop process <role>-plant`: the mirror as a part of the run the
-/// launcher started (`[<side>.plant] launch = "mirror"`), scheduled by
-/// [`launched_schedule`], with the side's memory lock and never on its CPU
-/// (the two would share it).
+/// launcher started (`[<side>.plant] launch = "mirror"`), with the side's
+/// SCHED_FIFO priority and memory lock, never on its CPU (the two would share
+/// it), sleeping on its wake event: in a ten-minute pair of runs polling
+/// (`teleop plant --spin-us`) cut the round trip's p50 but not the late
+/// states (BENCHMARKS "A polling mirror").
 pub fn run_launched(config: &ProcessConfig, role: Role, stop: &StopFlag) -> Result<()> {
     let sc = config.scenario()?;
     let ipc = Ipc::new(&config.instance, &format!("{}-plant", role.name()))?;
     let asked = config.rt.request(&sc, Process::from(role));
-    let (fifo_priority, spin) = launched_schedule(asked.fifo_priority);
     let rt = teleop_runtime::rt::apply(&teleop_runtime::rt::RtRequest {
-        fifo_priority,
+        fifo_priority: asked.fifo_priority,
         mlock: asked.mlock,
         ..Default::default()
     });
@@ -116,23 +99,11 @@ pub fn run_launched(config: &ProcessConfig, role: Role, stop: &StopFlag) -> Resu
         }
     };
     let idle = Duration::from_secs_f64(10.0 + sc.network.tm_s.max(sc.network.ts_s));
-    let serving = Serving { idle, drills: Default::default(), launched: true, rejoin, spin };
-    tracing::info!(realtime = rt.describe().as_str(), spin_us = spin.as_micros() as u64, "ready");
+    let serving = Serving { idle, drills: Default::default(), launched: true, rejoin, spin: Duration::ZERO };
+    tracing::info!(realtime = rt.describe().as_str(), "ready");
     let served = serve(&sc, role, &ipc, serving, stop)?;
     for line in account(role, &sc, &served) {
         tracing::info!("{line}");
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_launched_mirror_polls_one_level_below_fifo_sides_and_sleeps_beside_fair_ones() {
-        assert_eq!(launched_schedule(Some(80)), (Some(79), LAUNCHED_SPIN));
-        assert_eq!(launched_schedule(Some(1)), (Some(1), LAUNCHED_SPIN));
-        assert_eq!(launched_schedule(None), (None, Duration::ZERO));
-    }
 }
