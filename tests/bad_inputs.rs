@@ -510,6 +510,28 @@ fn watch_without_a_terminal_refuses_pointing_at_headless() {
 }
 
 #[test]
+fn foxglove_refuses_bad_flags_naming_them() {
+    let dir = tmp();
+    let inst = support::instance("foxbad");
+    for (args, want) in [
+        (vec!["--rate-hz", "0"], "--rate-hz = 0: allowed: more than 0"),
+        (vec!["--rate-hz", "NaN"], "--rate-hz = NaN"),
+        (vec!["--backlog", "0"], "--backlog = 0: allowed: at least 1"),
+        (vec!["--host", "no such host", "--port", "0"], "--host no such host --port 0"),
+        (vec!["missing.toml"], "missing.toml"),
+    ] {
+        let mut all = vec!["foxglove", "--instance", inst.as_str()];
+        all.extend(&args);
+        let (code, _, err) = teleop_in(dir.path(), &all);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let (code, _, err) = teleop_in(dir.path(), &["foxglove", "--instance", "no/slash"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("no/slash"), "{err}");
+}
+
+#[test]
 fn a_link_lost_to_the_end_is_not_all_resumed() {
     let dir = tmp();
     std::fs::write(

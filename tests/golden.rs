@@ -258,6 +258,8 @@ const RUN_UNHASHED: &[&str] = &[
     "summary.json",
     "launch.log",
     "process.json",
+    // Tick 0 on the wall clock (issue 28).
+    "start.json",
     "master.tlog",
     "slave.tlog",
     "channel.tlog",

@@ -18,12 +18,42 @@ pub fn new_run_id() -> String {
     format!("{}-{:08x}", utc_stamp(now.as_secs()), rng.random::<u32>())
 }
 
+/// The wall clock now (ns since 1970 UTC).
+pub fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// `YYYYMMDDTHHMMSSZ` of a Unix time (s).
 pub fn utc_stamp(unix_s: u64) -> String {
     let days = (unix_s / 86_400) as i64;
     let secs = unix_s % 86_400;
     let (y, m, d) = civil_from_days(days);
     format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", secs / 3600, secs / 60 % 60, secs % 60)
+}
+
+/// The Unix time (s) an id was made at, from its `YYYYMMDDTHHMMSSZ` part;
+/// `None` for text that is not an id.
+pub fn unix_s_of(id: &str) -> Option<u64> {
+    let stamp = id.get(..16)?;
+    let b = stamp.as_bytes();
+    if b[8] != b'T' || b[15] != b'Z' {
+        return None;
+    }
+    let num = |r: std::ops::Range<usize>| stamp.get(r)?.parse::<i64>().ok();
+    let (y, m, d) = (num(0..4)?, num(4..6)?, num(6..8)?);
+    let (hh, mm, ss) = (num(9..11)?, num(11..13)?, num(13..15)?);
+    if !(1..=12).contains(&m) || !(1..=31).contains(&d) || hh > 23 || mm > 59 || ss > 60 {
+        return None;
+    }
+    // Howard Hinnant's days_from_civil.
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    u64::try_from(days * 86_400 + hh * 3600 + mm * 60 + ss).ok()
 }
 
 /// The proleptic Gregorian date of a day count since 1970-01-01 (Howard
@@ -75,6 +105,17 @@ mod tests {
         assert_eq!(utc_stamp(0), "19700101T000000Z");
         assert_eq!(utc_stamp(1_781_627_712), "20260616T163512Z");
         assert_eq!(utc_stamp(951_782_400), "20000229T000000Z");
+    }
+
+    /// An id's time reads back as the Unix time it was stamped with.
+    #[test]
+    fn an_ids_time_reads_back() {
+        for t in [0, 951_782_400, 1_781_627_712, 4_102_444_799] {
+            assert_eq!(unix_s_of(&format!("{}-3f9a1c2b", utc_stamp(t))), Some(t), "{t}");
+        }
+        assert_eq!(unix_s_of("not an id at all"), None);
+        assert_eq!(unix_s_of(""), None);
+        assert_eq!(unix_s_of("20261316T163512Z-00000000"), None);
     }
 
     #[test]

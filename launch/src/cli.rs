@@ -83,9 +83,40 @@ pub enum Command {
     /// "external"`): `--model two-link` is the built-in arm as its own
     /// process, serving the side's plant services until the run ends.
     Plant(PlantArgs),
+    /// Serve a live run to Foxglove (its WebSocket protocol): both arms in
+    /// 3-D with the delayed remote poses, joint states, errors, torques, the
+    /// achieved delay per direction, the safety state and the events; a tap,
+    /// never in a loop, that follows the instance from run to run.
+    Foxglove(FoxgloveArgs),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
+}
+
+/// `teleop foxglove`.
+#[derive(Debug, Args)]
+pub struct FoxgloveArgs {
+    /// The scenario whose arms to draw (their link lengths); the paper's when
+    /// left out.
+    pub scenario: Option<PathBuf>,
+    /// The run's instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// The address to serve on (loopback by default; `0.0.0.0` for every
+    /// interface).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: String,
+    /// The port (0: any free one, printed).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// At most this many messages a second per topic and stream (left out:
+    /// every sample, 1 kHz for the paper's run).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Messages queued per client; a client that reads slower loses its own
+    /// oldest messages, never the run's.
+    #[arg(long, default_value_t = 4096)]
+    pub backlog: usize,
 }
 
 /// `teleop plant`.

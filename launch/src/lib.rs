@@ -9,13 +9,14 @@
 //! - [`soak`], [`sweep`], [`watch`], [`baseline`] (cyclictest), [`live`] (taps
 //!   on a running instance), [`console`] (everything the launcher says),
 //!   [`mirror`] (the Rust mirror plant, for `teleop plant` and a run that
-//!   launches it).
+//!   launches it), [`foxglove`] (`teleop foxglove`, the live Foxglove view).
 //! - [`commands`]: one thin file a command.
 
 pub mod baseline;
 pub mod cli;
 pub mod commands;
 pub mod console;
+pub mod foxglove;
 pub mod live;
 pub mod mirror;
 pub mod part;

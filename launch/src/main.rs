@@ -29,6 +29,7 @@ fn main() -> ExitCode {
         Command::Iox2Config(c) => report(teleop_launch::commands::iox2_config::run(&c)),
         Command::Merge(m) => report(teleop_launch::commands::merge::run(&m)),
         Command::Plant(p) => report(teleop_launch::commands::plant::run(&p)),
+        Command::Foxglove(f) => report(teleop_launch::commands::foxglove::run(&f)),
         Command::Process(p) => teleop_launch::commands::process::run(&p),
     }
 }

@@ -33,6 +33,9 @@ pub fn export_mcap_beside(dir: &Path) -> Result<()> {
     let (out, stats) = teleop_record::mcap::export_beside(dir)?;
     let total: u64 = stats.messages.values().sum();
     crate::console::err(&format!("[launch] MCAP: {} ({total} messages)", out.display()));
+    for note in &stats.notes {
+        crate::console::err(&format!("[launch] MCAP note: {note}"));
+    }
     Ok(())
 }
 

@@ -176,20 +176,23 @@ class TapARealRun(unittest.TestCase):
         self.assertAlmostEqual(float(rrows["delay_ms"][0]), released[0].delay_ms)
 
     def test_mcap_reads_back_with_the_python_reader(self):
+        # Protobuf in Foxglove's schemas (issue 28), decoded with the
+        # embedded schemas by mcap-protobuf-support.
         from mcap.reader import make_reader
-        import json
+        from mcap_protobuf.decoder import DecoderFactory
 
         counts, first = {}, {}
         with open(self.out / "recording.mcap", "rb") as f:
-            for schema, channel, message in make_reader(f).iter_messages():
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, decoded in reader.iter_decoded_messages():
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
-                first.setdefault(channel.topic, (schema.name, json.loads(message.data)))
+                first.setdefault(channel.topic, (schema.name, decoded))
         header, rows = read_csv(self.out / "master.csv")
-        self.assertEqual(counts["/master/tick"], len(rows))
-        self.assertEqual(first["/master/tick"][0], "teleop.Tick")
-        self.assertEqual(first["/master/tick"][1]["q"][0], float(rows[0][header.index("q1")]))
-        self.assertIn("/channel/m2s", counts)
-        self.assertEqual(first["/events"][0], "teleop.Event")
+        self.assertEqual(counts["/master/arm"], len(rows))
+        self.assertEqual(first["/master/arm"][0], "armstate.ArmState")
+        self.assertEqual(first["/master/arm"][1].q[0], float(rows[0][header.index("q1")]))
+        self.assertIn("/m2s/delay", counts)
+        self.assertEqual(first["/events"][0], "foxglove.Log")
 
 
 class ATapThatFallsBehind(unittest.TestCase):

@@ -172,6 +172,7 @@ pub fn convert(inputs: &RunInputs<'_>) -> Result<Converted> {
     };
     summary.record_outcome(outcome_kind, faults, valid_until_s);
     summary.hosts = remote.map(|r| r.hosts.clone());
+    summary.started_unix_ns = started_unix_ns(dir, run_id.as_deref())?;
     summary.run_id = run_id;
     if clock == ClockMode::Realtime {
         summary.safety.channel = Some(channel_watch(&channel, sc.timing.period_ns()));
@@ -188,6 +189,20 @@ pub fn convert(inputs: &RunInputs<'_>) -> Result<Converted> {
     let json = serde_json::to_string_pretty(&report.summary)? + "\n";
     std::fs::write(run.summary(), json).context("writing summary.json")?;
     Ok(Converted { report, records: PerRole { master: mr, slave: sr }, channel })
+}
+
+/// Tick 0's wall-clock instant, from `start.json` (none in a directory from
+/// before Teleop kept it); one of another run is refused naming both.
+fn started_unix_ns(dir: &Path, run_id: Option<&str>) -> Result<Option<u64>> {
+    let Some(start) = crate::dir::StartRecord::read(dir)? else { return Ok(None) };
+    check_one_run(
+        run_id
+            .map(|id| ("the logs".to_string(), id))
+            .into_iter()
+            .chain([(dir.join(crate::dir::START_RECORD).display().to_string(), start.run_id.as_str())]),
+    )
+    .map_err(anyhow::Error::msg)?;
+    Ok(Some(start.epoch_unix_ns))
 }
 
 /// The runtime sections of a run's summary: each process's loop timing and
@@ -225,4 +240,25 @@ fn runtime_sections(
         )
     });
     RunReport::new(summary, inputs.clock, inputs.instance, timing, directions)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `start.json` of another run is refused naming both.
+    #[test]
+    fn a_start_record_of_another_run_is_refused() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        assert_eq!(started_unix_ns(tmp.path(), Some("a")).expect("none"), None);
+        let r = crate::dir::StartRecord {
+            run_id: "a".into(),
+            epoch_mono_ns: 5,
+            epoch_unix_ns: 1_800_000_000_000_000_000,
+        };
+        r.write(tmp.path()).expect("write");
+        assert_eq!(started_unix_ns(tmp.path(), Some("a")).expect("same run"), Some(r.epoch_unix_ns));
+        let e = started_unix_ns(tmp.path(), Some("b")).unwrap_err().to_string();
+        assert!(e.contains("start.json") && e.contains("run a") && e.contains("run b"), "{e}");
+    }
 }

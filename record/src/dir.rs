@@ -61,6 +61,54 @@ pub const SWEEP_JSON: &str = "sweep.json";
 pub const SWEEP_PAGE: &str = "sweep.html";
 /// The suffix of every telemetry log.
 pub const LOG_SUFFIX: &str = ".tlog";
+/// Tick 0's instant in both clocks, written by the launcher at START
+/// ([`StartRecord`]).
+pub const START_RECORD: &str = "start.json";
+
+/// `start.json`: when tick 0 was, on CLOCK_MONOTONIC (what the logs' times
+/// are in) and on the wall clock (what `summary.json`'s `started_unix_ns`
+/// and an MCAP's log times are in). The launcher writes it as START goes
+/// out, so a run that later crashes still has it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct StartRecord {
+    /// The run (`teleop_common::run_id`).
+    pub run_id: String,
+    /// Tick 0 on CLOCK_MONOTONIC (ns; 0 in virtual time, whose ticks are not
+    /// on a clock).
+    pub epoch_mono_ns: u64,
+    /// Tick 0 on the wall clock (ns since 1970 UTC; in virtual time, the
+    /// instant START went out).
+    pub epoch_unix_ns: u64,
+}
+
+impl StartRecord {
+    /// Tick 0 at `epoch_mono_ns` (CLOCK_MONOTONIC, `now_mono_ns` now), on
+    /// the wall clock by the offset between the two clocks now.
+    pub fn at(run_id: &str, epoch_mono_ns: u64, now_mono_ns: u64) -> Self {
+        let now_unix_ns = teleop_common::run_id::unix_now_ns();
+        // Virtual time (epoch 0) starts now.
+        let ahead = if epoch_mono_ns == 0 { 0 } else { epoch_mono_ns as i128 - now_mono_ns as i128 };
+        let epoch_unix_ns = (now_unix_ns as i128 + ahead).max(0) as u64;
+        Self { run_id: run_id.to_string(), epoch_mono_ns, epoch_unix_ns }
+    }
+
+    /// Writes it into `dir` (atomically).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        RunDir::new(dir).write_atomic(START_RECORD, serde_json::to_string_pretty(self)? + "\n")
+    }
+
+    /// `dir`'s, if it has one.
+    pub fn read(dir: &Path) -> Result<Option<Self>> {
+        let path = dir.join(START_RECORD);
+        match std::fs::read_to_string(&path) {
+            Ok(text) => serde_json::from_str(&text)
+                .map(Some)
+                .with_context(|| format!("{}: not a start record Teleop wrote", path.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+        }
+    }
+}
 
 /// The file name of `process`'s log: `master.tlog`, then `master.r1.tlog`, …
 /// for each restart.
@@ -299,7 +347,8 @@ pub fn remove_run_logs(dir: &Path) -> Result<()> {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         let path = e.path();
-        let stale = name.ends_with(LOG_SUFFIX) || name == SWAPS || name == BRIDGE_REPORT;
+        let stale =
+            name.ends_with(LOG_SUFFIX) || name == SWAPS || name == BRIDGE_REPORT || name == START_RECORD;
         if stale && path.is_file() {
             std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
         } else if name == REMOTE && path.is_dir() {
@@ -366,6 +415,28 @@ mod tests {
 
     fn touch(dir: &RunDir, name: &str) {
         std::fs::write(dir.file(name), "").expect("touch");
+    }
+
+    /// `start.json` puts tick 0 on the wall clock by the two clocks' offset
+    /// (virtual time: now), reads back as written, is absent in an older
+    /// directory, and goes with `--force`'s removal of a run's files.
+    #[test]
+    fn the_start_record_reads_back_and_is_removed_with_the_logs() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        assert_eq!(StartRecord::read(tmp.path()).expect("read"), None);
+        let now = teleop_common::run_id::unix_now_ns();
+        let mono = teleop_runtime::clock::monotonic_ns();
+        let r = StartRecord::at("run-a", mono + 500_000_000, mono);
+        assert!(r.epoch_unix_ns.abs_diff(now + 500_000_000) < 50_000_000, "{r:?}, now {now}");
+        let v = StartRecord::at("run-a", 0, mono);
+        assert!(v.epoch_unix_ns.abs_diff(now) < 50_000_000, "virtual time starts now: {v:?}");
+        r.write(tmp.path()).expect("write");
+        assert_eq!(StartRecord::read(tmp.path()).expect("read"), Some(r));
+        std::fs::write(tmp.path().join(START_RECORD), "{").expect("corrupt");
+        let e = StartRecord::read(tmp.path()).unwrap_err();
+        assert!(format!("{e:#}").contains("start.json: not a start record"), "{e:#}");
+        remove_run_logs(tmp.path()).expect("remove");
+        assert!(!tmp.path().join(START_RECORD).exists());
     }
 
     /// A directory's kind follows from the files it holds, in the order

@@ -21,6 +21,7 @@
 
 pub mod convert;
 pub mod dir;
+pub mod foxglove;
 pub mod hosts;
 pub mod logs;
 pub mod mcap;

@@ -1,22 +1,29 @@
 //! `teleop export DIR --mcap FILE` (and `--mcap` on `run` and `sim`): a run's
-//! or a simulation's recording as MCAP, the container Foxglove, PlotJuggler
-//! and Rerun open, with JSON-schema channels so any field can be plotted.
+//! or a simulation's recording as MCAP in Foxglove's schemas (protobuf,
+//! schemas embedded): the topics of the live view (`crate::foxglove`), so a
+//! recorded run replays in Foxglove's 3-D panel and plots in PlotJuggler
+//! without plugins.
 //!
-//! Topics (every message's log and publish time is its run time, ns since
-//! tick 0; JSON numbers, `null` for a value the controller does not have):
+//! Every message's log and publish time is wall-clock: tick 0's instant
+//! (`summary.json`'s `started_unix_ns`; for a directory written before it
+//! existed, the time in its run id, to the second) plus the run time. What a
+//! recording holds that the live view cannot:
 //!
-//! - `/master/tick`, `/slave/tick` (`teleop.Tick`): every CSV row of the side
-//!   (`master.csv`, `slave.csv`), columns grouped as the CSV names them:
-//!   `q`, `qd`, `qdd`, `tau`, `e`, `ed`, `s`, `f_ext` as joint arrays, `theta`
-//!   as rules × joints, `w_hat`, `remote_age_ms`, `held`, `state`.
-//! - `/channel/m2s`, `/channel/s2m` (`teleop.ChannelSample`, `teleop run`
-//!   only: the simulator has no channel process): every sample the channel
-//!   took in, at its send time: `fate` (`released`, `lost_by_profile`,
-//!   `dropped_by_drill`), the achieved `delay_ms`, `late_us` behind its due
-//!   time, its release time.
-//! - `/events` (`teleop.Event`): each profile segment coming into force, every
-//!   safety event of each side and of the channel's watch, refused live swaps,
+//! - `/<side>/arm` has every CSV row, held ticks included (`held`), and
+//!   `/<side>/controller` the controller's internals (`ed`, `s`, `w_hat`,
+//!   `theta`, `f_ext`).
+//! - `/tf`'s remote arm (`<side>/remote/…`) is the remote sample each tick
+//!   used (`q + e`), at the tick.
+//! - `/m2s/delay`, `/s2m/delay` (`teleop run` only: the simulator has no
+//!   channel process) hold every sample the channel took in, at its send
+//!   time, with its fate; `late_us` is its release error.
+//! - `/events` holds each profile segment coming into force, every safety
+//!   event of each side and of the channel's watch, refused live swaps,
 //!   faults, and the outcome at the end, from `summary.json`.
+//!
+//! Teleop before issue 28 wrote JSON-schema topics (`/<side>/tick`,
+//! `/channel/<dir>`) with run-time log times; `teleop export DIR` of the same
+//! directory writes the new format (README, "MCAP").
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -24,176 +31,24 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use serde_json::{Value, json};
+use serde_json::Value;
 use teleop_common::control::Role;
 use teleop_common::telemetry::DropCause;
-use teleop_common::vocab::Direction;
+use teleop_common::vocab::{Direction, PerDirection, PerRole};
 
-use crate::summary::Summary;
+use crate::foxglove::{ArmGeometry, ArmState, ControllerState, DelaySample, McapSink, Severity, View};
+use crate::summary::{RunOutcome, Summary};
 
 /// What an export wrote.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct McapStats {
     /// Messages per topic.
     pub messages: BTreeMap<String, u64>,
-}
-
-/// How a CSV column lands in a tick message.
-#[derive(Debug, Clone)]
-enum Column {
-    /// A number under its own name.
-    Scalar(String),
-    /// Element `j` (0-based) of the joint array `name`.
-    Joint(String, usize),
-    /// `theta[rule][joint]`.
-    Theta(usize, usize),
-    /// `held`: 0/1 to a boolean.
-    Held,
-    /// `state`: text.
-    State,
-}
-
-fn column(name: &str) -> Column {
-    if name == "held" {
-        return Column::Held;
-    }
-    if name == "state" {
-        return Column::State;
-    }
-    if let Some(rest) = name.strip_prefix("theta_r")
-        && let Some((r, j)) = rest.split_once("_j")
-        && let (Ok(r), Ok(j)) = (r.parse::<usize>(), j.parse::<usize>())
-    {
-        return Column::Theta(r - 1, j - 1);
-    }
-    let digits = name.len() - name.trim_end_matches(|c: char| c.is_ascii_digit()).len();
-    if digits > 0 && digits < name.len() {
-        let (stem, j) = name.split_at(name.len() - digits);
-        if let Ok(j) = j.parse::<usize>()
-            && j >= 1
-        {
-            return Column::Joint(stem.to_string(), j - 1);
-        }
-    }
-    Column::Scalar(name.to_string())
-}
-
-fn number(x: f64) -> Value {
-    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
-}
-
-/// The JSON schema of a tick message for the CSV header `cols`.
-fn tick_schema(cols: &[Column]) -> Value {
-    let num = json!({"type": ["number", "null"]});
-    let mut props = serde_json::Map::new();
-    for c in cols {
-        match c {
-            Column::Scalar(n) => {
-                props.insert(n.clone(), num.clone());
-            }
-            Column::Joint(n, _) => {
-                props.insert(n.clone(), json!({"type": "array", "items": num}));
-            }
-            Column::Theta(..) => {
-                props.insert(
-                    "theta".into(),
-                    json!({"type": "array", "description": "fuzzy weights θ, rules × joints (MODEL §4)", "items": {"type": "array", "items": num}}),
-                );
-            }
-            Column::Held => {
-                props.insert(
-                    "held".into(),
-                    json!({"type": "boolean", "description": "the loop did not run this tick"}),
-                );
-            }
-            Column::State => {
-                props.insert(
-                    "state".into(),
-                    json!({"type": "string", "description": "tracking, resuming, link_lost or faulted"}),
-                );
-            }
-        }
-    }
-    json!({"title": "teleop.Tick", "description": "One tick of one side (a row of master.csv / slave.csv; units as in README's CSV table)", "type": "object", "properties": props})
-}
-
-/// One CSV row as a tick message.
-fn tick_message(cols: &[Column], row: &csv::StringRecord, line: u64, path: &Path) -> Result<(f64, Value)> {
-    let mut obj = serde_json::Map::new();
-    let mut t_s = 0.0;
-    for (c, field) in cols.iter().zip(row.iter()) {
-        let x = || -> Result<f64> {
-            field
-                .parse::<f64>()
-                .with_context(|| format!("{}: line {line}: not a number: {field:?}", path.display()))
-        };
-        match c {
-            Column::Scalar(n) => {
-                let v = x()?;
-                if n == "t_s" {
-                    t_s = v;
-                }
-                obj.insert(n.clone(), number(v));
-            }
-            Column::Joint(n, j) => {
-                let v = x()?;
-                let arr = obj.entry(n.clone()).or_insert_with(|| Value::Array(vec![]));
-                if let Value::Array(a) = arr {
-                    a.resize(a.len().max(j + 1), Value::Null);
-                    a[*j] = number(v);
-                }
-            }
-            Column::Theta(r, j) => {
-                let v = x()?;
-                let arr = obj.entry("theta").or_insert_with(|| Value::Array(vec![]));
-                if let Value::Array(rules) = arr {
-                    rules.resize(rules.len().max(r + 1), Value::Array(vec![]));
-                    if let Value::Array(a) = &mut rules[*r] {
-                        a.resize(a.len().max(j + 1), Value::Null);
-                        a[*j] = number(v);
-                    }
-                }
-            }
-            Column::Held => {
-                obj.insert("held".into(), Value::Bool(field == "1"));
-            }
-            Column::State => {
-                obj.insert("state".into(), Value::String(field.to_string()));
-            }
-        }
-    }
-    Ok((t_s, Value::Object(obj)))
-}
-
-fn channel_schema() -> Value {
-    json!({
-        "title": "teleop.ChannelSample",
-        "description": "One sample through the channel, at its send time",
-        "type": "object",
-        "properties": {
-            "seq": {"type": "integer", "description": "the sender's tick"},
-            "sent_t_s": {"type": "number", "description": "its tick time (s)"},
-            "fate": {"type": "string", "enum": ["released", "lost_by_profile", "dropped_by_drill", "dropped_queue_full"]},
-            "delay_ms": {"type": ["number", "null"], "description": "release time minus tick time (ms)"},
-            "late_us": {"type": ["number", "null"], "description": "release time minus due time (µs)"},
-            "release_t_s": {"type": ["number", "null"], "description": "when the channel released it (s)"},
-            "transit_us": {"type": ["number", "null"], "description": "publish to arrival at the channel (µs)"}
-        }
-    })
-}
-
-fn event_schema() -> Value {
-    json!({
-        "title": "teleop.Event",
-        "description": "A profile segment, safety event, refused swap, fault or the outcome",
-        "type": "object",
-        "properties": {
-            "t_s": {"type": "number"},
-            "source": {"type": "string", "description": "master, slave, channel, m2s, s2m or run"},
-            "kind": {"type": "string"},
-            "detail": {"type": "string"}
-        }
-    })
+    /// Tick 0's wall-clock instant the log times start from (ns since 1970).
+    pub started_unix_ns: u64,
+    /// What the export had to assume (an older directory's start time, the
+    /// paper's arm for a directory without its scenario).
+    pub notes: Vec<String>,
 }
 
 /// A value's name as `summary.json` spells it (`live_swap`, `completed`).
@@ -205,48 +60,60 @@ fn serde_name<T: serde::Serialize>(x: &T) -> String {
     }
 }
 
+/// One event: `(t_s, source, severity, text)`.
+type Event = (f64, String, Severity, String);
+
 /// The run's events from its summary, in time order.
-fn events(summary: &Summary) -> Vec<(f64, Value)> {
-    let mut out = Vec::new();
-    let mut push = |t_s: f64, source: &str, kind: &str, detail: String| {
-        out.push((t_s, json!({"t_s": t_s, "source": source, "kind": kind, "detail": detail})));
+fn events(summary: &Summary) -> Vec<Event> {
+    let mut out: Vec<Event> = Vec::new();
+    let mut push = |t_s: f64, source: &str, severity: Severity, kind: &str, detail: String| {
+        out.push((t_s, source.to_string(), severity, format!("{kind}: {detail}")));
     };
     for (dir, net) in summary.network.directions().iter().map(|(d, n)| (d.name(), *n)) {
         for seg in &net.segments {
-            push(
-                seg.from_t_s,
-                dir,
-                "profile",
-                format!("{} ({}, {}): {}", seg.profile, dir, serde_name(&seg.source), seg.description),
-            );
+            let detail =
+                format!("{} ({}, {}): {}", seg.profile, dir, serde_name(&seg.source), seg.description);
+            push(seg.from_t_s, dir, Severity::Info, "profile", detail);
         }
     }
     for r in &summary.network.refused_swaps {
-        push(r.t_s, "channel", "refused_swap", format!("{}: {}", r.request, r.error));
+        push(r.t_s, "channel", Severity::Warning, "refused_swap", format!("{}: {}", r.request, r.error));
     }
     for (side, s) in summary.safety.sides().iter().map(|(r, s)| (r.name(), *s)) {
         for e in &s.events {
-            push(e.t_s, side, e.kind.name(), e.detail.clone());
+            push(e.t_s, side, Severity::Warning, e.kind.name(), e.detail.clone());
         }
     }
     for e in summary.safety.channel.iter().flatten() {
-        push(e.t_s, "channel", e.kind.name(), e.detail.clone());
+        push(e.t_s, "channel", Severity::Warning, e.kind.name(), e.detail.clone());
     }
     for f in &summary.faults {
         let source = f.process.map_or("run".to_string(), |p| p.name().to_string());
-        push(f.t_s.unwrap_or(0.0), &source, "fault", f.cause.clone());
+        push(f.t_s.unwrap_or(0.0), &source, Severity::Error, "fault", f.cause.clone());
     }
     let end = summary.ticks as f64 / summary.rate_hz;
-    push(end.min(summary.valid_until_s.max(0.0)).max(0.0), "run", "outcome", serde_name(&summary.outcome));
+    let severity = if summary.outcome == RunOutcome::Completed { Severity::Info } else { Severity::Error };
+    push(
+        end.min(summary.valid_until_s.max(0.0)).max(0.0),
+        "run",
+        severity,
+        "outcome",
+        serde_name(&summary.outcome),
+    );
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     out
 }
 
-/// Channel messages per direction, in send order.
-/// A message to write: `(t_s, sequence, JSON)`.
-type Timed = (f64, u64, Value);
+/// A channel message to write: `(t_s sent, seq, sample)`.
+type Timed = (f64, u64, DelaySample);
 
-fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Option<[Vec<Timed>; 2]>> {
+/// Every sample the channel took in, per direction, in send order; `None`
+/// for a directory without a channel log (a simulation).
+fn channel_messages(
+    dir: &Path,
+    rate_hz: f64,
+    run_id: Option<&str>,
+) -> Result<Option<PerDirection<Vec<Timed>>>> {
     let has_log =
         std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?.flatten().any(|e| {
             e.file_name().to_string_lossy().starts_with("channel")
@@ -266,50 +133,135 @@ fn channel_messages(dir: &Path, rate_hz: f64, run_id: Option<&str>) -> Result<Op
     )
     .map_err(anyhow::Error::msg)?;
     let period_ns = 1e9 / rate_hz;
-    let mut out: [Vec<Timed>; 2] = [vec![], vec![]];
-    let idx = |d: Direction| match d {
-        Direction::MasterToSlave => 0,
-        Direction::SlaveToMaster => 1,
-    };
+    let mut out: PerDirection<Vec<Timed>> = PerDirection::from_fn(|_| Vec::new());
     // The epoch: tick_mono_ns = epoch + seq · period.
     let epoch_ns =
         log.samples.first().map(|s| s.tick_mono_ns as f64 - s.seq as f64 * period_ns).unwrap_or(0.0);
     let lead_ns = log.release_lead_ns();
     for s in &log.samples {
         let sent = s.seq as f64 / rate_hz;
-        out[idx(s.direction)].push((
+        out[s.direction].push((
             sent,
             s.seq,
-            json!({
-                "seq": s.seq,
-                "sent_t_s": sent,
-                "fate": "released",
-                "delay_ms": (s.usable_ns() as f64 - s.tick_mono_ns as f64) / 1e6,
-                "late_us": s.release_error_ns(lead_ns) as f64 / 1e3,
-                "release_t_s": (s.release_ns as f64 - epoch_ns) / 1e9,
-                "transit_us": (s.arrival_ns as f64 - s.publish_ns as f64) / 1e3,
-            }),
+            DelaySample {
+                seq: s.seq,
+                sent_t_s: sent,
+                fate: "released".into(),
+                delay_ms: (s.usable_ns() as f64 - s.tick_mono_ns as f64) / 1e6,
+                release_t_s: (s.release_ns as f64 - epoch_ns) / 1e9,
+                late_us: s.release_error_ns(lead_ns) as f64 / 1e3,
+            },
         ));
     }
     for d in Direction::ALL {
         let fate = |seq: u64, fate: &str| {
             let sent = seq as f64 / rate_hz;
-            (
-                sent,
+            let sample = DelaySample {
                 seq,
-                json!({"seq": seq, "sent_t_s": sent, "fate": fate, "delay_ms": null, "late_us": null, "release_t_s": null, "transit_us": null}),
-            )
+                sent_t_s: sent,
+                fate: fate.into(),
+                delay_ms: f64::NAN,
+                release_t_s: f64::NAN,
+                late_us: f64::NAN,
+            };
+            (sent, seq, sample)
         };
         let lost = log.lost[d].iter().map(|&q| fate(q, "lost_by_profile"));
         let dropped = log.dropped[d].iter().map(|&(q, cause)| {
             fate(q, if cause == DropCause::QueueFull { "dropped_queue_full" } else { "dropped_by_drill" })
         });
-        out[idx(d)].extend(lost.chain(dropped).collect::<Vec<_>>());
+        out[d].extend(lost.chain(dropped).collect::<Vec<_>>());
     }
-    for v in &mut out {
+    for (_, v) in out.iter_mut() {
         v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     }
     Ok(Some(out))
+}
+
+/// Where a CSV column of `master.csv` / `slave.csv` lands.
+#[derive(Debug, Default)]
+struct Layout {
+    t_s: Option<usize>,
+    joints: BTreeMap<&'static str, [Option<usize>; 2]>,
+    w_hat: Option<usize>,
+    theta: Vec<usize>,
+    remote_age_ms: Option<usize>,
+    held: Option<usize>,
+    state: Option<usize>,
+}
+
+const JOINT_COLUMNS: [&str; 8] = ["q", "qd", "qdd", "tau", "e", "ed", "s", "f_ext"];
+
+impl Layout {
+    fn of(headers: &csv::StringRecord) -> Self {
+        let mut l = Layout::default();
+        for (i, h) in headers.iter().enumerate() {
+            match h {
+                "t_s" => l.t_s = Some(i),
+                "w_hat" => l.w_hat = Some(i),
+                "remote_age_ms" => l.remote_age_ms = Some(i),
+                "held" => l.held = Some(i),
+                "state" => l.state = Some(i),
+                _ if h.starts_with("theta_r") => l.theta.push(i),
+                _ => {
+                    for stem in JOINT_COLUMNS {
+                        if let Some(j) = h.strip_prefix(stem).and_then(|j| j.parse::<usize>().ok())
+                            && (1..=2).contains(&j)
+                        {
+                            l.joints.entry(stem).or_default()[j - 1] = Some(i);
+                        }
+                    }
+                }
+            }
+        }
+        l
+    }
+
+    /// A row as the side's arm state and controller state.
+    fn read(
+        &self,
+        row: &csv::StringRecord,
+        tick: u64,
+        line: u64,
+        path: &Path,
+    ) -> Result<(ArmState, ControllerState)> {
+        let num = |i: Option<usize>| -> Result<f64> {
+            let Some(i) = i else { return Ok(f64::NAN) };
+            let field = row.get(i).unwrap_or_default();
+            field
+                .parse::<f64>()
+                .with_context(|| format!("{}: line {line}: not a number: {field:?}", path.display()))
+        };
+        let joints = |stem: &str| -> Result<[f64; 2]> {
+            let c = self.joints.get(stem).copied().unwrap_or_default();
+            Ok([num(c[0])?, num(c[1])?])
+        };
+        let t_s = num(self.t_s)?;
+        let e = joints("e")?;
+        let arm = ArmState {
+            t_s,
+            tick,
+            q: joints("q")?,
+            qd: joints("qd")?,
+            qdd: joints("qdd")?,
+            tau: joints("tau")?,
+            e,
+            max_abs_e: e[0].abs().max(e[1].abs()),
+            remote_age_ms: num(self.remote_age_ms)?,
+            held: self.held.and_then(|i| row.get(i)) == Some("1"),
+            state: self.state.and_then(|i| row.get(i)).unwrap_or_default().to_string(),
+        };
+        let controller = ControllerState {
+            t_s,
+            tick,
+            ed: joints("ed")?,
+            s: joints("s")?,
+            w_hat: num(self.w_hat)?,
+            theta: self.theta.iter().map(|&i| num(Some(i))).collect::<Result<_>>()?,
+            f_ext: joints("f_ext")?,
+        };
+        Ok((arm, controller))
+    }
 }
 
 /// The sub-directories of `dir` that hold a run (a `summary.json`), sorted:
@@ -351,102 +303,111 @@ fn ns(t_s: f64) -> u64 {
     (t_s.max(0.0) * 1e9).round() as u64
 }
 
+/// Tick 0's wall-clock instant (ns since 1970): the summary's, or for a
+/// directory written before it was kept, the time in its run id (the
+/// invocation's, to the second), said in a note.
+fn started_unix_ns(summary: &Summary, notes: &mut Vec<String>) -> u64 {
+    if let Some(t) = summary.started_unix_ns {
+        return t;
+    }
+    if let Some(t) = summary.run_id.as_deref().and_then(teleop_common::run_id::unix_s_of) {
+        notes.push(format!(
+            "summary.json has no started_unix_ns (written before Teleop kept it): log times start at its run id's \
+             time, {}",
+            summary.run_id.as_deref().unwrap_or_default()
+        ));
+        return t * 1_000_000_000;
+    }
+    notes.push("summary.json has neither started_unix_ns nor a run id: log times start at 1970".into());
+    0
+}
+
+/// The arms as the run's scenario has them (`DIR/scenario.toml`, or its
+/// parent's for one run of a `teleop sim --controller all`), else the paper's.
+fn geometry(dir: &Path, notes: &mut Vec<String>) -> PerRole<ArmGeometry> {
+    let copy = [dir.join(crate::dir::SCENARIO_COPY), dir.join("..").join(crate::dir::SCENARIO_COPY)]
+        .into_iter()
+        .find(|p| p.exists());
+    let sc = match copy.map(|p| (teleop_common::scenario::Scenario::from_file(&p), p)) {
+        Some((Ok(sc), _)) => sc,
+        Some((Err(e), p)) => {
+            notes.push(format!("{}: {e}; the 3-D arms have the paper's links", p.display()));
+            teleop_common::scenario::Scenario::paper()
+        }
+        None => {
+            notes.push(format!("{}: no scenario.toml; the 3-D arms have the paper's links", dir.display()));
+            teleop_common::scenario::Scenario::paper()
+        }
+    };
+    PerRole::from_fn(|r| ArmGeometry::of(r, &sc.side_spec(r).arm))
+}
+
 /// Writes `dir`'s recording (a `teleop run` or `teleop sim` directory) to
 /// `out` as MCAP.
 pub fn export(dir: &Path, out: &Path) -> Result<McapStats> {
     let summary = read_one_summary(dir)?;
+    let mut notes = Vec::new();
+    let start_ns = started_unix_ns(&summary, &mut notes);
+    let at = |t_s: f64| start_ns + ns(t_s);
+    let geometry = geometry(dir, &mut notes);
     let file = File::create(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile("")
-        .library(format!("teleop {}", env!("CARGO_PKG_VERSION")))
-        .compression(Some(mcap::Compression::Zstd))
-        .create(BufWriter::new(file))
-        .with_context(|| format!("writing {}", out.display()))?;
-    let mut stats = McapStats::default();
-    let no_meta = BTreeMap::new();
+    let sink = McapSink::new(BufWriter::new(file)).with_context(|| format!("writing {}", out.display()))?;
+    let mut view = View::new(sink, geometry, Some(summary.controller.clone()));
+    let failed = |e: anyhow::Error| e.context(format!("writing {}", out.display()));
 
     // The two sides' CSVs, read in lockstep (one row a tick each).
     let mut sides = Vec::new();
     for role in [Role::Master, Role::Slave] {
-        let side = role.name();
         let path = crate::dir::RunDir::new(dir).csv(role);
         let mut reader = csv::Reader::from_path(&path)
             .with_context(|| format!("reading {} (run teleop report first?)", path.display()))?;
-        let cols: Vec<Column> = reader.headers()?.iter().map(column).collect();
-        let schema = w.add_schema("teleop.Tick", "jsonschema", tick_schema(&cols).to_string().as_bytes())?;
-        let topic = format!("/{side}/tick");
-        let mut meta = BTreeMap::new();
-        meta.insert("controller".to_string(), summary.controller[role].clone());
-        let channel = w.add_channel(schema, &topic, "json", &meta)?;
-        sides.push((topic, channel, cols, reader.into_records(), path));
+        let layout = Layout::of(reader.headers()?);
+        sides.push((role, layout, reader.into_records(), path));
     }
-    let channel_topics = match channel_messages(dir, summary.rate_hz, summary.run_id.as_deref())? {
-        Some(msgs) => {
-            let schema =
-                w.add_schema("teleop.ChannelSample", "jsonschema", channel_schema().to_string().as_bytes())?;
-            let mut v = Vec::new();
-            for (topic, m) in ["/channel/m2s", "/channel/s2m"].into_iter().zip(msgs) {
-                v.push((
-                    topic.to_string(),
-                    w.add_channel(schema, topic, "json", &no_meta)?,
-                    m.into_iter().peekable(),
-                ));
-            }
-            v
-        }
-        None => vec![],
-    };
-    let mut channel_topics = channel_topics;
-    let ev_schema = w.add_schema("teleop.Event", "jsonschema", event_schema().to_string().as_bytes())?;
-    let ev_channel = w.add_channel(ev_schema, "/events", "json", &no_meta)?;
+    let mut channel = channel_messages(dir, summary.rate_hz, summary.run_id.as_deref())?
+        .map(|m| m.iter().map(|(d, v)| (d, v.clone().into_iter().peekable())).collect::<Vec<_>>())
+        .unwrap_or_default();
     let mut events = events(&summary).into_iter().peekable();
-
-    let mut write =
-        |w: &mut mcap::Writer<BufWriter<File>>, topic: &str, channel: u16, seq: u64, t_s: f64, v: &Value| {
-            let header = mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: seq as u32,
-                log_time: ns(t_s),
-                publish_time: ns(t_s),
-            };
-            *stats.messages.entry(topic.to_string()).or_insert(0) += 1;
-            w.write_to_known_channel(&header, v.to_string().as_bytes())
-        };
     let mut line = 1u64;
     loop {
         line += 1;
         let mut t_now = None;
-        for (topic, channel, cols, rows, path) in &mut sides {
+        for (role, layout, rows, path) in &mut sides {
             if let Some(row) = rows.next() {
                 let row = row.with_context(|| format!("{}: line {line}", path.display()))?;
-                let (t_s, msg) = tick_message(cols, &row, line, path)?;
-                write(&mut w, topic, *channel, line - 2, t_s, &msg)?;
-                t_now = Some(t_s);
+                let (arm, controller) = layout.read(&row, line - 2, line, path)?;
+                let t = at(arm.t_s);
+                view.arm(*role, &arm, t).map_err(failed)?;
+                view.controller(*role, &controller, t).map_err(failed)?;
+                if arm.e.iter().all(|x| x.is_finite()) {
+                    view.remote(*role, [arm.q[0] + arm.e[0], arm.q[1] + arm.e[1]], t).map_err(failed)?;
+                }
+                t_now = Some(arm.t_s);
             }
         }
         let horizon = t_now.unwrap_or(f64::INFINITY);
-        for (topic, channel, msgs) in &mut channel_topics {
+        for (d, msgs) in &mut channel {
             while let Some((t, _, _)) = msgs.peek()
                 && *t <= horizon
             {
-                let (t, seq, m) = msgs.next().expect("peeked");
-                write(&mut w, topic, *channel, seq, t, &m)?;
+                let (t, _, m) = msgs.next().expect("peeked");
+                view.delay(*d, &m, at(t)).map_err(failed)?;
             }
         }
-        let mut n = 0;
-        while let Some((t, _)) = events.peek()
+        while let Some((t, ..)) = events.peek()
             && *t <= horizon
         {
-            let (t, m) = events.next().expect("peeked");
-            write(&mut w, "/events", ev_channel, n, t, &m)?;
-            n += 1;
+            let (t, source, severity, text) = events.next().expect("peeked");
+            view.event(&source, severity, text, at(t)).map_err(failed)?;
         }
         if t_now.is_none() {
             break;
         }
     }
-    w.finish().with_context(|| format!("writing {}", out.display()))?;
-    Ok(stats)
+    let sink = view.into_sink();
+    let messages = sink.messages.clone();
+    sink.finish().map_err(failed)?;
+    Ok(McapStats { messages, started_unix_ns: start_ns, notes })
 }
 
 /// `--mcap` on `run` and `sim`: writes `dir/recording.mcap`; returns its path

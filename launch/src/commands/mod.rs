@@ -5,6 +5,7 @@
 //! what two commands share is a library's.
 
 pub mod export;
+pub mod foxglove;
 pub mod iox2_config;
 pub mod merge;
 pub mod paper;

@@ -123,6 +123,7 @@ pub fn run(out: &Path, force: bool) -> Result<ExitCode> {
         controller: ControllerChoice::All,
         plots: true,
         run_id: teleop_common::run_id::new_run_id(),
+        started_unix_ns: Some(teleop_common::run_id::unix_now_ns()),
         scenario_sha256: None,
     };
     let sc = Scenario::paper();

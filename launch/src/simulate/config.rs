@@ -88,6 +88,10 @@ pub struct SimConfig {
     /// `summary.json` too; empty in a `sim.json` written before run ids.
     #[serde(default)]
     pub run_id: String,
+    /// When the simulation started (ns since 1970 UTC): its tick 0's
+    /// wall-clock instant, `summary.json`'s `started_unix_ns`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_unix_ns: Option<u64>,
     /// SHA-256 of the scenario file's text as it ran; its copy is
     /// `DIR/scenario.toml` ([`super::SCENARIO_COPY`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -112,6 +116,7 @@ impl SimConfig {
             controller,
             plots: !args.no_plots,
             run_id: teleop_common::run_id::new_run_id(),
+            started_unix_ns: Some(teleop_common::run_id::unix_now_ns()),
             scenario_sha256: None,
         }
     }

@@ -356,6 +356,7 @@ pub fn simulate_config_traced(
         let alone = config.controller != ControllerChoice::All;
         let (mut summary, traces) = simulate(sc, k, Some(&dir), config.plots, alone)?;
         summary.run_id = Some(config.run_id.clone());
+        summary.started_unix_ns = config.started_unix_ns;
         teleop_record::rows::write_replacing(
             &dir.join(teleop_record::dir::SUMMARY),
             serde_json::to_string_pretty(&summary)? + "\n",

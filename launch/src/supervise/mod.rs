@@ -75,6 +75,10 @@ pub trait Children {
     fn reports(&mut self) -> Vec<(Part, Report)>;
     /// Publishes START with tick 0 at `epoch_ns`; false if it could not.
     fn publish_start(&mut self, epoch_ns: u64) -> bool;
+    /// Keeps tick 0's instant in both clocks (`start.json`); what cannot be
+    /// kept is said, and the run goes on (its MCAP then takes the run id's
+    /// time).
+    fn record_start(&mut self, _epoch_ns: u64) {}
     /// On a slave host: the master host's command, if one came.
     fn remote_command(&mut self) -> Option<RemoteCommand>;
     /// The running processes' pids.
@@ -197,6 +201,7 @@ impl<C: Children> Supervisor<C> {
             epoch_ns
         };
         self.epoch_ns = Some(epoch_ns);
+        self.children.record_start(epoch_ns);
         self.children.say(&format!("[launch] start: tick 0 at CLOCK_MONOTONIC {epoch_ns} ns"));
         let limit =
             policy::run_limit(self.policy.clock, self.duration_s, self.max_delay_s, self.across_hosts());

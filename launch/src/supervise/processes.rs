@@ -15,6 +15,7 @@ use iceoryx2::prelude::ipc::Service;
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::Signal;
 use teleop_common::vocab::Process;
+use teleop_runtime::args::ProcessConfig;
 use teleop_runtime::clock::monotonic_ns;
 use teleop_runtime::ipc::{cleanup_dead_nodes, live_nodes};
 use teleop_runtime::signals::StopFlag;
@@ -310,6 +311,15 @@ impl Children for Processes {
 
     fn publish_start(&mut self, epoch_ns: u64) -> bool {
         self.control.send_copy(Control { command: Control::START, reserved: 0, epoch_ns }).is_ok()
+    }
+
+    fn record_start(&mut self, epoch_ns: u64) {
+        let kept = ProcessConfig::read(&self.config).map_err(anyhow::Error::from).and_then(|c| {
+            teleop_record::dir::StartRecord::at(&c.run_id, epoch_ns, monotonic_ns()).write(&c.out)
+        });
+        if let Err(e) = kept {
+            crate::console::err(&format!("[launch] tick 0's wall-clock instant not kept: {e:#}"));
+        }
     }
 
     fn remote_command(&mut self) -> Option<RemoteCommand> {

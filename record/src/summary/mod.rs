@@ -103,6 +103,10 @@ pub struct Summary {
     /// and `process.json`/`sim.json` of its directory names it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run_id: Option<String>,
+    /// Tick 0's wall-clock instant (ns since 1970 UTC; a simulation's: when
+    /// it started). An MCAP's log times start here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_unix_ns: Option<u64>,
     /// How the run ended (a simulation always completes).
     pub outcome: RunOutcome,
     /// What went wrong, in order; empty for a completed run.
@@ -196,6 +200,7 @@ impl Summary {
         };
         Self {
             schema_version: SUMMARY_SCHEMA_VERSION,
+            started_unix_ns: None,
             outcome: RunOutcome::Completed,
             faults: Vec::new(),
             valid_until_s: scenario.duration_s,
