@@ -413,12 +413,15 @@ impl<W: std::io::Write + std::io::Seek> std::fmt::Debug for McapSink<W> {
 }
 
 impl<W: std::io::Write + std::io::Seek> McapSink<W> {
-    /// An MCAP writer on `w` (zstd chunks, as Foxglove writes them).
+    /// An MCAP writer on `w`: zstd chunks as Foxglove writes them, at
+    /// level 1 (a 60 s run's recording: 2.0 s at the default level, ZSTD_compressBlock a
+    /// third of it; BENCHMARKS.md).
     pub fn new(w: W) -> anyhow::Result<Self> {
         let writer = mcap::WriteOptions::new()
             .profile("")
             .library(format!("teleop {}", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
             .create(w)?;
         Ok(Self { writer, channels: Vec::new(), messages: BTreeMap::new() })
     }
