@@ -390,3 +390,129 @@ fn report_rebuilds_a_sweeps_outputs_from_its_points() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("3 of 4 points have results (1 missing)"));
 }
+
+/// Issue 29 without a scheduler: `--slurm` writes an array job and its merge;
+/// each task run by hand (bash, with the array's variables: `#SBATCH` lines
+/// are comments to it) writes its shard; a task killed mid-way and run again
+/// recomputes only its missing points; `teleop sweep status` tells done,
+/// partial and missing from the files; the merge is byte for byte the sweep
+/// run on one machine.
+#[test]
+fn a_slurm_array_run_task_by_task_merges_to_the_local_sweep() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(
+        tmp.path(),
+        "s.toml",
+        "controllers = [\"nftsm\", \"pd\"]\n[axes]\n\"network.tm_s\" = { from = 0.0, to = 0.3, steps = 31 }\n",
+    );
+    let d = tmp.path().join("cluster");
+    let ds = d.to_str().expect("utf8");
+    let out = ok(&sweep(&[&s, "--out", ds, "--slurm", "--shards", "3", "--time", "00:10:00"]));
+    assert!(out.contains("62 points as a Slurm array of 3 task(s)"), "{out}");
+    let script = std::fs::read_to_string(d.join("slurm/sweep.sbatch")).expect("sweep.sbatch");
+    assert!(script.contains("#SBATCH --array=0-2") && script.contains("#SBATCH --time=00:10:00"), "{script}");
+    let status = || ok(&sweep(&["status", ds]));
+    let st = status();
+    assert!(st.contains("sweep: 0 of 3 shards done, 0/62 points") && st.contains("--array=0,1,2"), "{st}");
+
+    let task = |i: usize| {
+        let mut c = std::process::Command::new("bash");
+        c.arg(d.join("slurm/sweep.sbatch"))
+            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        c
+    };
+    ok(&run_with_watchdog(task(0), LIMIT));
+    // Task 1 killed mid-way (a preempted job), then requeued.
+    let mut child = {
+        let mut c = task(1);
+        c.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null());
+        c.spawn().expect("spawn")
+    };
+    let points = d.join("shards/1/points");
+    let count = || {
+        std::fs::read_dir(&points)
+            .map_or(0, |r| r.flatten().filter(|e| e.path().extension().is_some_and(|x| x == "json")).count())
+    };
+    let start = Instant::now();
+    while count() < 3 && start.elapsed() < LIMIT {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    child.kill().expect("kill");
+    child.wait().expect("wait");
+    let killed_with = count();
+    assert!((3..21).contains(&killed_with), "killed with {killed_with} of 21 points done");
+    let st = status();
+    assert!(st.contains("0      done     21/21"), "{st}");
+    assert!(st.contains(&format!("1      partial  {killed_with}/21")), "{st}");
+    assert!(st.contains("2      missing  0/20"), "{st}");
+    let again = ok(&run_with_watchdog(task(1), LIMIT));
+    assert!(again.contains(&format!("{} to run", 21 - killed_with)), "only the missing points: {again}");
+    ok(&run_with_watchdog(task(2), LIMIT));
+    let st = status();
+    assert!(st.contains("sweep: 3 of 3 shards done, 62/62 points") && st.contains("merge.sbatch"), "{st}");
+    let mut merge = std::process::Command::new("bash");
+    merge.arg(d.join("slurm/merge.sbatch"));
+    ok(&run_with_watchdog(merge, LIMIT));
+    assert!(status().contains("merged: "), "{}", status());
+    // The same bytes as one machine's sweep.
+    let local = tmp.path().join("local");
+    ok(&sweep(&[&s, "--out", local.to_str().expect("utf8")]));
+    for f in ["sweep.csv", "sweep.json", "sweep.html"] {
+        assert!(
+            std::fs::read(local.join(f)).expect(f) == std::fs::read(d.join("merged").join(f)).expect(f),
+            "{f}: the merged array differs from the local sweep"
+        );
+    }
+}
+
+/// `--shard-from-env` under each scheduler's variables runs the shard they
+/// name (the same rows as `--shard I/N`); a missing or inconsistent one is
+/// refused naming it.
+#[test]
+fn the_shard_comes_from_each_schedulers_variables() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let s = spec(tmp.path(), "s.toml", "[axes]\n\"network.tm_s\" = { from = 0.0, to = 0.5, steps = 6 }\n");
+    let dir = |n: &str| tmp.path().join(n).to_str().expect("utf8").to_string();
+    ok(&sweep(&[&s, "--out", &dir("by-flag"), "--shard", "1/3", "--no-plots"]));
+    let want = std::fs::read(tmp.path().join("by-flag/sweep.csv")).expect("csv");
+    for (name, vars, shards) in [
+        ("slurm", vec![("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")], None),
+        ("k8s", vec![("JOB_COMPLETION_INDEX", "1")], Some("3")),
+        ("pbs", vec![("PBS_ARRAY_INDEX", "1")], Some("3")),
+    ] {
+        let mut c = teleop();
+        c.args(["sweep", &s, "--out", &dir(name), "--shard-from-env", "--no-plots"]);
+        if let Some(n) = shards {
+            c.args(["--shards", n]);
+        }
+        for (k, v) in &vars {
+            c.env(k, v);
+        }
+        ok(&run_with_watchdog(c, LIMIT));
+        assert!(std::fs::read(tmp.path().join(name).join("sweep.csv")).expect("csv") == want, "{name}");
+    }
+    for (vars, shards, msg) in [
+        (vec![], None, "none of SLURM_ARRAY_TASK_ID"),
+        (vec![("JOB_COMPLETION_INDEX", "1")], None, "--shards N"),
+        (vec![("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "3")], None, "shard 4 of 3"),
+    ] {
+        let mut c = teleop();
+        c.args(["sweep", &s, "--out", &dir("bad"), "--shard-from-env", "--no-plots"]);
+        if let Some(n) = shards {
+            c.args(["--shards", n]);
+        }
+        for (k, v) in &vars {
+            c.env(k, v);
+        }
+        let o = run_with_watchdog(c, LIMIT);
+        assert_eq!(o.status.code(), Some(2), "{vars:?}");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(msg),
+            "{vars:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}

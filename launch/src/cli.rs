@@ -533,6 +533,34 @@ pub struct SweepArgs {
     /// scheduler; `teleop sweep merge` joins the shards.
     #[arg(long)]
     pub shard: Option<String>,
+    /// The shard from the batch scheduler's task variables:
+    /// `SLURM_ARRAY_TASK_ID`/`SLURM_ARRAY_TASK_COUNT`, a Kubernetes Indexed
+    /// Job's `JOB_COMPLETION_INDEX` or PBS's `PBS_ARRAY_INDEX` (those two with
+    /// --shards N).
+    #[arg(long, conflicts_with = "shard")]
+    pub shard_from_env: bool,
+    /// How many shards (--slurm: the array's tasks, chosen from the spec's
+    /// cost when left out; --shard-from-env: the count a scheduler does not
+    /// give).
+    #[arg(long)]
+    pub shards: Option<usize>,
+    /// Write a Slurm array job (`DIR/slurm/sweep.sbatch`, one task a shard,
+    /// each resumable) and its merge (`merge.sbatch`, after the array) instead
+    /// of running the points here.
+    #[arg(long, conflicts_with_all = ["shard", "shard_from_env", "resume"])]
+    pub slurm: bool,
+    /// --slurm: the partition.
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// --slurm: each task's time limit (`[D-]HH:MM:SS`).
+    #[arg(long, requires = "slurm", default_value = "01:00:00")]
+    pub time: String,
+    /// --slurm: each task's cores (its --threads).
+    #[arg(long, requires = "slurm", default_value_t = 1)]
+    pub cpus: usize,
+    /// --slurm: submit both with sbatch and print their job ids.
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
     /// Write into a non-empty --out directory.
     #[arg(long)]
     pub force: bool,
@@ -541,9 +569,15 @@ pub struct SweepArgs {
     pub no_plots: bool,
 }
 
-/// `teleop sweep merge`.
+/// `teleop sweep merge`, `teleop sweep status`.
 #[derive(Debug, Subcommand)]
 pub enum SweepCmd {
+    /// What each shard of a `--slurm` sweep has done (from its files: no
+    /// scheduler needed), and the command that resubmits what is missing.
+    Status {
+        /// The `--slurm` sweep's directory.
+        dir: PathBuf,
+    },
     /// Joins the shards of one sweep (each a `--shard I/N` directory) into one.
     Merge {
         /// Output directory.

@@ -19,6 +19,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::cli::{SweepArgs, SweepCmd};
+
+pub mod cluster;
 pub use teleop_record::sweep::spec::{Point, Spec};
 pub use teleop_record::sweep::{PointOutcome, PointResult};
 
@@ -154,13 +156,29 @@ impl std::fmt::Display for Rate {
 
 /// `teleop sweep …`.
 pub fn run(args: &SweepArgs) -> Result<ExitCode> {
-    if let Some(SweepCmd::Merge { out, dirs, force, no_plots }) = &args.cmd {
-        return merge(out, dirs, *force, !no_plots);
+    match &args.cmd {
+        Some(SweepCmd::Merge { out, dirs, force, no_plots }) => return merge(out, dirs, *force, !no_plots),
+        Some(SweepCmd::Status { dir }) => return status(dir),
+        None => {}
     }
-    let spec_path = args.spec.as_ref().ok_or_else(|| anyhow!("teleop sweep: give SPEC.toml (or `merge`)"))?;
+    let spec_path =
+        args.spec.as_ref().ok_or_else(|| anyhow!("teleop sweep: give SPEC.toml (or `merge`, `status`)"))?;
     let out = args.out.as_ref().ok_or_else(|| anyhow!("teleop sweep: give --out DIR"))?;
     let spec = Spec::load(spec_path)?;
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    if args.shards == Some(0) {
+        bail!("--shards 0: allowed: 1 or more");
+    }
+    if args.slurm {
+        return slurm(args, &spec, spec_path, out);
+    }
+    if args.shards.is_some() && !args.shard_from_env {
+        bail!("--shards: allowed with --slurm or --shard-from-env only (--shard I/N gives the count itself)");
+    }
+    let shard = if args.shard_from_env {
+        Some(cluster::shard_from_env(&|k| std::env::var(k).ok(), args.shards)?)
+    } else {
+        args.shard.as_deref().map(parse_shard).transpose()?
+    };
     let threads = match args.threads {
         Some(0) => bail!("--threads 0: allowed: 1 or more"),
         Some(n) => n,
@@ -227,6 +245,63 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     }
     crate::console::out(&teleop_record::sweep::output::ranking_text(&spec, &all));
     crate::console::out(&format!("results in {}", out.display()));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--slurm`: the array job and its merge, written (and with `--submit`
+/// submitted) instead of run here (`cluster`).
+fn slurm(args: &SweepArgs, spec: &Spec, spec_path: &Path, out: &Path) -> Result<ExitCode> {
+    if args.cpus == 0 {
+        bail!("--cpus 0: allowed: 1 or more");
+    }
+    spec.validate(&(0..spec.len()).collect::<Vec<_>>())?;
+    let ticks = 2 * spec.point(0)?.scenario.ticks();
+    let shards = args.shards.unwrap_or_else(|| cluster::shards_for(spec.len(), ticks, args.cpus));
+    if shards > spec.len() {
+        bail!("--shards {shards}: the sweep has {} points; allowed: 1 to {}", spec.len(), spec.len());
+    }
+    teleop_record::dir::check_out_dir(out, args.force)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let abs = |p: &Path| std::path::absolute(p).with_context(|| format!("{}", p.display()));
+    let (out_abs, spec_abs) = (abs(out)?, abs(spec_path)?);
+    let teleop = std::env::current_exe().context("finding the teleop binary")?;
+    let plan = cluster::SlurmPlan {
+        shards,
+        partition: args.partition.clone(),
+        time: args.time.clone(),
+        cpus: args.cpus,
+    };
+    let (sweep, merge) = cluster::write_scripts(&teleop, &spec_abs, &out_abs, &plan)?;
+    cluster::SlurmRecord { spec: spec_abs, identity: spec.identity(), points: spec.len(), shards }
+        .write(&out_abs)?;
+    crate::console::out(&format!(
+        "sweep: {} points as a Slurm array of {shards} task(s){}: {} and {}",
+        spec.len(),
+        if args.shards.is_none() { " (from the spec's cost: about half an hour a task)" } else { "" },
+        sweep.display(),
+        merge.display()
+    ));
+    if args.submit {
+        let (array, merged) = cluster::submit(&sweep, &merge)?;
+        crate::console::out(&format!(
+            "submitted: array job {array}, merge job {merged} (afterok); teleop sweep status {} shows progress",
+            out.display()
+        ));
+    } else {
+        crate::console::out(&format!(
+            "submit: sbatch --parsable {} then sbatch --dependency=afterok:<its id> {}",
+            sweep.display(),
+            merge.display()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `teleop sweep status DIR`.
+fn status(dir: &Path) -> Result<ExitCode> {
+    let record = cluster::SlurmRecord::read(dir)?;
+    let shards = cluster::status(dir, record.points, record.shards);
+    crate::console::out(cluster::status_text(dir, &record, &shards).trim_end());
     Ok(ExitCode::SUCCESS)
 }
 
