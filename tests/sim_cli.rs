@@ -26,10 +26,13 @@ fn sim_writes_csv_and_summary_and_is_byte_identical() {
         let (x, y) = (std::fs::read(a.join(f)).expect(f), std::fs::read(b.join(f)).expect(f));
         assert!(x == y, "{f} differs between identical runs");
     }
-    // The summaries differ in their run id alone: two runs, one experiment.
+    // The summaries differ in what names the run alone, its id and its
+    // start on the wall clock: two runs, one experiment.
     let (mut x, mut y) = (read_summary(&a.join("summary.json")), read_summary(&b.join("summary.json")));
     let (ix, iy) = (x.run_id.take().expect("run id"), y.run_id.take().expect("run id"));
     assert_ne!(ix, iy, "two simulations, one run id");
+    let (sx, sy) = (x.started_unix_ns.take().expect("start"), y.started_unix_ns.take().expect("start"));
+    assert!(sx < sy, "b started after a: {sx} {sy}");
     assert_eq!(serde_json::to_value(&x).expect("json"), serde_json::to_value(&y).expect("json"));
     let sim_json = std::fs::read_to_string(a.join("sim.json")).expect("sim.json");
     assert!(sim_json.contains(&ix), "sim.json names the run: {sim_json}");
