@@ -8,6 +8,11 @@
 #   DURATION_S=600 scripts/bench-hosts.sh      # default 60
 #   ACROSS_ONLY=1 DURATION_S=600 scripts/bench-hosts.sh   # the soak across hosts alone
 #   FLOOR_ONLY=1 scripts/bench-hosts.sh        # Zenoh's own floor alone
+#   MODES="mtls" DURATION_S=600 ACROSS_ONLY=1 scripts/bench-hosts.sh   # mutual TLS alone
+#
+# The run across hosts goes once per mode of MODES (default "insecure mtls"):
+# plain TCP (--insecure) and mutual TLS over QUIC (--keys, issue 30), one
+# after the other in the same sitting, each with its own summary.
 #
 # First, the floor (FLOOR_S seconds each, default 20): `zenoh_floor` (bridge/examples)
 # echoing a 113-byte sample at 1 kHz across the same veth over plain TCP, over
@@ -67,44 +72,55 @@ if [ -z "${ACROSS_ONLY:-}" ]; then
   echo "== one host, zero delay, ${DURATION_S} s"
   "$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1
 fi
-echo "== across two namespaces over Zenoh, zero target delay, ${DURATION_S} s"
-ip netns exec "$M" "$T" run "$OUT/zero.toml" --role master --listen tcp/10.201.15.1:7447 --link bench \
-  --instance bench-m --out "$OUT/master-host" --quiet --no-plots > "$OUT/master-host.log" 2>&1 &
-PM=$!
-ip netns exec "$S" "$T" run "$OUT/zero.toml" --role slave --connect tcp/10.201.15.1:7447 --link bench \
-  --instance bench-s --out "$OUT/slave-host" --quiet --no-plots > "$OUT/slave-host.log" 2>&1
-wait $PM
-python3 - "$OUT" <<'PY'
+MODES="${MODES:-insecure mtls}"
+"$T" keys init "$OUT/keys" --link bench --days 2 > /dev/null
+for mode in $MODES; do
+  case "$mode" in
+    insecure) how="--insecure"; scheme=tcp ;;
+    mtls) how="--keys $OUT/keys"; scheme=quic ;;
+    *) echo "MODES: $mode: allowed: insecure, mtls" >&2; exit 2 ;;
+  esac
+  echo "== across two namespaces over Zenoh ($mode), zero target delay, ${DURATION_S} s"
+  ip netns exec "$M" "$T" run "$OUT/zero.toml" --role master --listen "$scheme/10.201.15.1:7447" --link bench $how \
+    --instance bench-m --out "$OUT/master-host-$mode" --quiet --no-plots > "$OUT/master-host-$mode.log" 2>&1 &
+  PM=$!
+  ip netns exec "$S" "$T" run "$OUT/zero.toml" --role slave --connect "$scheme/10.201.15.1:7447" --link bench $how \
+    --instance bench-s --out "$OUT/slave-host-$mode" --quiet --no-plots > "$OUT/slave-host-$mode.log" 2>&1
+  wait $PM
+done
+python3 - "$OUT" $MODES <<'PY'
 import json, os, sys
 out = sys.argv[1]
-across = json.load(open(f"{out}/master-host/summary.json"))
-same = json.load(open(f"{out}/same/summary.json")) if os.path.exists(f"{out}/same/summary.json") else None
-def delay(s, d):
-    q = s["network"][d]["segments"][0]["achieved"]["delay_ms"]
-    return {k: q[k] * 1000 for k in ("p50", "p99", "max")}, q["count"]
-print(f"outcome: one host {same['outcome'] if same else '-'}, across {across['outcome']}")
-print("achieved delay, tick time to release at the receiving channel (µs):")
-print(f"{'dir':4} {'where':10} {'p50':>9} {'p99':>9} {'max':>9} {'samples':>8}")
-for d in ("m2s", "s2m"):
-    for name, s in (("one host", same), ("across", across)):
-        if s is None:
-            continue
-        q, n = delay(s, d)
-        print(f"{d:4} {name:10} {q['p50']:9.1f} {q['p99']:9.1f} {q['max']:9.1f} {n:8}")
-    if same:
-        a, _ = delay(across, d); o, _ = delay(same, d)
-        print(f"{d:4} {'added':10} {a['p50']-o['p50']:9.1f} {a['p99']-o['p99']:9.1f}")
-h = across["hosts"]
-c = h["clock"]
-print(f"clock offset master-slave {c['master_minus_slave_ns']/1e3:.1f} µs ± {c['uncertainty_ns']/1e3:.1f} µs "
-      f"(least round trip {c['round_trip_ns']/1e3:.1f} µs of {c['exchanges']})")
-for role in ("master", "slave"):
-    b = h["bridges"][role]
-    q = b["one_way_us"]
-    print(f"{role} host bridge: sent {b['sent']} received {b['received']} seq gaps {b['seq_gaps']} "
-          f"one-way (other side's publish to receipt here) p50 {q['p50']:.1f} p99 {q['p99']:.1f} max {q['max']:.1f} µs; "
-          f"cpu {b['cpu_percent']:.2f} % of a core")
-for d in ("m2s", "s2m"):
-    ch = across["channel"][d]
-    print(f"{d}: lost in transport {ch.get('lost_in_transport')}, held by sender {ch.get('held_by_sender')}")
+for mode in sys.argv[2:]:
+  print(f"==== {mode}")
+  across = json.load(open(f"{out}/master-host-{mode}/summary.json"))
+  same = json.load(open(f"{out}/same/summary.json")) if os.path.exists(f"{out}/same/summary.json") else None
+  def delay(s, d):
+      q = s["network"][d]["segments"][0]["achieved"]["delay_ms"]
+      return {k: q[k] * 1000 for k in ("p50", "p99", "max")}, q["count"]
+  print(f"outcome: one host {same['outcome'] if same else '-'}, across {across['outcome']}")
+  print("achieved delay, tick time to release at the receiving channel (µs):")
+  print(f"{'dir':4} {'where':10} {'p50':>9} {'p99':>9} {'max':>9} {'samples':>8}")
+  for d in ("m2s", "s2m"):
+      for name, s in (("one host", same), ("across", across)):
+          if s is None:
+              continue
+          q, n = delay(s, d)
+          print(f"{d:4} {name:10} {q['p50']:9.1f} {q['p99']:9.1f} {q['max']:9.1f} {n:8}")
+      if same:
+          a, _ = delay(across, d); o, _ = delay(same, d)
+          print(f"{d:4} {'added':10} {a['p50']-o['p50']:9.1f} {a['p99']-o['p99']:9.1f}")
+  h = across["hosts"]
+  c = h["clock"]
+  print(f"clock offset master-slave {c['master_minus_slave_ns']/1e3:.1f} µs ± {c['uncertainty_ns']/1e3:.1f} µs "
+        f"(least round trip {c['round_trip_ns']/1e3:.1f} µs of {c['exchanges']})")
+  for role in ("master", "slave"):
+      b = h["bridges"][role]
+      q = b["one_way_us"]
+      print(f"{role} host bridge: sent {b['sent']} received {b['received']} seq gaps {b['seq_gaps']} "
+            f"one-way (other side's publish to receipt here) p50 {q['p50']:.1f} p99 {q['p99']:.1f} max {q['max']:.1f} µs; "
+            f"cpu {b['cpu_percent']:.2f} % of a core; refused {b.get('refused')}")
+  for d in ("m2s", "s2m"):
+      ch = across["channel"][d]
+      print(f"{d}: lost in transport {ch.get('lost_in_transport')}, held by sender {ch.get('held_by_sender')}")
 PY

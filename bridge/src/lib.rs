@@ -45,7 +45,9 @@
 pub use teleop_runtime::clock_offset as clock;
 mod files;
 mod handshake;
+pub mod keys;
 pub mod message;
+pub mod refusals;
 mod report;
 mod streams;
 
@@ -142,6 +144,9 @@ pub enum BridgeError {
         /// The error.
         source: std::io::Error,
     },
+    /// The link's keys.
+    #[error("--keys: {0}")]
+    Keys(String),
     /// This process is not a host of a run across two hosts.
     #[error("process.json has no `split`: a bridge runs only on a host of a run across two hosts")]
     NotSplit,
@@ -162,6 +167,10 @@ pub const ZENOH_RUNTIME_ENV: &str = "ZENOH_RUNTIME";
 /// a bridge carries one small sample each way a tick, and the thread hops of
 /// the default pools cost more than the work.
 pub const ZENOH_RUNTIME: &str = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app), app: (worker_threads: 1))";
+
+/// The Zenoh transport lease on the QUIC link (ms): how long a silent peer
+/// keeps its transport.
+pub const QUIC_LEASE_MS: u64 = 1000;
 
 /// The Zenoh configuration of this host: the file's, if any (else peer mode,
 /// multicast scouting off), with the command line's endpoints on top.
@@ -187,6 +196,37 @@ pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
             c
         }
     };
+    if let Some(dir) = &split.keys {
+        let files = keys::TlsFiles::check(
+            dir,
+            split.role,
+            &split.link,
+            (teleop_common::run_id::unix_now_ns() / 1_000_000_000) as i64,
+        )
+        .map_err(|e| BridgeError::Keys(e.to_string()))?;
+        let path = |p: &Path| serde_json::to_string(&p.to_string_lossy()).unwrap_or_default();
+        let (ca, cert, key) = (path(&files.ca), path(&files.cert), path(&files.key));
+        let tls = format!(
+            "{{ root_ca_certificate: {ca}, listen_certificate: {cert}, listen_private_key: {key}, \
+             connect_certificate: {cert}, connect_private_key: {key}, enable_mtls: true, \
+             verify_name_on_connect: false, close_link_on_expiration: false }}"
+        );
+        // The server's name is not an address either host knows at `keys
+        // init`: its certificate's name is checked by access control instead
+        // (a peer of any other name gets nothing through). Expiry is checked
+        // before the run (its certificates must outlast it): Zenoh 1.10.2's
+        // close_link_on_expiration panics at the session's close ("handle
+        // should be set", zenoh-link-commons tls.rs:192).
+        cfg.insert_json5("transport/link/tls", &tls).map_err(z("TLS"))?;
+        // QUIC runs on UDP: a dead peer (a killed bridge) sends no reset,
+        // and until its transport's lease ends the other host's puts go to
+        // its stale subscriptions and the restarted bridge gets nothing (seen
+        // with the default 10 s: the killed-bridge test never rejoined).
+        // A lease of 1 s, four keep-alives in it, ends it within a second.
+        cfg.insert_json5("transport/link/tx/lease", &QUIC_LEASE_MS.to_string()).map_err(z("lease"))?;
+        cfg.insert_json5("access_control", &keys::access_control(split.role, &split.link).to_string())
+            .map_err(z("access control"))?;
+    }
     let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
     if !split.listen.is_empty() {
         cfg.insert_json5("listen/endpoints", &list(&split.listen)).map_err(z("listen endpoints"))?;
@@ -195,6 +235,24 @@ pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
         cfg.insert_json5("connect/endpoints", &list(&split.connect)).map_err(z("connect endpoints"))?;
     }
     Ok(cfg)
+}
+
+/// How this host's link is secured, for `bridge.json`.
+fn security(split: &Split) -> Result<teleop_record::hosts::LinkSecurity, BridgeError> {
+    use teleop_record::hosts::LinkSecurity;
+    match &split.keys {
+        Some(dir) => {
+            let f = keys::TlsFiles::check(
+                dir,
+                split.role,
+                &split.link,
+                (teleop_common::run_id::unix_now_ns() / 1_000_000_000) as i64,
+            )
+            .map_err(|e| BridgeError::Keys(e.to_string()))?;
+            Ok(LinkSecurity::MutualTls { ca_sha256: f.ca_sha256, expires_unix_s: f.expires_unix_s })
+        }
+        None => Ok(LinkSecurity::Insecure),
+    }
 }
 
 /// The other role.
@@ -280,6 +338,9 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
     report.link = split.link.clone();
     report.run_id = config.run_id.clone();
     report.restarts = restart;
+    report.security = Some(security(&split)?);
+    // A restarted bridge goes on counting from its last life's refusals.
+    refusals::start_from(&report.refused.clone().unwrap_or_default());
 
     let session = zenoh::open(zenoh_config(&split)?).wait().map_err(z("opening the session"))?;
     let _alive = session
@@ -334,7 +395,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 report.peer_run_id = ready.hello.run_id.clone();
             }
         }
-        write_report(&report, &config.out)?;
+        write_report(&mut report, &config.out)?;
     }
     let Some(clock) = report.clock else {
         return Err(BridgeError::Io {
@@ -399,7 +460,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
                 }
             }
         }
-        write_report(&report, &config.out)?;
+        write_report(&mut report, &config.out)?;
     }
 
     // The run: relay stops, tell the channel of the other side's end, wait
@@ -428,7 +489,7 @@ pub fn run(config: &ProcessConfig, stop: &StopFlag) -> Result<(), BridgeError> {
         _ => None,
     };
     hand_over_logs(&session, &keys, role, &shared, &config.out, &mut report, stop)?;
-    write_report(&report, &config.out)?;
+    write_report(&mut report, &config.out)?;
     ports.announce(BRIDGE_CODE, Status::DONE);
     tracing::info!(
         sent = report.sent,

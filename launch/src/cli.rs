@@ -88,9 +88,50 @@ pub enum Command {
     /// achieved delay per direction, the safety state and the events; a tap,
     /// never in a loop, that follows the instance from run to run.
     Foxglove(FoxgloveArgs),
+    /// A link's keys for mutual TLS across two hosts: `init` makes the link's
+    /// CA and each role's certificate and key, `show` says what is there and
+    /// when it expires.
+    #[command(subcommand)]
+    Keys(KeysCmd),
     /// One runtime process (started by `teleop run`, not by hand).
     #[command(hide = true)]
     Process(ProcessCmd),
+}
+
+/// `teleop keys`.
+#[derive(Debug, Subcommand)]
+pub enum KeysCmd {
+    /// Make a link's CA and one certificate and private key per role in DIR
+    /// (ca.pem, master.pem, master.key, slave.pem, slave.key; keys 0600; the
+    /// CA's own key is not kept). Copy ca.pem and a role's two files to
+    /// that role's host.
+    Init(KeysInitArgs),
+    /// What DIR holds: each certificate's name, issuer, validity and
+    /// fingerprint, and the private keys with their modes.
+    Show(KeysShowArgs),
+}
+
+/// `teleop keys init`.
+#[derive(Debug, Args)]
+pub struct KeysInitArgs {
+    /// The directory to make the keys in (made if missing).
+    pub dir: PathBuf,
+    /// The link the keys are for (the --link both hosts run with).
+    #[arg(long)]
+    pub link: String,
+    /// Days the certificates are valid for.
+    #[arg(long, default_value_t = teleop_bridge::keys::DEFAULT_DAYS)]
+    pub days: u32,
+    /// Replace keys already in DIR.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `teleop keys show`.
+#[derive(Debug, Args)]
+pub struct KeysShowArgs {
+    /// A directory made by `teleop keys init`.
+    pub dir: PathBuf,
 }
 
 /// `teleop foxglove`.
@@ -237,8 +278,19 @@ pub struct SplitArgs {
     /// instance name when left out.
     #[arg(long, requires = "role")]
     pub link: Option<String>,
-    /// A Zenoh configuration file (JSON5: TLS, routers, scouting); --listen
-    /// and --connect are applied on top of it.
+    /// The link's keys (`teleop keys init DIR --link LINK`): the bridges run
+    /// mutual TLS 1.3 (over Zenoh's QUIC link) with this host's role's
+    /// certificate; the endpoints are quic/HOST:PORT.
+    #[arg(long, value_name = "DIR", requires = "role")]
+    pub keys: Option<PathBuf>,
+    /// Plain TCP (tcp/HOST:PORT endpoints), no authentication, no
+    /// encryption: any host that reaches the port can drive the arm. Said in
+    /// the run table, summary.json and launch.log.
+    #[arg(long, requires = "role", conflicts_with = "keys")]
+    pub insecure: bool,
+    /// A Zenoh configuration file (JSON5: routers, scouting); --listen,
+    /// --connect and the TLS and access control of --keys are applied on top
+    /// of it.
     #[arg(long, value_name = "FILE", requires = "role")]
     pub zenoh_config: Option<PathBuf>,
     /// estimate: measure the offset of the two hosts' clocks NTP-style over

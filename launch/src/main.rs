@@ -30,6 +30,7 @@ fn main() -> ExitCode {
         Command::Merge(m) => report(teleop_launch::commands::merge::run(&m)),
         Command::Plant(p) => report(teleop_launch::commands::plant::run(&p)),
         Command::Foxglove(f) => report(teleop_launch::commands::foxglove::run(&f)),
+        Command::Keys(k) => report(teleop_launch::commands::keys::run(&k)),
         Command::Process(p) => teleop_launch::commands::process::run(&p),
     }
 }

@@ -106,7 +106,7 @@ impl RunPlan {
             teleop_channel::queue_capacity(&scenario, d).map_err(anyhow::Error::msg)?;
         }
         let soak = req.overrides.soak_s.is_some();
-        let split = split_of(req.split, req.instance, req.clock, soak)?;
+        let split = split_of(req.split, req.instance, req.clock, soak, scenario.duration_s)?;
         Ok(Self {
             scenario,
             scenario_path: req.scenario_path,
@@ -177,23 +177,31 @@ fn check_runtime_args(rt: &RtArgs, sc: &Scenario) -> Result<()> {
     Ok(())
 }
 
-/// This host's part of a run across two hosts, checked (`None`: a same-host run).
-fn split_of(a: &SplitArgs, instance: &str, clock: ClockMode, soak: bool) -> Result<Option<Split>> {
+/// This host's part of a run across two hosts, checked (`None`: a same-host
+/// run). Mutual TLS unless `--insecure`: the keys are checked here, before
+/// anything starts, each problem naming its file.
+fn split_of(
+    a: &SplitArgs,
+    instance: &str,
+    clock: ClockMode,
+    soak: bool,
+    duration_s: f64,
+) -> Result<Option<Split>> {
     let Some(role) = a.role else { return Ok(None) };
+    let scheme = if a.insecure { "tcp" } else { "quic" };
     if a.listen.is_empty() && a.connect.is_empty() {
         bail!(
-            "--role {}: allowed with --listen ENDPOINT (e.g. tcp/0.0.0.0:7447) or --connect ENDPOINT (e.g. tcp/10.0.0.1:7447), or both",
+            "--role {}: allowed with --listen ENDPOINT (e.g. {scheme}/0.0.0.0:7447) or --connect ENDPOINT (e.g. {scheme}/10.0.0.1:7447), or both",
             role.name()
         );
     }
-    for (flag, eps) in [("--listen", &a.listen), ("--connect", &a.connect)] {
-        for ep in eps.iter() {
-            let ok = ep.split_once('/').is_some_and(|(proto, addr)| proto == "tcp" && addr.contains(':'));
-            if !ok {
-                bail!("{flag} = {ep:?}: allowed: a Zenoh TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)");
-            }
-        }
+    if a.keys.is_none() && !a.insecure {
+        bail!(
+            "--role {}: allowed with --keys DIR (the link's keys for mutual TLS: `teleop keys init DIR --link LINK`), or --insecure for plain TCP with no authentication",
+            role.name()
+        );
     }
+    check_endpoints(a, scheme)?;
     if clock != ClockMode::Realtime {
         bail!(
             "--clock = {}: allowed across hosts: realtime (the virtual clock is one host's lockstep)",
@@ -208,6 +216,8 @@ fn split_of(a: &SplitArgs, instance: &str, clock: ClockMode, soak: bool) -> Resu
     }
     let link = a.link.clone().unwrap_or_else(|| instance.to_string());
     check_instance(&link).map_err(|e| anyhow!("--link: {}", e.replace("instance", "link")))?;
+    let keys =
+        a.keys.as_deref().map(|dir| checked_keys(dir, role, &link, a.wait_s + duration_s)).transpose()?;
     if let Some(f) = &a.zenoh_config
         && !f.is_file()
     {
@@ -219,7 +229,60 @@ fn split_of(a: &SplitArgs, instance: &str, clock: ClockMode, soak: bool) -> Resu
         listen: a.listen.clone(),
         connect: a.connect.clone(),
         zenoh_config: a.zenoh_config.as_deref().map(|p| std::fs::canonicalize(p).unwrap_or(p.into())),
+        keys,
+        insecure: a.insecure,
         clocks: a.clocks,
         wait_s: a.wait_s,
     }))
+}
+
+/// Each `--listen` and `--connect` endpoint is of `scheme` (`quic` with keys,
+/// `tcp` with `--insecure`).
+fn check_endpoints(a: &SplitArgs, scheme: &str) -> Result<()> {
+    for (flag, eps) in [("--listen", &a.listen), ("--connect", &a.connect)] {
+        for ep in eps.iter() {
+            let proto = ep.split_once('/').filter(|(_, addr)| addr.contains(':')).map(|(p, _)| p);
+            match proto {
+                Some(p) if p == scheme => {}
+                Some("tcp") => bail!(
+                    "{flag} = {ep:?}: plain TCP has no authentication: allowed: quic/HOST:PORT (mutual TLS) with --keys DIR, or tcp/HOST:PORT with --insecure"
+                ),
+                Some("quic") => bail!(
+                    "{flag} = {ep:?}: allowed with --insecure: a Zenoh TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)"
+                ),
+                Some("tls") => bail!(
+                    "{flag} = {ep:?}: Zenoh 1.10's TLS link is unsound under traffic both ways (zenoh issue 2557: lost samples, then a crash): allowed: quic/HOST:PORT, the same mutual TLS 1.3 over QUIC"
+                ),
+                _ => bail!(
+                    "{flag} = {ep:?}: allowed: a Zenoh {} endpoint {scheme}/HOST:PORT (e.g. {scheme}/0.0.0.0:7447)",
+                    if a.insecure { "TCP" } else { "QUIC (mutual TLS)" }
+                ),
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `--keys DIR` checked for `role` of `link` (each problem naming its file),
+/// and valid for `run_s` more seconds; its canonical path.
+fn checked_keys(
+    dir: &std::path::Path,
+    role: teleop_common::control::Role,
+    link: &str,
+    run_s: f64,
+) -> Result<PathBuf> {
+    let now = (teleop_common::run_id::unix_now_ns() / 1_000_000_000) as i64;
+    let files =
+        teleop_bridge::keys::TlsFiles::check(dir, role, link, now).map_err(|e| anyhow!("--keys: {e}"))?;
+    // Certificates that outlast the run: the link never runs on an
+    // expired one.
+    let end = now + run_s.ceil() as i64 + 60;
+    if files.expires_unix_s < end {
+        bail!(
+            "--keys: {}: expires on {}, before this run can end: allowed: keys valid to its end (`teleop keys init DIR --link {link} --force`)",
+            files.cert.display(),
+            teleop_bridge::keys::utc(files.expires_unix_s)
+        );
+    }
+    Ok(std::fs::canonicalize(dir).unwrap_or(dir.to_path_buf()))
 }

@@ -55,6 +55,62 @@ pub struct BridgeReport {
     /// CPU time of this bridge from START to its end, in % of one core
     /// (of its last life, after a restart).
     pub cpu_percent: Option<f64>,
+    /// How the link was secured: mutual TLS (the default) or plain TCP
+    /// (`--insecure`); `None` in a report of a Teleop before issue 30.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub security: Option<LinkSecurity>,
+    /// Peers this bridge's session refused (`None` in a report of a Teleop
+    /// before issue 30, which did not count them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refused: Option<PeerRefusals>,
+}
+
+/// How a link between two hosts is secured.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum LinkSecurity {
+    /// Mutual TLS: each host presents its role's certificate of the link's CA
+    /// and accepts only the other role's; access control per key.
+    MutualTls {
+        /// SHA-256 of the link's CA certificate (DER), hex.
+        ca_sha256: String,
+        /// When the earliest of the CA's and this host's certificate expires (Unix s).
+        expires_unix_s: i64,
+    },
+    /// Plain TCP, no authentication, no encryption (`--insecure`).
+    Insecure,
+}
+
+impl LinkSecurity {
+    /// How the table and the logs say it.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::MutualTls { ca_sha256, .. } => {
+                format!("mutual TLS (link CA sha256 {})", &ca_sha256[..ca_sha256.len().min(16)])
+            }
+            Self::Insecure => "INSECURE: plain TCP, no authentication (--insecure)".into(),
+        }
+    }
+}
+
+/// Peers a bridge's Zenoh session refused (they reached nothing of the run).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PeerRefusals {
+    /// TLS handshakes refused: no certificate, or one no CA of the link signed.
+    pub tls_handshakes: u64,
+    /// Sessions whose certificate (of the link's CA) is not the other role's:
+    /// every message of theirs denied.
+    pub no_role: u64,
+    /// The last refusal, as logged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last: Option<String>,
+}
+
+impl PeerRefusals {
+    /// Refusals of both kinds.
+    pub fn total(&self) -> u64 {
+        self.tls_handshakes + self.no_role
+    }
 }
 
 impl BridgeReport {
@@ -83,6 +139,11 @@ impl HostsSummary {
     /// Lines for the printed table.
     pub fn lines(&self) -> Vec<String> {
         let mut out = vec![format!("across hosts, link {:?}", self.link)];
+        let security =
+            self.bridges.master.as_ref().or(self.bridges.slave.as_ref()).and_then(|b| b.security.clone());
+        if let Some(s) = security {
+            out.push(format!("  link security: {}", s.describe()));
+        }
         if let Some(c) = &self.clock {
             out.push(format!(
                 "  clocks ({}): master - slave = {:.1} us +/- {:.1} us{}",
@@ -99,11 +160,12 @@ impl HostsSummary {
         for (role, b) in self.bridges.iter().map(|(r, b)| (r.name(), b)) {
             match b {
                 Some(b) => out.push(format!(
-                    "  {role} host bridge: sent {} (failed {}), received {} (seq gaps {}){}",
+                    "  {role} host bridge: sent {} (failed {}), received {} (seq gaps {}){}{}",
                     b.sent,
                     b.send_failures,
                     b.received,
                     b.seq_gaps,
+                    b.refused.as_ref().map_or_else(String::new, |r| format!(", peers refused {}", r.total())),
                     b.one_way_us.as_ref().map_or_else(String::new, |q| format!(
                         ", one-way p50 {:.1} us p99 {:.1} us max {:.1} us",
                         q.p50, q.p99, q.max

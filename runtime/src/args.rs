@@ -121,6 +121,13 @@ pub struct Split {
     /// A Zenoh configuration file (JSON5) to start from; the endpoints above
     /// are set on top of it.
     pub zenoh_config: Option<PathBuf>,
+    /// The link's keys (`teleop keys init`): the bridges run mutual TLS with
+    /// this host's role's certificate (`None` only with `insecure`).
+    #[serde(default)]
+    pub keys: Option<PathBuf>,
+    /// Plain TCP, no authentication (`--insecure`).
+    #[serde(default)]
+    pub insecure: bool,
     /// How the two hosts' clocks are related.
     pub clocks: ClockSync,
     /// How long to wait for the other host (s).
@@ -239,8 +246,10 @@ mod tests {
                 role: Role::Slave,
                 link: "lab".into(),
                 listen: vec![],
-                connect: vec!["tcp/10.0.0.1:7447".into()],
+                connect: vec!["quic/10.0.0.1:7447".into()],
                 zenoh_config: None,
+                keys: Some("/etc/teleop/lab".into()),
+                insecure: false,
                 clocks: ClockSync::Estimate,
                 wait_s: 60.0,
             }),

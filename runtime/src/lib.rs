@@ -34,16 +34,38 @@ pub use error::{RuntimeError, chain};
 /// Sets up logging to stderr (the launcher prefixes each line with the process
 /// name) and routes iceoryx2's own log through `tracing`. `RUST_LOG` filters.
 pub fn init_logging() {
+    init_logging_with(None::<tracing_subscriber::layer::Identity>);
+}
+
+/// [`init_logging`], with one more layer beside the log (it filters what it
+/// sees itself: the `RUST_LOG` filter applies to the log alone). The bridge
+/// counts the peers Zenoh refused with it.
+pub fn init_logging_with<L>(extra: Option<L>)
+where
+    L: tracing_subscriber::Layer<tracing_subscriber::Registry> + Send + Sync + 'static,
+{
     use tracing_subscriber::EnvFilter;
+    use tracing_subscriber::Layer;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        EnvFilter::new("info,iceoryx2_bb_loggers=warn,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn")
+        // The TLS and QUIC links at error: their refusals are the bridge's
+        // `peer refused` lines, and their warning that a server's name is not
+        // checked is the design (access control checks the certificate's name);
+        // access control's warning that a QUIC transport has several
+        // interfaces does not concern rules by certificate name.
+        EnvFilter::new(
+            "info,iceoryx2_bb_loggers=warn,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn,\
+             zenoh_link_tls=error,zenoh_link_quic=error,zenoh_link_commons=error,\
+             zenoh::net::routing::interceptor::access_control=error",
+        )
     });
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let log = tracing_subscriber::fmt::layer()
         .with_target(false)
         .with_ansi(false)
         .without_time()
         .with_writer(std::io::stderr)
-        .try_init();
+        .with_filter(filter);
+    let _ = tracing_subscriber::registry().with(extra).with(log).try_init();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
 }

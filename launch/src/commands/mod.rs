@@ -7,6 +7,7 @@
 pub mod export;
 pub mod foxglove;
 pub mod iox2_config;
+pub mod keys;
 pub mod merge;
 pub mod paper;
 pub mod plant;

@@ -14,7 +14,15 @@ use crate::part::Part;
 
 /// Runs the process; exit code 0 on a normal end or a requested stop, 1 on error.
 pub fn run(cmd: &ProcessCmd) -> ExitCode {
-    teleop_runtime::init_logging();
+    if cmd.process == Part::Bridge {
+        // The bridge counts the peers its Zenoh session refused (issue 30).
+        use tracing_subscriber::Layer;
+        teleop_runtime::init_logging_with(Some(
+            teleop_bridge::refusals::RefusalLayer.with_filter(teleop_bridge::refusals::filter()),
+        ));
+    } else {
+        teleop_runtime::init_logging();
+    }
     die_with_parent();
     let stop = match StopFlag::install() {
         Ok(s) => s,

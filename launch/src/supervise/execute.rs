@@ -103,12 +103,16 @@ pub fn execute(plan: &RunPlan, observer: &mut dyn Observer) -> Result<Executed> 
     let setup = setup_of(plan);
     if let Some(s) = &plan.split {
         crate::console::err(&format!(
-            "[launch] {} host of link {:?}: {} (listen {:?}, connect {:?}); waiting up to {} s for the other host",
+            "[launch] {} host of link {:?}: {} (listen {:?}, connect {:?}); {}; waiting up to {} s for the other host",
             s.role.name(),
             s.link,
             "side, channel for the incoming direction, bridge",
             s.listen,
             s.connect,
+            match &s.keys {
+                Some(dir) => format!("mutual TLS with the keys of {}", dir.display()),
+                None => "INSECURE: plain TCP, no authentication (--insecure)".into(),
+            },
             s.wait_s
         ));
     }
