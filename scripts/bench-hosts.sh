@@ -8,11 +8,13 @@
 #   DURATION_S=600 scripts/bench-hosts.sh      # default 60
 #   ACROSS_ONLY=1 DURATION_S=600 scripts/bench-hosts.sh   # the soak across hosts alone
 #   FLOOR_ONLY=1 scripts/bench-hosts.sh        # Zenoh's own floor alone
-#   MODES="mtls" DURATION_S=600 ACROSS_ONLY=1 scripts/bench-hosts.sh   # mutual TLS alone
+#   MODES="tls" DURATION_S=600 ACROSS_ONLY=1 scripts/bench-hosts.sh   # mutual TLS alone
 #
-# The run across hosts goes once per mode of MODES (default "insecure mtls"):
-# plain TCP (--insecure) and mutual TLS over QUIC (--keys, issue 30), one
-# after the other in the same sitting, each with its own summary.
+# The run across hosts goes once per mode of MODES (default "insecure tls
+# quic"): plain TCP (--insecure), mutual TLS over TCP (--keys, tls/, the
+# default; Zenoh's TLS link as patched in vendor/zenoh-link-tls) and over QUIC
+# (--keys, quic/), one after the other in the same sitting, each with its own
+# summary. REPEAT=N goes through the modes N times (mode-1, mode-2, ...).
 #
 # First, the floor (FLOOR_S seconds each, default 20): `zenoh_floor` (bridge/examples)
 # echoing a 113-byte sample at 1 kHz across the same veth over plain TCP, over
@@ -72,13 +74,19 @@ if [ -z "${ACROSS_ONLY:-}" ]; then
   echo "== one host, zero delay, ${DURATION_S} s"
   "$T" run "$OUT/zero.toml" --instance bench-same --out "$OUT/same" --quiet --no-plots > "$OUT/same.log" 2>&1
 fi
-MODES="${MODES:-insecure mtls}"
+MODES="${MODES:-insecure tls quic}"
+REPEAT="${REPEAT:-1}"
 "$T" keys init "$OUT/keys" --link bench --days 2 > /dev/null
-for mode in $MODES; do
-  case "$mode" in
+RUNS=""
+for r in $(seq 1 "$REPEAT"); do for m in $MODES; do
+  if [ "$REPEAT" = 1 ]; then RUNS="$RUNS $m"; else RUNS="$RUNS $m-$r"; fi
+done; done
+for mode in $RUNS; do
+  case "${mode%-*}" in
     insecure) how="--insecure"; scheme=tcp ;;
-    mtls) how="--keys $OUT/keys"; scheme=quic ;;
-    *) echo "MODES: $mode: allowed: insecure, mtls" >&2; exit 2 ;;
+    tls) how="--keys $OUT/keys"; scheme=tls ;;
+    quic) how="--keys $OUT/keys"; scheme=quic ;;
+    *) echo "MODES: $mode: allowed: insecure, tls, quic" >&2; exit 2 ;;
   esac
   echo "== across two namespaces over Zenoh ($mode), zero target delay, ${DURATION_S} s"
   ip netns exec "$M" "$T" run "$OUT/zero.toml" --role master --listen "$scheme/10.201.15.1:7447" --link bench $how \
@@ -88,7 +96,7 @@ for mode in $MODES; do
     --instance bench-s --out "$OUT/slave-host-$mode" --quiet --no-plots > "$OUT/slave-host-$mode.log" 2>&1
   wait $PM
 done
-python3 - "$OUT" $MODES <<'PY'
+python3 - "$OUT" $RUNS <<'PY'
 import json, os, sys
 out = sys.argv[1]
 for mode in sys.argv[2:]:

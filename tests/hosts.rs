@@ -124,8 +124,9 @@ impl Drop for Hosts {
 /// How the two hosts secure their link.
 #[derive(Clone)]
 enum Security {
-    /// Mutual TLS with the keys of this directory (`teleop keys init`).
-    Keys(PathBuf),
+    /// Mutual TLS with the keys of this directory (`teleop keys init`), over
+    /// Zenoh's link of this scheme (`tls`: TCP, `quic`: QUIC).
+    Keys(PathBuf, &'static str),
     /// `--insecure`: plain TCP.
     Insecure,
 }
@@ -148,11 +149,16 @@ fn link_of(tag: &str) -> String {
     format!("l{}{tag}", std::process::id())
 }
 
-/// A fresh link's keys for test `tag`.
+/// A fresh link's keys for test `tag`, over `tls/` (the default).
 fn fresh_keys(tag: &str) -> Security {
+    fresh_keys_over(tag, "tls")
+}
+
+/// A fresh link's keys for test `tag`, over Zenoh's `scheme` link.
+fn fresh_keys_over(tag: &str, scheme: &'static str) -> Security {
     let dir = tempfile::tempdir().expect("tmp").keep().join("keys");
     keys_init(&dir, &link_of(tag));
-    Security::Keys(dir)
+    Security::Keys(dir, scheme)
 }
 
 struct Pair {
@@ -174,7 +180,7 @@ fn across(
     let (dm, ds) = (tmp.join("master-host"), tmp.join("slave-host"));
     let link = link_of(tag);
     let (scheme, how): (&str, Vec<String>) = match security {
-        Security::Keys(dir) => ("quic", vec!["--keys".into(), dir.to_str().expect("utf8").into()]),
+        Security::Keys(dir, scheme) => (*scheme, vec!["--keys".into(), dir.to_str().expect("utf8").into()]),
         Security::Insecure => ("tcp", vec!["--insecure".into()]),
     };
     let common = |role: &str, out: &Path| -> Vec<String> {
@@ -365,7 +371,7 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
     // same link name), and the link's own, whose certificates name a role
     // that is not the one the host it tries expects.
     let keys = fresh_keys("p");
-    let Security::Keys(link_keys) = &keys else { unreachable!() };
+    let Security::Keys(link_keys, scheme) = &keys else { unreachable!() };
     let other_ca = tmp.path().join("other-ca");
     keys_init(&other_ca, &link_of("p"));
     let ca = link_keys.join("ca.pem");
@@ -395,7 +401,7 @@ fn the_paper_scenario_across_two_namespaces_tracks_as_on_one_host() {
             .iter()
             .map(|(what, addr, cert)| {
                 let spec = serde_json::json!({
-                    "endpoint": format!("quic/{addr}:7447"),
+                    "endpoint": format!("{scheme}/{addr}:7447"),
                     "link": link_of("p"),
                     "ca": ca,
                     "cert": cert.as_ref().map(|c| &c.0),
@@ -602,6 +608,7 @@ fn a_host_s_bad_flags_are_refused_with_what_is_allowed() {
     }
     let (k, nk, ex) = (keys.to_str().unwrap(), no_key.to_str().unwrap(), expired.to_str().unwrap());
     let quic = "quic/0.0.0.0:7447";
+    let tls = "tls/0.0.0.0:7447";
     let cases: Vec<(Vec<&str>, String)> = vec![
         (vec!["--role", "slave"], "--role slave: allowed with --listen ENDPOINT".into()),
         (
@@ -615,20 +622,24 @@ fn a_host_s_bad_flags_are_refused_with_what_is_allowed() {
         ),
         (
             vec!["--role", "master", "--link", "lab", "--keys", k, "--listen", "tcp/0.0.0.0:7447"],
-            "--listen = \"tcp/0.0.0.0:7447\": plain TCP has no authentication: allowed: quic/HOST:PORT"
+            "--listen = \"tcp/0.0.0.0:7447\": plain TCP has no authentication: allowed: tls/HOST:PORT or quic/HOST:PORT"
                 .into(),
         ),
         (
-            vec!["--role", "master", "--link", "lab", "--keys", k, "--listen", "tls/0.0.0.0:7447"],
-            "zenoh issue 2557".into(),
+            vec!["--role", "master", "--link", "lab", "--keys", k, "--listen", "udp/0.0.0.0:7447"],
+            "--listen = \"udp/0.0.0.0:7447\": allowed: a Zenoh mutual-TLS endpoint tls/HOST:PORT".into(),
         ),
-        (vec!["--role", "master", "--keys", k, "--insecure", "--listen", quic], "cannot be used with".into()),
+        (
+            vec!["--role", "master", "--insecure", "--listen", tls],
+            "--listen = \"tls/0.0.0.0:7447\": allowed with --insecure: a Zenoh TCP endpoint".into(),
+        ),
+        (vec!["--role", "master", "--keys", k, "--insecure", "--listen", tls], "cannot be used with".into()),
         (
             vec!["--role", "master", "--link", "lab", "--keys", "/nonexistent", "--listen", quic],
             "--keys: /nonexistent: no such directory".into(),
         ),
         (
-            vec!["--role", "master", "--link", "lab", "--keys", nk, "--listen", quic],
+            vec!["--role", "master", "--link", "lab", "--keys", nk, "--listen", tls],
             format!("--keys: {nk}/master.key: missing"),
         ),
         (
@@ -735,7 +746,8 @@ fn a_killed_bridge_is_a_link_loss_and_its_restart_rejoins_without_restarting_the
     let Some(hosts) = Hosts::make("k") else { return };
     let tmp = tempfile::tempdir().expect("tmp");
     let sc = short_scenario(tmp.path(), "kill", 5.0);
-    let p = across(&hosts, "k", &fresh_keys("k"), &[sc.to_str().unwrap()], |run| {
+    // Over QUIC: its dead peer sends no reset (the bridge's 1 s lease ends it).
+    let p = across(&hosts, "k", &fresh_keys_over("k", "quic"), &[sc.to_str().unwrap()], |run| {
         let pid = run.pid_of("bridge");
         std::thread::sleep(Duration::from_millis(2500));
         nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), nix::sys::signal::Signal::SIGKILL)

@@ -223,7 +223,10 @@ pub fn zenoh_config(split: &Split) -> Result<zenoh::Config, BridgeError> {
         // its stale subscriptions and the restarted bridge gets nothing (seen
         // with the default 10 s: the killed-bridge test never rejoined).
         // A lease of 1 s, four keep-alives in it, ends it within a second.
-        cfg.insert_json5("transport/link/tx/lease", &QUIC_LEASE_MS.to_string()).map_err(z("lease"))?;
+        // (Over tls/ a dead peer's kernel resets the TCP connection.)
+        if split.listen.iter().chain(&split.connect).any(|ep| ep.starts_with("quic/")) {
+            cfg.insert_json5("transport/link/tx/lease", &QUIC_LEASE_MS.to_string()).map_err(z("lease"))?;
+        }
         cfg.insert_json5("access_control", &keys::access_control(split.role, &split.link).to_string())
             .map_err(z("access control"))?;
     }

@@ -279,8 +279,8 @@ pub struct SplitArgs {
     #[arg(long, requires = "role")]
     pub link: Option<String>,
     /// The link's keys (`teleop keys init DIR --link LINK`): the bridges run
-    /// mutual TLS 1.3 (over Zenoh's QUIC link) with this host's role's
-    /// certificate; the endpoints are quic/HOST:PORT.
+    /// mutual TLS 1.3 with this host's role's certificate; the endpoints are
+    /// tls/HOST:PORT (over TCP) or quic/HOST:PORT (over QUIC).
     #[arg(long, value_name = "DIR", requires = "role")]
     pub keys: Option<PathBuf>,
     /// Plain TCP (tcp/HOST:PORT endpoints), no authentication, no

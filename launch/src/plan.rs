@@ -188,7 +188,7 @@ fn split_of(
     duration_s: f64,
 ) -> Result<Option<Split>> {
     let Some(role) = a.role else { return Ok(None) };
-    let scheme = if a.insecure { "tcp" } else { "quic" };
+    let scheme = if a.insecure { "tcp" } else { "tls" };
     if a.listen.is_empty() && a.connect.is_empty() {
         bail!(
             "--role {}: allowed with --listen ENDPOINT (e.g. {scheme}/0.0.0.0:7447) or --connect ENDPOINT (e.g. {scheme}/10.0.0.1:7447), or both",
@@ -236,26 +236,28 @@ fn split_of(
     }))
 }
 
-/// Each `--listen` and `--connect` endpoint is of `scheme` (`quic` with keys,
-/// `tcp` with `--insecure`).
+/// Each `--listen` and `--connect` endpoint is of `scheme`: `tcp` with
+/// `--insecure`; with keys `tls` (mutual TLS 1.3 over TCP) or `quic` (the
+/// same over QUIC).
 fn check_endpoints(a: &SplitArgs, scheme: &str) -> Result<()> {
     for (flag, eps) in [("--listen", &a.listen), ("--connect", &a.connect)] {
         for ep in eps.iter() {
             let proto = ep.split_once('/').filter(|(_, addr)| addr.contains(':')).map(|(p, _)| p);
             match proto {
-                Some(p) if p == scheme => {}
+                Some(p) if p == scheme || (scheme == "tls" && p == "quic") => {}
                 Some("tcp") => bail!(
-                    "{flag} = {ep:?}: plain TCP has no authentication: allowed: quic/HOST:PORT (mutual TLS) with --keys DIR, or tcp/HOST:PORT with --insecure"
+                    "{flag} = {ep:?}: plain TCP has no authentication: allowed: tls/HOST:PORT or quic/HOST:PORT (mutual TLS) with --keys DIR, or tcp/HOST:PORT with --insecure"
                 ),
-                Some("quic") => bail!(
+                Some("tls" | "quic") => bail!(
                     "{flag} = {ep:?}: allowed with --insecure: a Zenoh TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)"
                 ),
-                Some("tls") => bail!(
-                    "{flag} = {ep:?}: Zenoh 1.10's TLS link is unsound under traffic both ways (zenoh issue 2557: lost samples, then a crash): allowed: quic/HOST:PORT, the same mutual TLS 1.3 over QUIC"
-                ),
                 _ => bail!(
-                    "{flag} = {ep:?}: allowed: a Zenoh {} endpoint {scheme}/HOST:PORT (e.g. {scheme}/0.0.0.0:7447)",
-                    if a.insecure { "TCP" } else { "QUIC (mutual TLS)" }
+                    "{flag} = {ep:?}: allowed: {}",
+                    if a.insecure {
+                        "a Zenoh TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)"
+                    } else {
+                        "a Zenoh mutual-TLS endpoint tls/HOST:PORT (over TCP, e.g. tls/0.0.0.0:7447) or quic/HOST:PORT (over QUIC)"
+                    }
                 ),
             }
         }

@@ -36,8 +36,8 @@ pub fn run(cmd: &KeysCmd) -> Result<ExitCode> {
                 "The CA's private key was not kept: a certificate of this link exists only for these two roles.\n\
                  On the master host: {dir}/ca.pem, master.pem, master.key;\n\
                  on the slave host:  {dir}/ca.pem, slave.pem, slave.key (copy them, keep the keys 0600).\n\
-                 Then:  teleop run --role master --link {link} --keys DIR --listen quic/0.0.0.0:7447\n\
-                 and:   teleop run --role slave  --link {link} --keys DIR --connect quic/MASTER_HOST:7447\n",
+                 Then:  teleop run --role master --link {link} --keys DIR --listen tls/0.0.0.0:7447\n\
+                 and:   teleop run --role slave  --link {link} --keys DIR --connect tls/MASTER_HOST:7447\n",
                 link = a.link
             );
             crate::console::print(&out);
