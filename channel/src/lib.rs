@@ -9,8 +9,9 @@
 //! **wait**. Releasing and waiting are what differs between the clocks, the two
 //! implementations of [`ChannelClock`]:
 //!
-//! - [`RealtimeRelease`]: releases every sample whose due time has come, then
-//!   sleeps until the next due release or the next arrival, whichever is first:
+//! - [`RealtimeRelease`]: releases every sample whose due time has come (what
+//!   was already due when it woke first of all, before control and arrivals:
+//!   [`ChannelClock::release_first`]), then sleeps until the next due release or the next arrival, whichever is first:
 //!   it waits on the `channel_wake` event (the sides notify it after every
 //!   publish) with `ppoll` and a deadline at the next release (see
 //!   `teleop_runtime::wake`: iceoryx2's own timed wait rounds to milliseconds).
@@ -127,6 +128,20 @@ pub trait ChannelClock {
 
     /// Sleeps until there is something to do.
     fn wait(&mut self, links: &PerDirection<Link>, wake: &EventWaiter);
+
+    /// The first thing a wake-up does: in real time, release what is already
+    /// due, so that a release waits for nothing but the wake-up itself (taking
+    /// control and arrivals, a few µs of cold-cache work, comes after it;
+    /// [`Self::release`] then lets out anything due that just arrived). The
+    /// virtual clock releases only in [`Self::release`]: its grants follow the
+    /// arrivals.
+    #[inline]
+    fn release_first<T: ChannelTransport>(
+        &mut self,
+        _links: &mut PerDirection<Link>,
+        _out: &mut Outlet<'_, T>,
+    ) {
+    }
 }
 
 /// Real time: release at the due time, sleep until the next one or an arrival.
@@ -152,9 +167,29 @@ impl RealtimeRelease {
     fn frozen(&self, now_ns: u64) -> bool {
         self.faults.frozen(Process::Channel, now_ns.saturating_sub(self.epoch_ns) as f64 * 1e-9)
     }
+
+    /// Releases every sample due by now (less the lead), unless a drill froze
+    /// the channel.
+    #[inline]
+    fn release_due<T: ChannelTransport>(&self, links: &mut PerDirection<Link>, out: &mut Outlet<'_, T>) {
+        if !self.frozen(monotonic_ns()) {
+            for (_, link) in links.iter_mut() {
+                out.drain(link, |l, send| l.release_due(monotonic_ns(), self.lead_ns, send));
+            }
+        }
+    }
 }
 
 impl ChannelClock for RealtimeRelease {
+    #[inline]
+    fn release_first<T: ChannelTransport>(
+        &mut self,
+        links: &mut PerDirection<Link>,
+        out: &mut Outlet<'_, T>,
+    ) {
+        self.release_due(links, out);
+    }
+
     #[inline]
     fn release<T: ChannelTransport>(
         &mut self,
@@ -167,11 +202,7 @@ impl ChannelClock for RealtimeRelease {
                 out.sink.push(e);
             }
         }
-        if !self.frozen(now) {
-            for (_, link) in links.iter_mut() {
-                out.drain(link, |l, send| l.release_due(monotonic_ns(), self.lead_ns, send));
-            }
-        }
+        self.release_due(links, out);
         // Both senders are done, and each is the other's receiver: nothing
         // still held can reach a tick. It stays in the queue and is counted
         // `undelivered` (released after the end, as in virtual time and the
@@ -333,6 +364,14 @@ impl<T: ChannelTransport, C: ChannelClock> ChannelLoop<T, C> {
             if wakes == WARMUP_WAKES {
                 self.counters.end_warm_up();
             }
+            self.clock.release_first(
+                &mut self.links,
+                &mut Outlet {
+                    transport: &mut self.transport,
+                    sink: &mut self.sink,
+                    counters: &mut self.counters,
+                },
+            );
             if self.control.stop_requested() {
                 self.counters.stopped_early = true;
                 break;

@@ -2,7 +2,7 @@
 //! (`RealtimeRelease`) and the virtual clock (`VirtualRelease`, here with its
 //! grants kept in memory, `MemGrants`), both over the in-memory transport, fed
 //! as the channel loop feeds them (arrivals into each direction's `Link`, then
-//! release until the clock says the run is over).
+//! what is due first, then release, until the clock says the run is over).
 //!
 //! The contract: every sample of each direction due within the run (by its
 //! receiver's last tick) reaches that direction's receiver exactly once and
@@ -91,7 +91,9 @@ fn run(
         if done_at_ns.is_none_or(|t| monotonic_ns() >= t) {
             links.iter_mut().for_each(|(_, l)| l.close());
         }
+        // As the loop does: what is due first, then (arrivals and) release.
         let mut out = Outlet::new(&mut channel, &mut sink, &mut counters);
+        clock.release_first(&mut links, &mut out);
         if clock.release(&mut links, &mut out).expect("release") {
             break;
         }
@@ -123,18 +125,23 @@ fn conforms(got: &PerDirection<Vec<WireSample>>) {
     }
 }
 
-#[test]
-fn real_time_releases_every_sample_once_in_order_and_never_early() {
-    let epoch_ns = monotonic_ns() + 2 * PERIOD_NS;
-    let mut clock = RealtimeRelease {
+/// The real-time clock of a run with tick 0 at `epoch_ns`, with the default
+/// lead (MODEL §7 "Real time"): 1.5 periods ahead of due.
+fn realtime(epoch_ns: u64) -> RealtimeRelease {
+    RealtimeRelease {
         spin_ns: 0,
         epoch_ns,
-        // The default lead (MODEL §7 "Real time"): 1.5 periods ahead of due.
         lead_ns: LEAD_NS,
         period_ns: PERIOD_NS,
         link_timeout_ns: u64::MAX / 4,
         faults: FaultPlan::default(),
-    };
+    }
+}
+
+#[test]
+fn real_time_releases_every_sample_once_in_order_and_never_early() {
+    let epoch_ns = monotonic_ns() + 2 * PERIOD_NS;
+    let mut clock = realtime(epoch_ns);
     let done_at = epoch_ns + (TICKS - 1) * PERIOD_NS;
     let got = run(&mut clock, epoch_ns, Some(done_at), ClockMode::Realtime);
     conforms(&got);
@@ -159,4 +166,80 @@ fn the_virtual_clock_releases_every_sample_once_and_grants_every_tick_in_order()
     for (role, g) in clock.ports.granted.iter() {
         assert_eq!(g, &(0..TICKS).collect::<Vec<_>>(), "{}: every tick once, in order", role.name());
     }
+}
+
+/// A channel's link of `n` samples each way, sent a period apart from
+/// `epoch_ns`, all arrived; the in-memory transport's three ends.
+fn arrived(n: u64, epoch_ns: u64) -> (PerDirection<Link>, mem::MemSide, mem::MemSide, mem::MemChannel) {
+    let (mut master, mut slave, mut channel) = mem::link(4 * n as usize);
+    let mut links =
+        PerDirection::from_fn(|d| Link::new(d, Profile::constant("c", DELAY_S), 1000.0, 4 * n as usize));
+    for k in 0..n {
+        let s = WireSample { seq: k, tick_mono_ns: epoch_ns + k * PERIOD_NS, ..WireSample::default() };
+        assert!(master.publish(&s) && slave.publish(&s));
+    }
+    for (d, link) in links.iter_mut() {
+        while let Some(s) = channel.receive(d) {
+            let _ = link.arrive(s, monotonic_ns(), false);
+        }
+    }
+    (links, master, slave, channel)
+}
+
+/// One wake-up's `release_first`, with a log and counters of its own.
+fn release_first_once(
+    clock: &mut impl ChannelClock,
+    links: &mut PerDirection<Link>,
+    channel: &mut mem::MemChannel,
+    mode: ClockMode,
+) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut sink =
+        TelemetrySink::<ChannelEntry>::spawn(&dir.path().join("c.tlog"), header(mode), 1 << 10, None)
+            .expect("sink");
+    let mut counters = LoopCounters::start();
+    clock.release_first(links, &mut Outlet::new(channel, &mut sink, &mut counters));
+}
+
+#[test]
+fn real_time_releases_what_is_due_first_and_nothing_that_is_not() {
+    // Samples 0-9 sent 10 ms ago and on: with a 3 ms delay and a 1.5 ms lead,
+    // those sent up to 8.5 ms before now are due for release.
+    let now = monotonic_ns();
+    let epoch_ns = now - 10 * PERIOD_NS;
+    let (mut links, mut master, mut slave, mut channel) = arrived(10, epoch_ns);
+    let mut clock = realtime(epoch_ns);
+    release_first_once(&mut clock, &mut links, &mut channel, ClockMode::Realtime);
+    let after = monotonic_ns();
+    let mut got = PerDirection::<Vec<WireSample>>::default();
+    slave.receive_all(|w| got.m2s.push(w));
+    master.receive_all(|w| got.s2m.push(w));
+    for (d, got) in got.iter() {
+        // Due by `now`: 0..=8 (sample k is due at epoch + (k + 3) ms, released
+        // 1.5 ms before); by `after` perhaps one more.
+        let n = got.len() as u64;
+        assert!((9..=10).contains(&n), "{}: {n} released", d.name());
+        assert_eq!(got.iter().map(|w| w.seq).collect::<Vec<_>>(), (0..n).collect::<Vec<_>>());
+        for w in got {
+            assert!(w.due_ns - LEAD_NS <= w.release_ns && w.release_ns <= after, "{}: {w:?}", d.name());
+        }
+        assert!(
+            links[d].next_due_ns().is_none_or(|due| due - LEAD_NS > now),
+            "{}: something due stayed",
+            d.name()
+        );
+    }
+}
+
+#[test]
+fn the_virtual_clock_releases_nothing_first() {
+    // Its grants follow the arrivals: release_first neither releases nor grants.
+    let (mut links, mut master, mut slave, mut channel) = arrived(10, 0);
+    let mut clock = VirtualRelease::with_ports(MemGrants::default(), 10, 1000.0, FaultPlan::default());
+    release_first_once(&mut clock, &mut links, &mut channel, ClockMode::Virtual);
+    let mut n = 0;
+    slave.receive_all(|_| n += 1);
+    master.receive_all(|_| n += 1);
+    assert_eq!(n, 0, "nothing released");
+    assert!(clock.ports.granted.iter().all(|(_, g)| g.is_empty()), "nothing granted");
 }
