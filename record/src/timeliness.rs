@@ -250,15 +250,22 @@ pub struct StallEpisode {
 /// a grid (Rayleigh's test of circular uniformity).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Periodic {
-    /// The grid (ms): 100 or 1000.
+    /// The grid (ms): 100 or 1000, or the period a search found (`searched`).
     pub grid_ms: f64,
     /// The mean phase of the starts on it (ms).
     pub phase_ms: f64,
     /// The mean resultant length (0: phases spread evenly; 1: all at one phase).
     pub resultant: f64,
     /// Rayleigh's p-value: the chance of a concentration this strong among
-    /// this many episodes placed at random.
+    /// this many episodes placed at random (for a searched period, at any of
+    /// the periods tried).
     pub p_value: f64,
+    /// True when `grid_ms` is not one of the run's grids but the period found
+    /// by a search over periods ([`period_search`]): a stall from outside the
+    /// run's clock (on this project's VM, the kernel's DAMON thread `kdamond`
+    /// every 512 ms). Absent in `soak.json` and `summary.json` when false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub searched: bool,
 }
 
 /// The stall episodes of a run.
@@ -272,7 +279,8 @@ pub struct StallReport {
     pub held: PerRole<u64>,
     /// The first [`MAX_EPISODES_LISTED`] episodes, in time order.
     pub episodes: Vec<StallEpisode>,
-    /// A periodic pattern, if the starts gather on the 100 ms or the 1 s grid.
+    /// A periodic pattern, if the starts gather on the 100 ms or the 1 s grid,
+    /// or, failing both, at one phase of a period a search finds.
     pub periodic: Vec<Periodic>,
 }
 
@@ -284,6 +292,29 @@ pub const EPISODE_GAP_S: f64 = 0.010;
 pub const MIN_EPISODES_FOR_PATTERN: usize = 5;
 /// The p-value under which a concentration of phases is a pattern.
 pub const PATTERN_P_VALUE: f64 = 1e-3;
+/// Episodes needed before a period is searched for.
+pub const MIN_EPISODES_FOR_SEARCH: usize = 10;
+/// The shortest period searched (ms): episodes are at least [`EPISODE_GAP_S`]
+/// apart, so a shorter one could not be told from a run of them.
+pub const SEARCH_MIN_PERIOD_MS: f64 = 40.0;
+/// The longest period searched (ms), and at most the starts' span over
+/// [`SEARCH_MIN_CYCLES`].
+pub const SEARCH_MAX_PERIOD_MS: f64 = 5000.0;
+/// Cycles of a period the starts must span for it to be searched.
+pub const SEARCH_MIN_CYCLES: f64 = 20.0;
+/// The first this many episodes are searched (bounding the work).
+pub const SEARCH_MAX_EPISODES: usize = 2000;
+/// At most this many periods are tried (in a long run the shortest period
+/// tried is then longer than [`SEARCH_MIN_PERIOD_MS`]).
+pub const SEARCH_MAX_TRIALS: usize = 200_000;
+/// Trial frequencies per independent one (one per 1/span).
+pub const SEARCH_OVERSAMPLING: f64 = 5.0;
+/// A pattern every `P` gathers as strongly on `P/2`, `P/3`, … (its events
+/// fall at one phase of those too), and much less on `2P`, `3P`, … (half, a
+/// third of its events at each of two, three phases): the period reported is
+/// the longest multiple `k·P` of the strongest `P` whose concentration is at
+/// least this share of `P`'s.
+pub const SEARCH_FUNDAMENTAL_SHARE: f64 = 0.5;
 
 /// The stall episodes from each side's held runs `(first held tick, held
 /// ticks)`, at `rate_hz`.
@@ -343,7 +374,55 @@ pub fn stall_episodes(held: PerRole<Vec<(u64, u64)>>, rate_hz: f64) -> StallRepo
             }
         }
     }
+    if report.periodic.is_empty() {
+        report.periodic.extend(period_search(&starts_ms));
+    }
     report
+}
+
+/// The period at which the episodes' starts (ms since tick 0, in order) gather
+/// at one phase, if they do: Rayleigh's statistic at trial periods from
+/// [`SEARCH_MIN_PERIOD_MS`] to [`SEARCH_MAX_PERIOD_MS`] (frequencies
+/// [`SEARCH_OVERSAMPLING`] to each independent one), the strongest one's
+/// longest multiple that keeps [`SEARCH_FUNDAMENTAL_SHARE`] of its
+/// concentration (the fundamental), its p-value multiplied by the
+/// number of independent frequencies tried (Bonferroni), a pattern under
+/// [`PATTERN_P_VALUE`]. Post-run work only: up to [`SEARCH_MAX_EPISODES`] ×
+/// [`SEARCH_MAX_TRIALS`] phase evaluations.
+pub fn period_search(starts_ms: &[f64]) -> Option<Periodic> {
+    let starts = &starts_ms[..starts_ms.len().min(SEARCH_MAX_EPISODES)];
+    let (first, last) = (*starts.first()?, *starts.last()?);
+    let span_ms = last - first;
+    let longest_ms = SEARCH_MAX_PERIOD_MS.min(span_ms / SEARCH_MIN_CYCLES);
+    if starts.len() < MIN_EPISODES_FOR_SEARCH || longest_ms <= SEARCH_MIN_PERIOD_MS {
+        return None;
+    }
+    let step = 1.0 / (SEARCH_OVERSAMPLING * span_ms);
+    let low = 1.0 / longest_ms;
+    let high = (1.0 / SEARCH_MIN_PERIOD_MS).min(low + step * SEARCH_MAX_TRIALS as f64);
+    let concentration = |frequency: f64| {
+        let (c, s) = starts.iter().fold((0.0, 0.0), |(c, s), t| {
+            let (sin, cos) = (std::f64::consts::TAU * frequency * (t - first)).sin_cos();
+            (c + cos, s + sin)
+        });
+        c * c + s * s
+    };
+    let (strongest, z) = (0..)
+        .map(|i| low + i as f64 * step)
+        .take_while(|f| *f <= high)
+        .map(|f| (f, concentration(f)))
+        .fold((low, 0.0), |best, t| if t.1 > best.1 { t } else { best });
+    let fundamental = (2..)
+        .map(|k| strongest / k as f64)
+        .take_while(|f| *f >= low)
+        .filter(|f| concentration(*f) >= SEARCH_FUNDAMENTAL_SHARE * z)
+        .last()
+        .unwrap_or(strongest);
+    let mut found = rayleigh(starts, 1.0 / fundamental);
+    let independent = (span_ms * (high - low)).max(1.0);
+    found.p_value = (found.p_value * independent).min(1.0);
+    found.searched = true;
+    (found.p_value < PATTERN_P_VALUE).then_some(found)
 }
 
 /// Rayleigh's test of the starts' phases on a grid of `grid_ms`.
@@ -362,6 +441,7 @@ fn rayleigh(starts_ms: &[f64], grid_ms: f64) -> Periodic {
         phase_ms: (s.atan2(c).rem_euclid(std::f64::consts::TAU)) / std::f64::consts::TAU * grid_ms,
         resultant,
         p_value,
+        searched: false,
     }
 }
 
@@ -402,6 +482,45 @@ mod tests {
         let on_1s = r.periodic.iter().find(|p| p.grid_ms == 1000.0).expect("the 1 s pattern");
         assert!((on_1s.phase_ms - 66.0).abs() < 80.0, "phase {}", on_1s.phase_ms);
         assert!(on_1s.p_value < 1e-6);
+    }
+
+    #[test]
+    fn a_planted_stall_every_512_ms_off_the_runs_grids_is_found_by_the_search() {
+        // 4 kHz: one side holds 2 ticks every 2048 ticks (512 ms: kdamond on
+        // this project's VM) at 104 ms past tick 0, in 3 of every 4 cycles;
+        // 80 more episodes scattered (a fixed LCG). 60 s.
+        let rate = 4000.0;
+        let mut held = PerRole::<Vec<(u64, u64)>>::default();
+        for c in (0..117u64).filter(|c| c % 4 != 3) {
+            held.master.push((416 + c * 2048, 2));
+        }
+        let mut x = 99u64;
+        for _ in 0..80 {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            held.slave.push(((x >> 33) % 240_000, 1));
+        }
+        let r = stall_episodes(held, rate);
+        assert!(r.periodic.iter().all(|p| p.grid_ms != 100.0 && p.grid_ms != 1000.0), "{:?}", r.periodic);
+        let p = r.periodic.iter().find(|p| p.searched).expect("the 512 ms pattern");
+        assert!((p.grid_ms - 512.0).abs() < 1.0, "period {} ms, not 512 (nor 256, 170.7, …)", p.grid_ms);
+        assert!((p.phase_ms - 104.0).abs() < 5.0, "phase {}", p.phase_ms);
+        assert!(p.p_value < 1e-6, "p {}", p.p_value);
+    }
+
+    #[test]
+    fn a_search_finds_nothing_among_random_stalls() {
+        // 50 runs of 10-200 episodes at random over 60 s: no period.
+        let mut x = 7u64;
+        let mut next = || {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            x >> 33
+        };
+        for _ in 0..50 {
+            let n = 10 + next() % 190;
+            let mut starts: Vec<f64> = (0..n).map(|_| (next() % 60_000_000) as f64 / 1e3).collect();
+            starts.sort_by(f64::total_cmp);
+            assert_eq!(period_search(&starts), None, "{n} random starts");
+        }
     }
 
     #[test]

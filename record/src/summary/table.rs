@@ -233,10 +233,17 @@ pub fn stall_lines(s: &StallReport) -> String {
         s.count, s.shared, s.held.master, s.held.slave
     );
     for p in &s.periodic {
-        out.push_str(&format!(
-            "stalls  PERIODIC: episodes gather at {:.1} ms of the run's {:.0} ms grid (resultant {:.2}, p = {:.1e})\n",
-            p.phase_ms, p.grid_ms, p.resultant, p.p_value
-        ));
+        out.push_str(&if p.searched {
+            format!(
+                "stalls  PERIODIC: episodes recur every {:.1} ms, off the run's grids (at {:.1} ms of it; resultant {:.2}, p = {:.1e} over every period tried)\n",
+                p.grid_ms, p.phase_ms, p.resultant, p.p_value
+            )
+        } else {
+            format!(
+                "stalls  PERIODIC: episodes gather at {:.1} ms of the run's {:.0} ms grid (resultant {:.2}, p = {:.1e})\n",
+                p.phase_ms, p.grid_ms, p.resultant, p.p_value
+            )
+        });
     }
     let mut longest: Vec<&crate::timeliness::StallEpisode> = s.episodes.iter().collect();
     longest.sort_by(|a, b| b.length_ms.total_cmp(&a.length_ms));
