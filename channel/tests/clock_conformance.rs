@@ -203,10 +203,12 @@ fn release_first_once(
 
 #[test]
 fn real_time_releases_what_is_due_first_and_nothing_that_is_not() {
-    // Samples 0-9 sent 10 ms ago and on: with a 3 ms delay and a 1.5 ms lead,
-    // those sent up to 8.5 ms before now are due for release.
+    // Samples 0-9 sent from 10-11 ms ago on, tick 0 on the receiver's grid (a
+    // link's grid starts at 0 unless told its receiver's epoch): with a 3 ms
+    // delay and a 1.5 ms lead, those sent up to 8.5 ms before now are due for
+    // release.
     let now = monotonic_ns();
-    let epoch_ns = now - 10 * PERIOD_NS;
+    let epoch_ns = (now / PERIOD_NS - 10) * PERIOD_NS;
     let (mut links, mut master, mut slave, mut channel) = arrived(10, epoch_ns);
     let mut clock = realtime(epoch_ns);
     release_first_once(&mut clock, &mut links, &mut channel, ClockMode::Realtime);
@@ -215,8 +217,9 @@ fn real_time_releases_what_is_due_first_and_nothing_that_is_not() {
     slave.receive_all(|w| got.m2s.push(w));
     master.receive_all(|w| got.s2m.push(w));
     for (d, got) in got.iter() {
-        // Due by `now`: 0..=8 (sample k is due at epoch + (k + 3) ms, released
-        // 1.5 ms before); by `after` perhaps one more.
+        // Due by `now`, at least 10 ms after tick 0: 0..=8 (sample k is due at
+        // epoch + (k + 3) ms, released 1.5 ms before); up to 11 ms, or by
+        // `after`, perhaps one more.
         let n = got.len() as u64;
         assert!((9..=10).contains(&n), "{}: {n} released", d.name());
         assert_eq!(got.iter().map(|w| w.seq).collect::<Vec<_>>(), (0..n).collect::<Vec<_>>());
